@@ -1,0 +1,3 @@
+sim_node:
+  ros__parameters:
+    mode: lockstep

@@ -1,0 +1,1 @@
+"""fftsm_controller package."""

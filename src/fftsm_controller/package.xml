@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>fftsm_controller</name>
+  <version>0.1.0</version>
+  <description>Adaptive fast fixed-time sliding-mode (NFSMS) controller: ROS-free law core, Pinocchio nominal model, controller node.</description>
+  <maintainer email="fftsm@example.com">fftsm developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>fftsm_msgs_py</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

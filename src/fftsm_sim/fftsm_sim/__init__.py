@@ -1,0 +1,1 @@
+"""fftsm_sim package."""

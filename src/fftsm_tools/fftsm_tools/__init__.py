@@ -1,0 +1,1 @@
+"""fftsm command-line tools: headless runs, paper reproduction, launcher, recorder, reports."""

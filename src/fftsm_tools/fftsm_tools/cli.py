@@ -1,0 +1,45 @@
+"""The ``fftsm`` command: one entry point, one module per subcommand.
+
+Each subcommand module exposes ``register(subparsers)``, which adds its parser and sets
+``func`` (a callable taking the parsed namespace and returning an exit code). Modules import
+their heavy dependencies (rclpy, pinocchio, matplotlib) inside ``func`` so that ``fftsm --help``
+stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+# Subcommand modules, in the order ``fftsm --help`` lists them.
+SUBCOMMANDS: tuple[str, ...] = (
+    'fftsm_tools.fixed_time_study',
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='fftsm',
+        description='Adaptive fast fixed-time sliding-mode control of a free-floating space '
+        'manipulator: simulations, the ROS 2 stack, recordings and reports.',
+    )
+    sub = parser.add_subparsers(title='commands', metavar='COMMAND', required=True)
+    for name in SUBCOMMANDS:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        print('fftsm: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())
