@@ -1,0 +1,2 @@
+class LawError(ValueError):
+    """Invalid input to the control-law core."""

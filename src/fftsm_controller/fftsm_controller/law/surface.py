@@ -1,0 +1,174 @@
+"""The non-singular fast fixed-time sliding surface NFSMS, eqs. (7)-(19) (CONTROL_LAW.md sec. 2).
+
+Notation: ``sig^p(x) = |x|^p sign(x)`` element-wise, ``e1 = q - q_d`` (rad),
+``e2 = qdot - qdot_d`` (rad/s). The surface ``s`` has the units of ``e2`` (rad/s).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fftsm_controller.law.gains import Gains
+
+Vector = NDArray[np.float64]
+
+_TWO_OVER_PI = 2.0 / math.pi
+
+
+def sig(x: Vector, p: float) -> Vector:
+    r"""Signed power :math:`\mathrm{sig}^p(x) = |x|^p \operatorname{sign}(x)` elementwise."""
+    result: Vector = np.abs(x) ** p * np.sign(x)
+    return result
+
+
+def n_factor(norm: float, m: float, n: float, r: float) -> float:
+    r"""The fast factor of eq. (3) / eq. (7) / eq. (22).
+
+    .. math:: N(x) = 1 + \frac{2}{\pi} m \arctan(n \|x\|^r)
+    """
+    return 1.0 + _TWO_OVER_PI * m * math.atan(n * norm ** r)
+
+
+def exponent_switch(norm_e1: float, alpha: float, beta: float) -> tuple[float, float]:
+    r"""The exponents ``(1 + 2 sigma, 2 lambda - 1)`` of eqs. (8)-(9) (and of eq. (22)).
+
+    .. math::
+        \sigma = \tfrac{\alpha}{2}(1 + \operatorname{sgn}(\|e_1\| - 1))
+                 + \tfrac{\beta - 1}{2}(1 - \operatorname{sgn}(\|e_1\| - 1)),\quad
+        \lambda = \tfrac{2\beta + \alpha}{2} + \tfrac{2 - 2\beta + \alpha}{2}
+                  \operatorname{sgn}(\|e_1\| - 1)
+
+    so ``(1 + 2 alpha, 1 + 2 alpha)`` for ``||e1|| > 1`` and ``(2 beta - 1, 4 beta - 3)`` for
+    ``||e1|| < 1``; at ``||e1|| == 1`` the ``sgn = 0`` mid-values.
+    """
+    sg = float(np.sign(norm_e1 - 1.0))
+    sigma = 0.5 * alpha * (1.0 + sg) + 0.5 * (beta - 1.0) * (1.0 - sg)
+    lam = 0.5 * (2.0 * beta + alpha) + 0.5 * (2.0 - 2.0 * beta + alpha) * sg
+    return 1.0 + 2.0 * sigma, 2.0 * lam - 1.0
+
+
+class SwitchCoefficients(NamedTuple):
+    """The switch polynomial coefficients of eqs. (10)-(15)."""
+
+    l1: float
+    l2: float
+    l3: float
+    g1: float
+    g2: float
+    g3: float
+
+    @classmethod
+    def from_gains(cls, beta1: float, delta: float) -> SwitchCoefficients:
+        r"""Eqs. (10)-(15).
+
+        .. math::
+            l_1 = (2\beta_1-3)(\beta_1-2)\delta^{2\beta_1-2},\;
+            l_2 = -(2\beta_1-2)(2\beta_1-4)\delta^{2\beta_1-3},\;
+            l_3 = (\beta_1-1)(2\beta_1-3)\delta^{2\beta_1-4}
+
+            g_1 = (4\beta_1-5)(2\beta_1-3)\delta^{4\beta_1-4},\;
+            g_2 = -(4\beta_1-4)(4\beta_1-6)\delta^{4\beta_1-5},\;
+            g_3 = (2\beta_1-2)(4\beta_1-5)\delta^{4\beta_1-6}
+        """
+        b, d = beta1, delta
+        return cls(
+            l1=(2 * b - 3) * (b - 2) * d ** (2 * b - 2),
+            l2=-(2 * b - 2) * (2 * b - 4) * d ** (2 * b - 3),
+            l3=(b - 1) * (2 * b - 3) * d ** (2 * b - 4),
+            g1=(4 * b - 5) * (2 * b - 3) * d ** (4 * b - 4),
+            g2=-(4 * b - 4) * (4 * b - 6) * d ** (4 * b - 5),
+            g3=(2 * b - 2) * (4 * b - 5) * d ** (4 * b - 6),
+        )
+
+
+def switch_polynomial(e: Vector, c1: float, c2: float, c3: float) -> Vector:
+    r"""The odd cubic of eqs. (8)-(9) (misprint 1: ``e^3``, not ``e^-3``).
+
+    .. math:: P(e) = c_1 e + c_2 e^2 \operatorname{sign}(e) + c_3 e^3
+    """
+    result: Vector = (c1 + (c2 + c3 * np.abs(e)) * np.abs(e)) * e
+    return result
+
+
+def switch_polynomial_slope(e: Vector, c1: float, c2: float, c3: float) -> Vector:
+    r"""``dP/de`` of :func:`switch_polynomial`, the factor of ``e2`` in eqs. (18)-(19).
+
+    .. math:: P'(e) = c_1 + 2 c_2 |e| + 3 c_3 e^2
+    """
+    result: Vector = c1 + (2.0 * c2 + 3.0 * c3 * np.abs(e)) * np.abs(e)
+    return result
+
+
+class SurfaceTerms(NamedTuple):
+    """Everything eqs. (7)-(19) give for one state; ``phi_dot`` feeds ``u_eq`` of eq. (21)."""
+
+    s: Vector  #: NFSMS value, eq. (7) (rad/s)
+    s_bar: Vector  #: unswitched surface, eq. (16) (rad/s)
+    Sc: Vector  #: eq. (8) (rad^pc)
+    Sz: Vector  #: eq. (9) (rad^pz)
+    Sc_dot: Vector  #: eq. (18)
+    Sz_dot: Vector  #: eq. (19)
+    N: float  #: N(e1), eq. (7) (-)
+    N_dot: float  #: dN(e1)/dt (1/s)
+    switched: NDArray[np.bool_]  #: elements on the polynomial branch of eqs. (8)-(9)
+    phi_dot: Vector  #: N (k_a Sc_dot + k_b Sz_dot) + N_dot (k_a Sc + k_b Sz) (rad/s^2)
+
+
+class NfsmsSurface:
+    """The NFSMS surface for one gains set (derived constants are computed once)."""
+
+    def __init__(self, gains: Gains) -> None:
+        self.gains = gains
+        self.coefficients = SwitchCoefficients.from_gains(gains.beta1, gains.delta)
+
+    def evaluate(self, e1: Vector, e2: Vector) -> SurfaceTerms:
+        r"""The surface and its time derivative at ``(e1, e2)``.
+
+        .. math::
+            s = e_2 + N(e_1)(k_a S_c + k_b S_z)  \qquad \text{eq. (7)}
+
+            \bar s = e_2 + N(e_1)(k_a \mathrm{sig}^{p_c}(e_1) + k_b \mathrm{sig}^{p_z}(e_1))
+            \qquad \text{eq. (16)}
+
+            \dot N(e_1) = \frac{2}{\pi} s_m s_n s_r \|e_1\|^{s_r - 1}
+            \frac{e_1 \cdot e_2 / \|e_1\|}{1 + s_n^2 \|e_1\|^{2 s_r}}
+
+        ``S_ci``/``S_zi`` take the polynomial branch when ``s_bar_i != 0`` and
+        ``|e1_i| < delta`` (eqs. (8)-(9)). Edge rules: ``N_dot = 0`` at ``e1 = 0``; an element
+        on the signed-power branch with ``e1_i = 0`` (which implies ``e2_i = s_bar_i = 0``) has
+        ``Sc_dot_i = Sz_dot_i = 0`` (the power's derivative is singular there, its product
+        with ``e2_i = 0`` is taken as 0).
+        """
+        g, c = self.gains, self.coefficients
+        norm = math.sqrt(float(e1 @ e1))
+        pc, pz = exponent_switch(norm, g.alpha1, g.beta1)
+        N = n_factor(norm, g.s_m, g.s_n, g.s_r)
+        if norm > 0.0:
+            N_dot = (_TWO_OVER_PI * g.s_m * g.s_n * g.s_r * norm ** (g.s_r - 1.0)
+                     * float(e1 @ e2) / norm / (1.0 + g.s_n ** 2 * norm ** (2.0 * g.s_r)))
+        else:
+            N_dot = 0.0
+
+        abs_e = np.abs(e1)
+        sig_c = sig(e1, pc)
+        sig_z = sig(e1, pz)
+        s_bar = e2 + N * (g.k_a * sig_c + g.k_b * sig_z)
+        switched = (s_bar != 0.0) & (abs_e < g.delta)
+
+        Sc = np.where(switched, switch_polynomial(e1, c.l1, c.l2, c.l3), sig_c)
+        Sz = np.where(switched, switch_polynomial(e1, c.g1, c.g2, c.g3), sig_z)
+        nonzero = abs_e > 0.0
+        safe = np.where(nonzero, abs_e, 1.0)
+        power_slope_c = np.where(nonzero, pc * safe ** (pc - 1.0), 0.0)
+        power_slope_z = np.where(nonzero, pz * safe ** (pz - 1.0), 0.0)
+        Sc_dot = np.where(switched, switch_polynomial_slope(e1, c.l1, c.l2, c.l3),
+                          power_slope_c) * e2
+        Sz_dot = np.where(switched, switch_polynomial_slope(e1, c.g1, c.g2, c.g3),
+                          power_slope_z) * e2
+        s = e2 + N * (g.k_a * Sc + g.k_b * Sz)
+        phi_dot = N * (g.k_a * Sc_dot + g.k_b * Sz_dot) + N_dot * (g.k_a * Sc + g.k_b * Sz)
+        return SurfaceTerms(s, s_bar, Sc, Sz, Sc_dot, Sz_dot, N, N_dot, switched, phi_dot)

@@ -1,0 +1,100 @@
+"""The gains schema and its validation (one schema: GAIN_SPECS)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from fftsm_controller.law.gains import (
+    GAIN_NAMES,
+    GAIN_SPECS,
+    Gains,
+    GainsError,
+    load_gains_yaml,
+    make_gains,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_paper_gains_are_the_section_4_values() -> None:
+    g = Gains.paper()
+    assert (g.k_a, g.k_b, g.s_m, g.s_n, g.s_r, g.delta) == (0.8, 0.6, 0.5, 0.5, 1.0, 0.001)
+    assert (g.alpha1, g.beta1, g.alpha2, g.beta2) == (9 / 7, 15 / 17, 9 / 7, 15 / 17)
+    assert (g.gamma1, g.gamma2, g.gamma3) == (0.8, 0.6, 0.4)
+    assert (g.ss_m, g.ss_n, g.ss_r) == (0.5, 1.2, 2.0)
+    assert g.eta == (0.8, 0.3, 2.0) and g.upsilon == (0.01, 0.01, 0.01) and g.eps_n == 0.1
+
+
+@pytest.mark.parametrize('name,value,match', [
+    ('alpha1', 1.0, r'alpha1=1\.0 violates 1 < alpha1'),
+    ('alpha2', 0.5, r'alpha2=0\.5 violates 1 < alpha2'),
+    ('beta1', 0.7, r'beta1=0\.7 violates 0\.75 < beta1 < 1'),
+    ('beta1', 1.0, r'beta1=1\.0 violates 0\.75 < beta1 < 1'),
+    ('beta2', 0.7, r'beta2=0\.7 violates 0\.75 < beta2 < 1: the reaching-law exponent '
+                   r'4\*beta2 - 3 must be positive.*misprint 5'),
+    ('delta', 0.0, r'delta=0\.0 violates 0 < delta < 1'),
+    ('delta', 1.0, r'delta=1\.0 violates 0 < delta < 1'),
+    ('k_a', -0.8, r'k_a=-0\.8 violates 0 < k_a'),
+    ('gamma3', 0.0, r'gamma3=0\.0 violates 0 < gamma3'),
+    ('eps_n', float('nan'), r'eps_n=nan violates 0 < eps_n'),
+    ('eta', [0.8, 0.3], r'eta=\[0\.8, 0\.3\]: expected a list of 3 real numbers'),
+    ('upsilon', [0.01, -0.01, 0.01], r'upsilon=\(0\.01, -0\.01, 0\.01\) violates 0 < each '
+                                     r'element of upsilon'),
+    ('k_b', 'fast', r"k_b='fast': expected a real number"),
+    ('k_b', True, r'k_b=True: expected a real number'),
+])
+def test_each_rule_names_the_parameter_the_value_and_the_rule(name: str, value: object,
+                                                              match: str) -> None:
+    with pytest.raises(GainsError, match=match):
+        make_gains({name: value})
+
+
+def test_integers_are_accepted_for_reals() -> None:
+    g = make_gains({'k_a': 2, 'eta': [1, 2, 3], 's_r': 1})
+    assert g.k_a == 2.0 and isinstance(g.k_a, float)
+    assert g.eta == (1.0, 2.0, 3.0)
+
+
+def test_every_violation_is_reported_at_once_and_unknown_names_are_rejected() -> None:
+    with pytest.raises(GainsError) as info:
+        make_gains({'beta1': 0.5, 'k_a': 0, 'kp': 1.0})
+    assert len(info.value.problems) == 3
+    assert "unknown gain(s) ['kp']" in str(info.value)
+
+
+def test_cross_field_rule_names_both_values() -> None:
+    with pytest.raises(GainsError, match=r'delta=1e-150 with beta1=0\.76 .*overflow'):
+        make_gains({'delta': 1e-150, 'beta1': 0.76})
+    make_gains({'delta': 1e-150, 'beta1': 0.99})  # delta^-2.04 = 1e306 is finite
+
+
+def test_replace_validates_the_whole_set_and_keeps_the_original() -> None:
+    g = Gains.paper()
+    assert g.replace({'k_a': 1.5}).k_a == 1.5
+    with pytest.raises(GainsError):
+        g.replace({'k_a': 1.5, 'beta2': 0.6})
+    assert g.k_a == 0.8
+
+
+def test_schema_is_the_single_source_of_gain_names() -> None:
+    assert GAIN_NAMES == tuple(spec.name for spec in GAIN_SPECS)
+    assert set(Gains.paper().as_dict()) == set(GAIN_NAMES)
+    assert all(spec.description.endswith(')') or spec.description.endswith(').')
+               for spec in GAIN_SPECS), 'every description states its units in parentheses'
+
+
+def test_config_controller_yaml_holds_the_paper_gains() -> None:
+    assert load_gains_yaml(REPO / 'config' / 'controller.yaml') == Gains.paper()
+
+
+def test_gains_yaml_errors_name_the_file(tmp_path: Path) -> None:
+    bad = tmp_path / 'g.yaml'
+    bad.write_text(yaml.safe_dump({'controller_node': {'ros__parameters': {'beta1': 0.6}}}))
+    with pytest.raises(GainsError, match=r'beta1=0\.6 violates'):
+        load_gains_yaml(bad)
+    with pytest.raises(GainsError, match='has no other_node.ros__parameters'):
+        load_gains_yaml(bad, node_name='other_node')
+    with pytest.raises(GainsError, match='cannot read gains file'):
+        load_gains_yaml(tmp_path / 'missing.yaml')
