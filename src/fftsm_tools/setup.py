@@ -20,7 +20,7 @@ setup(
     zip_safe=True,
     maintainer='fftsm developers',
     maintainer_email='fftsm@example.com',
-    description='fftsm command-line tools: headless runs, reproduction, launcher, recorder, reports.',
+    description='fftsm tools: headless runs, reproduction, launcher, recorder, reports.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

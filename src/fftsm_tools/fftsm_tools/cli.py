@@ -16,6 +16,8 @@ from collections.abc import Sequence
 # Subcommand modules, in the order ``fftsm --help`` lists them.
 SUBCOMMANDS: tuple[str, ...] = (
     'fftsm_tools.fixed_time_study',
+    'fftsm_tools.simulate_cmd',
+    'fftsm_tools.reproduce_cmd',
 )
 
 

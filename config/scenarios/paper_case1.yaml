@@ -1,0 +1,27 @@
+# The paper scenario, case 1 of section 4 (DESIGN.md "The paper scenario").
+# The paper gives no trajectory, disturbance or uncertainty: these are the project's.
+name: paper_case1
+description: >-
+  Paper section 4, initial state case 1; q_d = q_c + 0.2 sin(0.5 t); plant links 10 % heavier
+  than the nominal model; d_i = 0.5 sin(t + i) N*m.
+duration: 5.0     # s
+dt: 0.001         # s, fixed step: the torque from the state at t_k is held over [t_k, t_k+1)
+controller:
+  gains: {}       # the paper's section 4 values (config/controller.yaml)
+  trajectory:
+    type: sinusoid
+    # q_c = [0, pi/3, 0, pi/4, pi/4, 0, pi/6] + 0.1 (rad)
+    center: [0.1, 1.1471975511965977, 0.1, 0.8853981633974483, 0.8853981633974483, 0.1, 0.6235987755982988]
+    amplitude: 0.2  # rad
+    omega: 0.5      # rad/s
+plant:
+  initial_state:
+    q: [0.0, 1.0472, 0.0, 0.7854, 0.7854, 0.0, 0.5236]  # rad
+    qdot: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # rad/s
+    base_twist: null  # zero total momentum
+  uncertainty:
+    mass_scale: 1.1     # every link 10 % heavier than in the controller's model
+    inertia_scale: 1.1
+  disturbance: {type: sinusoid, amplitude: 0.5, omega: 1.0, phase_step: 1.0}  # N*m
+  integrator: semi_implicit_euler
+  substeps: 1

@@ -1,0 +1,136 @@
+"""The controller's one update path, shared by the ROS node and the headless runner.
+
+``ControllerCore.update(t, q, qdot)`` samples the reference, evaluates the nominal model terms
+and steps the law with the time since the previous update, so a lockstep ROS run and a headless
+run of the same scenario compute the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fftsm_controller.errors import FftsmControllerError
+from fftsm_controller.law.control import LawOutput, NfsmsController
+from fftsm_controller.law.gains import Gains, GainsError, make_gains
+from fftsm_controller.trajectory import Reference, Trajectory, parse_trajectory
+
+Vector = NDArray[np.float64]
+
+
+class Law(Protocol):
+    """What the core needs of a control law (the NFSMS law and the comparison laws)."""
+
+    gains: Any
+
+    def step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
+             H0: NDArray[np.float64], C0qdot: Vector, dt: float) -> LawOutput: ...
+
+    def reset(self) -> None: ...
+
+
+class NominalTerms(Protocol):
+    def terms(self, q: Vector, qdot: Vector) -> tuple[NDArray[np.float64], Vector]: ...
+
+
+class ControllerCore:
+    """Nominal model + law + reference trajectory, stepped by state time stamps (s)."""
+
+    def __init__(self, nominal: NominalTerms, law: Law, trajectory: Trajectory) -> None:
+        self.nominal = nominal
+        self.law = law
+        self.trajectory = trajectory
+        self._t_prev: float | None = None
+
+    @property
+    def last_time(self) -> float | None:
+        """Time stamp (s) of the last state used, None before the first update."""
+        return self._t_prev
+
+    def reset(self) -> None:
+        """Forget the last time stamp and return the law's state to its initial value."""
+        self._t_prev = None
+        self.law.reset()
+
+    def update(self, t: float, q: Vector, qdot: Vector) -> tuple[Reference, LawOutput]:
+        """The command for the state ``(q, qdot)`` measured at ``t`` (s).
+
+        The law integrates its adaptive state over ``t - t_prev`` (0 at the first update).
+
+        Raises:
+            FftsmControllerError: ``t`` not finite or earlier than the previous update; the
+                law's and model's errors (LawError, ModelError) pass through. Nothing changes.
+        """
+        if not math.isfinite(t):
+            raise FftsmControllerError(f'state time must be finite, got {t!r}')
+        dt = 0.0 if self._t_prev is None else t - self._t_prev
+        if dt < 0.0:
+            raise FftsmControllerError(
+                f'state time {t!r} s is earlier than the previous one {self._t_prev!r} s')
+        ref = self.trajectory.sample(t)
+        H0, C0qdot = self.nominal.terms(q, qdot)
+        out = self.law.step(q, qdot, ref.q_d, ref.qdot_d, ref.qddot_d, H0, C0qdot, dt)
+        self._t_prev = t
+        return ref, out
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The controller section of a scenario."""
+
+    gains: Gains
+    trajectory_spec: Mapping[str, Any]
+    c_hat0: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    law: str = 'nfsms'
+    law_options: Mapping[str, Any] = field(default_factory=dict)
+
+    def trajectory(self, n: int) -> Trajectory:
+        return parse_trajectory(self.trajectory_spec, n, 'controller.trajectory')
+
+    def make_law(self, n: int) -> Law:
+        if self.law == 'nfsms':
+            return NfsmsController(self.gains, n, np.array(self.c_hat0))
+        from fftsm_controller.law.comparison import make_comparison_law
+
+        return make_comparison_law(self.law, self.gains, n, self.law_options)
+
+
+def parse_controller_config(mapping: Mapping[str, Any], base_gains: Gains,
+                            path: str = 'controller') -> ControllerConfig:
+    """Parse ``{gains: {...}, trajectory: {...}, c_hat0: [..], law: nfsms}`` (gains override
+    ``base_gains``). Errors name the key path."""
+    if not isinstance(mapping, Mapping):
+        raise FftsmControllerError(f'{path}: expected a mapping, got {mapping!r}')
+    allowed = {'gains', 'trajectory', 'c_hat0', 'law', 'law_options'}
+    unknown = sorted(set(mapping) - allowed)
+    if unknown:
+        raise FftsmControllerError(f'{path}: unknown key(s) {unknown}; expected {sorted(allowed)}')
+    overrides = mapping.get('gains') or {}
+    if not isinstance(overrides, Mapping):
+        raise FftsmControllerError(f'{path}.gains: expected a mapping, got {overrides!r}')
+    try:
+        gains = base_gains.replace(overrides)
+    except GainsError as err:
+        raise FftsmControllerError(f'{path}.gains: {err}') from err
+    if 'trajectory' not in mapping:
+        raise FftsmControllerError(f'{path}.trajectory: missing')
+    c_hat0 = mapping.get('c_hat0', [0.0, 0.0, 0.0])
+    try:
+        c = tuple(float(x) for x in c_hat0)
+    except (TypeError, ValueError) as err:
+        raise FftsmControllerError(f'{path}.c_hat0: expected 3 numbers, got {c_hat0!r}') from err
+    if len(c) != 3 or not all(math.isfinite(x) for x in c):
+        raise FftsmControllerError(f'{path}.c_hat0: expected 3 finite numbers, got {c_hat0!r}')
+    options = mapping.get('law_options') or {}
+    config = ControllerConfig(gains, mapping['trajectory'], (c[0], c[1], c[2]),
+                              str(mapping.get('law', 'nfsms')), options)
+    config.trajectory(7)  # validate now, with the key path
+    return config
+
+
+__all__ = ['ControllerConfig', 'ControllerCore', 'Law', 'make_gains', 'parse_controller_config']

@@ -1,0 +1,112 @@
+"""Headless closed loop: the plant and the law in one process, no ROS transport.
+
+The loop is the DESIGN.md one: at ``t_k`` the controller reads the state, computes ``tau_k``,
+and the plant holds ``tau_k`` (plus the disturbance at ``t_k``) over ``[t_k, t_k+1)``. It uses
+the same :class:`~fftsm_controller.core.ControllerCore` and :class:`~fftsm_sim.core.SimCore`
+as the ROS nodes, which is why a lockstep ROS run reproduces it to round-off.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fftsm_tools.metrics import compute_metrics
+from fftsm_tools.scenario import Scenario
+
+#: The arrays of ``timeseries.npz``, with their shapes per sample and units.
+SERIES: dict[str, tuple[tuple[int, ...], str]] = {
+    't': ((), 's'),
+    'q': ((7,), 'rad'), 'qdot': ((7,), 'rad/s'),
+    'q_d': ((7,), 'rad'), 'qdot_d': ((7,), 'rad/s'), 'qddot_d': ((7,), 'rad/s^2'),
+    'e1': ((7,), 'rad'), 'e2': ((7,), 'rad/s'),
+    'tau': ((7,), 'N*m'), 'u_eq': ((7,), 'N*m'), 'u_sw': ((7,), 'N*m'), 'u_ad': ((7,), 'N*m'),
+    's': ((7,), 'rad/s'), 'c_hat': ((3,), '-'), 'disturbance': ((7,), 'N*m'),
+    'base_position': ((3,), 'm'), 'base_quaternion': ((4,), 'x, y, z, w'),
+    'base_twist': ((6,), 'm/s, rad/s (base frame)'),
+}
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    series: dict[str, NDArray[np.float64]]
+    metrics: dict[str, Any]
+
+
+def build_cores(scenario: Scenario, urdf: str | None = None) -> tuple[Any, Any]:
+    """The controller core (nominal URDF model) and the sim core (uncertain plant)."""
+    from fftsm_controller.core import ControllerCore
+    from fftsm_controller.nominal import NominalModel
+    from fftsm_sim.core import SimCore
+    from fftsm_sim.description import load_urdf
+
+    urdf = load_urdf() if urdf is None else urdf
+    n = 7
+    controller = ControllerCore(NominalModel.from_urdf_string(urdf),
+                                scenario.controller.make_law(n), scenario.controller.trajectory(n))
+    sim = SimCore(urdf, scenario.plant, scenario.dt)
+    return controller, sim
+
+
+def run_headless(scenario: Scenario, progress: bool = False,
+                 on_step: Callable[[int], None] | None = None) -> RunResult:
+    """Run ``scenario`` to its end and return the time series and the metrics."""
+    controller, sim = build_cores(scenario)
+    steps = scenario.steps
+    series = {name: np.zeros((steps + 1, *shape)) for name, (shape, _) in SERIES.items()}
+    plant = sim.plant
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, desc=scenario.name, unit='step', unit_scale=True,
+                   mininterval=0.5, leave=False)
+    for k in range(steps + 1):
+        t = sim.time
+        q, qdot = plant.q, plant.qdot
+        ref, out = controller.update(t, q, qdot)
+        row = (t, q, qdot, ref.q_d, ref.qdot_d, ref.qddot_d, out.e1, out.e2, out.tau, out.u_eq,
+               out.u_sw, out.u_ad, out.s, out.c_hat)
+        for name, value in zip(SERIES, row, strict=False):
+            series[name][k] = value
+        pose = plant.configuration
+        series['base_position'][k] = pose[:3]
+        series['base_quaternion'][k] = pose[3:7]
+        series['base_twist'][k] = plant.base_twist
+        if k < steps:
+            sim.step(out.tau)
+            series['disturbance'][k] = sim.last_disturbance
+            if bar is not None and k % 100 == 0:
+                bar.update(100)
+            if on_step is not None:
+                on_step(k)
+    series['disturbance'][steps] = scenario.plant.disturbance(sim.time)
+    if bar is not None:
+        bar.close()
+    metrics = compute_metrics(series['t'], series['e1'], series['e2'], series['tau'],
+                              base_quat_xyzw=series['base_quaternion'],
+                              effort_limit=np.asarray(plant.model.effortLimit)[6:])
+    return RunResult(scenario, series, metrics)
+
+
+def write_run(result: RunResult, out: Path, plots: bool = True) -> None:
+    """``out/timeseries.npz``, ``out/metrics.json`` (+ ``out/scenario.yaml``) and plots."""
+    import yaml
+
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out / 'timeseries.npz', **result.series)
+    metrics = {'scenario': result.scenario.name, **result.metrics}
+    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n', encoding='utf-8')
+    (out / 'scenario.yaml').write_text(yaml.safe_dump(dict(result.scenario.document),
+                                                      sort_keys=False), encoding='utf-8')
+    if plots:
+        from fftsm_tools.plots import plot_run
+
+        plot_run({result.scenario.name: result.series}, out)

@@ -1,0 +1,109 @@
+"""Plots of runs (headless time series or series read back from bags), one or several overlaid.
+
+Every function takes ``runs``: run label -> series mapping with the keys of
+:data:`fftsm_tools.headless.SERIES` (those present are plotted) and writes PNG files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL, attitude_angle
+from fftsm_tools.plotting import pyplot
+
+Series = Mapping[str, NDArray[np.float64]]
+
+
+def _mark_events(ax: Any, events: Sequence[tuple[float, str]]) -> None:
+    for t, label in events:
+        ax.axvline(t, color='tab:red', lw=0.8, ls=':')
+        ax.annotate(label, (t, 1.0), xycoords=('data', 'axes fraction'), fontsize=7,
+                    rotation=90, va='top', ha='right', color='tab:red')
+
+
+def plot_joints(series: Series, key: str, ylabel: str, title: str, path: Path,
+                events: Sequence[tuple[float, str]] = (), t_max: float | None = None) -> None:
+    """One curve per joint of ``series[key]`` against time (paper figures 1-3 style)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
+    t = series['t']
+    x = series[key]
+    for i in range(x.shape[1]):
+        ax.plot(t, x[:, i], lw=1.0, label=f'joint {i + 1}' if x.shape[1] == 7 else f'{i + 1}')
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    if t_max is not None:
+        ax.set_xlim(t[0], min(t_max, t[-1]))
+    ax.grid(True, alpha=0.3)
+    ax.legend(ncol=4, fontsize=8)
+    _mark_events(ax, events)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_overlay_norm(runs: Mapping[str, Series], key: str, tol: float, ylabel: str,
+                      title: str, path: Path, events: Sequence[tuple[float, str]] = ()) -> None:
+    """``max_i |x_i|`` of several runs on a log axis with the settling band (figures 5-6)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
+    for label, series in runs.items():
+        peak = np.max(np.abs(series[key]), axis=1)
+        ax.semilogy(series['t'], np.maximum(peak, 1e-12), lw=1.1, label=label)
+    ax.axhline(tol, color='k', ls='--', lw=0.8, label=f'tolerance {tol:g}')
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend(fontsize=8)
+    _mark_events(ax, events)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_base(runs: Mapping[str, Series], path: Path) -> None:
+    """Base attitude angle from the identity (rad): the free-floating signature."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 3.5), constrained_layout=True)
+    for label, series in runs.items():
+        if 'base_quaternion' in series:
+            ax.plot(series['t'], attitude_angle(series['base_quaternion']), label=label)
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('base attitude angle (rad)')
+    ax.set_title('Base rotation caused by the arm (free-floating base)')
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_run(runs: Mapping[str, Series], out: Path,
+             events: Sequence[tuple[float, str]] = ()) -> list[Path]:
+    """The standard figure set of one or several runs; returns the files written."""
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    first_label, first = next(iter(runs.items()))
+    panels = [('e1', 'e1 = q - q_d (rad)', 'position_error.png'),
+              ('e2', 'e2 = qdot - qdot_d (rad/s)', 'velocity_error.png'),
+              ('tau', 'tau (N*m)', 'torque.png'),
+              ('s', 's (rad/s)', 'sliding_variable.png'),
+              ('c_hat', 'c_hat', 'adaptive_estimates.png')]
+    for key, ylabel, name in panels:
+        if key in first:
+            plot_joints(first, key, ylabel, f'{first_label}: {key}', out / name, events)
+            written.append(out / name)
+    if 'e1' in first:
+        plot_overlay_norm(runs, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)',
+                          'Position error', out / 'position_error_norm.png', events)
+        plot_overlay_norm(runs, 'e2', VELOCITY_TOL, 'max_i |e2_i| (rad/s)',
+                          'Velocity error', out / 'velocity_error_norm.png', events)
+        written += [out / 'position_error_norm.png', out / 'velocity_error_norm.png']
+    if 'base_quaternion' in first:
+        plot_base(runs, out / 'base_attitude.png')
+        written.append(out / 'base_attitude.png')
+    return written

@@ -1,0 +1,44 @@
+"""``fftsm simulate``: one scenario headless (plant + law in one process)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = sub.add_parser(
+        'simulate', help='run one scenario headless and write its time series, metrics, plots',
+        description='Run a scenario headless at its fixed step (deterministic: the same numbers '
+        'on every run). Writes DIR/timeseries.npz, DIR/metrics.json, DIR/scenario.yaml and '
+        'plots (PNG).')
+    parser.add_argument('--scenario', required=True,
+                        help='scenario name in config/scenarios (e.g. paper_case1) or a YAML path')
+    parser.add_argument('--out', required=True, type=Path, help='output directory')
+    parser.add_argument('--duration', type=float, help='override the scenario duration (s)')
+    parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    from fftsm_tools.headless import run_headless, write_run
+    from fftsm_tools.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+        if args.duration is not None:
+            scenario = scenario.with_duration(args.duration)
+    except ScenarioError as err:
+        print(f'fftsm simulate: {err}', file=sys.stderr)
+        return 2
+    result = run_headless(scenario, progress=not args.quiet)
+    write_run(result, args.out, plots=not args.no_plots)
+    m = result.metrics
+    print(json.dumps({'scenario': scenario.name, 'out': str(args.out),
+                      'settling_time_s': m['settling_time_s'],
+                      'peak_torque_Nm': round(m['peak_torque_Nm'], 1)}))
+    return 0
