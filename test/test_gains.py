@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+
 from fftsm_controller.law.gains import (
     GAIN_NAMES,
     GAIN_SPECS,

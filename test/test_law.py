@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+
 from fftsm_controller.law.control import NfsmsController, adaptive_update, regressor
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains

@@ -1,0 +1,483 @@
+r"""The fast fixed-time stable system of Theorem 1 (eq. (3)) and Remark 2's comparison systems.
+
+Every system here is scalar, odd and autonomous,
+
+.. math::
+
+    \dot y = -f(|y|)\,\operatorname{sign}(y), \qquad f(r) > 0 \text{ for } r > 0,
+
+so :math:`|y|` decreases monotonically and the time it takes to fall from :math:`|y_0|` to a
+tolerance :math:`\varepsilon` is the integral of :math:`dt = dr / f(r)`. :func:`settling_time`
+evaluates that integral in the variable :math:`z = \ln r` (see its docstring for the method and
+its accuracy). Each system is a frozen dataclass with
+
+- ``rate(r)``: the decay rate :math:`f(r)` for an array of magnitudes :math:`r \ge 0` (1/s times
+  the unit of y),
+- ``rhs(y)``: the right-hand side :math:`\dot y` at a scalar :math:`y`,
+- ``bound()``: the system's settling-time bound (s), independent of :math:`y(0)`.
+
+Parameters are validated once, at construction; an invalid one raises
+:class:`~fftsm_controller.law.errors.LawError` naming the parameter, its value and the rule.
+The reference text is ``CONTROL_LAW.md`` section 1; the paper's Theorem 1, eqs. (3)-(6), Remark 2.
+
+Importing this module imports numpy and the standard library only (no rclpy, no pinocchio).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import numbers
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar, NamedTuple, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fftsm_controller.law.errors import LawError
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    'PAPER_PARAMETERS',
+    'CaoSystem',
+    'ClassicFixedTimeSystem',
+    'DecayingSystem',
+    'FixedTimeParameters',
+    'FixedTimeSystem',
+    'NiSystem',
+    'ProposedSystem',
+    'comparison_systems',
+    'settling_time',
+]
+
+
+class FixedTimeParameters(NamedTuple):
+    """The parameters of Theorem 1 (dimensionless exponents; k1, k2 in 1/s for unit-free y)."""
+
+    k1: float
+    k2: float
+    alpha: float
+    beta: float
+    s1: float
+    s2: float
+    s3: float
+
+
+# The paper's section 4 surface gains (ka, kb, alpha1, beta1, sm, sn, sr) read as Theorem 1's
+# (k1, k2, alpha, beta, s1, s2, s3), as CONTROL_LAW.md's sanity figure does.
+PAPER_PARAMETERS = FixedTimeParameters(
+    k1=0.8, k2=0.6, alpha=9.0 / 7.0, beta=15.0 / 17.0, s1=0.5, s2=0.5, s3=1.0
+)
+
+
+def _require(
+    name: str, value: object, rule: str, source: str, ok: Callable[[float], bool]
+) -> None:
+    """Raise LawError unless ``value`` is a finite real number for which ``ok`` holds."""
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        raise LawError(f'{name} = {value!r} must be a real number ({source})')
+    if not (math.isfinite(value) and ok(float(value))):
+        raise LawError(f'{name} = {value!r} violates {rule} ({source})')
+
+
+def _check_gains(k1: float, k2: float, source: str) -> None:
+    _require('k1', k1, 'k1 > 0', source, lambda v: v > 0.0)
+    _require('k2', k2, 'k2 > 0', source, lambda v: v > 0.0)
+
+
+def _magnitudes(r: FloatArray) -> FloatArray:
+    return np.asarray(r, dtype=np.float64)
+
+
+def _switched(r: FloatArray, above: float, below: float) -> FloatArray:
+    r"""An exponent: ``above`` for r > 1, ``below`` for r < 1, their mean at r = 1.
+
+    The paper writes the switch with :math:`\operatorname{sgn}(|y| - 1)`; the mean is its
+    sgn = 0 value. Selecting the two values directly keeps them exact (the sgn arithmetic
+    rounds, e.g. Ni's :math:`\phi` would come out as 1 + 2e-16 below |y| = 1).
+    """
+    return np.where(r > 1.0, above, np.where(r < 1.0, below, 0.5 * (above + below)))
+
+
+class _OddSystem:
+    r"""Right-hand side of an odd system, :math:`\dot y = -f(|y|)\operatorname{sign}(y)`."""
+
+    def rate(self, r: FloatArray) -> FloatArray:  # pragma: no cover - every subclass overrides
+        raise NotImplementedError
+
+    def rhs(self, y: float) -> float:
+        r"""Return :math:`\dot y` at scalar ``y``; LawError if y is not finite or f overflows."""
+        if not math.isfinite(y):
+            raise LawError(f'y = {y!r} must be finite')
+        if y == 0.0:
+            return 0.0
+        with np.errstate(over='raise', invalid='raise', under='ignore'):
+            try:
+                f = float(self.rate(np.array([abs(y)]))[0])
+            except FloatingPointError as err:
+                raise LawError(f'the rate at |y| = {abs(y)!r} overflows float64') from err
+        return -math.copysign(f, y)
+
+
+@dataclass(frozen=True)
+class ProposedSystem(_OddSystem):
+    r"""The fast fixed-time stable system of Theorem 1, eq. (3):
+
+    .. math::
+
+        \dot y = -N(y)\left(k_1 \operatorname{sig}^{1+\sigma}(y)
+                  + k_2 \operatorname{sig}^{\lambda}(y)\right), \qquad
+        N(y) = 1 + \frac{2}{\pi} s_1 \arctan\left(s_2 |y|^{s_3}\right),
+
+        \sigma = \frac{\alpha(1 + \operatorname{sgn}(|y|-1))}{2}
+                 + \frac{(\beta-1)(1 - \operatorname{sgn}(|y|-1))}{2}, \qquad
+        \lambda = \frac{2\beta + \alpha}{2}
+                  + \frac{(2 - 2\beta + \alpha)\operatorname{sgn}(|y|-1)}{2},
+
+    i.e. :math:`1+\sigma = \lambda = 1+\alpha` for :math:`|y| > 1` and :math:`1+\sigma = \beta`,
+    :math:`\lambda = 2\beta - 1` for :math:`|y| < 1` (at :math:`|y| = 1` the sgn = 0 mid-values,
+    where every power of 1 is 1). Requires :math:`\alpha > 1`, :math:`1/2 < \beta < 1`,
+    :math:`k_1, k_2, s_1, s_2, s_3 > 0` (Theorem 1).
+    """
+
+    k1: float
+    k2: float
+    alpha: float
+    beta: float
+    s1: float
+    s2: float
+    s3: float
+    name: ClassVar[str] = 'proposed'
+    label: ClassVar[str] = 'proposed, Theorem 1 eq. (3)'
+
+    def __post_init__(self) -> None:
+        source = 'Theorem 1'
+        _check_gains(self.k1, self.k2, source)
+        _require('alpha', self.alpha, 'alpha > 1', source, lambda v: v > 1.0)
+        _require('beta', self.beta, '1/2 < beta < 1', source, lambda v: 0.5 < v < 1.0)
+        _require('s1', self.s1, 's1 > 0', source, lambda v: v > 0.0)
+        _require('s2', self.s2, 's2 > 0', source, lambda v: v > 0.0)
+        _require('s3', self.s3, 's3 > 0', source, lambda v: v > 0.0)
+
+    def N(self, r: FloatArray) -> FloatArray:  # noqa: N802 - the paper's symbol
+        r"""The gain :math:`N(y) = 1 + (2/\pi) s_1 \arctan(s_2 |y|^{s_3})` of eq. (3), |y| = r."""
+        r = _magnitudes(r)
+        return 1.0 + (2.0 / np.pi) * self.s1 * np.arctan(self.s2 * r**self.s3)
+
+    def rate(self, r: FloatArray) -> FloatArray:
+        r""":math:`f(r) = N(r)(k_1 r^{1+\sigma} + k_2 r^{\lambda})` of eq. (3), :math:`r \ge 0`."""
+        r = _magnitudes(r)
+        one_plus_sigma = _switched(r, 1.0 + self.alpha, self.beta)
+        lam = _switched(r, 1.0 + self.alpha, 2.0 * self.beta - 1.0)
+        return self.N(r) * (self.k1 * r**one_plus_sigma + self.k2 * r**lam)
+
+    def bound(self) -> float:
+        r"""The settling-time bound of eq. (6), s:
+
+        .. math::
+
+            T_1 \le \frac{1}{(1-\beta)k_1}\left(1 - \frac{k_2}{k_1}
+                     \ln\left(1 + \frac{k_1}{k_2}\right)\right) + \frac{1}{\alpha(k_1 + k_2)}.
+
+        The first term bounds the time spent in :math:`|y| < 1`, the second the time in
+        :math:`|y| > 1` (both take :math:`N \ge 1`, proof of Theorem 1, eqs. (4)-(5)).
+        """
+        k1, k2, alpha, beta = self.k1, self.k2, self.alpha, self.beta
+        inner = (1.0 - (k2 / k1) * math.log1p(k1 / k2)) / ((1.0 - beta) * k1)
+        return inner + 1.0 / (alpha * (k1 + k2))
+
+
+@dataclass(frozen=True)
+class NiSystem(_OddSystem):
+    r"""Ni et al.'s fast fixed-time stable system, as quoted in Remark 2:
+
+    .. math::
+
+        \dot y = -k_1 \operatorname{sig}^{\phi(y)}(y) - k_2 \operatorname{sig}^{\beta}(y),
+        \qquad \phi = \frac{1}{2} + \frac{\alpha}{2}
+                       + \frac{(\alpha - 1)\operatorname{sgn}(|y|-1)}{2},
+
+    i.e. :math:`\phi = \alpha` for :math:`|y| > 1` and :math:`\phi = 1` for :math:`|y| < 1`.
+    Requires :math:`\alpha > 1`, :math:`0 < \beta < 1`, :math:`k_1, k_2 > 0` (the conditions
+    under which the bound of Remark 2 is finite).
+    """
+
+    k1: float
+    k2: float
+    alpha: float
+    beta: float
+    name: ClassVar[str] = 'ni'
+    label: ClassVar[str] = 'Ni et al.'
+
+    def __post_init__(self) -> None:
+        source = 'Ni et al., Remark 2'
+        _check_gains(self.k1, self.k2, source)
+        _require('alpha', self.alpha, 'alpha > 1', source, lambda v: v > 1.0)
+        _require('beta', self.beta, '0 < beta < 1', source, lambda v: 0.0 < v < 1.0)
+
+    def rate(self, r: FloatArray) -> FloatArray:
+        r""":math:`f(r) = k_1 r^{\phi(r)} + k_2 r^{\beta}` at :math:`r \ge 0`."""
+        r = _magnitudes(r)
+        phi = _switched(r, self.alpha, 1.0)
+        return self.k1 * r**phi + self.k2 * r**self.beta
+
+    def bound(self) -> float:
+        r"""Remark 2's bound for Ni et al.'s system, s:
+
+        .. math::
+
+            T \le \frac{1}{k_1(1-\beta)}\ln\left(1 + \frac{k_1}{k_2}\right)
+                 + \frac{1}{k_1(\alpha - 1)}.
+
+        The first term is the exact time from :math:`|y| = 1` to 0; the second bounds the time
+        from :math:`|y| = \infty` to 1 by dropping the :math:`k_2` term.
+        """
+        k1, k2, alpha, beta = self.k1, self.k2, self.alpha, self.beta
+        return math.log1p(k1 / k2) / (k1 * (1.0 - beta)) + 1.0 / (k1 * (alpha - 1.0))
+
+
+@dataclass(frozen=True)
+class CaoSystem(_OddSystem):
+    r"""Cao et al.'s fast fixed-time stable system, as quoted in Remark 2:
+
+    .. math::
+
+        \dot y = -k_1 \operatorname{sig}^{1 + \alpha(1 + \operatorname{sgn}(|y|-1))/2}(y)
+                  - k_2 \operatorname{sig}^{\beta}(y),
+
+    i.e. :math:`-k_1 \operatorname{sig}^{1+\alpha}(y) - k_2 \operatorname{sig}^\beta(y)` for
+    :math:`|y| > 1` and :math:`-k_1 y - k_2 \operatorname{sig}^\beta(y)` for :math:`|y| < 1`.
+    Requires :math:`\alpha > 0`, :math:`0 < \beta < 1`, :math:`k_1, k_2 > 0`: the conditions
+    under which its bound is finite (Cao et al.'s own statement is not in the seed; the paper's
+    comparison uses :math:`\alpha > 1` anyway).
+    """
+
+    k1: float
+    k2: float
+    alpha: float
+    beta: float
+    name: ClassVar[str] = 'cao'
+    label: ClassVar[str] = 'Cao et al.'
+
+    def __post_init__(self) -> None:
+        source = 'Cao et al., Remark 2'
+        _check_gains(self.k1, self.k2, source)
+        _require('alpha', self.alpha, 'alpha > 0', source, lambda v: v > 0.0)
+        _require('beta', self.beta, '0 < beta < 1', source, lambda v: 0.0 < v < 1.0)
+
+    def rate(self, r: FloatArray) -> FloatArray:
+        r""":math:`f(r) = k_1 r^{1 + \alpha(1 + \operatorname{sgn}(r-1))/2} + k_2 r^{\beta}`."""
+        r = _magnitudes(r)
+        return self.k1 * r ** _switched(r, 1.0 + self.alpha, 1.0) + self.k2 * r**self.beta
+
+    def bound(self) -> float:
+        r"""Remark 2's (readable) bound for Cao et al.'s system, s:
+
+        .. math::
+
+            T \le \frac{1}{k_1(1-\beta)}\ln\left(1 + \frac{k_1}{k_2}\right)
+                 + \frac{1}{k_1 \alpha}.
+
+        The first term is the exact time from :math:`|y| = 1` to 0; the second bounds the time
+        from :math:`|y| = \infty` to 1 by dropping the :math:`k_2` term.
+        """
+        k1, k2, alpha, beta = self.k1, self.k2, self.alpha, self.beta
+        return math.log1p(k1 / k2) / (k1 * (1.0 - beta)) + 1.0 / (k1 * alpha)
+
+
+@dataclass(frozen=True)
+class ClassicFixedTimeSystem(_OddSystem):
+    r"""The classic fixed-time stable system (Zuo; Polyakov):
+
+    .. math::
+
+        \dot y = -k_1 \operatorname{sig}^{\alpha}(y) - k_2 \operatorname{sig}^{\beta}(y),
+
+    with :math:`\alpha > 1`, :math:`0 < \beta < 1`, :math:`k_1, k_2 > 0`.
+    """
+
+    k1: float
+    k2: float
+    alpha: float
+    beta: float
+    name: ClassVar[str] = 'classic'
+    label: ClassVar[str] = 'classic (Zuo/Polyakov)'
+
+    def __post_init__(self) -> None:
+        source = 'classic fixed-time system'
+        _check_gains(self.k1, self.k2, source)
+        _require('alpha', self.alpha, 'alpha > 1', source, lambda v: v > 1.0)
+        _require('beta', self.beta, '0 < beta < 1', source, lambda v: 0.0 < v < 1.0)
+
+    def rate(self, r: FloatArray) -> FloatArray:
+        r""":math:`f(r) = k_1 r^{\alpha} + k_2 r^{\beta}` at :math:`r \ge 0`."""
+        r = _magnitudes(r)
+        return self.k1 * r**self.alpha + self.k2 * r**self.beta
+
+    def bound(self) -> float:
+        r"""The classic bound, s:
+
+        .. math::
+
+            T \le \frac{1}{k_1(\alpha - 1)} + \frac{1}{k_2(1 - \beta)}.
+
+        Source: Polyakov, "Nonlinear feedback design for fixed-time stabilization of linear
+        control systems", IEEE TAC 57(8), 2012, Lemma 1 with exponent k = 1 (also used by Zuo,
+        IET CTA 2015). It follows by dropping the :math:`k_2` term for :math:`|y| > 1`
+        (:math:`\int_1^\infty dr/(k_1 r^\alpha)`) and the :math:`k_1` term for :math:`|y| < 1`
+        (:math:`\int_0^1 dr/(k_2 r^\beta)`).
+        """
+        k1, k2, alpha, beta = self.k1, self.k2, self.alpha, self.beta
+        return 1.0 / (k1 * (alpha - 1.0)) + 1.0 / (k2 * (1.0 - beta))
+
+
+class DecayingSystem(Protocol):
+    """What :func:`settling_time` needs: the decay rate f(r) of an odd scalar system."""
+
+    def rate(self, r: FloatArray) -> FloatArray: ...
+
+
+class FixedTimeSystem(DecayingSystem, Protocol):
+    """A fixed-time stable system of this module: a rate, a right-hand side and a bound."""
+
+    name: ClassVar[str]
+    label: ClassVar[str]
+
+    def rhs(self, y: float) -> float: ...
+
+    def bound(self) -> float: ...
+
+
+def comparison_systems(
+    params: FixedTimeParameters,
+) -> tuple[ProposedSystem, NiSystem, CaoSystem, ClassicFixedTimeSystem]:
+    """The proposed system and the three comparison systems with the same k1, k2, alpha, beta."""
+    k1, k2, alpha, beta, s1, s2, s3 = params
+    return (
+        ProposedSystem(k1, k2, alpha, beta, s1, s2, s3),
+        NiSystem(k1, k2, alpha, beta),
+        CaoSystem(k1, k2, alpha, beta),
+        ClassicFixedTimeSystem(k1, k2, alpha, beta),
+    )
+
+
+# Gauss-Legendre pair used on every panel: the 20-point value is kept, |G20 - G10| is its
+# (pessimistic) error estimate.
+_X_LO, _W_LO = np.polynomial.legendre.leggauss(10)
+_X_HI, _W_HI = np.polynomial.legendre.leggauss(20)
+_X_ALL = np.concatenate([_X_LO, _X_HI])
+_N_LO = _X_LO.size
+_MAX_PANELS = 4000
+
+
+def _dt_dz(system: DecayingSystem, z: FloatArray) -> FloatArray:
+    """:math:`dt/dz = r / f(r)` at :math:`r = e^z`, s; LawError if f is not finite and > 0."""
+    r = np.exp(z)
+    try:
+        f = np.asarray(system.rate(r), dtype=np.float64)
+    except FloatingPointError as err:
+        raise LawError(
+            f'the rate overflows float64 for |y| in [{r.min()!r}, {r.max()!r}]'
+        ) from err
+    if f.shape != r.shape or not np.all(np.isfinite(f)) or not np.all(f > 0.0):
+        bad = r[~(np.isfinite(f) & (f > 0.0))] if f.shape == r.shape else r
+        raise LawError(
+            f'the rate must be finite and > 0 for |y| > 0; it is not at |y| = {bad[0]!r}'
+        )
+    return r / f
+
+
+def _panel(system: DecayingSystem, a: float, b: float) -> tuple[float, float]:
+    """The 20-point Gauss-Legendre integral of dt/dz over [a, b] and its error estimate."""
+    half, mid = 0.5 * (b - a), 0.5 * (a + b)
+    g = _dt_dz(system, mid + half * _X_ALL)
+    lo = half * float(np.dot(_W_LO, g[:_N_LO]))
+    hi = half * float(np.dot(_W_HI, g[_N_LO:]))
+    return hi, abs(hi - lo)
+
+
+def settling_time(
+    system: DecayingSystem,
+    y0: float,
+    tol: float = 1e-6,
+    t_max: float = 1e4,
+    *,
+    rtol: float = 1e-12,
+) -> float:
+    r"""The time (s) at which :math:`|y(t)|` of an odd scalar system first reaches ``tol``.
+
+    For :math:`\dot y = -f(|y|)\operatorname{sign}(y)` with :math:`f > 0` on :math:`r > 0`,
+    :math:`|y|` decreases monotonically, so the first time it reaches :math:`\varepsilon` is
+
+    .. math::
+
+        T(y_0, \varepsilon) = \int_{\varepsilon}^{|y_0|} \frac{dr}{f(r)}
+                             = \int_{\ln \varepsilon}^{\ln |y_0|} \frac{e^z}{f(e^z)}\, dz,
+
+    the proof of Theorem 1 (eqs. (4)-(5)) without the bounding steps. In :math:`z = \ln r` the
+    integrand is smooth and bounded on each side of the switching radius :math:`|y| = 1`: the
+    non-Lipschitz point :math:`y = 0` moves to :math:`z = -\infty` and the explosive far field
+    (rates like :math:`|y|^{1+\alpha}` at :math:`|y| = 10^8`) becomes an exponentially small
+    integrand, so neither stiffness nor step-size limits arise.
+
+    Method: globally adaptive Gauss-Legendre quadrature. The z-interval is split at
+    :math:`z = 0` (|y| = 1, where the exponents switch); every panel is integrated with the
+    10- and 20-point rules, the 20-point value is kept and :math:`|G_{20} - G_{10}|` is taken
+    as its error (an overestimate, since G20 is far more accurate than G10 on these analytic
+    integrands); the panel with the largest error is bisected until the summed estimate is at
+    most ``rtol`` times the total. Accuracy: relative error below ``rtol`` (default 1e-12);
+    the test suite checks closed forms to rtol 1e-10 and an independent RK4 time-stepping run.
+
+    Args:
+        system: any object with ``rate(r)`` (the four systems of this module qualify).
+        y0: initial state (any sign; odd systems give T(-y0) = T(y0)).
+        tol: the level :math:`\varepsilon > 0` whose first crossing is timed.
+        t_max: give-up time, s; LawError if the system needs longer.
+        rtol: relative accuracy of the quadrature, in [1e-14, 1e-3].
+
+    Returns:
+        The settling time, s; 0.0 if :math:`|y_0| \le \varepsilon` (including y0 = 0).
+
+    Raises:
+        LawError: non-finite y0, tol <= 0, t_max <= 0, rtol out of range, a rate that overflows
+            float64 at :math:`|y_0|` (about :math:`|y_0| > 10^{134}` for the paper's alpha), a
+            rate that is not positive, no convergence within the panel budget, or T > t_max.
+    """
+    _require('y0', y0, 'y0 finite', 'settling_time', lambda v: True)
+    _require('tol', tol, 'tol > 0', 'settling_time', lambda v: v > 0.0)
+    _require('t_max', t_max, 't_max > 0', 'settling_time', lambda v: v > 0.0)
+    _require('rtol', rtol, '1e-14 <= rtol <= 1e-3', 'settling_time', lambda v: 1e-14 <= v <= 1e-3)
+    r0 = abs(float(y0))
+    if r0 <= tol:
+        return 0.0
+    za, zb = math.log(tol), math.log(r0)
+    edges = [za, 0.0, zb] if za < 0.0 < zb else [za, zb]
+    with np.errstate(over='raise', invalid='raise', divide='raise', under='ignore'):
+        # Max-heap on the error estimate: (-err, a, b, value).
+        heap: list[tuple[float, float, float, float]] = []
+        for a, b in zip(edges[:-1], edges[1:], strict=True):
+            value, err = _panel(system, a, b)
+            heapq.heappush(heap, (-err, a, b, value))
+        while True:
+            total = math.fsum(item[3] for item in heap)
+            error = math.fsum(-item[0] for item in heap)
+            if error <= rtol * total:
+                break
+            if len(heap) >= _MAX_PANELS:
+                raise LawError(
+                    f'settling_time did not converge from y0 = {y0!r} to tol = {tol!r} within '
+                    f'{_MAX_PANELS} panels (estimated error {error!r} s of {total!r} s)'
+                )
+            _, a, b, _ = heapq.heappop(heap)
+            mid = 0.5 * (a + b)
+            for lo, hi in ((a, mid), (mid, b)):
+                value, err = _panel(system, lo, hi)
+                heapq.heappush(heap, (-err, lo, hi, value))
+    if total > t_max:
+        raise LawError(
+            f'|y| does not reach tol = {tol!r} from y0 = {y0!r} within t_max = {t_max!r} s '
+            f'(it takes {total!r} s)'
+        )
+    return total
