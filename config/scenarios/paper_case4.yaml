@@ -23,5 +23,5 @@ plant:
     mass_scale: 1.1     # every link 10 % heavier than in the controller's model
     inertia_scale: 1.1
   disturbance: {type: sinusoid, amplitude: 0.5, omega: 1.0, phase_step: 1.0}  # N*m
-  integrator: semi_implicit_euler
+  integrator: rk4  # fourth order on the manifold: see docs/plant.md for the measured choice
   substeps: 1

@@ -15,9 +15,9 @@ from fftsm_msgs_py.contract import N_JOINTS
 from fftsm_sim._parsing import as_int, as_mapping, as_vector, check_keys
 from fftsm_sim.disturbance import Disturbance, Zero, parse_disturbance
 from fftsm_sim.errors import SimError
+from fftsm_sim.plant import DEFAULT_INTEGRATOR, INTEGRATORS
 from fftsm_sim.uncertainty import Uncertainty, parse_uncertainty
 
-INTEGRATORS = ('semi_implicit_euler', 'rk4')
 _PLANT_KEYS = ('initial_state', 'uncertainty', 'disturbance', 'integrator', 'substeps')
 _STATE_KEYS = ('q', 'qdot', 'base_twist')
 
@@ -31,7 +31,7 @@ class PlantConfig:
     base_twist0: NDArray[np.float64] | None = None  #: None: zero total momentum
     uncertainty: Uncertainty = field(default_factory=Uncertainty)
     disturbance: Disturbance = field(default_factory=Zero)
-    integrator: str = 'semi_implicit_euler'
+    integrator: str = DEFAULT_INTEGRATOR
     substeps: int = 1
 
 
@@ -43,7 +43,7 @@ def parse_plant_config(mapping: Mapping[str, object], path: str = 'plant') -> Pl
         initial_state: {q: [7 rad], qdot: [7 rad/s], base_twist: null or [6]}
         uncertainty: {mass_scale: 1.1, inertia_scale: 1.1}   # see parse_uncertainty
         disturbance: {type: sinusoid, amplitude: 0.5}        # see parse_disturbance
-        integrator: semi_implicit_euler                      # or rk4
+        integrator: rk4                                      # or semi_implicit_euler
         substeps: 1
     """
     section = as_mapping(mapping, path)
@@ -60,7 +60,7 @@ def parse_plant_config(mapping: Mapping[str, object], path: str = 'plant') -> Pl
     twist = state.get('base_twist')
     base_twist0 = None if twist is None else as_vector(twist, f'{path}.initial_state.base_twist',
                                                        6)
-    integrator = section.get('integrator', 'semi_implicit_euler')
+    integrator = section.get('integrator', DEFAULT_INTEGRATOR)
     if integrator not in INTEGRATORS:
         raise SimError(f'{path}.integrator: expected one of {list(INTEGRATORS)}, '
                        f'got {integrator!r}')

@@ -1,0 +1,181 @@
+"""The controller's nominal model: zero-momentum joint-space terms H0(q), C0(q, qdot) qdot.
+
+Built from the robot description (URDF text, the ``robot_description`` convention) under a
+free-flyer root with zero gravity, never from the simulator's internals. This module uses
+Pinocchio and so lives outside the ROS-free, Pinocchio-free law core (``fftsm_controller.law``),
+which receives the terms as arrays.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from fftsm_controller.errors import ModelError
+from fftsm_msgs_py.contract import JOINT_NAMES
+
+_NB = 6  # base twist size (free-flyer root)
+_NQB = 7  # free-flyer configuration size [x y z qx qy qz qw]
+
+
+class NominalModel:
+    """The reduced free-floating model of eq. (1), ``H0(q) qddot + C0(q, qdot) qdot = tau``.
+
+    With Pinocchio's mass matrix M and bias b (nonLinearEffects) split into base (b) and
+    manipulator (m) blocks (CONTROL_LAW.md section 5):
+
+    .. math::
+
+        v_b = -M_{bb}^{-1} M_{bm} \\dot q, \\qquad
+        H_0 = M_{mm} - M_{mb} M_{bb}^{-1} M_{bm}, \\qquad
+        C_0 \\dot q = b_m - M_{mb} M_{bb}^{-1} b_b
+
+    evaluated at base pose identity (without gravity the terms do not depend on the base pose
+    when the base velocity is expressed in the base frame) and zero total momentum.
+
+    Build it with :meth:`from_urdf_string`. Not thread-safe: one instance per caller.
+    """
+
+    def __init__(self, model: pin.Model, joint_names: Sequence[str] = JOINT_NAMES) -> None:
+        """Wrap a free-flyer-rooted Pinocchio ``model`` whose arm joints are ``joint_names``.
+
+        Raises:
+            ModelError: if the root is not a free flyer, or the moving joints are not exactly
+                ``joint_names`` (each one-DoF).
+        """
+        names = tuple(joint_names)
+        if model.njoints < 2 or model.joints[1].shortname() != 'JointModelFreeFlyer':
+            root = model.joints[1].shortname() if model.njoints > 1 else None
+            raise ModelError(f'the model root must be a free-flyer joint, got {root!r}')
+        arm = list(model.names)[2:]
+        missing = [name for name in names if name not in arm]
+        extra = [name for name in arm if name not in names]
+        if missing:
+            raise ModelError(
+                f'the robot description lacks the joints {missing!r} (it has {arm!r})'
+            )
+        if extra:
+            raise ModelError(
+                f'the robot description has joints {extra!r} beyond the expected {list(names)!r}'
+            )
+        for name in names:
+            joint = model.joints[model.getJointId(name)]
+            if joint.nq != 1 or joint.nv != 1:
+                raise ModelError(f'joint {name!r} must have one DoF, got {joint.shortname()!r}')
+        self._model = model
+        self._data = model.createData()
+        self._joint_names = names
+        n = len(names)
+        self._n = n
+        # Joint order: entry k of every joint vector is names[k]; Pinocchio orders by the tree.
+        iq = [model.joints[model.getJointId(name)].idx_q for name in names]
+        iv = [model.joints[model.getJointId(name)].idx_v for name in names]
+        self._iq = np.asarray(iq, dtype=np.intp)
+        self._perm = np.asarray(iv, dtype=np.intp) - _NB  # model-order arm index of names[k]
+        self._identity_order = bool(np.array_equal(self._perm, np.arange(n)))
+        self._perm_ix = np.ix_(self._perm, self._perm)
+        # Preallocated buffers.
+        self._x = pin.neutral(model)  # base pose identity, [0 0 0 0 0 0 1]
+        self._v = np.zeros(model.nv)
+        self._qdot_m = np.zeros(n)  # qdot in model order
+        self._lower = np.tril_indices(model.nv, -1)
+        self._MbbinvMbm = np.zeros((_NB, n))
+        self._work = np.zeros((n, n))
+        self._H_m = np.zeros((n, n))  # model order
+        self._C_m = np.zeros(n)
+        self._H0 = np.zeros((n, n))  # joint_names order (returned)
+        self._C0qdot = np.zeros(n)
+
+    @classmethod
+    def from_urdf_string(cls, urdf: str, joint_names: Sequence[str] = JOINT_NAMES
+                         ) -> NominalModel:
+        """Build the nominal model from URDF text (free-flyer root added, zero gravity).
+
+        Args:
+            urdf: the robot description, XML text.
+            joint_names: the arm joints, in the order of every joint vector.
+
+        Raises:
+            ModelError: if the URDF does not parse or lacks (or adds to) ``joint_names``.
+        """
+        if not isinstance(urdf, str):
+            raise ModelError(f'urdf must be the XML text of a URDF, got {type(urdf).__name__}')
+        try:
+            model = pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
+        except (ValueError, RuntimeError) as err:
+            raise ModelError(
+                f'cannot parse the robot description ({err}); it starts {urdf[:80]!r}'
+            ) from err
+        model.gravity = pin.Motion.Zero()
+        return cls(model, joint_names)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The arm joints, in the order of every joint vector."""
+        return self._joint_names
+
+    @property
+    def model(self) -> pin.Model:
+        """The Pinocchio model (free-flyer root, zero gravity). Do not modify."""
+        return self._model
+
+    def terms(self, q: ArrayLike, qdot: ArrayLike
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Return ``(H0, C0qdot)`` at joint positions ``q`` (rad) and velocities ``qdot`` (rad/s).
+
+        Returns:
+            H0: the reduced inertia H0(q), kg*m^2, shape (n, n), symmetric positive definite.
+            C0qdot: the reduced Coriolis/centrifugal torque C0(q, qdot) qdot, N*m, shape (n,).
+            Both are internal buffers, overwritten by the next call: copy them to keep them.
+
+        Raises:
+            ModelError: on a wrong length or a non-finite entry.
+        """
+        q_arr = self._vector(q, 'q')
+        qdot_arr = self._vector(qdot, 'qdot')
+        model, data, x, v = self._model, self._data, self._x, self._v
+        x[self._iq] = q_arr
+        M = pin.crba(model, data, x)
+        M[self._lower] = M.T[self._lower]  # CRBA's contract fills the upper triangle only
+        M_bb = M[:_NB, :_NB]
+        M_bm = M[:_NB, _NB:]
+        M_mm = M[_NB:, _NB:]
+        # M_bb^-1 M_bm (6 x n): the base's response to the joints under zero momentum.
+        self._MbbinvMbm[:] = np.linalg.solve(M_bb, M_bm)
+        qdot_m = self._qdot_m
+        qdot_m[self._perm] = qdot_arr
+        v[_NB:] = qdot_m
+        np.matmul(self._MbbinvMbm, qdot_m, out=v[:_NB])
+        v[:_NB] *= -1.0  # v_b = -M_bb^-1 M_bm qdot
+        b = pin.nonLinearEffects(model, data, x, v)
+        # H = M_mm - M_mb (M_bb^-1 M_bm), made exactly symmetric.
+        np.matmul(M_bm.T, self._MbbinvMbm, out=self._work)
+        np.subtract(M_mm, self._work, out=self._work)
+        np.add(self._work, self._work.T, out=self._H_m)
+        self._H_m *= 0.5
+        # C0 qdot = b_m - (M_bb^-1 M_bm)^T b_b  (M_bb symmetric).
+        np.matmul(self._MbbinvMbm.T, b[:_NB], out=self._C_m)
+        np.subtract(b[_NB:], self._C_m, out=self._C_m)
+        if self._identity_order:
+            self._H0[:] = self._H_m
+            self._C0qdot[:] = self._C_m
+        else:
+            self._H0[:] = self._H_m[self._perm_ix]
+            self._C0qdot[:] = self._C_m[self._perm]
+        return self._H0, self._C0qdot
+
+    def _vector(self, value: ArrayLike, name: str) -> NDArray[np.float64]:
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise ModelError(f'{name} must be {self._n} finite numbers, got {value!r}') from err
+        if array.shape != (self._n,):
+            raise ModelError(
+                f'{name} must have shape ({self._n},), got shape {array.shape}: {value!r}'
+            )
+        if not np.isfinite(array).all():
+            raise ModelError(f'{name} must be finite, got {value!r}')
+        return array
