@@ -9,7 +9,7 @@ as the ROS nodes, which is why a lockstep ROS run reproduces it to round-off.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,9 +56,15 @@ def build_cores(scenario: Scenario, urdf: str | None = None) -> tuple[Any, Any]:
 
 
 def run_headless(scenario: Scenario, progress: bool = False,
-                 on_step: Callable[[int], None] | None = None) -> RunResult:
-    """Run ``scenario`` to its end and return the time series and the metrics."""
+                 on_step: Callable[[int], None] | None = None,
+                 gain_schedule: Mapping[int, Mapping[str, Any]] | None = None) -> RunResult:
+    """Run ``scenario`` to its end and return the time series and the metrics.
+
+    ``gain_schedule`` maps a step index k to gain changes applied before the command of step k
+    is computed (what a runtime parameter change does to the ROS controller).
+    """
     controller, sim = build_cores(scenario)
+    schedule = dict(gain_schedule or {})
     steps = scenario.steps
     series = {name: np.zeros((steps + 1, *shape)) for name, (shape, _) in SERIES.items()}
     plant = sim.plant
@@ -71,6 +77,8 @@ def run_headless(scenario: Scenario, progress: bool = False,
     for k in range(steps + 1):
         t = sim.time
         q, qdot = plant.q, plant.qdot
+        if k in schedule:
+            controller.law.gains = controller.law.gains.replace(schedule[k])
         ref, out = controller.update(t, q, qdot)
         row = (t, q, qdot, ref.q_d, ref.qdot_d, ref.qddot_d, out.e1, out.e2, out.tau, out.u_eq,
                out.u_sw, out.u_ad, out.s, out.c_hat)

@@ -8,16 +8,15 @@ disturbance). The headless runner, the launcher and the nodes all read it from h
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from fftsm_controller.core import ControllerConfig, parse_controller_config
 from fftsm_controller.law.gains import Gains, load_gains_yaml
+from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.scenario_files import config_dir, list_scenarios, read_scenario
 from fftsm_sim.plant_config import PlantConfig, parse_plant_config
 
 _TOP_KEYS = ('name', 'description', 'duration', 'dt', 'controller', 'plant')
@@ -25,42 +24,6 @@ _TOP_KEYS = ('name', 'description', 'duration', 'dt', 'controller', 'plant')
 
 class ScenarioError(ValueError):
     """A scenario that cannot be found or is invalid; the message names file and key path."""
-
-
-def config_dir() -> Path:
-    """The workspace's ``config/``: ``$FFTSM_CONFIG_DIR``, the source checkout, or the
-    ``fftsm_tools`` share directory of a colcon install."""
-    env = os.environ.get('FFTSM_CONFIG_DIR')
-    if env:
-        return Path(env)
-    source = Path(__file__).resolve().parents[3] / 'config'
-    if (source / 'scenarios').is_dir():
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        return Path(get_package_share_directory('fftsm_tools')) / 'config'
-    except Exception as err:  # any failure means: not installed that way
-        raise ScenarioError('cannot find the fftsm config directory; set FFTSM_CONFIG_DIR') \
-            from err
-
-
-def list_scenarios() -> list[str]:
-    return sorted(p.stem for p in (config_dir() / 'scenarios').glob('*.yaml'))
-
-
-def scenario_path(name_or_path: str | Path) -> Path:
-    """A scenario file from a name (``paper_case1``) or a path to a YAML file."""
-    path = Path(name_or_path)
-    if path.suffix in ('.yaml', '.yml') or path.exists():
-        if not path.is_file():
-            raise ScenarioError(f'scenario file {str(path)!r} does not exist')
-        return path
-    candidate = config_dir() / 'scenarios' / f'{name_or_path}.yaml'
-    if not candidate.is_file():
-        raise ScenarioError(f'unknown scenario {str(name_or_path)!r}; known: '
-                            f'{", ".join(list_scenarios())}')
-    return candidate
 
 
 @dataclass(frozen=True)
@@ -120,9 +83,12 @@ def parse_scenario(doc: Any, source: Path | None = None,
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load and validate a scenario by name or path."""
-    path = scenario_path(name_or_path)
     try:
-        doc = yaml.safe_load(path.read_text(encoding='utf-8'))
-    except (OSError, yaml.YAMLError) as err:
-        raise ScenarioError(f'{path}: cannot read: {err}') from err
+        path, doc = read_scenario(name_or_path)
+    except InterfaceError as err:
+        raise ScenarioError(str(err)) from err
     return parse_scenario(doc, path)
+
+
+__all__ = ['Scenario', 'ScenarioError', 'config_dir', 'list_scenarios', 'load_scenario',
+           'parse_scenario']

@@ -1,0 +1,331 @@
+"""The NFSMS controller node: joint states in, effort commands out (a thin shell around the core).
+
+Callbacks check and store; :meth:`ControllerNode._update` is the one path that computes and
+publishes. The law, the nominal model and the reference live in
+:class:`~fftsm_controller.core.ControllerCore`, shared with the headless runner.
+
+Run: ``ros2 run fftsm_controller controller_node --ros-args --params-file
+config/controller.yaml -p scenario:=paper_case1`` (or the ``controller_node`` entry point of a
+pip install).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from fftsm_controller.core import ControllerConfig, ControllerCore, parse_controller_config
+from fftsm_controller.errors import FftsmControllerError
+from fftsm_controller.law.errors import LawError
+from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains, GainsError, make_gains
+from fftsm_controller.params import (
+    NODE_PARAMS,
+    TRAJECTORY_PARAMS,
+    NodeParam,
+    check_gain_value,
+    propose_gains,
+    trajectory_spec,
+)
+from fftsm_controller.trajectory import PiecewiseQuintic, TrajectoryError
+from fftsm_msgs_py import contract
+from fftsm_msgs_py.codecs import (
+    arrays_to_joint_state,
+    joint_state_to_arrays,
+    numpy_to_float64_array,
+    stamp_to_ns,
+)
+from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.qos import INTROSPECTION_QOS, ROBOT_DESCRIPTION_QOS, STREAM_QOS
+from fftsm_msgs_py.runtime import run_node
+from fftsm_msgs_py.scenario_files import read_scenario
+
+_THROTTLE_S = 1.0
+#: A command computed slower than this (s) counts as an overrun of the 1 kHz step.
+_OVERRUN_S = 1e-3
+
+
+def _descriptor(name: str, description: str, read_only: bool, constraints: str = '',
+                **kwargs: Any) -> ParameterDescriptor:
+    return ParameterDescriptor(name=name, description=description, read_only=read_only,
+                               additional_constraints=constraints, **kwargs)
+
+
+class ControllerNode(Node):
+    """Subscribes /joint_states, publishes /effort_controller/commands and introspection."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(contract.CONTROLLER_NODE, **kwargs)
+        self.counters = {'states': 0, 'commands': 0, 'rejected_states': 0, 'not_ready': 0,
+                         'rejected_trajectories': 0, 'overruns': 0}
+        self._declaring = True
+        self._pending_gains: Gains | None = None
+        self._pending_trajectory: JointTrajectory | None = None
+        self._core: ControllerCore | None = None
+        self._command_pub: Any = None
+        # Registered before anything is declared, so YAML and -p values are validated too.
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        config = self._declare_parameters()
+        self._config = config
+        self.joints: tuple[str, ...] = tuple(self.get_parameter('joints').value)
+        if len(self.joints) != contract.N_JOINTS:
+            raise FftsmControllerError(f'joints must name {contract.N_JOINTS} joints, got '
+                                       f'{list(self.joints)!r}')
+        self._publish_introspection = bool(self.get_parameter('publish_introspection').value)
+
+        self._state_sub = self.create_subscription(JointState, contract.JOINT_STATES,
+                                                   self._on_joint_state, STREAM_QOS)
+        self.create_subscription(JointTrajectory, '~/joint_trajectory', self._on_trajectory,
+                                 STREAM_QOS)
+        self.create_service(Trigger, contract.RESET, self._on_reset)
+        self._intro = {name: self.create_publisher(
+            Float64MultiArray if name in (contract.C_HAT, contract.TIMING) else JointState,
+            name, INTROSPECTION_QOS) for name in contract.INTROSPECTION}
+        self._command_msg = Float64MultiArray()
+        self._intro_msgs = {name: (Float64MultiArray() if name in (contract.C_HAT,
+                                                                   contract.TIMING)
+                                   else JointState()) for name in contract.INTROSPECTION}
+
+        urdf_path = str(self.get_parameter('urdf_path').value)
+        if urdf_path:
+            try:
+                urdf = Path(urdf_path).read_text(encoding='utf-8')
+            except OSError as err:
+                raise FftsmControllerError(f'urdf_path {urdf_path!r}: {err}') from err
+            self._build_core(urdf, f'file {urdf_path}')
+        else:
+            self.create_subscription(String, contract.ROBOT_DESCRIPTION,
+                                     self._on_robot_description, ROBOT_DESCRIPTION_QOS)
+            self.get_logger().info(f'waiting for the nominal model on '
+                                   f'{contract.ROBOT_DESCRIPTION}')
+
+    # --- parameters -----------------------------------------------------------------------
+
+    def _declare_parameters(self) -> ControllerConfig:
+        """Declare the schema; the scenario (if any) gives the defaults, overrides win."""
+        self.declare_parameter('scenario', '', _descriptor(
+            'scenario', NODE_PARAMS[2].description, True))
+        scenario = str(self.get_parameter('scenario').value)
+        base = Gains.paper()
+        if scenario:
+            try:
+                path, doc = read_scenario(scenario)
+                config = parse_controller_config(doc['controller'], base)
+            except (InterfaceError, FftsmControllerError, KeyError, TypeError) as err:
+                raise FftsmControllerError(f'scenario {scenario!r}: {err}') from err
+            self.get_logger().info(f'scenario {path}')
+        else:
+            config = ControllerConfig(base, {})
+        defaults = config.gains.as_dict()
+        for spec in GAIN_SPECS:
+            value = defaults[spec.name]
+            self.declare_parameter(spec.name, list(value) if isinstance(value, tuple) else value,
+                                   _descriptor(spec.name, spec.description, False, spec.rule,
+                                               dynamic_typing=True))
+        node_defaults = {'law': config.law, 'c_hat0': list(config.c_hat0)}
+        params: tuple[NodeParam, ...] = tuple(p for p in NODE_PARAMS if p.name != 'scenario')
+        if not scenario:
+            params += TRAJECTORY_PARAMS
+        for p in params:
+            self.declare_parameter(p.name, node_defaults.get(p.name, p.default),
+                                   _descriptor(p.name, p.description, p.read_only))
+        self._declaring = False
+        values = {spec.name: self.get_parameter(spec.name).value for spec in GAIN_SPECS}
+        try:
+            gains = make_gains(values)  # the cross-field rules, on the whole declared set
+        except GainsError as err:
+            raise FftsmControllerError(f'invalid start-up gains: {err}') from err
+        traj = config.trajectory_spec if scenario else trajectory_spec(
+            {p.name: self.get_parameter(p.name).value for p in TRAJECTORY_PARAMS})
+        c_hat0 = tuple(float(x) for x in self.get_parameter('c_hat0').value)
+        if len(c_hat0) != 3:
+            raise FftsmControllerError(f'c_hat0 must have 3 values, got {list(c_hat0)!r}')
+        return ControllerConfig(gains, traj, (c_hat0[0], c_hat0[1], c_hat0[2]),
+                                str(self.get_parameter('law').value), config.law_options)
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Validate a proposed change as a whole set; accepted gains apply at the next step."""
+        changes = {p.name: p.value for p in params if p.name in SPECS_BY_NAME}
+        if self._declaring:
+            for name, value in changes.items():  # cross-field rules run once all are declared
+                reason = check_gain_value(name, value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+            return SetParametersResult(successful=True)
+        for p in params:
+            if p.name == 'publish_introspection':
+                if p.type_ != Parameter.Type.BOOL:
+                    return SetParametersResult(successful=False,
+                                               reason=f'publish_introspection={p.value!r}: '
+                                               'expected a bool')
+        current = self._pending_gains or self._active_gains()
+        gains, reason = propose_gains(current, changes)
+        if gains is None:
+            self.get_logger().warning(f'rejected parameter change: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        for p in params:
+            if p.name == 'publish_introspection':
+                self._publish_introspection = bool(p.value)
+        if changes:
+            self._pending_gains = gains
+            self.get_logger().info('accepted gains ' + ', '.join(
+                f'{k}={v!r}' for k, v in changes.items()) + ' (from the next control step)')
+        return SetParametersResult(successful=True)
+
+    def _active_gains(self) -> Gains:
+        return self._core.law.gains if self._core is not None else self._config.gains
+
+    # --- callbacks: check and store ---------------------------------------------------------
+
+    def _on_robot_description(self, msg: String) -> None:
+        if self._core is None:
+            try:
+                self._build_core(msg.data, contract.ROBOT_DESCRIPTION)
+            except FftsmControllerError as err:
+                self.get_logger().error(f'cannot use the robot description: {err}')
+
+    def _build_core(self, urdf: str, source: str) -> None:
+        from fftsm_controller.nominal import NominalModel
+
+        nominal = NominalModel.from_urdf_string(urdf, self.joints)
+        n = len(self.joints)
+        core = ControllerCore(nominal, self._config.make_law(n), self._config.trajectory(n))
+        if self._pending_gains is not None:
+            core.law.gains = self._pending_gains
+            self._pending_gains = None
+        self._core = core
+        # The command publisher appears once the controller can answer: simulators wait for it.
+        self._command_pub = self.create_publisher(Float64MultiArray, contract.COMMANDS,
+                                                  STREAM_QOS)
+        self.get_logger().info(f'nominal model from {source}; law {self._config.law}; '
+                               f'commanding {contract.COMMANDS}')
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        self._pending_trajectory = msg
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        if self._core is None:
+            response.success, response.message = False, 'no nominal model yet'
+            return response
+        self._core.reset()
+        response.success, response.message = True, 'adaptive state and time reset'
+        return response
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        received = time.perf_counter()
+        self.counters['states'] += 1
+        if self._core is None:
+            self.counters['not_ready'] += 1
+            self.get_logger().warning('joint state before the nominal model: no command',
+                                      throttle_duration_sec=_THROTTLE_S)
+            return
+        try:
+            state = joint_state_to_arrays(msg, self.joints)
+        except InterfaceError as err:
+            self._reject_state(str(err))
+            return
+        self._update(stamp_to_ns(msg.header.stamp), state.q, state.qdot, received)
+
+    def _reject_state(self, reason: str) -> None:
+        self.counters['rejected_states'] += 1
+        self.get_logger().warning(f'joint state rejected ({self.counters["rejected_states"]} '
+                                  f'so far), no command: {reason}',
+                                  throttle_duration_sec=_THROTTLE_S)
+
+    # --- the one update path ------------------------------------------------------------------
+
+    def _update(self, stamp_ns: int, q: np.ndarray, qdot: np.ndarray, received: float) -> None:
+        core = self._core
+        assert core is not None
+        t = stamp_ns / 1e9
+        if self._pending_gains is not None:
+            core.law.gains = self._pending_gains
+            self._pending_gains = None
+        last = core.last_time
+        if last is not None and t == 0.0 and last > 0.0:
+            self.get_logger().info('state time went back to 0: simulator restarted, resetting '
+                                   'the adaptive state')
+            core.reset()
+            last = None
+        if self._pending_trajectory is not None:
+            self._apply_trajectory(self._pending_trajectory, t)
+            self._pending_trajectory = None
+        try:
+            ref, out = core.update(t, q, qdot)
+        except (FftsmControllerError, LawError) as err:
+            self._reject_state(str(err))
+            return
+        numpy_to_float64_array(out.tau, self._command_msg)
+        assert self._command_pub is not None
+        self._command_pub.publish(self._command_msg)
+        self.counters['commands'] += 1
+        compute = time.perf_counter() - received
+        if compute > _OVERRUN_S:
+            self.counters['overruns'] += 1
+        if self._publish_introspection:
+            dt = 0.0 if last is None else t - last
+            self._introspect(stamp_ns, ref, out, (compute, dt, t,
+                                                  float(self.counters['overruns'])))
+
+    def _apply_trajectory(self, msg: JointTrajectory, t: float) -> None:
+        """Follow ``msg`` from the current reference (ros2_control JTC semantics: times from
+        the state time at which it is taken up)."""
+        core = self._core
+        assert core is not None
+        try:
+            names = list(msg.joint_names)
+            if sorted(names) != sorted(self.joints) or not msg.points:
+                raise TrajectoryError(f'joint_names {names!r} must be the joints '
+                                      f'{list(self.joints)!r}, with >= 1 point')
+            idx = [names.index(j) for j in self.joints]
+            now = core.trajectory.sample(t)
+            times = [t]
+            pos, vel, acc = [now.q_d], [now.qdot_d], [now.qddot_d]
+            for point in msg.points:
+                times.append(t + point.time_from_start.sec + point.time_from_start.nanosec * 1e-9)
+                pos.append(np.asarray(point.positions, dtype=np.float64)[idx])
+                vel.append(np.asarray(point.velocities, dtype=np.float64)[idx]
+                           if len(point.velocities) else np.zeros(len(idx)))
+                acc.append(np.asarray(point.accelerations, dtype=np.float64)[idx]
+                           if len(point.accelerations) else np.zeros(len(idx)))
+            core.trajectory = PiecewiseQuintic.through(times, pos, vel, acc)
+        except (TrajectoryError, IndexError, ValueError) as err:
+            self.counters['rejected_trajectories'] += 1
+            self.get_logger().warning(f'joint trajectory rejected: {err}')
+            return
+        self.get_logger().info(f'following a joint trajectory of {len(msg.points)} point(s) '
+                               f'from t = {t:.3f} s')
+
+    def _introspect(self, stamp_ns: int, ref: Any, out: Any,
+                    timing: tuple[float, float, float, float]) -> None:
+        m, names = self._intro_msgs, self.joints
+        c = contract
+        slots = ((c.REFERENCE, (ref.q_d, ref.qdot_d, ref.qddot_d)), (c.E1, (out.e1, None, None)),
+                 (c.E2, (None, out.e2, None)), (c.S, (None, out.s, None)),
+                 (c.U_EQ, (None, None, out.u_eq)), (c.U_SW, (None, None, out.u_sw)),
+                 (c.U_AD, (None, None, out.u_ad)))
+        for name, (pos, vel, eff) in slots:
+            self._intro[name].publish(arrays_to_joint_state(stamp_ns, names, pos, vel, eff,
+                                                            m[name]))
+        self._intro[c.C_HAT].publish(numpy_to_float64_array(out.c_hat, m[c.C_HAT], 'c_hat'))
+        self._intro[c.TIMING].publish(numpy_to_float64_array(np.array(timing), m[c.TIMING],
+                                                             'timing'))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ControllerNode, args, 'controller_node')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,168 @@
+"""The controller node's parameter schema: the gains of :data:`GAIN_SPECS` plus the node's own.
+
+This is the one place where ROS parameters meet the gains record: declarations (with
+descriptors), validation of a proposed change as a whole set, the YAML defaults of
+``config/controller.yaml`` and the table of ``docs/parameters.md`` all come from here
+(``python -m fftsm_controller.params --write`` regenerates both files; a test keeps them equal).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains, GainsError
+from fftsm_msgs_py.contract import CONTROLLER_NODE, JOINT_NAMES
+
+#: q_c of DESIGN.md: [0, pi/3, 0, pi/4, pi/4, 0, pi/6] + 0.1 (rad).
+PAPER_CENTER = tuple(x + 0.1 for x in (0.0, math.pi / 3, 0.0, math.pi / 4, math.pi / 4, 0.0,
+                                       math.pi / 6))
+
+
+@dataclass(frozen=True)
+class NodeParam:
+    """A controller-node parameter that is not a gain. ``kind`` is the ROS type name."""
+
+    name: str
+    default: Any
+    kind: str  # 'string' | 'string_array' | 'double_array' | 'bool'
+    description: str
+    read_only: bool = True
+
+
+#: The node's own parameters (the trajectory ones exist only when ``scenario`` is empty).
+NODE_PARAMS: tuple[NodeParam, ...] = (
+    NodeParam('joints', list(JOINT_NAMES), 'string_array',
+              'Joint names: the order of every vector the controller reads and writes.'),
+    NodeParam('urdf_path', '', 'string',
+              'Nominal model URDF file; empty: take it from the /robot_description topic.'),
+    NodeParam('scenario', '', 'string',
+              'Scenario name (config/scenarios) or YAML path whose controller section gives '
+              'the trajectory, c_hat0 and the gain defaults; empty: the trajectory_* '
+              'parameters below.'),
+    NodeParam('law', 'nfsms', 'string',
+              'Control law: nfsms (the paper) or a comparison law of fftsm compare.'),
+    NodeParam('c_hat0', [0.0, 0.0, 0.0], 'double_array',
+              'Initial adaptive estimates c_hat_m(0) of eq. (24) (-).'),
+    NodeParam('publish_introspection', True, 'bool',
+              'Publish the ~/reference, ~/e1, ~/e2, ~/s, ~/c_hat, ~/u_* and ~/timing topics.',
+              read_only=False),
+)
+
+#: The sinusoid reference q_d = center + amplitude sin(omega t + phase), per joint.
+TRAJECTORY_PARAMS: tuple[NodeParam, ...] = (
+    NodeParam('trajectory_center', list(PAPER_CENTER), 'double_array',
+              'Sinusoid reference centre q_c per joint (rad).'),
+    NodeParam('trajectory_amplitude', [0.2] * 7, 'double_array',
+              'Sinusoid reference amplitude per joint (rad).'),
+    NodeParam('trajectory_omega', [0.5] * 7, 'double_array',
+              'Sinusoid reference angular frequency per joint (rad/s).'),
+    NodeParam('trajectory_phase', [0.0] * 7, 'double_array',
+              'Sinusoid reference phase per joint (rad).'),
+)
+
+
+def trajectory_spec(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The trajectory mapping (``parse_trajectory`` form) of the trajectory_* values."""
+    return {'type': 'sinusoid', 'center': list(values['trajectory_center']),
+            'amplitude': list(values['trajectory_amplitude']),
+            'omega': list(values['trajectory_omega']),
+            'phase': list(values['trajectory_phase'])}
+
+
+def check_gain_value(name: str, value: Any) -> str | None:
+    """The reason ``value`` is not admissible for gain ``name`` on its own, or None."""
+    try:
+        Gains.paper().replace({name: value})
+    except GainsError as err:
+        return '; '.join(p for p in err.problems if p.startswith(f'{name}=')) or str(err)
+    return None
+
+
+def propose_gains(current: Gains, changes: Mapping[str, Any]) -> tuple[Gains | None, str]:
+    """Validate ``changes`` (gain name -> value) against ``current`` as one whole set.
+
+    Returns the new set and '' when accepted, else None and the reason (every violated rule,
+    naming parameter, value and rule; cross-field rules name both values).
+    """
+    gains = {k: v for k, v in changes.items() if k in SPECS_BY_NAME}
+    if not gains:
+        return current, ''
+    try:
+        return current.replace(gains), ''
+    except GainsError as err:
+        return None, '; '.join(err.problems)
+
+
+def _yaml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, list | tuple):
+        return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
+    return repr(float(value))
+
+
+def controller_yaml() -> str:
+    """The text of ``config/controller.yaml``: every parameter at its default."""
+    lines = ["# Parameters of the NFSMS controller node: the paper's section 4 gains and the",
+             "# node's own parameters. Generated from the one schema (params.py, law/gains.py",
+             '# of fftsm_controller): python -m fftsm_controller.params --write .',
+             f'{CONTROLLER_NODE}:', '  ros__parameters:']
+    for spec in GAIN_SPECS:
+        lines.append(f'    {spec.name}: {_yaml_value(spec.default)}')
+    for param in NODE_PARAMS:
+        lines.append(f'    {param.name}: {_yaml_value(param.default)}')
+    lines.append('    # Without a scenario the reference is the sinusoid of the trajectory_* '
+                 'parameters')
+    lines.append('    # (docs/parameters.md); their defaults are the DESIGN.md reference.')
+    return '\n'.join(lines) + '\n'
+
+
+def parameters_markdown() -> str:
+    """The text of ``docs/parameters.md``."""
+    out = ['# Controller node parameters', '',
+           'Generated from the one schema (`fftsm_controller/law/gains.py` `GAIN_SPECS` and '
+           '`fftsm_controller/params.py`) by `python -m fftsm_controller.params --write`. '
+           'Gains are dynamic: a change is validated as a whole set (cross-field rules '
+           'included); a rejected change names parameter, value and rule and changes nothing; '
+           'an accepted one takes effect at the next control step. Integers are accepted for '
+           'real-valued gains. Read-only parameters are set at start-up only.', '',
+           '| name | type | default | dynamic | rule | description |',
+           '|---|---|---|---|---|---|']
+    for spec in GAIN_SPECS:
+        kind = 'double' if spec.length is None else f'double[{spec.length}]'
+        rule = spec.rule + (f' ({spec.why})' if spec.why else '')
+        out.append(f'| `{spec.name}` | {kind} | `{_yaml_value(spec.default)}` | yes | {rule} | '
+                   f'{spec.description} |')
+    for param in NODE_PARAMS + TRAJECTORY_PARAMS:
+        out.append(f'| `{param.name}` | {param.kind} | `{_yaml_value(param.default)}` | '
+                   f'{"no" if param.read_only else "yes"} | | {param.description} |')
+    out += ['', 'The trajectory_* parameters exist only when `scenario` is empty; with a '
+            'scenario, its `controller.trajectory` is the reference.', '']
+    return '\n'.join(out)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='python -m fftsm_controller.params',
+        description='Print or regenerate config/controller.yaml and docs/parameters.md from '
+        'the parameter schema.')
+    parser.add_argument('--write', type=Path, metavar='REPO',
+                        help='write both files under this workspace root')
+    args = parser.parse_args(argv)
+    if args.write is None:
+        print(controller_yaml(), end='')
+        return 0
+    (args.write / 'config' / 'controller.yaml').write_text(controller_yaml(), encoding='utf-8')
+    (args.write / 'docs' / 'parameters.md').write_text(parameters_markdown(), encoding='utf-8')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,305 @@
+"""The simulator node: the Pinocchio free-floating plant behind ROS 2 topics.
+
+Publishes ``/joint_states`` (stamped with simulation time), ``/clock`` (lockstep),
+``/base/odom`` and ``/robot_description`` (the NOMINAL URDF); applies the latest valid command
+of ``/effort_controller/commands``. Modes (parameter ``mode``):
+
+- ``realtime``: a wall-clock timer steps the plant every ``dt``; a step whose command has not
+  arrived is a counted miss and the previous command is held.
+- ``lockstep``: publish state k and /clock, wait for the command answering it (re-sending the
+  state after ``lockstep_timeout`` of wall time, at most ``lockstep_retries`` times, then a
+  counted miss), then step. Results do not depend on machine load.
+
+Watchdog (both modes): with no valid command for ``command_timeout`` of the node's clock (sim
+time in lockstep) the plant gets zero torque, with a throttled warning and a counter.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from fftsm_msgs_py import contract
+from fftsm_msgs_py.codecs import (
+    arrays_to_joint_state,
+    arrays_to_odometry,
+    float64_array_to_numpy,
+    ns_to_stamp,
+)
+from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.qos import CLOCK_QOS, ROBOT_DESCRIPTION_QOS, STREAM_QOS
+from fftsm_msgs_py.runtime import run_node
+from fftsm_msgs_py.scenario_files import read_scenario
+from fftsm_sim.core import SimCore
+from fftsm_sim.description import load_urdf
+from fftsm_sim.errors import SimError
+from fftsm_sim.plant_config import parse_plant_config
+
+_THROTTLE_S = 1.0
+
+#: The simulator's parameter schema: name -> (default, description with units, read_only).
+SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
+    'mode': ('lockstep', 'lockstep (sim time, waits for each command) or realtime (1/dt wall '
+             'timer).', True),
+    'scenario': ('paper_case1', 'Scenario name (config/scenarios) or YAML path: its plant '
+                 'section gives the initial state, uncertainty and disturbance; its dt and '
+                 'duration are the defaults of those parameters.', True),
+    'urdf_path': ('', 'Robot URDF; empty: the shipped reference robot.', True),
+    'dt': (0.0, 'Fixed step (s); 0: the scenario dt.', True),
+    'duration': (-1.0, 'Run length (s) of simulation time; < 0: the scenario duration; 0: '
+                 'until stopped.', True),
+    'exit_at_end': (True, 'Exit (code 0) once the duration is reached.', True),
+    'command_timeout': (0.01, 'Watchdog: zero torque after this long without a valid command '
+                        '(s of the node clock: sim time in lockstep).', False),
+    'lockstep_timeout': (0.05, 'Lockstep: wall time (s) to wait for a command before '
+                         're-sending the state.', False),
+    'lockstep_retries': (3, 'Lockstep: re-sends of one state before the step is a miss.', False),
+    'min_subscribers': (1, 'Start stepping once /joint_states has this many subscribers and a '
+                        'command publisher exists.', True),
+    'start_delay': (0.5, 'Wall time (s) to wait after the subscribers are matched.', True),
+    'odom_every': (10, 'Publish /base/odom every this many steps.', True),
+}
+
+
+class SimNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(contract.SIM_NODE, **kwargs)
+        self._p: dict[str, Any] = {}
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        for name, (default, description, read_only) in SIM_PARAMS.items():
+            # Real-valued parameters take integers too (``-p duration:=2``).
+            self.declare_parameter(name, default, ParameterDescriptor(
+                name=name, description=description, read_only=read_only,
+                dynamic_typing=isinstance(default, float)))
+        p = {name: self.get_parameter(name).value for name in SIM_PARAMS}
+        if p['mode'] not in ('lockstep', 'realtime'):
+            raise SimError(f"mode must be 'lockstep' or 'realtime', got {p['mode']!r}")
+        try:
+            path, doc = read_scenario(p['scenario'])
+            config = parse_plant_config(doc['plant'])
+            dt = float(p['dt'] or doc['dt'])
+            duration = float(doc['duration'] if p['duration'] < 0 else p['duration'])
+        except (InterfaceError, KeyError, TypeError) as err:
+            raise SimError(f"scenario {p['scenario']!r}: {err}") from err
+        urdf = Path(p['urdf_path']).read_text(encoding='utf-8') if p['urdf_path'] \
+            else load_urdf()
+        self.core = SimCore(urdf, config, dt)
+        self.lockstep = p['mode'] == 'lockstep'
+        self.end_step = round(duration / dt) if duration > 0 else None
+        self._p = p
+        self.done = Future()
+        self.counters = {'steps': 0, 'missed_commands': 0, 'rejected_commands': 0,
+                         'watchdog_trips': 0, 'state_resends': 0, 'stale_commands': 0}
+        n = len(self.core.plant.joint_names)
+        self._tau = np.zeros(n)  # latest valid command (N*m)
+        self._applied = np.zeros(n)  # torque applied over the last step (N*m)
+        self._command_time: float | None = None  # node-clock time of the latest valid command
+        self._fresh = False  # a command arrived since the last state was published
+        self._awaiting = False
+        self._sent_wall = 0.0
+        self._resends = 0
+        self._stale_expected = 0
+        self._watchdog_active = False
+        self._started = False
+        self._ready_since: float | None = None
+        self._t0_wall = time.monotonic()
+
+        self._state_pub = self.create_publisher(JointState, contract.JOINT_STATES, STREAM_QOS)
+        self._clock_pub = self.create_publisher(Clock, contract.CLOCK, CLOCK_QOS)
+        self._odom_pub = self.create_publisher(Odometry, contract.BASE_ODOM, STREAM_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        description = self.create_publisher(String, contract.ROBOT_DESCRIPTION,
+                                            ROBOT_DESCRIPTION_QOS)
+        description.publish(String(data=urdf))
+        self._command_sub = self.create_subscription(Float64MultiArray, contract.COMMANDS,
+                                                     self._on_command, STREAM_QOS)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self._state_msg, self._clock_msg, self._odom_msg = JointState(), Clock(), Odometry()
+        self._gate_timer = self.create_timer(0.01, self._gate)
+        self.create_timer(0.5, self._publish_diagnostics)
+        self._step_timer: Any = None
+        self.get_logger().info(
+            f'{p["mode"]} simulation of {path.name}, dt = {dt} s, duration = '
+            f'{duration if duration > 0 else "unbounded"} s; waiting for '
+            f'{p["min_subscribers"]} subscriber(s) and a command publisher')
+
+    # --- parameters and callbacks: check and store -------------------------------------------
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for param in params:
+            if param.name in ('command_timeout', 'lockstep_timeout', 'start_delay', 'dt',
+                              'duration'):
+                ok = param.type_ in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER) and (
+                    param.value > 0 or (param.name == 'dt' and param.value == 0)
+                    or param.name == 'duration')
+                if not ok:
+                    return SetParametersResult(successful=False,
+                                               reason=f'{param.name}={param.value!r}: expected '
+                                               'a number > 0 (s)')
+            if param.name in ('lockstep_retries', 'min_subscribers', 'odom_every'):
+                low = 1 if param.name == 'odom_every' else 0
+                if param.type_ != Parameter.Type.INTEGER or param.value < low:
+                    return SetParametersResult(successful=False,
+                                               reason=f'{param.name}={param.value!r}: expected '
+                                               f'an integer >= {low}')
+        for param in params:
+            self._p[param.name] = param.value
+        return SetParametersResult(successful=True)
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            tau = float64_array_to_numpy(msg, self._tau.size)
+        except InterfaceError as err:
+            self.counters['rejected_commands'] += 1
+            self.get_logger().warning(f'command rejected, not applied '
+                                      f'({self.counters["rejected_commands"]} so far): {err}',
+                                      throttle_duration_sec=_THROTTLE_S)
+            return
+        if self._stale_expected > 0:  # a late answer to a state that was re-sent
+            self._stale_expected -= 1
+            self.counters['stale_commands'] += 1
+            return
+        self._tau = tau
+        self._command_time = self._now()
+        self._fresh = True
+        if self.lockstep and self._awaiting:
+            self._advance()
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        self.core.reset()
+        self._tau[:] = 0.0
+        self._applied[:] = 0.0
+        self._command_time = None
+        if self._started:
+            self._publish_state()
+        response.success, response.message = True, 'plant back to the initial state at t = 0'
+        return response
+
+    # --- time and start-up ----------------------------------------------------------------------
+
+    def _now(self) -> float:
+        """The node clock (s): sim time in lockstep, wall time since start in realtime."""
+        return self.core.time if self.lockstep else time.monotonic() - self._t0_wall
+
+    def _gate(self) -> None:
+        """Start once the consumers are matched (so no early state is lost); then, in lockstep,
+        watch for a missing answer."""
+        if not self._started:
+            ready = (self._state_pub.get_subscription_count() >= self._p['min_subscribers']
+                     and self._command_sub.get_publisher_count() >= 1)
+            if not ready:
+                self._ready_since = None
+                return
+            now = time.monotonic()
+            if self._ready_since is None:
+                self._ready_since = now
+            if now - self._ready_since < self._p['start_delay']:
+                return
+            self._started = True
+            self.get_logger().info('consumers matched: stepping')
+            self._command_time = self._now()  # the watchdog counts from the start
+            self._publish_state()
+            if not self.lockstep:
+                self._step_timer = self.create_timer(self.core.dt, self._advance)
+            return
+        if self.lockstep and self._awaiting and \
+                time.monotonic() - self._sent_wall > self._p['lockstep_timeout']:
+            if self._resends < self._p['lockstep_retries']:
+                self._resends += 1
+                self._stale_expected += 1
+                self.counters['state_resends'] += 1
+                self._publish_state(resend=True)
+            else:
+                self.counters['missed_commands'] += 1
+                self.get_logger().warning('no command for this step: holding the previous one',
+                                          throttle_duration_sec=_THROTTLE_S)
+                self._advance()
+
+    # --- the one step path ----------------------------------------------------------------------
+
+    def _advance(self) -> None:
+        """Apply the command for the current state, step the plant, publish the next state."""
+        if self.end_step is not None and self.core.step_index >= self.end_step:
+            self._finish()
+            return
+        if not self.lockstep and not self._fresh:
+            self.counters['missed_commands'] += 1
+        stale = self._command_time is None or \
+            self._now() - self._command_time > self._p['command_timeout']
+        if stale:
+            if not self._watchdog_active:
+                self.counters['watchdog_trips'] += 1
+            self._watchdog_active = True
+            self._applied[:] = 0.0
+            self.get_logger().warning('no valid command within command_timeout: zero torque',
+                                      throttle_duration_sec=_THROTTLE_S)
+        else:
+            self._watchdog_active = False
+            self._applied[:] = self._tau
+        self.core.step(self._applied)
+        self.counters['steps'] += 1
+        self._publish_state()
+
+    def _publish_state(self, resend: bool = False) -> None:
+        core = self.core
+        t_ns = core.time_ns
+        plant = core.plant
+        if self.lockstep:
+            ns_to_stamp(t_ns, self._clock_msg.clock)
+            self._clock_pub.publish(self._clock_msg)
+        self._state_pub.publish(arrays_to_joint_state(
+            t_ns, plant.joint_names, plant.q, plant.qdot, self._applied, self._state_msg))
+        if not resend:
+            self._fresh = False
+            self._resends = 0
+            if core.step_index % self._p['odom_every'] == 0:
+                x = plant.configuration
+                v = plant.base_twist
+                self._odom_pub.publish(arrays_to_odometry(t_ns, x[:3], x[3:7], v[:3], v[3:6],
+                                                          self._odom_msg))
+        self._awaiting = True
+        self._sent_wall = time.monotonic()
+
+    def _finish(self) -> None:
+        if self._step_timer is not None:
+            self._step_timer.cancel()
+        self._awaiting = False
+        self._publish_diagnostics()
+        self.get_logger().info(f'duration reached at t = {self.core.time:.3f} s: ' + ', '.join(
+            f'{k} {v}' for k, v in self.counters.items()))
+        if self._p['exit_at_end'] and not self.done.done():
+            self.done.set_result(0)
+
+    def _publish_diagnostics(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        status = DiagnosticStatus(name=self.get_fully_qualified_name(), hardware_id='fftsm_sim')
+        status.level = DiagnosticStatus.WARN if self._watchdog_active else DiagnosticStatus.OK
+        status.message = 'watchdog: zero torque' if self._watchdog_active else 'running'
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in self.counters.items()]
+        status.values.append(KeyValue(key='sim_time_s', value=repr(self.core.time)))
+        msg.status = [status]
+        self._diag_pub.publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SimNode, args, 'sim_node')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""Child processes of the stack (nodes, recorder): start with a loopback ROS environment, log to
+a file, stop with SIGINT then SIGTERM then SIGKILL, report exit code and last log lines."""
+
+from __future__ import annotations
+
+import collections
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from fftsm_tools.procenv import ros_env
+
+
+def node_argv(package: str, executable: str, *ros_args: str) -> list[str]:
+    """``ros2 run PACKAGE EXECUTABLE --ros-args ...`` without ros2cli: this interpreter runs the
+    package's node module."""
+    module = {'sim_node': 'fftsm_sim.sim_node',
+              'controller_node': 'fftsm_controller.controller_node'}[executable]
+    argv = [sys.executable, '-m', module]
+    if ros_args:
+        argv += ['--ros-args', *ros_args]
+    assert package == module.split('.')[0]
+    return argv
+
+
+class ChildProcess:
+    """One child process with its output in ``log_path``."""
+
+    def __init__(self, name: str, argv: Sequence[str], log_path: Path,
+                 domain_id: int | None = None, env: Mapping[str, str] | None = None) -> None:
+        self.name = name
+        self.argv = list(argv)
+        self.log_path = log_path
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        self._log = log_path.open('wb')
+        self.proc = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL,
+                                     env=ros_env(domain_id, env))
+
+    @property
+    def returncode(self) -> int | None:
+        return self.proc.poll()
+
+    def wait(self, timeout: float | None = None) -> int | None:
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def stop(self, grace: float = 5.0) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL, each after ``grace`` seconds; the exit code."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.proc.poll() is not None:
+                break
+            self.proc.send_signal(sig)
+            if self.wait(grace) is not None:
+                break
+        code = self.proc.wait()
+        self._log.close()
+        return code
+
+    def kill(self) -> None:
+        """SIGKILL now (fault injection)."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+    def tail(self, lines: int = 15) -> str:
+        self._log.flush()
+        try:
+            with self.log_path.open('r', encoding='utf-8', errors='replace') as f:
+                return ''.join(collections.deque(f, maxlen=lines))
+        except OSError:
+            return ''
+
+
+def wait_until(predicate: object, timeout: float, interval: float = 0.05) -> bool:
+    """Poll ``predicate()`` until true or ``timeout`` (s) elapsed."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():  # type: ignore[operator]
+            return True
+        time.sleep(interval)
+    return False

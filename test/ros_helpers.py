@@ -1,0 +1,83 @@
+"""Helpers for tests that run the real nodes as separate processes (loopback DDS only)."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from fftsm_tools.processes import ChildProcess, node_argv
+
+
+def start_sim(tmp_path: Path, *ros_args: str, name: str = 'sim') -> ChildProcess:
+    return ChildProcess(name, node_argv('fftsm_sim', 'sim_node', *ros_args),
+                        tmp_path / f'{name}.log')
+
+
+def start_controller(tmp_path: Path, *ros_args: str, name: str = 'controller') -> ChildProcess:
+    return ChildProcess(name, node_argv('fftsm_controller', 'controller_node', *ros_args),
+                        tmp_path / f'{name}.log')
+
+
+@contextmanager
+def ros_context() -> Iterator[Any]:
+    """rclpy initialised in this test process (conftest has set loopback and the domain)."""
+    import rclpy
+    from rclpy.context import Context
+
+    assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+class Spinner:
+    """Spin one node of the test process in a background thread (EventsExecutor, sliced)."""
+
+    def __init__(self, node: Any, context: Any) -> None:
+        from rclpy.experimental import EventsExecutor
+
+        self.node = node
+        self.executor = EventsExecutor(context=context)
+        self.executor.add_node(node)
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        from rclpy.task import Future
+
+        never = Future()
+        while not self._stop.is_set():
+            with self._lock:
+                self.executor.spin_until_future_complete(never, timeout_sec=0.05)
+
+    def call(self, fn: Callable[[], Any]) -> Any:
+        """Run ``fn`` between executor slices (rclpy objects are not thread-safe)."""
+        with self._lock:
+            return fn()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def wait_for(predicate: Callable[[], bool], timeout: float, what: str,
+             procs: tuple[ChildProcess, ...] = ()) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.05)
+    logs = '\n'.join(f'--- {p.name} (rc={p.returncode})\n{p.tail(30)}' for p in procs)
+    raise AssertionError(f'timed out after {timeout} s waiting for {what}\n{logs}')
