@@ -37,3 +37,11 @@ def test_a_single_value_check_names_only_that_parameter() -> None:
     assert check_gain_value('k_b', 0.3) is None
     reason = check_gain_value('k_b', -1)
     assert reason is not None and reason.startswith('k_b=-1')
+
+
+def test_sim_config_and_docs_are_generated_from_the_sim_schema() -> None:
+    from fftsm_sim.params import sim_parameters_markdown, sim_yaml
+
+    assert (REPO / 'config' / 'sim.yaml').read_text() == sim_yaml(), \
+        'regenerate: python -m fftsm_sim.params --write .'
+    assert (REPO / 'docs' / 'sim_parameters.md').read_text() == sim_parameters_markdown()

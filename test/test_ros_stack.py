@@ -134,3 +134,187 @@ def test_gain_change_mid_run_takes_effect_at_the_next_step_and_bad_values_change
     switched = run_headless(scenario, gain_schedule={k_star: {'k_a': 1.5}}).series
     np.testing.assert_allclose(q, switched['q'], rtol=0, atol=1e-9)
     np.testing.assert_allclose(tau, switched['tau'][:-1], rtol=1e-9, atol=1e-6)
+
+
+class Publisher:
+    """Test-side publishers of raw commands and joint states (bad input on purpose)."""
+
+    def __init__(self, probe: Probe) -> None:
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        from fftsm_msgs_py.qos import STREAM_QOS
+
+        self.probe = probe
+        self.commands = probe.spinner.call(lambda: probe.node.create_publisher(
+            Float64MultiArray, contract.COMMANDS, STREAM_QOS))
+        self.states = probe.spinner.call(lambda: probe.node.create_publisher(
+            JointState, contract.JOINT_STATES, STREAM_QOS))
+
+    def command(self, values: list[float]) -> None:
+        from std_msgs.msg import Float64MultiArray
+
+        self.commands.publish(Float64MultiArray(data=values))  # rcl_publish is thread-safe
+
+    def state(self, stamp_ns: int, names: list[str], q: list[float], qdot: list[float]) -> None:
+        from sensor_msgs.msg import JointState
+
+        msg = JointState(name=names, position=q, velocity=qdot)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+        self.states.publish(msg)
+
+
+class DiagnosticsProbe:
+    """The latest counters of each node on /diagnostics."""
+
+    def __init__(self, probe: Probe) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.latest: dict[str, dict[str, str]] = {}
+        probe.spinner.call(lambda: probe.node.create_subscription(
+            DiagnosticArray, '/diagnostics', self._on_message, 10))
+
+    def _on_message(self, msg: object) -> None:
+        for status in msg.status:  # type: ignore[attr-defined]
+            self.latest[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def counter(self, node: str, key: str) -> int:
+        return int(self.latest.get(f'/{node}', {}).get(key, -1))
+
+
+def test_killing_the_controller_zeroes_the_torque_within_command_timeout(
+        tmp_path: Path) -> None:
+    command_timeout = 0.01
+    with ros_context() as context:
+        probe = Probe(context)
+        ctl = start_controller(tmp_path, '-p', 'scenario:=paper_case1', '-p',
+                               'use_sim_time:=true', '-p', 'publish_introspection:=false')
+        sim = start_sim(tmp_path, '-p', 'scenario:=paper_case1', '-p', 'duration:=0',
+                        '-p', 'min_subscribers:=2', '-p', 'lockstep_retries:=1',
+                        '-p', f'command_timeout:={command_timeout}')
+        try:
+            wait_for(lambda: probe.states and probe.states[-1][0] > 0.3e9, 60.0,
+                     'state t > 0.3 s', (sim, ctl))
+            ctl.kill()
+            n_dead = len(probe.states)
+            wait_for(lambda: len(probe.states) > n_dead + 25, 60.0, '25 more states', (sim,))
+        finally:
+            assert sim.stop() == 0, sim.tail()
+            probe.close()
+    effort = np.array([s[3] for s in probe.states])
+    stamps = np.array([s[0] for s in probe.states]) / 1e9
+    zero = np.flatnonzero(np.all(effort == 0.0, axis=1) & (stamps > 0.0))
+    assert zero.size, 'the simulator never zeroed the torque'
+    first_zero = int(zero[0])
+    assert np.all(effort[first_zero:] == 0.0), 'torque came back without a controller'
+    held = effort[first_zero - 1]
+    first_held = first_zero - 1
+    while np.array_equal(effort[first_held - 1], held):
+        first_held -= 1
+    # The last command answered the state before first_held; it was held at most
+    # command_timeout (plus the step that detects it), then zero.
+    held_for = stamps[first_zero] - stamps[first_held - 1]
+    assert 0.0 < held_for <= command_timeout + 1e-3 + 1e-9, held_for
+
+
+def test_malformed_commands_are_counted_and_never_applied(tmp_path: Path) -> None:
+    import time
+
+    valid = [float(i) for i in range(1, 8)]
+    with ros_context() as context:
+        probe = Probe(context)
+        pub = Publisher(probe)
+        diag = DiagnosticsProbe(probe)
+        sim = start_sim(tmp_path, '-p', 'mode:=realtime', '-p', 'duration:=2',
+                        '-p', 'min_subscribers:=1', '-p', 'command_timeout:=0.5')
+        try:
+            wait_for(lambda: probe.states, 60.0, 'the first state', (sim,))
+            deadline = time.monotonic() + 1.0
+            while time.monotonic() < deadline:
+                pub.command(valid)
+                pub.command(valid[:6])  # wrong length
+                pub.command([float('nan')] * 7)  # non-finite
+                time.sleep(0.01)
+            # /diagnostics comes every 0.5 s: one arrives after the last bad command.
+            wait_for(lambda: diag.counter('sim_node', 'rejected_commands') >= 100, 10.0,
+                     '>= 100 rejected commands in the diagnostics', (sim,))
+            wait_for(lambda: sim.returncode is not None, 60.0, 'the end of the run', (sim,))
+        finally:
+            assert sim.stop() == 0, sim.tail()
+            probe.close()
+    effort = np.array([s[3] for s in probe.states])
+    applied = np.all(effort == np.array(valid), axis=1)
+    assert applied.any()
+    assert np.all(applied | np.all(effort == 0.0, axis=1)), 'a malformed command was applied'
+
+
+def test_bad_joint_states_produce_no_command_and_are_counted(tmp_path: Path) -> None:
+    from fftsm_sim.description import urdf_path
+
+    names = list(contract.JOINT_NAMES)
+    q, qdot = [0.1] * 7, [0.0] * 7
+    with ros_context() as context:
+        probe = Probe(context)
+        pub = Publisher(probe)
+        diag = DiagnosticsProbe(probe)
+        ctl = start_controller(tmp_path, '-p', f'urdf_path:={urdf_path()}')
+        try:
+            wait_for(lambda: probe.spinner.call(
+                lambda: pub.states.get_subscription_count() >= 2
+                and pub.commands.get_subscription_count() >= 1), 60.0, 'the controller', (ctl,))
+            import time
+
+            time.sleep(0.5)
+            pub.state(1_000_000_000, names, q, qdot)
+            wait_for(lambda: len(probe.commands) == 1, 20.0, 'a command', (ctl,))
+            bad = [(1_001_000_000, names[:6] + ['elbow'], q, qdot),  # unknown joint name
+                   (1_002_000_000, names, q[:6], qdot),  # wrong length
+                   (1_003_000_000, names, q, [float('nan')] * 7),  # non-finite
+                   (500_000_000, names, q, qdot)]  # earlier than the last state
+            for args in bad:
+                pub.state(*args)
+            pub.state(1_004_000_000, names, q, qdot)
+            wait_for(lambda: len(probe.commands) == 2, 20.0, 'the second command', (ctl,))
+            wait_for(lambda: diag.counter('controller_node', 'rejected_states') == 4, 10.0,
+                     '4 rejected states', (ctl,))
+        finally:
+            assert ctl.stop() == 0, ctl.tail()
+            probe.close()
+    assert len(probe.commands) == 2 and np.isfinite(probe.commands[1]).all()
+
+
+def test_a_realtime_run_publishes_at_about_1_khz_and_closes_the_loop(tmp_path: Path) -> None:
+    import time
+
+    from fftsm_controller.trajectory import parse_trajectory
+    from fftsm_tools.scenario import load_scenario
+
+    arrivals: list[float] = []
+    with ros_context() as context:
+        probe = Probe(context)
+        original = probe._on_state
+        probe.spinner.call(lambda: setattr(
+            probe, '_on_state', lambda msg: (arrivals.append(time.monotonic()), original(msg))))
+        ctl = start_controller(tmp_path, '-p', 'scenario:=paper_case1',
+                               '-p', 'publish_introspection:=false')
+        sim = start_sim(tmp_path, '-p', 'mode:=realtime', '-p', 'duration:=3',
+                        '-p', 'min_subscribers:=2')
+        try:
+            wait_for(lambda: sim.returncode is not None, 90.0, 'the end of the run', (sim, ctl))
+        finally:
+            sim.stop()
+            assert ctl.stop() == 0, ctl.tail()
+            probe.close()
+    stamps = np.array([s[0] for s in probe.states]) / 1e9
+    assert stamps.size >= 2900
+    wall = np.array(arrivals) if arrivals else None
+    span = stamps[-1] - stamps[0]
+    assert span == pytest.approx(3.0, abs=0.01)
+    if wall is not None and wall.size == stamps.size:
+        rate = (wall.size - 1) / (wall[-1] - wall[0])
+        assert 500.0 < rate < 2000.0, f'{rate:.0f} Hz'
+    trajectory = parse_trajectory(load_scenario('paper_case1').controller.trajectory_spec, 7)
+    q = np.array([s[1] for s in probe.states])
+    e1 = np.array([q[k] - trajectory.sample(t).q_d for k, t in enumerate(stamps)])
+    assert np.abs(e1[0]).max() > 0.05
+    assert np.abs(e1[-500:]).max() < 1e-2, 'the loop did not close'

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -45,6 +46,7 @@ from fftsm_msgs_py.codecs import (
     numpy_to_float64_array,
     stamp_to_ns,
 )
+from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import INTROSPECTION_QOS, ROBOT_DESCRIPTION_QOS, STREAM_QOS
 from fftsm_msgs_py.runtime import run_node
@@ -88,6 +90,8 @@ class ControllerNode(Node):
         self.create_subscription(JointTrajectory, '~/joint_trajectory', self._on_trajectory,
                                  STREAM_QOS)
         self.create_service(Trigger, contract.RESET, self._on_reset)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+        self.create_timer(0.5, self._publish_diagnostics)
         self._intro = {name: self.create_publisher(
             Float64MultiArray if name in (contract.C_HAT, contract.TIMING) else JointState,
             name, INTROSPECTION_QOS) for name in contract.INTROSPECTION}
@@ -306,6 +310,12 @@ class ControllerNode(Node):
             return
         self.get_logger().info(f'following a joint trajectory of {len(msg.points)} point(s) '
                                f'from t = {t:.3f} s')
+
+    def _publish_diagnostics(self) -> None:
+        warn = '' if self._core is not None else 'waiting for the nominal model'
+        self._diag_pub.publish(counters_message(self.get_fully_qualified_name(),
+                                                'fftsm_controller', self.counters, warn,
+                                                self.get_clock().now().to_msg()))
 
     def _introspect(self, stamp_ns: int, ref: Any, out: Any,
                     timing: tuple[float, float, float, float]) -> None:

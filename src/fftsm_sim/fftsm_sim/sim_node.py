@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -40,6 +40,7 @@ from fftsm_msgs_py.codecs import (
     float64_array_to_numpy,
     ns_to_stamp,
 )
+from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import CLOCK_QOS, ROBOT_DESCRIPTION_QOS, STREAM_QOS
 from fftsm_msgs_py.runtime import run_node
@@ -47,33 +48,10 @@ from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_sim.core import SimCore
 from fftsm_sim.description import load_urdf
 from fftsm_sim.errors import SimError
+from fftsm_sim.params import SIM_PARAMS
 from fftsm_sim.plant_config import parse_plant_config
 
 _THROTTLE_S = 1.0
-
-#: The simulator's parameter schema: name -> (default, description with units, read_only).
-SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
-    'mode': ('lockstep', 'lockstep (sim time, waits for each command) or realtime (1/dt wall '
-             'timer).', True),
-    'scenario': ('paper_case1', 'Scenario name (config/scenarios) or YAML path: its plant '
-                 'section gives the initial state, uncertainty and disturbance; its dt and '
-                 'duration are the defaults of those parameters.', True),
-    'urdf_path': ('', 'Robot URDF; empty: the shipped reference robot.', True),
-    'dt': (0.0, 'Fixed step (s); 0: the scenario dt.', True),
-    'duration': (-1.0, 'Run length (s) of simulation time; < 0: the scenario duration; 0: '
-                 'until stopped.', True),
-    'exit_at_end': (True, 'Exit (code 0) once the duration is reached.', True),
-    'command_timeout': (0.01, 'Watchdog: zero torque after this long without a valid command '
-                        '(s of the node clock: sim time in lockstep).', False),
-    'lockstep_timeout': (0.05, 'Lockstep: wall time (s) to wait for a command before '
-                         're-sending the state.', False),
-    'lockstep_retries': (3, 'Lockstep: re-sends of one state before the step is a miss.', False),
-    'min_subscribers': (1, 'Start stepping once /joint_states has this many subscribers and a '
-                        'command publisher exists.', True),
-    'start_delay': (0.5, 'Wall time (s) to wait after the subscribers are matched.', True),
-    'odom_every': (10, 'Publish /base/odom every this many steps.', True),
-}
-
 
 class SimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
@@ -121,7 +99,7 @@ class SimNode(Node):
         self._state_pub = self.create_publisher(JointState, contract.JOINT_STATES, STREAM_QOS)
         self._clock_pub = self.create_publisher(Clock, contract.CLOCK, CLOCK_QOS)
         self._odom_pub = self.create_publisher(Odometry, contract.BASE_ODOM, STREAM_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         description = self.create_publisher(String, contract.ROBOT_DESCRIPTION,
                                             ROBOT_DESCRIPTION_QOS)
         description.publish(String(data=urdf))
@@ -286,15 +264,11 @@ class SimNode(Node):
             self.done.set_result(0)
 
     def _publish_diagnostics(self) -> None:
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        status = DiagnosticStatus(name=self.get_fully_qualified_name(), hardware_id='fftsm_sim')
-        status.level = DiagnosticStatus.WARN if self._watchdog_active else DiagnosticStatus.OK
-        status.message = 'watchdog: zero torque' if self._watchdog_active else 'running'
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in self.counters.items()]
-        status.values.append(KeyValue(key='sim_time_s', value=repr(self.core.time)))
-        msg.status = [status]
-        self._diag_pub.publish(msg)
+        counters = {**self.counters, 'sim_time_s': repr(self.core.time)}
+        self._diag_pub.publish(counters_message(
+            self.get_fully_qualified_name(), 'fftsm_sim', counters,
+            'watchdog: zero torque' if self._watchdog_active else '',
+            self.get_clock().now().to_msg()))
 
 
 def main(args: list[str] | None = None) -> int:

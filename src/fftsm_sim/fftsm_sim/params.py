@@ -1,0 +1,81 @@
+"""The simulator node's parameter schema: declarations, ``config/sim.yaml`` and the docs table
+come from :data:`SIM_PARAMS` (``python -m fftsm_sim.params --write .`` regenerates the files)."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from fftsm_msgs_py.contract import SIM_NODE
+
+#: The simulator's parameter schema: name -> (default, description with units, read_only).
+SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
+    'mode': ('lockstep', 'lockstep (sim time, waits for each command) or realtime (1/dt wall '
+             'timer).', True),
+    'scenario': ('paper_case1', 'Scenario name (config/scenarios) or YAML path: its plant '
+                 'section gives the initial state, uncertainty and disturbance; its dt and '
+                 'duration are the defaults of those parameters.', True),
+    'urdf_path': ('', 'Robot URDF; empty: the shipped reference robot.', True),
+    'dt': (0.0, 'Fixed step (s); 0: the scenario dt.', True),
+    'duration': (-1.0, 'Run length (s) of simulation time; < 0: the scenario duration; 0: '
+                 'until stopped.', True),
+    'exit_at_end': (True, 'Exit (code 0) once the duration is reached.', True),
+    'command_timeout': (0.01, 'Watchdog: zero torque after this long without a valid command '
+                        '(s of the node clock: sim time in lockstep).', False),
+    'lockstep_timeout': (0.05, 'Lockstep: wall time (s) to wait for a command before '
+                         're-sending the state.', False),
+    'lockstep_retries': (3, 'Lockstep: re-sends of one state before the step is a miss.', False),
+    'min_subscribers': (1, 'Start stepping once /joint_states has this many subscribers and a '
+                        'command publisher exists.', True),
+    'start_delay': (0.5, 'Wall time (s) to wait after the subscribers are matched.', True),
+    'odom_every': (10, 'Publish /base/odom every this many steps.', True),
+}
+
+
+def _yaml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    return repr(value)
+
+
+def sim_yaml() -> str:
+    """The text of ``config/sim.yaml``: every parameter at its default."""
+    lines = ['# Parameters of the simulator node. Generated from the schema in',
+             '# fftsm_sim/params.py: python -m fftsm_sim.params --write .',
+             f'{SIM_NODE}:', '  ros__parameters:']
+    for name, (default, *_) in SIM_PARAMS.items():
+        lines.append(f'    {name}: {_yaml_value(default)}')
+    return '\n'.join(lines) + '\n'
+
+
+def sim_parameters_markdown() -> str:
+    out = ['# Simulator node parameters', '',
+           'Generated from `fftsm_sim/params.py` by `python -m fftsm_sim.params --write .`. '
+           'Real-valued parameters accept integers.', '',
+           '| name | default | dynamic | description |', '|---|---|---|---|']
+    for name, (default, description, read_only) in SIM_PARAMS.items():
+        out.append(f'| `{name}` | `{_yaml_value(default)}` | {"no" if read_only else "yes"} | '
+                   f'{description} |')
+    return '\n'.join(out) + '\n'
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='python -m fftsm_sim.params',
+        description='Print or regenerate config/sim.yaml and docs/sim_parameters.md.')
+    parser.add_argument('--write', type=Path, metavar='REPO',
+                        help='write both files under this workspace root')
+    args = parser.parse_args(argv)
+    if args.write is None:
+        print(sim_yaml(), end='')
+        return 0
+    (args.write / 'config' / 'sim.yaml').write_text(sim_yaml(), encoding='utf-8')
+    (args.write / 'docs' / 'sim_parameters.md').write_text(sim_parameters_markdown(),
+                                                           encoding='utf-8')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
