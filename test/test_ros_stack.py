@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ros_helpers import Spinner, ros_context, start_controller, start_sim, wait_for
 
 from fftsm_msgs_py import contract
-from ros_helpers import Spinner, ros_context, start_controller, start_sim, wait_for
 
 pytestmark = pytest.mark.ros
 

@@ -69,7 +69,8 @@ class ChildProcess:
             self.proc.wait()
 
     def tail(self, lines: int = 15) -> str:
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         try:
             with self.log_path.open('r', encoding='utf-8', errors='replace') as f:
                 return ''.join(collections.deque(f, maxlen=lines))

@@ -18,7 +18,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         'reproduce', help="reproduce the paper's four cases and figures 1-6",
         description="Run the paper's four initial states headless and write figures 1-6 "
         '(errors, torques, adaptive estimates, four-case overlays), DIR/summary.json and '
-        'DIR/summary.md (a table beside the paper\'s 0.793 s / 0.912 s).')
+        "DIR/summary.md (a table beside the paper's 0.793 s / 0.912 s).")
     parser.add_argument('--out', required=True, type=Path, help='output directory')
     parser.add_argument('--duration', type=float, help='override the scenario duration (s)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')

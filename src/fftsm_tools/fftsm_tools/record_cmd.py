@@ -1,0 +1,123 @@
+"""``fftsm record``: record topics of a running stack into a rosbag2 v9 MCAP bag.
+
+The bag is finalised (MCAP footer, ``metadata.yaml``) when the duration ends, on SIGINT and
+SIGTERM, and when the recorder fails; it is flushed once per second, so ``kill -9`` loses at most
+about a second. SIGINT/SIGTERM only set a flag that the spin loop checks (rclpy's own handlers are
+off), so a signal never interrupts a message half-written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from collections.abc import Mapping
+from types import FrameType
+from typing import Any
+
+PROGRESS_PERIOD_S = 2.0
+SPIN_TIMEOUT_S = 0.1
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        'record',
+        help='record the stack (or given topics) into a rosbag2 MCAP bag',
+        description='Record topics into a rosbag2 bag (format version 9, MCAP storage) from the '
+        'raw bytes on the wire. Without TOPIC arguments: every contract topic, the controller '
+        'introspection topics, /parameter_events and /rosout. Stop with Ctrl-C, SIGTERM or '
+        '--duration; the bag is finalised in every case. See docs/recording.md.',
+    )
+    parser.add_argument('--out', required=True, help='bag directory to create (must not exist)')
+    parser.add_argument(
+        'topics', nargs='*', metavar='TOPIC[:TYPE]',
+        help='absolute topic names, optionally with their type (e.g. /x:std_msgs/msg/String); '
+        'a topic without a type is recorded with the type its publishers offer',
+    )
+    parser.add_argument('--duration', type=float, default=None,
+                        help='stop after this many wall-clock seconds (default: until a signal)')
+    parser.add_argument('--use-sim-time', action='store_true',
+                        help='stamp messages with /clock time instead of wall time')
+    parser.add_argument('--controller-node', default=None,
+                        help='node name whose ~/ introspection topics are recorded '
+                        '(default: controller_node)')
+    parser.add_argument('--progress-period', type=float, default=PROGRESS_PERIOD_S,
+                        help='seconds between message-count lines on stderr (0: none)')
+    # Test hook: the recorder callback raises after N messages (the bag must still finalise).
+    parser.add_argument('--inject-fault-after', type=int, default=None, help=argparse.SUPPRESS)
+    parser.set_defaults(func=_run)
+
+
+def _progress_line(elapsed_s: float, counts: Mapping[str, int]) -> str:
+    parts = ' '.join(f'{topic}={n}' for topic, n in counts.items())
+    return f'fftsm record: t={elapsed_s:.1f}s total={sum(counts.values())} {parts}'.rstrip()
+
+
+def _run(args: argparse.Namespace) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from fftsm_msgs_py.contract import CONTROLLER_NODE
+    from fftsm_tools.bag import BagWriter
+    from fftsm_tools.errors import ToolsError
+    from fftsm_tools.recorder import Recorder, parse_topic
+
+    try:
+        requests = [parse_topic(t) for t in args.topics] or None
+        if args.duration is not None and not args.duration > 0:
+            raise ToolsError(f'--duration must be > 0 s, got {args.duration!r}')
+        bag = BagWriter(args.out)
+    except ToolsError as err:
+        print(f'fftsm record: {err}', file=sys.stderr)
+        return 2
+
+    stop: list[str] = []
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        stop.append(signal.Signals(signum).name)
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    start = time.monotonic()
+    node: Recorder | None = None
+    try:
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        node = Recorder(
+            bag, requests, use_sim_time=args.use_sim_time,
+            controller_node=args.controller_node or CONTROLLER_NODE,
+            fail_after=args.inject_fault_after,
+        )
+        executor = EventsExecutor()
+        executor.add_node(node)
+        print(f'fftsm record: recording to {args.out}; subscribed {len(node.subscribed)}, '
+              f'waiting for {list(node.waiting)}', file=sys.stderr)
+        deadline = None if args.duration is None else start + args.duration
+        next_progress = start + args.progress_period
+        try:
+            while not stop and (deadline is None or time.monotonic() < deadline):
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+                now = time.monotonic()
+                if args.progress_period > 0 and now >= next_progress:
+                    next_progress = now + args.progress_period
+                    print(_progress_line(now - start, node.counts), file=sys.stderr)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            stop.append('shutdown')
+    except BaseException:
+        bag.close()
+        print(f'fftsm record: failed; bag finalised at {args.out}', file=sys.stderr)
+        raise
+    finally:
+        bag.close()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    reason = stop[0] if stop else 'duration'
+    counts = bag.counts
+    print(_progress_line(time.monotonic() - start, counts), file=sys.stderr)
+    print(f'fftsm record: stopped ({reason}); {sum(counts.values())} messages in {args.out}',
+          file=sys.stderr)
+    return 0

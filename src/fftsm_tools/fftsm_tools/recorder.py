@@ -1,0 +1,268 @@
+"""A rosbag2 recorder node: raw CDR bytes off the wire into a :class:`~fftsm_tools.bag.BagWriter`.
+
+Subscriptions are ``raw=True``, so the bag holds exactly the bytes the publisher sent (rclpy's
+``serialize_message`` can differ from them, e.g. for empty arrays). The log time of every message
+is the node's clock in nanoseconds: wall time, or simulation time with ``use_sim_time`` (then 0
+until the first /clock arrives).
+
+Which topics and when:
+- A topic whose type and publisher QoS are known in advance (the contract topics and
+  /rosout, /parameter_events) is subscribed at once, so no early message is lost.
+- Any other topic is subscribed when discovery (polled every ``discovery_period_s``) first shows
+  a publisher; its type comes from the graph (or must match the one requested) and its QoS is
+  adapted to the publishers as rosbag2 does: reliable only if every publisher is reliable,
+  transient local only if every publisher is.
+- A subscription that some publisher cannot serve (e.g. a best-effort publisher of a contract
+  topic) is re-created with the adapted QoS at the next discovery poll.
+The offered QoS profiles written to the bag are those of the publishers when the topic's first
+message arrives.
+
+The bag is flushed every ``flush_period_s`` on a steady-clock timer (so a paused simulation clock
+never delays it). Closing the bag is the caller's job (``try/finally: bag.close()``).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
+
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+
+from fftsm_msgs_py.contract import CONTROLLER_NODE, FIELDS, QOS, QosSpec, expand_private
+from fftsm_tools.bag import BagWriter, known_type, rosbags_qos
+from fftsm_tools.errors import ToolsError
+
+#: Reader history depth of every recording subscription (0.1 s of a 1 kHz stream).
+RECORD_DEPTH = 100
+PARAMETER_EVENTS = '/parameter_events'
+ROSOUT = '/rosout'
+
+#: Topics every rcl node publishes, with their type and publisher QoS (rcl defaults).
+RCL_TOPICS: Mapping[str, tuple[str, QosSpec]] = {
+    PARAMETER_EVENTS: (
+        'rcl_interfaces/msg/ParameterEvent', QosSpec('reliable', 'volatile', 1000, 'rcl')
+    ),
+    ROSOUT: ('rcl_interfaces/msg/Log', QosSpec('reliable', 'transient_local', 1000, 'rcl')),
+}
+
+
+class TopicRequest(NamedTuple):
+    """A topic to record; ``msgtype`` None means "as discovered"."""
+
+    name: str
+    msgtype: str | None = None
+
+
+def parse_topic(text: str) -> TopicRequest:
+    """``/name`` or ``/name:pkg/msg/Type`` (':' cannot occur in a ROS name)."""
+    name, sep, msgtype = text.partition(':')
+    if not name.startswith('/') or name.endswith('/') or '//' in name or ' ' in name:
+        raise ToolsError(f'topic must be an absolute ROS name like /joint_states, got {text!r}')
+    if sep and msgtype.count('/') != 2:
+        raise ToolsError(f'message type must look like pkg/msg/Type, got {msgtype!r}')
+    return TopicRequest(name, msgtype if sep else None)
+
+
+def _known_topics(controller_node: str) -> dict[str, tuple[str, QosSpec]]:
+    known = {
+        expand_private(name, controller_node): (spec.msgtype, QOS[spec.qos])
+        for name, spec in FIELDS.items()
+    }
+    known.update(RCL_TOPICS)
+    return known
+
+
+def default_topics(controller_node: str = CONTROLLER_NODE) -> tuple[TopicRequest, ...]:
+    """The contract topics (introspection under ``controller_node``) and the rcl topics."""
+    return tuple(TopicRequest(name, msgtype) for name, (msgtype, _) in
+                 _known_topics(controller_node).items())
+
+
+def _record_qos(reliable: bool, transient_local: bool) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=RECORD_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient_local
+                    else DurabilityPolicy.VOLATILE),
+    )
+
+
+def adapted_qos(publishers: Sequence[QoSProfile]) -> QoSProfile:
+    """The rosbag2 rule: the strongest reader QoS that every publisher in the list can serve."""
+    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+    latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
+    return _record_qos(reliable and bool(publishers), latched and bool(publishers))
+
+
+def serves(publisher: QoSProfile, reader: QoSProfile) -> bool:
+    """Whether a publisher with QoS ``publisher`` matches a reader with QoS ``reader``."""
+    if (reader.reliability == ReliabilityPolicy.RELIABLE
+            and publisher.reliability != ReliabilityPolicy.RELIABLE):
+        return False
+    return not (reader.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                and publisher.durability != DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _message_class(msgtype: str) -> Any:
+    pkg, kind, name = msgtype.split('/')
+    try:
+        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+    except (ImportError, AttributeError) as err:
+        raise ToolsError(f'cannot import message type {msgtype!r}: {err}') from err
+
+
+class _Sub(NamedTuple):
+    msgtype: str
+    qos: QoSProfile
+    handle: Subscription
+
+
+class Recorder(Node):
+    """Records ``topics`` (default :func:`default_topics`) into ``bag``.
+
+    ``fail_after`` is a test hook: the callback raises after that many messages, to check that
+    the caller still finalises the bag.
+    """
+
+    def __init__(
+        self,
+        bag: BagWriter,
+        topics: Sequence[TopicRequest] | None = None,
+        *,
+        node_name: str = 'fftsm_recorder',
+        use_sim_time: bool = False,
+        controller_node: str = CONTROLLER_NODE,
+        discovery_period_s: float = 0.5,
+        flush_period_s: float = 1.0,
+        fail_after: int | None = None,
+    ) -> None:
+        super().__init__(
+            node_name,
+            parameter_overrides=[Parameter('use_sim_time', Parameter.Type.BOOL, use_sim_time)],
+        )
+        if discovery_period_s <= 0 or flush_period_s <= 0:
+            raise ToolsError(
+                f'periods must be > 0 s, got discovery {discovery_period_s!r}, '
+                f'flush {flush_period_s!r}'
+            )
+        self._bag = bag
+        self._fail_after = fail_after
+        self._received = 0
+        self._requests = {t.name: t for t in (topics or default_topics(controller_node))}
+        self._known = _known_topics(controller_node)
+        self._subs: dict[str, _Sub] = {}
+        self._warned: set[tuple[str, str]] = set()
+        for request in self._requests.values():
+            known = self._known.get(request.name)
+            if known is not None and request.msgtype in (None, known[0]):
+                spec = known[1]
+                self._subscribe(request.name, known[0], _record_qos(
+                    spec.reliability == 'reliable', spec.durability == 'transient_local'))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(discovery_period_s, self.discover, clock=steady)
+        self.create_timer(flush_period_s, self._bag.flush, clock=steady)
+
+    # -- public state ---------------------------------------------------------------------------
+
+    @property
+    def counts(self) -> Mapping[str, int]:
+        """Messages recorded so far, per topic."""
+        return self._bag.counts
+
+    @property
+    def subscribed(self) -> tuple[str, ...]:
+        return tuple(self._subs)
+
+    @property
+    def waiting(self) -> tuple[str, ...]:
+        """Requested topics not subscribed yet (no publisher seen)."""
+        return tuple(name for name in self._requests if name not in self._subs)
+
+    # -- discovery ------------------------------------------------------------------------------
+
+    def discover(self) -> None:
+        """Subscribe newly published topics; re-subscribe where a publisher cannot serve us.
+
+        The graph says which requested topics exist; their publishers (not subscribers, such as
+        our own) give the types and QoS.
+        """
+        graph = dict(self.get_topic_names_and_types())
+        for name, request in self._requests.items():
+            if name not in graph:
+                continue
+            infos = self.get_publishers_info_by_topic(name)
+            if not infos:
+                continue
+            types = list(dict.fromkeys(i.topic_type for i in infos))
+            publishers = [i.qos_profile for i in infos]
+            current = self._subs.get(name)
+            if current is None:
+                msgtype = self._pick_type(request, types)
+                if msgtype is not None:
+                    self._subscribe(name, msgtype, adapted_qos(publishers))
+            elif current.msgtype not in types:
+                self._warn_once(name, 'type', f'{name}: recording {current.msgtype!r} but '
+                                f'publishers offer {types!r}; they do not match')
+            elif not all(serves(p, current.qos) for p in publishers):
+                qos = adapted_qos(publishers)
+                self._warn_once(name, 'qos', f'{name}: a publisher cannot serve the recording '
+                                f'QoS; re-subscribing with {qos.reliability.name}, '
+                                f'{qos.durability.name}')
+                self.destroy_subscription(current.handle)
+                del self._subs[name]
+                self._subscribe(name, current.msgtype, qos)
+
+    def _pick_type(self, request: TopicRequest, types: Sequence[str]) -> str | None:
+        if request.msgtype is not None:
+            if request.msgtype in types:
+                return request.msgtype
+            self._warn_once(request.name, 'type', f'{request.name}: requested type '
+                            f'{request.msgtype!r} but publishers offer {list(types)!r}; skipped')
+            return None
+        if len(types) > 1:
+            self._warn_once(request.name, 'types', f'{request.name}: several types '
+                            f'{list(types)!r}; recording {types[0]!r}')
+        return types[0]
+
+    def _subscribe(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
+        if not known_type(msgtype):
+            self._warn_once(topic, 'unknown', f'{topic}: type {msgtype!r} is not in the Jazzy '
+                            'typestore; skipped')
+            return
+        try:
+            cls = _message_class(msgtype)
+        except ToolsError as err:
+            self._warn_once(topic, 'import', f'{err}; skipped')
+            return
+
+        def callback(raw: bytes) -> None:
+            self._on_message(topic, msgtype, raw)
+
+        handle = self.create_subscription(cls, topic, callback, qos, raw=True)
+        self._subs[topic] = _Sub(msgtype, qos, handle)
+
+    def _warn_once(self, topic: str, kind: str, text: str) -> None:
+        if (topic, kind) not in self._warned:
+            self._warned.add((topic, kind))
+            self.get_logger().warning(text)
+
+    # -- the one write path ---------------------------------------------------------------------
+
+    def _on_message(self, topic: str, msgtype: str, raw: bytes) -> None:
+        if self._fail_after is not None and self._received >= self._fail_after:
+            raise RuntimeError(f'injected recorder fault after {self._received} messages')
+        conn = self._bag.connection(topic)
+        if conn is None:
+            infos = self.get_publishers_info_by_topic(topic)
+            offered = [rosbags_qos(i.qos_profile) for i in infos]
+            conn = self._bag.add_topic(topic, msgtype, offered)
+        self._bag.write(conn, self.get_clock().now().nanoseconds, raw)
+        self._received += 1
+

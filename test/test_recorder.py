@@ -1,0 +1,442 @@
+"""The rosbag2 recorder: bag helpers, QoS adaptation, and ``fftsm record`` in a child process.
+
+The ROS tests run a publisher (``support_talker.py``) and the recorder as child processes on the
+test's domain, stop the recorder with a signal (or a fault), and read the bag back with rosbags
+and with the independent ``mcap`` reader, which must agree with each other, with
+``metadata.yaml`` and with the talker's formulas.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
+from mcap_ros2.decoder import DecoderFactory
+from rclpy.duration import Duration
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rosbags.interfaces import QosDurability, QosHistory, QosReliability
+from rosbags.rosbag2 import Reader
+
+from fftsm_msgs_py import qos
+from fftsm_msgs_py.contract import (
+    BASE_ODOM,
+    COMMANDS,
+    JOINT_NAMES,
+    JOINT_STATES,
+    ROBOT_DESCRIPTION,
+)
+from fftsm_tools.bag import BagWriter, rosbags_qos, typestore
+from fftsm_tools.errors import ToolsError
+from fftsm_tools.procenv import fftsm_argv, ros_env
+from fftsm_tools.recorder import (
+    RECORD_DEPTH,
+    TopicRequest,
+    adapted_qos,
+    default_topics,
+    parse_topic,
+    serves,
+)
+
+TALKER = Path(__file__).with_name('support_talker.py')
+EXTRA = '/test/extra'
+URDF = '<robot name="talker"/>'
+EXPLICIT = (JOINT_STATES, COMMANDS, ROBOT_DESCRIPTION, EXTRA)
+TIMEOUT_S = 15.0
+
+
+# --- pure parts -------------------------------------------------------------------------------
+
+
+def test_topic_arguments_parse_with_and_without_types() -> None:
+    assert parse_topic('/joint_states') == TopicRequest('/joint_states', None)
+    assert parse_topic('/x:std_msgs/msg/String') == TopicRequest('/x', 'std_msgs/msg/String')
+    for bad in ('joint_states', '~/e1', '/a//b', '/a/'):
+        with pytest.raises(ToolsError, match=re.escape(repr(bad))):
+            parse_topic(bad)
+    with pytest.raises(ToolsError, match="'String'"):
+        parse_topic('/x:String')
+
+
+def test_default_topics_cover_the_contract_introspection_and_rcl_topics() -> None:
+    names = {t.name for t in default_topics()}
+    assert {JOINT_STATES, COMMANDS, '/clock', ROBOT_DESCRIPTION, '/base/odom',
+            '/controller_node/reference', '/controller_node/e1', '/controller_node/c_hat',
+            '/controller_node/timing', '/parameter_events', '/rosout'} <= names
+    assert all(t.msgtype for t in default_topics())
+    assert '/ctl/u_sw' in {t.name for t in default_topics('ctl')}
+
+
+def test_docs_recording_md_lists_every_default_topic() -> None:
+    text = (Path(__file__).resolve().parents[1] / 'docs' / 'recording.md').read_text('utf8')
+    missing = [t.name for t in default_topics() if f'`{t.name}`' not in text]
+    assert not missing, missing
+
+
+def test_adapted_qos_follows_the_weakest_publisher() -> None:
+    reliable = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    best_effort = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+    latched = qos.ROBOT_DESCRIPTION_QOS
+    assert adapted_qos([reliable]).reliability == ReliabilityPolicy.RELIABLE
+    assert adapted_qos([reliable, best_effort]).reliability == ReliabilityPolicy.BEST_EFFORT
+    assert adapted_qos([latched]).durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert adapted_qos([latched, reliable]).durability == DurabilityPolicy.VOLATILE
+    assert adapted_qos([latched]).depth == RECORD_DEPTH
+    for pubs in ([reliable], [reliable, best_effort], [latched, best_effort]):
+        assert all(serves(p, adapted_qos(pubs)) for p in pubs)
+    assert not serves(best_effort, adapted_qos([reliable]))
+    assert not serves(reliable, adapted_qos([latched]))
+
+
+def test_rclpy_qos_is_written_as_rosbag2_writes_it() -> None:
+    profile = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=7, reliability=ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL, lifespan=Duration(seconds=10),
+        liveliness=LivelinessPolicy.AUTOMATIC,
+    )
+    got = rosbags_qos(profile)
+    assert (got.history, got.depth) == (QosHistory.KEEP_LAST, 7)
+    assert got.reliability == QosReliability.BEST_EFFORT
+    assert got.durability == QosDurability.TRANSIENT_LOCAL
+    assert (got.lifespan.sec, got.lifespan.nsec) == (10, 0)
+    infinite = QoSProfile(depth=1, deadline=Duration(nanoseconds=2**63 - 1))
+    assert tuple(rosbags_qos(infinite).deadline) == (9223372036, 854775807)
+
+
+def test_ros_env_keeps_dds_on_loopback_and_drops_the_bootstrap_guard() -> None:
+    base = {'ROS_DOMAIN_ID': '12', '_ROS_WHEELS_BOOTSTRAP_COMPLETE': '1',
+            'ROS_LOCALHOST_ONLY': '1', 'PATH': '/bin'}
+    env = ros_env(base=base)
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert env['ROS_DOMAIN_ID'] == '12' and env['PATH'] == '/bin'
+    assert '_ROS_WHEELS_BOOTSTRAP_COMPLETE' not in env and 'ROS_LOCALHOST_ONLY' not in env
+    assert ros_env(40, base)['ROS_DOMAIN_ID'] == '40'
+    with pytest.raises(ToolsError, match="got ''"):
+        ros_env(base={})
+    with pytest.raises(ToolsError, match='got 233'):
+        ros_env(233, base)
+
+
+def _cdr(msgtype: str, **fields: Any) -> bytes:
+    store = typestore()
+    return bytes(store.serialize_cdr(store.types[msgtype](**fields), msgtype))
+
+
+def test_bag_writer_flush_puts_complete_chunks_on_disk_before_close(tmp_path: Path) -> None:
+    bag = BagWriter(tmp_path / 'bag')
+    conn = bag.add_topic(EXTRA, 'std_msgs/msg/String')
+    for k in range(5):
+        bag.write(conn, k, _cdr('std_msgs/msg/String', data=f'm{k}'))
+    bag.flush()
+    mcap_path = tmp_path / 'bag' / 'bag.mcap'
+    assert [m.log_time for m in _stream_messages(mcap_path)] == list(range(5))
+    bag.write(conn, 5, _cdr('std_msgs/msg/String', data='m5'))
+    bag.close()
+    bag.close()  # idempotent
+    with Reader(tmp_path / 'bag') as reader:
+        assert [t for _, t, _ in reader.messages()] == list(range(6))
+    with pytest.raises(ToolsError, match='is closed'):
+        bag.write(conn, 6, b'')
+
+
+def test_an_empty_bag_is_finalised_with_a_zero_start_time(tmp_path: Path) -> None:
+    BagWriter(tmp_path / 'bag').close()
+    info = _metadata(tmp_path / 'bag')
+    assert info['message_count'] == 0
+    assert info['starting_time']['nanoseconds_since_epoch'] == 0
+
+
+def test_bag_writer_refuses_existing_paths_and_unknown_types(tmp_path: Path) -> None:
+    with pytest.raises(ToolsError, match='exists already'):
+        BagWriter(tmp_path)
+    bag = BagWriter(tmp_path / 'bag')
+    with pytest.raises(ToolsError, match="'my_msgs/msg/Thing'"):
+        bag.add_topic('/x', 'my_msgs/msg/Thing')
+    bag.add_topic('/x', 'std_msgs/msg/String')
+    with pytest.raises(ToolsError, match="'/x' is already"):
+        bag.add_topic('/x', 'std_msgs/msg/String')
+    bag.close()
+
+
+# --- child processes --------------------------------------------------------------------------
+
+
+class _Child:
+    """A child process whose stderr (and stdout) lines are collected by a thread."""
+
+    def __init__(self, argv: Sequence[str]) -> None:
+        self.lines: list[tuple[float, str]] = []
+        self.proc = subprocess.Popen(
+            list(argv), env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True, start_new_session=True,
+        )
+        self._thread = threading.Thread(target=self._collect, daemon=True)
+        self._thread.start()
+
+    def _collect(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append((time.monotonic(), line.rstrip('\n')))
+
+    def output(self) -> str:
+        return '\n'.join(line for _, line in self.lines)
+
+    def wait_for(self, pattern: str, timeout: float = TIMEOUT_S) -> re.Match[str]:
+        regex = re.compile(pattern)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            for _, line in list(self.lines):
+                if match := regex.search(line):
+                    return match
+            if self.proc.poll() is not None and not self._thread.is_alive():
+                break
+            time.sleep(0.05)
+        raise AssertionError(f'no line matching {pattern!r}; output:\n{self.output()}')
+
+    def stop(self, sig: int = signal.SIGKILL) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        return self.wait()
+
+    def wait(self) -> int:
+        try:
+            return self.proc.wait(timeout=TIMEOUT_S)
+        finally:
+            self._thread.join(timeout=5)
+
+
+@contextmanager
+def _child(argv: Sequence[str]) -> Iterator[_Child]:
+    child = _Child(argv)
+    try:
+        yield child
+    finally:
+        if child.proc.poll() is None:
+            child.proc.kill()
+            child.proc.wait(timeout=TIMEOUT_S)
+
+
+def _talker(*wait_for: str, flags: Sequence[str] = ()) -> list[str]:
+    return [sys.executable, str(TALKER), '--duration', '30', *flags, '--wait-for', *wait_for]
+
+
+def _record(bag: Path, *args: str) -> list[str]:
+    return fftsm_argv('record', '--out', str(bag), '--progress-period', '0.3', *args)
+
+
+def _run_and_signal(bag: Path, sig: int, topics: Sequence[str], wait_for: Sequence[str],
+                    flags: Sequence[str] = ()) -> str:
+    """Record ``topics`` while the talker publishes; stop with ``sig`` after >= 100 states."""
+    with _child(_record(bag, *topics)) as rec:
+        rec.wait_for('fftsm record: recording')
+        with _child(_talker(*wait_for, flags=flags)):
+            rec.wait_for(r'/joint_states=[1-9]\d\d')
+            assert rec.stop(sig) == 0, rec.output()
+    return rec.output()
+
+
+# --- reading bags back ------------------------------------------------------------------------
+
+
+def _metadata(bag: Path) -> dict[str, Any]:
+    text = (bag / 'metadata.yaml').read_text(encoding='utf8')
+    return yaml.safe_load(text)['rosbag2_bagfile_information']  # type: ignore[no-any-return]
+
+
+def _normal(value: Any) -> Any:
+    """A reader-independent form of a decoded message (rosbags and mcap_ros2 objects)."""
+    if isinstance(value, (str, bytes, bool, int, float)):
+        return value
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return tuple(_normal(v) for v in value)
+    if dataclasses.is_dataclass(value):  # rosbags: fields, then constants (upper case)
+        fields = [f.name for f in dataclasses.fields(value)
+                  if f.name != '__msgtype__' and not f.name.isupper()]
+    else:  # mcap_ros2
+        fields = list(value.__slots__)
+    return {f: _normal(getattr(value, f)) for f in fields}
+
+
+def _read_rosbags(bag: Path) -> list[tuple[str, int, bytes, Any]]:
+    store = typestore()
+    with Reader(bag) as reader:
+        return [(c.topic, t, bytes(raw), _normal(store.deserialize_cdr(raw, c.msgtype)))
+                for c, t, raw in reader.messages()]
+
+
+def _read_mcap(bag: Path) -> list[tuple[str, int, bytes, Any]]:
+    (path,) = bag.glob('*.mcap')
+    with path.open('rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        return [(ch.topic, m.log_time, bytes(m.data), _normal(d))
+                for _, ch, m, d in reader.iter_decoded_messages(log_time_order=True)]
+
+
+def _stream_messages(path: Path) -> list[Message]:
+    """Messages of a possibly unfinished MCAP file, read front to back until it ends."""
+    out: list[Message] = []
+    with path.open('rb') as f:
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                if isinstance(record, Message):
+                    out.append(record)
+        except (McapError, EOFError, ValueError):
+            pass
+    return out
+
+
+def _check_bag(bag: Path, topics: Sequence[str]) -> dict[str, list[Any]]:
+    """Both readers agree with each other and with metadata.yaml; returns messages by topic."""
+    info = _metadata(bag)
+    assert info['version'] == 9
+    assert info['storage_identifier'] == 'mcap'
+    ours = _read_rosbags(bag)
+    theirs = _read_mcap(bag)
+    assert sorted(ours, key=lambda m: (m[1], m[0], m[2])) == sorted(
+        theirs, key=lambda m: (m[1], m[0], m[2]))
+    by_topic: dict[str, list[Any]] = {}
+    for topic, _, _, msg in ours:
+        by_topic.setdefault(topic, []).append(msg)
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in info['topics_with_message_count']}
+    assert counts == {t: len(m) for t, m in by_topic.items()}
+    assert info['message_count'] == len(ours)
+    assert set(topics) <= set(counts), counts
+    return by_topic
+
+
+def _check_talker_values(by_topic: dict[str, list[Any]]) -> None:
+    states = by_topic[JOINT_STATES]
+    commands = by_topic[COMMANDS]
+    assert len(states) >= 100
+    for k, msg in enumerate(states):  # k from 0, no gaps: reliable and matched before start
+        assert (msg['header']['stamp']['sec'], msg['header']['stamp']['nanosec']) == divmod(
+            k * 1_000_000, 1_000_000_000)
+        assert msg['name'] == JOINT_NAMES
+        np.testing.assert_allclose(msg['position'], [k + 0.1 * i for i in range(7)], rtol=0)
+        assert msg['velocity'] == (-float(k),) * 7
+    assert len(commands) >= len(states) - 1
+    for k, msg in enumerate(commands):
+        want = () if k % 3 == 0 else tuple(k + 0.25 * i for i in range(7))
+        assert msg['data'] == want, k
+        assert msg['layout']['dim'] == ()
+    assert [m['data'] for m in by_topic[ROBOT_DESCRIPTION]] == [URDF]
+
+
+@pytest.mark.ros
+def test_sigint_finalises_a_bag_that_both_readers_read_identically(tmp_path: Path) -> None:
+    bag = tmp_path / 'bag'
+    out = _run_and_signal(bag, signal.SIGINT, EXPLICIT, EXPLICIT)
+    assert 'stopped (SIGINT)' in out
+    by_topic = _check_bag(bag, EXPLICIT)
+    _check_talker_values(by_topic)
+    extra = [m['data'][0] for m in by_topic[EXTRA]]
+    assert extra == [float(k) for k in range(len(extra))]
+    offered = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
+               for t in _metadata(bag)['topics_with_message_count']}
+    assert offered[EXTRA][0]['reliability'] == 'best_effort'
+    assert offered[JOINT_STATES][0]['reliability'] == 'reliable'
+    assert offered[ROBOT_DESCRIPTION][0]['durability'] == 'transient_local'
+
+
+@pytest.mark.ros
+def test_sigterm_finalises_a_bag_of_the_default_topics(tmp_path: Path) -> None:
+    bag = tmp_path / 'bag'
+    # /base/odom comes best effort: the recorder's reliable subscription must be re-made, and
+    # the talker starts only once it has (so every odometry message is recorded).
+    wait_for = (JOINT_STATES, COMMANDS, BASE_ODOM)
+    out = _run_and_signal(bag, signal.SIGTERM, (), wait_for, flags=['--odom-best-effort'])
+    assert 'stopped (SIGTERM)' in out
+    assert '/base/odom: a publisher cannot serve the recording QoS' in out
+    by_topic = _check_bag(bag, (*wait_for, ROBOT_DESCRIPTION, '/rosout'))
+    _check_talker_values(by_topic)
+    assert EXTRA not in by_topic
+    assert 'talker: publishing' in [m['msg'] for m in by_topic['/rosout']]
+    xs = [m['pose']['pose']['position']['x'] for m in by_topic[BASE_ODOM]]
+    assert xs == [float(k) for k in range(len(xs))] and len(xs) >= 100
+
+
+@pytest.mark.ros
+def test_with_sim_time_the_log_time_follows_clock(tmp_path: Path) -> None:
+    bag = tmp_path / 'bag'
+    topics = (JOINT_STATES, '/clock')
+    with _child(_record(bag, '--use-sim-time', *topics)) as rec:
+        rec.wait_for('fftsm record: recording')
+        with _child(_talker(*topics, flags=['--clock'])):
+            rec.wait_for(r'/joint_states=[1-9]\d\d')
+            assert rec.stop(signal.SIGINT) == 0, rec.output()
+    _check_bag(bag, topics)
+    states = [(t, m) for topic, t, _, m in _read_rosbags(bag) if topic == JOINT_STATES]
+    # Log time = the latest /clock seen (0 before the first): within a few steps of the stamp.
+    late_s = [t * 1e-9 - (m['header']['stamp']['sec'] + m['header']['stamp']['nanosec'] * 1e-9)
+              for t, m in states]
+    assert max(abs(d) for d in late_s) < 0.5, late_s
+
+
+@pytest.mark.ros
+def test_a_fault_inside_the_recorder_still_leaves_a_finalised_bag(tmp_path: Path) -> None:
+    bag = tmp_path / 'bag'
+    topics = (JOINT_STATES, COMMANDS)
+    with _child(_record(bag, '--inject-fault-after', '25', *topics)) as rec:
+        rec.wait_for('fftsm record: recording')
+        with _child(_talker(*topics)):
+            code = rec.wait()
+    assert code != 0, rec.output()
+    assert 'injected recorder fault after 25 messages' in rec.output()
+    assert 'bag finalised' in rec.output()
+    by_topic = _check_bag(bag, topics)
+    assert _metadata(bag)['message_count'] == 25
+    assert sum(len(m) for m in by_topic.values()) == 25
+
+
+@pytest.mark.ros
+def test_kill_9_leaves_the_flushed_chunks_readable(tmp_path: Path) -> None:
+    bag = tmp_path / 'bag'
+    with _child(_record(bag, JOINT_STATES)) as rec:
+        rec.wait_for('fftsm record: recording')
+        with _child(_talker(JOINT_STATES)):
+            rec.wait_for(r'/joint_states=[1-9]\d\d')
+            time.sleep(2.5)  # at least one flush after the line above
+            seen = [(t, int(m.group(1))) for t, line in rec.lines
+                    if (m := re.search(r'/joint_states=(\d+)', line))]
+            rec.stop(signal.SIGKILL)
+    killed = time.monotonic()
+    assert not (bag / 'metadata.yaml').exists()
+    on_disk = _stream_messages(bag / 'bag.mcap')
+    # Everything counted 2 s before the kill was flushed (flush period 1 s, plus slack).
+    counted_early = max((n for t, n in seen if t < killed - 2.0), default=0)
+    assert len(on_disk) >= max(counted_early, 1)
+    first = _read_first_channel(bag / 'bag.mcap')
+    assert first is not None and first.topic == JOINT_STATES
+
+
+def _read_first_channel(path: Path) -> Channel | None:
+    with path.open('rb') as f:
+        try:
+            for record in StreamReader(f).records:
+                if isinstance(record, Channel):
+                    return record
+        except (McapError, EOFError, ValueError):
+            pass
+    return None
