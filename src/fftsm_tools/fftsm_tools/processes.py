@@ -4,6 +4,7 @@ a file, stop with SIGINT then SIGTERM then SIGKILL, report exit code and last lo
 from __future__ import annotations
 
 import collections
+import os
 import signal
 import subprocess
 import sys
@@ -12,6 +13,16 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from fftsm_tools.procenv import ros_env
+
+
+def _detach_and_die_with_parent() -> None:
+    """In the child: leave the terminal's process group (Ctrl-C reaches only the parent, which
+    stops the children in order) and get SIGTERM if the parent dies (no orphaned nodes)."""
+    import ctypes
+
+    os.setpgrp()
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
 
 
 def node_argv(package: str, executable: str, *ros_args: str) -> list[str]:
@@ -37,8 +48,8 @@ class ChildProcess:
         log_path.parent.mkdir(parents=True, exist_ok=True)
         self._log = log_path.open('wb')
         self.proc = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL,
-                                     env=ros_env(domain_id, env))
+                                     stdin=subprocess.DEVNULL, env=ros_env(domain_id, env),
+                                     preexec_fn=_detach_and_die_with_parent)
 
     @property
     def returncode(self) -> int | None:

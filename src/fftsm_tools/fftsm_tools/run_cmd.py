@@ -1,0 +1,281 @@
+"""``fftsm run``: the launcher (what ``ros2 launch`` would do for the stack), the main job.
+
+Starts the recorder, the controller and the simulator as separate processes with parameter
+files generated from the scenario (plus ``--set`` overrides), shows the simulation progress,
+stops everything cleanly at the end or on Ctrl-C, and writes the report of the recorded bag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import os
+import signal
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from fftsm_tools.errors import ToolsError
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = sub.add_parser(
+        'run', help='launch simulator, controller and recorder on a scenario; report the bag',
+        description='Launch the stack on a scenario: the recorder, the controller and the '
+        'simulator as separate processes (loopback DDS, a domain id of their own), with '
+        'parameter files generated from the scenario. Writes DIR/bag (rosbag2, MCAP), '
+        'DIR/params/*.yaml, DIR/logs/*.log and DIR/report/. Ctrl-C stops the run cleanly.')
+    parser.add_argument('--scenario', default='paper_case1',
+                        help='scenario name or YAML path (default: %(default)s)')
+    parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+                        help='lockstep: sim time, results independent of load (default); '
+                        'realtime: 1 kHz wall clock')
+    parser.add_argument('--duration', type=float, help='override the scenario duration (s)')
+    parser.add_argument('--out', type=Path,
+                        help='run directory (default: runs/<date>_<time>_<scenario>)')
+    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                        help='override a node parameter, e.g. controller_node.k_a=1.2 or '
+                        'sim_node.command_timeout=0.02 (VALUE is YAML); repeatable')
+    parser.add_argument('--domain-id', type=int,
+                        help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID if set, '
+                        'else one derived from the process id)')
+    parser.add_argument('--no-record', action='store_true', help='do not record a bag')
+    parser.add_argument('--no-report', action='store_true', help='do not write the report')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.set_defaults(func=run)
+
+
+def parse_sets(items: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``['controller_node.k_a=1.2', ...]`` -> ``{'controller_node': {'k_a': 1.2}}``."""
+    import yaml
+
+    from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
+
+    out: dict[str, dict[str, Any]] = {CONTROLLER_NODE: {}, SIM_NODE: {}}
+    for item in items:
+        key, sep, text = item.partition('=')
+        node, dot, name = key.partition('.')
+        if not sep or not dot or not name:
+            raise ToolsError(f'--set {item!r}: expected NODE.PARAM=VALUE')
+        if node not in out:
+            raise ToolsError(f'--set {item!r}: unknown node {node!r}; expected one of '
+                             f'{sorted(out)}')
+        try:
+            out[node][name] = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise ToolsError(f'--set {item!r}: VALUE is not YAML: {err}') from err
+    return out
+
+
+def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: float,
+                    sets: Mapping[str, Mapping[str, Any]], record: bool
+                    ) -> dict[str, dict[str, Any]]:
+    """The parameter files' contents, validated before anything starts."""
+    from fftsm_controller.params import NODE_PARAMS, propose_gains
+    from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
+    from fftsm_sim.params import SIM_PARAMS
+
+    controller_sets = dict(sets[CONTROLLER_NODE])
+    known = {p.name for p in NODE_PARAMS} | set(scenario.controller.gains.as_dict())
+    unknown = sorted(set(controller_sets) - known - {'use_sim_time'})
+    if unknown:
+        raise ToolsError(f'--set: unknown controller_node parameter(s) {unknown}')
+    gains, reason = propose_gains(scenario.controller.gains, controller_sets)
+    if gains is None:
+        raise ToolsError(f'--set: {reason}')
+    controller: dict[str, Any] = {
+        k: (list(v) if isinstance(v, tuple) else v) for k, v in gains.as_dict().items()}
+    controller.update({'scenario': scenario_name, 'use_sim_time': mode == 'lockstep'})
+    controller.update({k: v for k, v in controller_sets.items() if k not in controller})
+    sim_sets = dict(sets[SIM_NODE])
+    unknown = sorted(set(sim_sets) - set(SIM_PARAMS))
+    if unknown:
+        raise ToolsError(f'--set: unknown sim_node parameter(s) {unknown}')
+    sim = {'mode': mode, 'scenario': scenario_name, 'duration': duration,
+           'min_subscribers': 2 if record else 1, 'start_delay': 1.0, **sim_sets}
+    return {CONTROLLER_NODE: controller, SIM_NODE: sim}
+
+
+def write_params(path: Path, node: str, params: Mapping[str, Any]) -> Path:
+    import yaml
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({node: {'ros__parameters': dict(params)}}, sort_keys=False),
+                    encoding='utf-8')
+    return path
+
+
+def pick_domain_id(explicit: int | None) -> int:
+    if explicit is not None:
+        return explicit
+    env = os.environ.get('ROS_DOMAIN_ID', '')
+    return int(env) if env.isdigit() else 1 + os.getpid() % 100
+
+
+class Progress:
+    """Simulation progress from the simulator's /diagnostics (sim_time_s), as a tqdm bar."""
+
+    def __init__(self, duration: float, enabled: bool) -> None:
+        self.duration = duration
+        self.sim_time = 0.0
+        self.enabled = enabled
+        self._bar: Any = None
+        self._node: Any = None
+        self._executor: Any = None
+
+    def start(self) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_from_message
+
+        rclpy.init(args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        from rclpy.experimental import EventsExecutor
+
+        self._node = rclpy.create_node('fftsm_run_progress')
+
+        def on_diag(msg: DiagnosticArray) -> None:
+            counters = counters_from_message(msg, '/sim_node')
+            if counters and 'sim_time_s' in counters:
+                self.sim_time = float(counters['sim_time_s'])
+
+        self._node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, 10)
+        self._executor = EventsExecutor()
+        self._executor.add_node(self._node)
+        if self.enabled:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=self.duration, unit='sim s', desc='fftsm run',
+                             bar_format='{l_bar}{bar}| {n:.2f}/{total:.2f} sim s '
+                             '[{elapsed}<{remaining}]')
+
+    def poll(self, seconds: float) -> None:
+        from rclpy.task import Future
+
+        if self._executor is None:
+            time.sleep(seconds)
+            return
+        self._executor.spin_until_future_complete(Future(), timeout_sec=seconds)
+        if self._bar is not None:
+            self._bar.n = min(self.sim_time, self.duration)
+            self._bar.refresh()
+
+    def close(self) -> None:
+        import rclpy
+
+        if self._bar is not None:
+            self._bar.close()
+        if self._executor is not None:
+            self._executor.shutdown()
+            self._node.destroy_node()
+            rclpy.try_shutdown()
+
+
+def run(args: argparse.Namespace) -> int:
+    from fftsm_tools.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+        if args.duration is not None:
+            scenario = scenario.with_duration(args.duration)
+        sets = parse_sets(args.set)
+        record = not args.no_record
+        params = node_parameters(args.scenario, scenario, args.mode, scenario.duration, sets,
+                                 record)
+    except (ScenarioError, ToolsError) as err:
+        print(f'fftsm run: {err}', file=sys.stderr)
+        return 2
+    stamp = _dt.datetime.now().strftime('%Y%m%d_%H%M%S')
+    out: Path = args.out or Path('runs') / f'{stamp}_{scenario.name}'
+    if (out / 'bag').exists():
+        print(f'fftsm run: {out / "bag"} exists; choose another --out', file=sys.stderr)
+        return 2
+    domain = pick_domain_id(args.domain_id)
+    # The launcher's own progress subscriber obeys the network rule too.
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    return launch(scenario.duration, args.mode, params, out, domain, record,
+                  not args.no_report, not args.quiet)
+
+
+def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], out: Path,
+           domain: int, record: bool, report: bool, progress: bool) -> int:
+    """Start, supervise and stop the three processes; write the report. The exit code."""
+    from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
+    from fftsm_tools.procenv import fftsm_argv
+    from fftsm_tools.processes import ChildProcess, node_argv
+
+    files = {node: write_params(out / 'params' / f'{node}.yaml', node, p)
+             for node, p in params.items()}
+    logs = out / 'logs'
+    print(f'fftsm run: {mode} run of {params[SIM_NODE]["scenario"]} for {duration} s in {out} '
+          f'(ROS_DOMAIN_ID={domain}; retune with: ROS_DOMAIN_ID={domain} fftsm param set '
+          f'{CONTROLLER_NODE} k_a 1.0)', file=sys.stderr)
+    children: list[ChildProcess] = []
+    sim: ChildProcess | None = None
+    interrupted = False
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        nonlocal interrupted
+        interrupted = True
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    bar = Progress(duration, progress)
+    failed: list[str] = []
+    try:
+        if record:
+            argv = fftsm_argv('record', '--out', str(out / 'bag'))
+            if mode == 'lockstep':
+                argv.append('--use-sim-time')
+            children.append(ChildProcess('recorder', argv, logs / 'recorder.log', domain))
+        children.append(ChildProcess('controller', node_argv(
+            'fftsm_controller', 'controller_node', '--params-file',
+            str(files[CONTROLLER_NODE])), logs / 'controller.log', domain))
+        sim = ChildProcess('sim', node_argv('fftsm_sim', 'sim_node', '--params-file',
+                                            str(files[SIM_NODE])), logs / 'sim.log', domain)
+        children.append(sim)
+        bar.start()
+        while not interrupted:
+            bar.poll(0.2)
+            if sim.returncode is not None:
+                break
+            dead = [c for c in children if c.returncode is not None]
+            if dead:
+                break
+    finally:
+        bar.close()
+        # A child that ended on its own, other than the simulator at the end of its duration,
+        # died; every child is then stopped in dependency order: the simulator, the
+        # controller, the recorder last so that it keeps all the others published.
+        early = [c for c in children if c.returncode is not None
+                 and not (c is sim and c.returncode == 0)]
+        for child in reversed(children):
+            code = child.stop()
+            if child in early or code != 0:
+                failed.append(child.name)
+                print(f'fftsm run: {child.name} exited with code {code}; last log lines '
+                      f'({child.log_path}):\n{child.tail(15)}', file=sys.stderr)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if interrupted:
+        print('fftsm run: interrupted; the bag is finalised', file=sys.stderr)
+    if record and report:
+        write_report(out)
+    return 1 if failed else (130 if interrupted else 0)
+
+
+def write_report(out: Path) -> None:
+    """``fftsm report out/bag --out out/report`` (in process)."""
+    try:
+        from fftsm_tools import report
+    except ImportError:
+        print('fftsm run: the report module is not available; bag left at '
+              f'{out / "bag"}', file=sys.stderr)
+        return
+    try:
+        report.write_report([out / 'bag'], out / 'report')
+        print(f'fftsm run: report in {out / "report"}', file=sys.stderr)
+    except ToolsError as err:
+        print(f'fftsm run: no report: {err}', file=sys.stderr)
