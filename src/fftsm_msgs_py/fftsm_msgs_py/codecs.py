@@ -141,11 +141,17 @@ def _vector(x: ArrayLike, n: int | None, what: str) -> Vector:
 
 
 def _check_finite(v: Vector, what: str, names: Sequence[str] | None) -> None:
-    bad = np.flatnonzero(~np.isfinite(v))
+    finite = np.isfinite(v)
+    if finite.all():  # the hot path: one reduction, no index search
+        return
+    bad = np.flatnonzero(~finite)
     if bad.size:
         i = int(bad[0])
         where = f'{names[i]!r}' if names is not None else f'index {i}'
         raise InterfaceError(f'{what} is not finite at {where}: {float(v[i])!r}')
+
+
+_EMPTY: array.array[float] = array.array('d')
 
 
 def _to_array(v: Vector) -> array.array[float]:
@@ -221,8 +227,11 @@ def arrays_to_joint_state(
     if list(out.name) != list(names):
         out.name = [str(x) for x in names]
     for field, x in (('position', q), ('velocity', qdot), ('effort', effort)):
-        v = np.empty(0) if x is None else _vector(x, n, f'joint state {field}')
-        setattr(out, field, _to_array(v))
+        if x is None:
+            if len(getattr(out, field)):  # a reused message keeps its empty fields as they are
+                setattr(out, field, _EMPTY)
+            continue
+        setattr(out, field, _to_array(_vector(x, n, f'joint state {field}')))
     return out
 
 

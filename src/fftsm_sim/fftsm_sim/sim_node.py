@@ -52,6 +52,26 @@ from fftsm_sim.params import SIM_PARAMS
 from fftsm_sim.plant_config import parse_plant_config
 
 _THROTTLE_S = 1.0
+_STATS_WINDOW = 10000  # steps (10 s at 1 kHz)
+
+
+class RingBuffer:
+    """The last ``size`` samples of a scalar (allocated once)."""
+
+    def __init__(self, size: int) -> None:
+        self._data = np.zeros(size)
+        self._count = 0
+
+    def append(self, value: float) -> None:
+        self._data[self._count % self._data.size] = value
+        self._count += 1
+
+    def percentile(self, pct: float, absolute: bool = False) -> float | None:
+        n = min(self._count, self._data.size)
+        if n == 0:
+            return None
+        window = self._data[:n]
+        return float(np.percentile(np.abs(window) if absolute else window, pct))
 
 class SimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
@@ -89,6 +109,11 @@ class SimNode(Node):
         self._fresh = False  # a command arrived since the last state was published
         self._awaiting = False
         self._sent_wall = 0.0
+        # Timing statistics over a window of steps (wall s): state-to-command latency and, in
+        # realtime mode, the step timer's deviation from dt.
+        self.latency = RingBuffer(_STATS_WINDOW)
+        self.jitter = RingBuffer(_STATS_WINDOW)
+        self._last_tick: float | None = None
         self._resends = 0
         self._stale_expected = 0
         self._watchdog_active = False
@@ -153,6 +178,8 @@ class SimNode(Node):
             return
         self._tau = tau
         self._command_time = self._now()
+        if not self._fresh:
+            self.latency.append(time.monotonic() - self._sent_wall)
         self._fresh = True
         if self.lockstep and self._awaiting:
             self._advance()
@@ -215,8 +242,13 @@ class SimNode(Node):
         if self.end_step is not None and self.core.step_index >= self.end_step:
             self._finish()
             return
-        if not self.lockstep and not self._fresh:
-            self.counters['missed_commands'] += 1
+        if not self.lockstep:
+            tick = time.monotonic()
+            if self._last_tick is not None:
+                self.jitter.append(tick - self._last_tick - self.core.dt)
+            self._last_tick = tick
+            if not self._fresh:
+                self.counters['missed_commands'] += 1
         stale = self._command_time is None or \
             self._now() - self._command_time > self._p['command_timeout']
         if stale:
@@ -264,7 +296,11 @@ class SimNode(Node):
             self.done.set_result(0)
 
     def _publish_diagnostics(self) -> None:
-        counters = {**self.counters, 'sim_time_s': repr(self.core.time)}
+        counters: dict[str, object] = {**self.counters, 'sim_time_s': repr(self.core.time)}
+        for name, ring in (('latency', self.latency), ('jitter', self.jitter)):
+            for pct in (50, 99):
+                value = ring.percentile(pct, absolute=name == 'jitter')
+                counters[f'{name}_p{pct}_us'] = 'nan' if value is None else f'{value * 1e6:.1f}'
         self._diag_pub.publish(counters_message(
             self.get_fully_qualified_name(), 'fftsm_sim', counters,
             'watchdog: zero torque' if self._watchdog_active else '',
