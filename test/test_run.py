@@ -1,0 +1,152 @@
+"""``fftsm run``, the launcher: nodes and recorder as processes; a finalised bag always."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from fftsm_tools.procenv import fftsm_argv, ros_env
+
+pytestmark = pytest.mark.ros
+
+REQUIRED_METADATA = ('version', 'storage_identifier', 'duration', 'starting_time',
+                     'message_count', 'topics_with_message_count', 'compression_format',
+                     'compression_mode', 'relative_file_paths', 'files', 'custom_data',
+                     'ros_distro')
+REQUIRED_TOPIC = ('name', 'type', 'serialization_format', 'offered_qos_profiles',
+                  'type_description_hash')
+
+
+def launch(tmp_path: Path, *args: str) -> subprocess.Popen[bytes]:
+    return subprocess.Popen(fftsm_argv('run', '--quiet', '--out', str(tmp_path / 'run'), *args),
+                            env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL)
+
+
+def finish(proc: subprocess.Popen[bytes], timeout: float = 120.0) -> tuple[int, str]:
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired as err:
+        proc.kill()
+        out, _ = proc.communicate()
+        raise AssertionError('fftsm run did not end:\n' + out.decode(errors='replace')) from err
+    return proc.returncode, out.decode(errors='replace')
+
+
+def read_rosbags(bag: Path, topic: str) -> list[tuple[int, Any]]:
+    from rosbags.rosbag2 import Reader
+
+    from fftsm_tools.bag import typestore
+
+    store = typestore()
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        return [(stamp, store.deserialize_cdr(raw, conn.msgtype))
+                for conn, stamp, raw in reader.messages(connections=conns)]
+
+
+def read_mcap(bag: Path, topic: str) -> list[tuple[int, Any]]:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (path,) = bag.glob('*.mcap')
+    with path.open('rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        return [(message.log_time, decoded)
+                for _schema, _channel, message, decoded in reader.iter_decoded_messages(
+                    topics=[topic])]
+
+
+def check_metadata(bag: Path) -> dict[str, Any]:
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    for key in REQUIRED_METADATA:
+        assert key in info, f'metadata.yaml lacks {key}'
+    assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
+    for entry in info['topics_with_message_count']:
+        for key in REQUIRED_TOPIC:
+            assert key in entry['topic_metadata'], f'topic metadata lacks {key}'
+    counted = sum(e['message_count'] for e in info['topics_with_message_count'])
+    assert counted == info['message_count']
+    return info
+
+
+def test_a_lockstep_run_writes_a_bag_both_readers_agree_on_and_the_headless_numbers(
+        tmp_path: Path) -> None:
+    from fftsm_tools.headless import run_headless
+    from fftsm_tools.scenario import load_scenario
+
+    duration = 1.5
+    code, out = finish(launch(tmp_path, '--scenario', 'paper_case1', '--duration',
+                              str(duration), '--no-report'))
+    assert code == 0, out
+    bag = tmp_path / 'run' / 'bag'
+    info = check_metadata(bag)
+    counts = {e['topic_metadata']['name']: e['message_count']
+              for e in info['topics_with_message_count']}
+    steps = round(duration / 1e-3)
+    assert counts['/joint_states'] == steps + 1
+    assert counts['/effort_controller/commands'] == steps + 1
+    assert counts['/controller_node/e1'] == steps + 1
+    ours = read_rosbags(bag, '/joint_states')
+    theirs = read_mcap(bag, '/joint_states')
+    assert len(ours) == len(theirs) == steps + 1
+    for (t1, a), (t2, b) in zip(ours, theirs, strict=True):
+        assert t1 == t2
+        np.testing.assert_array_equal(a.position, b.position)
+        np.testing.assert_array_equal(a.effort, b.effort)
+    # Log times are the run's (sim) clock; the states are the headless run's.
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in ours])
+    np.testing.assert_array_equal(stamps, np.arange(steps + 1) * 10**6)
+    reference = run_headless(load_scenario('paper_case1').with_duration(duration)).series
+    q = np.array([m.position for _, m in ours])
+    assert np.abs(q - reference['q']).max() <= 1e-9
+    params = yaml.safe_load((tmp_path / 'run' / 'params' / 'controller_node.yaml').read_text())
+    assert params['controller_node']['ros__parameters']['k_a'] == 0.8
+
+
+def _wait_for_states(bag_dir: Path, proc: subprocess.Popen[bytes], seconds: float) -> None:
+    deadline = time.monotonic() + 60.0
+    log = bag_dir.parent / 'logs' / 'recorder.log'
+    while time.monotonic() < deadline and proc.poll() is None:
+        if log.exists() and '/joint_states' in log.read_text(errors='replace'):
+            time.sleep(seconds)
+            return
+        time.sleep(0.1)
+    raise AssertionError('the run did not start recording')
+
+
+def test_sigint_mid_run_leaves_a_finalised_readable_bag(tmp_path: Path) -> None:
+    proc = launch(tmp_path, '--scenario', 'paper_case1', '--duration', '30', '--no-report')
+    _wait_for_states(tmp_path / 'run' / 'bag', proc, 1.0)
+    proc.send_signal(signal.SIGINT)
+    code, out = finish(proc, 60.0)
+    assert code == 130, out
+    bag = tmp_path / 'run' / 'bag'
+    check_metadata(bag)
+    states = read_rosbags(bag, '/joint_states')
+    assert 10 < len(states) < 30000
+    assert len(read_mcap(bag, '/joint_states')) == len(states)
+
+
+def test_a_controller_crash_is_reported_and_the_bag_is_still_finalised(tmp_path: Path) -> None:
+    proc = launch(tmp_path, '--scenario', 'paper_case1', '--duration', '30', '--no-report')
+    _wait_for_states(tmp_path / 'run' / 'bag', proc, 0.5)
+    params = tmp_path / 'run' / 'params' / 'controller_node.yaml'
+    pids = subprocess.run(['pgrep', '-f', str(params)], capture_output=True, text=True)
+    assert pids.stdout.split(), 'controller process not found'
+    for pid in pids.stdout.split():
+        subprocess.run(['kill', '-9', pid], check=False)
+    code, out = finish(proc, 90.0)
+    assert code == 1, out
+    assert 'controller exited with code -9' in out
+    assert 'last log lines' in out
+    bag = tmp_path / 'run' / 'bag'
+    check_metadata(bag)
+    assert len(read_rosbags(bag, '/joint_states')) == len(read_mcap(bag, '/joint_states')) > 0
