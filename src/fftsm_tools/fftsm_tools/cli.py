@@ -18,6 +18,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     'fftsm_tools.fixed_time_study',
     'fftsm_tools.simulate_cmd',
     'fftsm_tools.reproduce_cmd',
+    'fftsm_tools.compare_cmd',
     'fftsm_tools.run_cmd',
     'fftsm_tools.record_cmd',
 )

@@ -1,0 +1,191 @@
+"""``fftsm compare``: the proposed law and every comparison law on the same plant and scenario.
+
+Each run is the scenario with its ``controller.law`` replaced (``law_options`` cleared, so every
+comparison law runs with its documented defaults), headless, so the numbers are deterministic.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: The proposed law, compared against the laws of fftsm_controller.law.comparison.
+PROPOSED = 'nfsms'
+PROPOSED_DESCRIPTION = 'the proposed adaptive NFSMS law, eqs. (7)-(24)'
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    parser = sub.add_parser(
+        'compare', help='run the proposed law and every comparison law on one scenario',
+        description='Run the proposed NFSMS law and the comparison laws (the proposed law '
+        'without adaptation, classic fixed-time, Ni- and Cao-type surfaces, a linear '
+        'boundary-layer SMC, computed-torque PD) headless on the same plant and scenario. '
+        'Writes DIR/comparison.json, DIR/comparison.md (a Markdown table) and overlay plots '
+        '(position and velocity error norms on log axes, torque).')
+    parser.add_argument('--out', required=True, type=Path, help='output directory')
+    parser.add_argument('--scenario', default='paper_case1',
+                        help='scenario name in config/scenarios or a YAML path '
+                        '(default paper_case1)')
+    parser.add_argument('--duration', type=float, help='override the scenario duration (s)')
+    parser.add_argument('--laws', help='comma-separated subset of the laws (default: all)')
+    parser.add_argument('--series', action='store_true',
+                        help="also write each law's DIR/LAW/timeseries.npz and metrics.json")
+    parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+    parser.add_argument('--quiet', action='store_true', help='no progress output')
+    parser.set_defaults(func=run)
+
+
+def law_names() -> dict[str, str]:
+    """Every law of the comparison, name -> one-line description (the proposed one first)."""
+    from fftsm_controller.law.comparison import COMPARISON_LAWS
+
+    return {PROPOSED: PROPOSED_DESCRIPTION,
+            **{name: entry.description for name, entry in COMPARISON_LAWS.items()}}
+
+
+def with_law(scenario: Any, law: str) -> Any:
+    """``scenario`` with its ``controller.law`` replaced by ``law`` (its options cleared)."""
+    from fftsm_tools.scenario import parse_scenario
+
+    document = dict(scenario.document)
+    document['controller'] = {**document['controller'], 'law': law, 'law_options': {}}
+    return parse_scenario(document, scenario.source)
+
+
+def law_summary(series: Mapping[str, NDArray[np.float64]], metrics: Mapping[str, Any]
+                ) -> dict[str, Any]:
+    """The comparison figures of one run: its metrics, plus a common window.
+
+    The run's own metrics (:func:`fftsm_tools.metrics.compute_metrics`: settling times, final
+    errors, RMS after settling, peak torque, chattering index after settling, ...) and, under
+    ``second_half``, the RMS errors and the chattering index over the second half of the run,
+    the same window for every law, so laws that settle late or never compare on equal terms.
+    """
+    from fftsm_tools.metrics import chattering_index, rms_after
+
+    t = series['t']
+    half = float(t[0] + (t[-1] - t[0]) / 2.0)
+    return {
+        **metrics,
+        'second_half': {
+            'from_s': half,
+            'rms_error': {'position': rms_after(t, series['e1'], half),
+                          'velocity': rms_after(t, series['e2'], half)},
+            'chattering_index': chattering_index(t, series['tau'], half),
+        },
+    }
+
+
+def _fmt(x: float | None, spec: str) -> str:
+    return 'never' if x is None else format(x, spec)
+
+
+def comparison_markdown(laws: Mapping[str, Mapping[str, Any]],
+                        descriptions: Mapping[str, str]) -> str:
+    """The Markdown table of ``comparison.json``'s laws, then one line per law."""
+    lines = ['| law | t_s e1 (s) | t_s e2 (s) | final abs e1 (rad) | final abs e2 (rad/s) | '
+             'RMS e1, 2nd half (rad) | RMS e2, 2nd half (rad/s) | peak abs tau (N*m) | '
+             'TV of tau, whole run (N*m) | chattering, 2nd half (N*m/s) |',
+             '|---|---|---|---|---|---|---|---|---|---|']
+    for name, m in laws.items():
+        ts, fe, half = m['settling_time_s'], m['final_abs_error'], m['second_half']
+        lines.append(
+            f'| {name} | {_fmt(ts["position"], ".3f")} | {_fmt(ts["velocity"], ".3f")} | '
+            f'{fe["position"]:.2e} | {fe["velocity"]:.2e} | '
+            f'{_fmt(half["rms_error"]["position"], ".2e")} | '
+            f'{_fmt(half["rms_error"]["velocity"], ".2e")} | {m["peak_torque_Nm"]:.0f} | '
+            f'{m["torque_total_variation_Nm"]:.0f} | {half["chattering_index"]:.1f} |')
+    lines.append('')
+    lines += [f'- `{name}`: {descriptions[name]}' for name in laws]
+    return '\n'.join(lines) + '\n'
+
+
+def plot_torque_overlay(runs: Mapping[str, Mapping[str, NDArray[np.float64]]],
+                        path: Path) -> None:
+    """``max_i |tau_i|`` of several runs against time, log axis (N*m)."""
+    from fftsm_tools.plotting import pyplot
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
+    for label, series in runs.items():
+        peak = np.max(np.abs(series['tau']), axis=1)
+        ax.semilogy(series['t'], np.maximum(peak, 1e-6), lw=1.0, label=label)
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('max_i |tau_i| (N*m)')
+    ax.set_title('Joint torque')
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run_comparison(scenario: Any, laws: Sequence[str], progress: bool = False
+                   ) -> dict[str, Any]:
+    """Run ``scenario`` once per law; return law -> RunResult, in ``laws`` order."""
+    from fftsm_tools.headless import run_headless
+
+    results = {}
+    for i, name in enumerate(laws, 1):
+        if progress:
+            print(f'[{i}/{len(laws)}] {scenario.name}: {name}', file=sys.stderr)
+        results[name] = run_headless(with_law(scenario, name), progress=progress)
+    return results
+
+
+def run(args: argparse.Namespace) -> int:
+    from fftsm_tools.headless import write_run
+    from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL
+    from fftsm_tools.scenario import ScenarioError, load_scenario
+
+    descriptions = law_names()
+    laws = list(descriptions)
+    if args.laws:
+        laws = [name.strip() for name in args.laws.split(',') if name.strip()]
+        unknown = [name for name in laws if name not in descriptions]
+        if unknown or not laws:
+            print(f'fftsm compare: unknown law(s) {unknown}; known: {", ".join(descriptions)}',
+                  file=sys.stderr)
+            return 2
+    try:
+        scenario = load_scenario(args.scenario)
+        if args.duration is not None:
+            scenario = scenario.with_duration(args.duration)
+    except ScenarioError as err:
+        print(f'fftsm compare: {err}', file=sys.stderr)
+        return 2
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    results = run_comparison(scenario, laws, progress=not args.quiet)
+    summary = {name: law_summary(r.series, r.metrics) for name, r in results.items()}
+    document = {'scenario': scenario.name, 'duration_s': scenario.duration, 'dt_s': scenario.dt,
+                'descriptions': {name: descriptions[name] for name in laws}, 'laws': summary}
+    (out / 'comparison.json').write_text(json.dumps(document, indent=2) + '\n',
+                                         encoding='utf-8')
+    table = comparison_markdown(summary, descriptions)
+    (out / 'comparison.md').write_text(
+        f'# fftsm compare: {scenario.name}, {scenario.duration:g} s\n\n'
+        'Settling time: the earliest t after which max_i |e_i| stays within 1e-3 rad '
+        '(positions) or 1e-2 rad/s (velocities) to the end of the run. "2nd half": the same '
+        'window for every law. TV: total variation sum_k ||tau_(k+1) - tau_k||_1; chattering: '
+        'TV per second.\n\n' + table, encoding='utf-8')
+    if args.series:
+        for name, result in results.items():
+            write_run(result, out / name, plots=False)
+    if not args.no_plots:
+        from fftsm_tools.plots import plot_overlay_norm
+
+        runs = {name: r.series for name, r in results.items()}
+        plot_overlay_norm(runs, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)',
+                          f'Position error, {scenario.name}', out / 'position_error_norm.png')
+        plot_overlay_norm(runs, 'e2', VELOCITY_TOL, 'max_i |e2_i| (rad/s)',
+                          f'Velocity error, {scenario.name}', out / 'velocity_error_norm.png')
+        plot_torque_overlay(runs, out / 'torque_norm.png')
+    print(table, end='')
+    return 0

@@ -1,0 +1,163 @@
+"""The headless loop end to end: the paper's claim, determinism, scenario validation, the CLI.
+
+The paper-case runs use the real scenario files at their full 5 s: a settling time is "stays in
+the band to the end of the run", so a shorter run could report a settling that a later
+excursion would undo. Each run takes about a second; the module runs them once.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from fftsm_tools.cli import main
+from fftsm_tools.headless import RunResult, build_cores, run_headless
+from fftsm_tools.metrics import compute_metrics
+from fftsm_tools.reproduce_cmd import PAPER_CASES
+from fftsm_tools.scenario import ScenarioError, load_scenario
+
+
+@pytest.fixture(scope='module')
+def paper_runs() -> dict[str, RunResult]:
+    return {name: run_headless(load_scenario(name)) for name in PAPER_CASES}
+
+
+@pytest.mark.slow
+def test_all_four_paper_cases_settle_within_one_second(
+        paper_runs: dict[str, RunResult]) -> None:
+    spread: dict[str, list[float]] = {'position': [], 'velocity': []}
+    for name, result in paper_runs.items():
+        assert result.scenario.duration == 5.0  # the full scenario, not a shortened one
+        for key, t_s in result.metrics['settling_time_s'].items():
+            assert t_s is not None and t_s < 1.0, f'{name} {key} settles at {t_s!r} s'
+            spread[key].append(t_s)
+    for key, values in spread.items():
+        print(f'{key} settling time over the four cases: {min(values):.3f} .. '
+              f'{max(values):.3f} s')
+        assert min(values) < max(values)  # the initial state matters: a real spread
+
+
+@pytest.mark.slow
+def test_two_runs_of_the_same_scenario_give_identical_time_series(
+        paper_runs: dict[str, RunResult]) -> None:
+    first = paper_runs['paper_case1']
+    second = run_headless(load_scenario('paper_case1'))
+    assert first.series.keys() == second.series.keys()
+    for name, array in first.series.items():
+        assert np.array_equal(array, second.series[name]), name
+    assert first.metrics == second.metrics
+
+
+# -- scenario validation -----------------------------------------------------------------------
+
+def _set(path: str, value: Any) -> Any:
+    def edit(doc: dict[str, Any]) -> None:
+        *parents, key = path.split('.')
+        for part in parents:
+            doc = doc[part]
+        doc[key] = value
+    return edit
+
+
+def _drop(path: str) -> Any:
+    def edit(doc: dict[str, Any]) -> None:
+        *parents, key = path.split('.')
+        for part in parents:
+            doc = doc[part]
+        del doc[key]
+    return edit
+
+
+@pytest.mark.parametrize('edit, match', [
+    (_set('controler', {}), r"unknown key\(s\) \['controler'\]; expected \['name'"),
+    (_set('controller.gainz', {}), r"controller: unknown key\(s\) \['gainz'\]"),
+    (_set('plant.frobnicate', 1), r"plant\.frobnicate: unknown key 'frobnicate'"),
+    (_set('plant.initial_state.omega', 1), r'plant\.initial_state\.omega: unknown key'),
+    (_set('dt', -0.001), r'dt: expected a number > 0, got -0\.001'),
+    (_set('duration', 'long'), r"duration: expected a number > 0, got 'long'"),
+    (_set('controller.gains.beta1', 1.5),
+     r'controller\.gains: invalid gains: beta1=1\.5 violates 0\.75 < beta1 < 1'),
+    (_set('plant.initial_state.q', [0.0] * 6),
+     r'plant\.initial_state\.q: expected a list of 7 finite numbers, got 6'),
+    (_set('plant.uncertainty.mass_scale', -1), r'plant\.uncertainty\.mass_scale: expected a '
+                                               r'number > 0, got -1'),
+    (_set('controller.trajectory.omega', [1, 2]),
+     r'controller\.trajectory\.omega: expected 7 finite numbers'),
+    (_drop('plant'), r'plant: required key missing'),
+    (_drop('controller.trajectory'), r'controller\.trajectory: missing'),
+    (_drop('plant.initial_state.q'), r'plant\.initial_state\.q: required key missing'),
+])
+def test_a_wrong_scenario_file_is_rejected_with_its_key_path_and_reason(
+        tmp_path: Path, edit: Any, match: str) -> None:
+    document = copy.deepcopy(dict(load_scenario('paper_case1').document))
+    edit(document)
+    path = tmp_path / 'bad.yaml'
+    path.write_text(yaml.safe_dump(document), encoding='utf-8')
+    with pytest.raises(ScenarioError, match=match) as info:
+        load_scenario(path)
+    assert str(path) in str(info.value)  # the message names the file
+
+
+# -- the command line --------------------------------------------------------------------------
+
+def test_simulate_writes_the_time_series_and_metrics_that_match_them(tmp_path: Path) -> None:
+    out = tmp_path / 'run'
+    assert main(['simulate', '--scenario', 'paper_case1', '--out', str(out), '--duration',
+                 '1.0', '--no-plots', '--quiet']) == 0
+    with np.load(out / 'timeseries.npz') as npz:
+        series = {name: npz[name] for name in npz.files}
+    for name in ('t', 'q', 'qdot', 'q_d', 'qdot_d', 'tau', 'u_eq', 'u_sw', 'u_ad', 's',
+                 'c_hat', 'base_position', 'base_quaternion'):
+        assert name in series, name
+    assert series['t'].shape == (1001,) and series['t'][-1] == pytest.approx(1.0)
+    assert series['q'].shape == (1001, 7) and series['c_hat'].shape == (1001, 3)
+    metrics = json.loads((out / 'metrics.json').read_text(encoding='utf-8'))
+    assert set(metrics['settling_time_s']) == {'position', 'velocity'}
+    for key in ('final_abs_error', 'peak_torque_Nm', 'chattering_index',
+                'base_attitude_drift_rad'):
+        assert key in metrics, key
+    _, sim = build_cores(load_scenario('paper_case1'))
+    recomputed = compute_metrics(series['t'], series['e1'], series['e2'], series['tau'],
+                                 base_quat_xyzw=series['base_quaternion'],
+                                 effort_limit=np.asarray(sim.plant.model.effortLimit)[6:])
+    assert {k: v for k, v in metrics.items() if k != 'scenario'} == recomputed
+    np.testing.assert_array_equal(series['e1'], series['q'] - series['q_d'])
+    np.testing.assert_array_equal(series['tau'],
+                                  series['u_eq'] + series['u_sw'] + series['u_ad'])
+
+
+@pytest.mark.slow
+def test_reproduce_writes_the_six_figures_and_the_summaries(tmp_path: Path) -> None:
+    out = tmp_path / 'reproduce'
+    assert main(['reproduce', '--out', str(out), '--duration', '2', '--quiet']) == 0
+    for k in range(1, 7):
+        figures = list(out.glob(f'fig{k}_*.png'))
+        assert len(figures) == 1 and figures[0].stat().st_size > 1000, k
+    summary = json.loads((out / 'summary.json').read_text(encoding='utf-8'))
+    assert sorted(summary['cases']) == list(PAPER_CASES)
+    table = (out / 'summary.md').read_text(encoding='utf-8')
+    assert all(name in table for name in PAPER_CASES)
+
+
+def test_compare_runs_every_law_on_the_same_scenario(tmp_path: Path) -> None:
+    from fftsm_controller.law.comparison import COMPARISON_LAWS
+
+    out = tmp_path / 'compare'
+    assert main(['compare', '--out', str(out), '--duration', '0.3', '--quiet']) == 0
+    document = json.loads((out / 'comparison.json').read_text(encoding='utf-8'))
+    assert list(document['laws']) == ['nfsms', *COMPARISON_LAWS]
+    assert document['scenario'] == 'paper_case1' and document['duration_s'] == 0.3
+    for name, m in document['laws'].items():
+        assert m['samples'] == 301 and m['peak_torque_Nm'] > 0.0, name
+        assert set(m['second_half']) == {'from_s', 'rms_error', 'chattering_index'}
+    table = (out / 'comparison.md').read_text(encoding='utf-8')
+    assert all(f'| {name} |' in table for name in document['laws'])
+    for name in ('position_error_norm.png', 'velocity_error_norm.png', 'torque_norm.png'):
+        assert (out / name).stat().st_size > 1000, name
+    assert main(['compare', '--out', str(out), '--laws', 'nfsms,pid', '--quiet']) == 2
