@@ -161,3 +161,14 @@ def test_compare_runs_every_law_on_the_same_scenario(tmp_path: Path) -> None:
     for name in ('position_error_norm.png', 'velocity_error_norm.png', 'torque_norm.png'):
         assert (out / name).stat().st_size > 1000, name
     assert main(['compare', '--out', str(out), '--laws', 'nfsms,pid', '--quiet']) == 2
+
+
+def test_an_unknown_law_is_rejected_with_its_key_path(tmp_path: Path) -> None:
+    from fftsm_tools.scenario import ScenarioError, load_scenario
+
+    doc = dict(load_scenario('paper_case1').document)
+    doc['controller'] = {**doc['controller'], 'law': 'pid'}
+    path = tmp_path / 'bad_law.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ScenarioError, match=r"controller\.law: unknown control law 'pid'"):
+        load_scenario(path)

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from fftsm_controller.errors import FftsmControllerError
 from fftsm_controller.law.control import LawOutput, NfsmsController
+from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains, GainsError, make_gains
 from fftsm_controller.trajectory import Reference, Trajectory, parse_trajectory
 
@@ -130,6 +131,10 @@ def parse_controller_config(mapping: Mapping[str, Any], base_gains: Gains,
     config = ControllerConfig(gains, mapping['trajectory'], (c[0], c[1], c[2]),
                               str(mapping.get('law', 'nfsms')), options)
     config.trajectory(7)  # validate now, with the key path
+    try:
+        config.make_law(7)
+    except LawError as err:
+        raise FftsmControllerError(f'{path}.law: {err}') from err
     return config
 
 
