@@ -44,6 +44,10 @@ COMMANDS = '/effort_controller/commands'
 CLOCK = '/clock'
 ROBOT_DESCRIPTION = '/robot_description'
 BASE_ODOM = '/base/odom'
+#: Node counters (diagnostic_msgs/DiagnosticArray, one status per node; not a FIELDS topic).
+DIAGNOSTICS = '/diagnostics'
+#: rcl_interfaces/ParameterEvent, published by every rcl node on each parameter change.
+PARAMETER_EVENTS = '/parameter_events'
 
 # Controller introspection, in the controller node's private namespace.
 REFERENCE = '~/reference'

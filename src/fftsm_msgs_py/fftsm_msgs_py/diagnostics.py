@@ -7,7 +7,9 @@ from collections.abc import Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-DIAGNOSTICS = '/diagnostics'
+from fftsm_msgs_py.contract import DIAGNOSTICS
+
+__all__ = ['DIAGNOSTICS', 'counters_from_message', 'counters_message']
 
 
 def counters_message(name: str, hardware_id: str, counters: Mapping[str, object],

@@ -21,6 +21,9 @@ SUBCOMMANDS: tuple[str, ...] = (
     'fftsm_tools.compare_cmd',
     'fftsm_tools.run_cmd',
     'fftsm_tools.record_cmd',
+    'fftsm_tools.sweep_cmd',
+    'fftsm_tools.report_cmd',
+    'fftsm_tools.param_cmd',
 )
 
 

@@ -72,7 +72,9 @@ def plot_base(runs: Mapping[str, Series], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(8, 3.5), constrained_layout=True)
     for label, series in runs.items():
         if 'base_quaternion' in series:
-            ax.plot(series['t'], attitude_angle(series['base_quaternion']), label=label)
+            angle = attitude_angle(series['base_quaternion'])
+            known = np.isfinite(angle)  # a bag has the base pose every odom_every steps only
+            ax.plot(series['t'][known], angle[known], label=label)
     ax.set_xlabel('t (s)')
     ax.set_ylabel('base attitude angle (rad)')
     ax.set_title('Base rotation caused by the arm (free-floating base)')

@@ -26,8 +26,8 @@ def register(subparsers: Any) -> None:
         help='record the stack (or given topics) into a rosbag2 MCAP bag',
         description='Record topics into a rosbag2 bag (format version 9, MCAP storage) from the '
         'raw bytes on the wire. Without TOPIC arguments: every contract topic, the controller '
-        'introspection topics, /parameter_events and /rosout. Stop with Ctrl-C, SIGTERM or '
-        '--duration; the bag is finalised in every case. See docs/recording.md.',
+        'introspection topics, /diagnostics, /parameter_events and /rosout. Stop with Ctrl-C, '
+        'SIGTERM or --duration; the bag is finalised in every case. See docs/recording.md.',
     )
     parser.add_argument('--out', required=True, help='bag directory to create (must not exist)')
     parser.add_argument(

@@ -6,8 +6,9 @@ is the node's clock in nanoseconds: wall time, or simulation time with ``use_sim
 until the first /clock arrives).
 
 Which topics and when:
-- A topic whose type and publisher QoS are known in advance (the contract topics and
-  /rosout, /parameter_events) is subscribed at once, so no early message is lost.
+- A topic whose type and publisher QoS are known in advance (the contract topics,
+  /diagnostics, /rosout and /parameter_events) is subscribed at once, so no early message is
+  lost.
 - Any other topic is subscribed when discovery (polled every ``discovery_period_s``) first shows
   a publisher; its type comes from the graph (or must match the one requested) and its QoS is
   adapted to the publishers as rosbag2 does: reliable only if every publisher is reliable,
@@ -34,13 +35,20 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
-from fftsm_msgs_py.contract import CONTROLLER_NODE, FIELDS, QOS, QosSpec, expand_private
+from fftsm_msgs_py.contract import (
+    CONTROLLER_NODE,
+    DIAGNOSTICS,
+    FIELDS,
+    PARAMETER_EVENTS,
+    QOS,
+    QosSpec,
+    expand_private,
+)
 from fftsm_tools.bag import BagWriter, known_type, rosbags_qos
 from fftsm_tools.errors import ToolsError
 
 #: Reader history depth of every recording subscription (0.1 s of a 1 kHz stream).
 RECORD_DEPTH = 100
-PARAMETER_EVENTS = '/parameter_events'
 ROSOUT = '/rosout'
 
 #: Topics every rcl node publishes, with their type and publisher QoS (rcl defaults).
@@ -50,6 +58,12 @@ RCL_TOPICS: Mapping[str, tuple[str, QosSpec]] = {
     ),
     ROSOUT: ('rcl_interfaces/msg/Log', QosSpec('reliable', 'transient_local', 1000, 'rcl')),
 }
+
+#: The nodes' counters (the report reads the simulator's missed steps from them).
+DIAGNOSTICS_TOPIC: tuple[str, QosSpec] = (
+    'diagnostic_msgs/msg/DiagnosticArray',
+    QosSpec('reliable', 'volatile', 10, 'the nodes publish with depth 10'),
+)
 
 
 class TopicRequest(NamedTuple):
@@ -75,11 +89,13 @@ def _known_topics(controller_node: str) -> dict[str, tuple[str, QosSpec]]:
         for name, spec in FIELDS.items()
     }
     known.update(RCL_TOPICS)
+    known[DIAGNOSTICS] = DIAGNOSTICS_TOPIC
     return known
 
 
 def default_topics(controller_node: str = CONTROLLER_NODE) -> tuple[TopicRequest, ...]:
-    """The contract topics (introspection under ``controller_node``) and the rcl topics."""
+    """The contract topics (introspection under ``controller_node``), /diagnostics and the rcl
+    topics."""
     return tuple(TopicRequest(name, msgtype) for name, (msgtype, _) in
                  _known_topics(controller_node).items())
 

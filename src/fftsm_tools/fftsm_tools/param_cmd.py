@@ -1,0 +1,260 @@
+"""``fftsm param``: list, get, set and dump the parameters of a running node over the standard
+parameter services (``rclpy.parameter_client.AsyncParameterClient``), as ``ros2 param`` does,
+for machines without ros2cli.
+
+Network: before rclpy starts, ``ROS_AUTOMATIC_DISCOVERY_RANGE`` is set to ``LOCALHOST`` if the
+user has not set it (an explicit setting is kept), and ``ROS_DOMAIN_ID`` is kept as set, 0 (the
+ROS default) if unset. So by default the command talks to the nodes of this machine only.
+
+Exit codes: 0 done; 1 the node refused the change, or has no such parameter; 2 bad arguments or
+a node that does not answer within ``--timeout``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Mapping, MutableMapping, Sequence
+from typing import Any
+
+import yaml
+
+from fftsm_tools.errors import ToolsError
+
+DEFAULT_TIMEOUT_S = 5.0
+#: Longest blocking slice of the executor (s).
+SPIN_SLICE_S = 0.05
+
+#: ``rcl_interfaces/ParameterType`` -> how ``ros2 param get`` names its value.
+TYPE_LABELS: Mapping[int, str] = {
+    1: 'Boolean value is:', 2: 'Integer value is:', 3: 'Double value is:',
+    4: 'String value is:', 5: 'Byte values are:', 6: 'Boolean values are:',
+    7: 'Integer values are:', 8: 'Double values are:', 9: 'String values are:',
+}
+
+
+def loopback_defaults(environ: MutableMapping[str, str]) -> None:
+    """Loopback discovery unless the user chose otherwise; domain 0 unless set."""
+    if not environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'):
+        environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if not environ.get('ROS_DOMAIN_ID'):
+        environ['ROS_DOMAIN_ID'] = '0'
+
+
+def node_name(text: str) -> str:
+    """``controller_node`` or ``/ns/controller_node`` -> the fully qualified name."""
+    name = text.strip()
+    if not name.strip('/') or ' ' in name or '//' in name or name.endswith('/'):
+        raise ToolsError(f'NODE must be a node name like controller_node, got {text!r}')
+    return name if name.startswith('/') else f'/{name}'
+
+
+def parse_value(text: str) -> Any:
+    """VALUE as YAML: ``1`` int, ``1.5`` / ``1e-3`` float, ``true`` bool, ``text`` str, or a
+    list of one of these (integers in a list with floats become floats)."""
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+    if isinstance(value, str):
+        return _number_or_text(value)
+    if isinstance(value, bool | int | float):
+        return value
+    if isinstance(value, list):
+        items = [_number_or_text(v) if isinstance(v, str) else v for v in value]
+        if not items:
+            raise ToolsError(f'VALUE {text!r} is an empty list: its type is unknown')
+        if all(isinstance(v, bool) for v in items) or all(isinstance(v, str) for v in items):
+            return items
+        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in items):
+            return items if all(isinstance(v, int) for v in items) else [float(v)
+                                                                          for v in items]
+        raise ToolsError(f'VALUE {text!r} mixes types; a list must hold only booleans, '
+                         'only numbers or only strings')
+    if value is None or isinstance(value, dict):
+        raise ToolsError(f'VALUE must be a number, boolean, string or list, got {text!r}')
+    return text  # dates and other YAML types: the text as written
+
+
+def _number_or_text(text: str) -> Any:
+    """PyYAML reads ``1e-3`` (no dot) as text; take it as the number it is."""
+    try:
+        number = float(text)
+    except ValueError:
+        return text
+    return number if math.isfinite(number) else text
+
+
+def yaml_value(value: Any) -> Any:
+    """A parameter value as plain YAML data (arrays as lists)."""
+    if isinstance(value, bytes | bytearray):
+        return list(value)
+    if isinstance(value, str | bool | int | float) or value is None:
+        return value
+    return [yaml_value(v) for v in value]
+
+
+def dump_document(node: str, values: Mapping[str, Any]) -> dict[str, Any]:
+    """``{node: {ros__parameters: {...}}}``; dotted names nest as in ``ros2 param dump``."""
+    params: dict[str, Any] = {}
+    for name in sorted(values):
+        *parents, leaf = name.split('.')
+        where = params
+        for part in parents:
+            where = where.setdefault(part, {})
+        where[leaf] = yaml_value(values[name])
+    return {node: {'ros__parameters': params}}
+
+
+def register(sub: Any) -> None:
+    parser = sub.add_parser(
+        'param', help='list, get, set or dump the parameters of a running node',
+        description="A running node's parameters over the standard parameter services, like "
+        "ros2 param (no ros2cli needed). Discovery stays on this machine unless "
+        'ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise; ROS_DOMAIN_ID as set (default 0). '
+        'See docs/reports.md.')
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument('node', metavar='NODE', help='node name, with or without leading /')
+    common.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT_S,
+                        help=f'seconds to wait for the node (default {DEFAULT_TIMEOUT_S:g})')
+    verbs = parser.add_subparsers(title='verbs', metavar='VERB', required=True)
+    verb = verbs.add_parser('list', parents=[common], help='parameter names, sorted')
+    verb.set_defaults(func=run, verb='list')
+    verb = verbs.add_parser('get', parents=[common], help='one value with its type')
+    verb.add_argument('name', metavar='NAME')
+    verb.set_defaults(func=run, verb='get')
+    verb = verbs.add_parser('set', parents=[common], help='set one value (VALUE is YAML)')
+    verb.add_argument('name', metavar='NAME')
+    verb.add_argument('value', metavar='VALUE',
+                      help='YAML: 2, 1.5, true, text, [0.8, 0.3, 2.0]; integers stay integers')
+    verb.set_defaults(func=run, verb='set')
+    verb = verbs.add_parser('dump', parents=[common],
+                            help='every parameter as a ROS params YAML file')
+    verb.set_defaults(func=run, verb='dump')
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        node = node_name(args.node)
+        if not args.timeout > 0:
+            raise ToolsError(f'--timeout must be > 0 s, got {args.timeout!r}')
+        value = parse_value(args.value) if args.verb == 'set' else None
+        return _with_client(node, args.timeout, lambda call: _VERBS[args.verb](
+            call, node, getattr(args, 'name', ''), value))
+    except ToolsError as err:
+        print(f'fftsm param: {err}', file=sys.stderr)
+        return 2
+
+
+Call = Callable[[str, Any], Any]
+
+
+def _with_client(node: str, timeout: float, body: Callable[[Call], int]) -> int:
+    """Start rclpy, wait for ``node``'s parameter services, run ``body(call)``, shut down.
+
+    ``call(method, *args)`` calls an ``AsyncParameterClient`` method and waits for the answer
+    within what is left of ``timeout``.
+    """
+    loopback_defaults(os.environ)
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor  # type: ignore[attr-defined]
+    from rclpy.node import Node
+    from rclpy.parameter_client import AsyncParameterClient
+    from rclpy.signals import SignalHandlerOptions
+
+    deadline = time.monotonic() + timeout
+    context = Context()
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    local = None
+    executor = None
+    try:
+        local = Node(f'fftsm_param_{os.getpid()}', context=context,
+                     start_parameter_services=False, enable_rosout=False)
+        executor = EventsExecutor(context=context)
+        executor.add_node(local)
+        client = AsyncParameterClient(local, node)
+        while not client.services_are_ready():
+            if time.monotonic() >= deadline:
+                raise ToolsError(f'node {node!r} did not answer within {timeout:g} s (is it '
+                                 'running, on ROS_DOMAIN_ID='
+                                 f'{os.environ["ROS_DOMAIN_ID"]}?)')
+            executor.spin_once(timeout_sec=SPIN_SLICE_S)
+
+        def call(method: str, argument: Any) -> Any:
+            future = getattr(client, method)(argument)
+            while not future.done():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise ToolsError(f'node {node!r} did not answer {method} within '
+                                     f'{timeout:g} s')
+                executor.spin_until_future_complete(future, timeout_sec=min(left, 0.1))
+            return future.result()
+
+        return body(call)
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if local is not None:
+            local.destroy_node()  # type: ignore[no-untyped-call]
+        rclpy.try_shutdown(context=context)  # type: ignore[attr-defined]
+
+
+def _names(call: Call) -> list[str]:
+    return sorted(call('list_parameters', None).result.names)
+
+
+def _values(call: Call, names: Sequence[str]) -> list[Any]:
+    return list(call('get_parameters', list(names)).values)
+
+
+def _python(value_msg: Any) -> Any:
+    from rclpy.parameter import parameter_value_to_python
+
+    return yaml_value(parameter_value_to_python(value_msg))
+
+
+def _list(call: Call, node: str, _name: str, _value: Any) -> int:
+    for name in _names(call):
+        print(name)
+    return 0
+
+
+def _get(call: Call, node: str, name: str, _value: Any) -> int:
+    values = _values(call, [name])  # empty for an undeclared name
+    label = TYPE_LABELS.get(int(values[0].type)) if values else None
+    if label is None:
+        print(f'Parameter not set: node {node} has no parameter {name!r}')
+        return 1
+    print(f'{label} {_python(values[0])}')
+    return 0
+
+
+def _set(call: Call, node: str, name: str, value: Any) -> int:
+    from rclpy.parameter import Parameter
+
+    parameter = Parameter(name, value=value)  # type: ignore[no-untyped-call]
+    (result,) = call('set_parameters', [parameter]).results
+    if result.successful:
+        print('Set parameter successful')
+        return 0
+    print(f'Setting parameter failed: {result.reason}')
+    return 1
+
+
+def _dump(call: Call, node: str, _name: str, _value: Any) -> int:
+    names = _names(call)
+    values = {n: _python(v) for n, v in zip(names, _values(call, names), strict=True)}
+    print(yaml.safe_dump(dump_document(node, values), default_flow_style=None,
+                         sort_keys=False), end='')
+    return 0
+
+
+_VERBS: Mapping[str, Callable[[Call, str, str, Any], int]] = {
+    'list': _list, 'get': _get, 'set': _set, 'dump': _dump,
+}

@@ -1,0 +1,404 @@
+"""``fftsm report``: bags back to series and metrics, checked against ``compute_metrics`` of the
+same arrays (a tiny bag written here) and against the headless run (a recorded lockstep run)."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from fftsm_msgs_py.contract import (
+    BASE_ODOM,
+    COMMANDS,
+    DIAGNOSTICS,
+    JOINT_NAMES,
+    JOINT_STATES,
+    PARAMETER_EVENTS,
+    ROBOT_DESCRIPTION,
+    expand_private,
+)
+from fftsm_tools.bag import BagWriter, typestore
+from fftsm_tools.cli import main as fftsm_main
+from fftsm_tools.errors import ToolsError
+from fftsm_tools.headless import SERIES
+from fftsm_tools.metrics import compute_metrics
+from fftsm_tools.procenv import fftsm_argv, ros_env
+from fftsm_tools.report import read_bag, write_report
+
+Array = NDArray[np.float64]
+DT_NS = 1_000_000
+REFERENCE = expand_private('~/reference')
+E2 = expand_private('~/e2')
+C_HAT = expand_private('~/c_hat')
+EFFORT_LIMIT = 1.5  # N*m, in the tiny URDF: some random torques exceed it
+URDF = '<robot name="tiny">' + ''.join(
+    f'<joint name="{j}" type="revolute"><limit effort="{EFFORT_LIMIT}" velocity="1"/></joint>'
+    for j in JOINT_NAMES) + '</robot>'
+
+
+# --- a tiny bag with known values ---------------------------------------------------------------
+
+
+class _Cdr:
+    """Raw CDR of Jazzy messages from the rosbags typestore."""
+
+    def __init__(self) -> None:
+        self.store = typestore()
+
+    def make(self, msgtype: str, **fields: Any) -> Any:
+        return self.store.types[msgtype](**fields)
+
+    def raw(self, msg: Any) -> bytes:
+        return bytes(self.store.serialize_cdr(msg, msg.__msgtype__))
+
+    def stamp(self, t_ns: int) -> Any:
+        sec, nanosec = divmod(t_ns, 1_000_000_000)
+        return self.make('builtin_interfaces/msg/Time', sec=sec, nanosec=nanosec)
+
+    def header(self, t_ns: int) -> Any:
+        return self.make('std_msgs/msg/Header', stamp=self.stamp(t_ns), frame_id='')
+
+    def joints(self, t_ns: int, position: Array | None, velocity: Array | None = None,
+               effort: Array | None = None, names: list[str] | None = None) -> bytes:
+        def field(x: Array | None) -> Array:
+            return np.zeros(0) if x is None else np.ascontiguousarray(x, dtype=np.float64)
+
+        return self.raw(self.make(
+            'sensor_msgs/msg/JointState', header=self.header(t_ns),
+            name=list(JOINT_NAMES) if names is None else names,
+            position=field(position), velocity=field(velocity), effort=field(effort)))
+
+    def array(self, data: Array, label: str = '') -> bytes:
+        dims = [self.make('std_msgs/msg/MultiArrayDimension', label=label, size=data.size,
+                          stride=data.size)] if label else []
+        layout = self.make('std_msgs/msg/MultiArrayLayout', dim=dims, data_offset=0)
+        return self.raw(self.make('std_msgs/msg/Float64MultiArray', layout=layout, data=data))
+
+    def odometry(self, t_ns: int, p: Array, quat: Array, twist: Array) -> bytes:
+        vec = 'geometry_msgs/msg/Vector3'
+        pose = self.make('geometry_msgs/msg/Pose',
+                         position=self.make('geometry_msgs/msg/Point', x=p[0], y=p[1], z=p[2]),
+                         orientation=self.make('geometry_msgs/msg/Quaternion', x=quat[0],
+                                               y=quat[1], z=quat[2], w=quat[3]))
+        tw = self.make('geometry_msgs/msg/Twist',
+                       linear=self.make(vec, x=twist[0], y=twist[1], z=twist[2]),
+                       angular=self.make(vec, x=twist[3], y=twist[4], z=twist[5]))
+        return self.raw(self.make(
+            'nav_msgs/msg/Odometry', header=self.header(t_ns), child_frame_id='base_link',
+            pose=self.make('geometry_msgs/msg/PoseWithCovariance', pose=pose,
+                           covariance=np.zeros(36)),
+            twist=self.make('geometry_msgs/msg/TwistWithCovariance', twist=tw,
+                            covariance=np.zeros(36))))
+
+    def parameter_event(self, t_ns: int, node: str, name: str, value: int) -> bytes:
+        pv = self.make('rcl_interfaces/msg/ParameterValue', type=2, bool_value=False,
+                       integer_value=value, double_value=0.0, string_value='',
+                       byte_array_value=np.zeros(0, np.uint8),
+                       bool_array_value=np.zeros(0, bool),
+                       integer_array_value=np.zeros(0, np.int64),
+                       double_array_value=np.zeros(0), string_array_value=[])
+        changed = [self.make('rcl_interfaces/msg/Parameter', name=name, value=pv)]
+        return self.raw(self.make('rcl_interfaces/msg/ParameterEvent', stamp=self.stamp(t_ns),
+                                  node=node, new_parameters=[], changed_parameters=changed,
+                                  deleted_parameters=[]))
+
+    def diagnostics(self, t_ns: int, name: str, counters: dict[str, int]) -> bytes:
+        values = [self.make('diagnostic_msgs/msg/KeyValue', key=k, value=str(v))
+                  for k, v in counters.items()]
+        status = self.make('diagnostic_msgs/msg/DiagnosticStatus', level=0, name=name,
+                           message='running', hardware_id='fftsm_sim', values=values)
+        return self.raw(self.make('diagnostic_msgs/msg/DiagnosticArray',
+                                  header=self.header(t_ns), status=[status]))
+
+
+class _Run:
+    """Known arrays of a short run (seeded), as the nodes would publish them."""
+
+    def __init__(self, K: int = 60, seed: int = 0) -> None:
+        rng = np.random.default_rng(seed)
+        self.K = K
+        self.stamps = [k * DT_NS for k in range(K)]
+        self.t = np.array(self.stamps, dtype=np.int64) / 1e9
+        shape = (K, 7)
+        self.q, self.qdot = rng.normal(size=shape), rng.normal(size=shape)
+        self.q_d, self.qdot_d, self.qddot_d = (rng.normal(size=shape) for _ in range(3))
+        self.tau = rng.normal(size=shape)  # tau[k] held over [t_k, t_k+1)
+        self.c_hat = rng.uniform(size=(K, 3))
+        quat = rng.normal(size=(K, 4))
+        self.quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+        self.position, self.twist = rng.normal(size=(K, 3)), rng.normal(size=(K, 6))
+        self.odom_rows = list(range(0, K, 5))
+
+    def write(self, path: Path, event_between: int = 20, missed: int = 3) -> None:
+        cdr = _Cdr()
+        bag = BagWriter(path)
+        try:
+            conns = {topic: bag.add_topic(topic, msgtype) for topic, msgtype in (
+                (ROBOT_DESCRIPTION, 'std_msgs/msg/String'),
+                (JOINT_STATES, 'sensor_msgs/msg/JointState'),
+                (COMMANDS, 'std_msgs/msg/Float64MultiArray'),
+                (REFERENCE, 'sensor_msgs/msg/JointState'),
+                (E2, 'sensor_msgs/msg/JointState'),
+                (C_HAT, 'std_msgs/msg/Float64MultiArray'),
+                (BASE_ODOM, 'nav_msgs/msg/Odometry'),
+                (PARAMETER_EVENTS, 'rcl_interfaces/msg/ParameterEvent'),
+                (DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray'))}
+            bag.write(conns[ROBOT_DESCRIPTION], 0,
+                      cdr.raw(cdr.make('std_msgs/msg/String', data=URDF)))
+            reversed_names = list(reversed(JOINT_NAMES))  # consumers reorder by name
+            for k, stamp in enumerate(self.stamps):
+                effort = np.zeros(7) if k == 0 else self.tau[k - 1]
+                state = cdr.joints(stamp, self.q[k][::-1], self.qdot[k][::-1], effort[::-1],
+                                   names=reversed_names)
+                bag.write(conns[JOINT_STATES], stamp, state)
+                if k == 10:  # a lockstep re-send: the same state again
+                    bag.write(conns[JOINT_STATES], stamp, state)
+                bag.write(conns[COMMANDS], stamp, cdr.array(self.tau[k]))
+                bag.write(conns[REFERENCE], stamp,
+                          cdr.joints(stamp, self.q_d[k], self.qdot_d[k], self.qddot_d[k]))
+                if k % 2 == 0:  # ~/e2 for half the rows: the rest comes from the reference
+                    bag.write(conns[E2], stamp,
+                              cdr.joints(stamp, None, self.qdot[k] - self.qdot_d[k]))
+                bag.write(conns[C_HAT], stamp, cdr.array(self.c_hat[k], 'c_hat'))
+                if k in self.odom_rows:
+                    bag.write(conns[BASE_ODOM], stamp, cdr.odometry(
+                        stamp, self.position[k], self.quat[k], self.twist[k]))
+                if k == event_between:
+                    bag.write(conns[PARAMETER_EVENTS], stamp + DT_NS // 2, cdr.parameter_event(
+                        stamp + DT_NS // 2, '/controller_node', 'k_a', 2))
+            bag.write(conns[DIAGNOSTICS], self.stamps[-1], cdr.diagnostics(
+                self.stamps[-1], '/sim_node', {'steps': self.K - 1, 'missed_commands': missed}))
+        finally:
+            bag.close()
+
+    def metrics(self, missed: int = 3) -> dict[str, Any]:
+        return compute_metrics(self.t, self.q - self.q_d, self.qdot - self.qdot_d, self.tau,
+                               base_quat_xyzw=self.quat[self.odom_rows],
+                               effort_limit=np.full(7, EFFORT_LIMIT), missed_steps=missed)
+
+
+def test_a_bag_gives_back_the_series_and_the_metrics_of_the_same_arrays(tmp_path: Path) -> None:
+    run = _Run()
+    run.write(tmp_path / 'bag')
+    report = read_bag(tmp_path / 'bag')
+    s = report.series
+    assert set(s) <= set(SERIES)
+    np.testing.assert_array_equal(s['t'], run.t)
+    for key in ('q', 'qdot', 'q_d', 'qdot_d', 'qddot_d', 'tau', 'c_hat'):
+        np.testing.assert_array_equal(s[key], getattr(run, key), err_msg=key)
+    np.testing.assert_array_equal(s['e1'], run.q - run.q_d)
+    np.testing.assert_array_equal(s['e2'], run.qdot - run.qdot_d)
+    odom = run.odom_rows
+    np.testing.assert_array_equal(s['base_quaternion'][odom], run.quat[odom])
+    np.testing.assert_array_equal(s['base_twist'][odom], run.twist[odom])
+    assert np.isnan(s['base_position'][1]).all()
+    assert report.metrics == run.metrics()
+    assert report.metrics['saturation_count'] > 0 and report.metrics['missed_steps'] == 3
+    # The change arrived between the states 20 and 21: marked at the state 20.
+    (change,) = report.changes
+    assert (change.t, change.node, change.name, change.value) == (0.02, '/controller_node',
+                                                                  'k_a', 2)
+    assert change.label == 'k_a=2'
+    assert report.topics[JOINT_STATES] == run.K + 1
+    assert any('1 repeated state' in note for note in report.notes), report.notes
+
+
+def test_the_report_directory_holds_metrics_plots_and_a_page_that_shows_them(
+        tmp_path: Path) -> None:
+    run = _Run()
+    run.write(tmp_path / 'bag')
+    out = tmp_path / 'report'
+    assert fftsm_main(['report', str(tmp_path / 'bag'), '--out', str(out), '--quiet']) == 0
+    metrics = json.loads((out / 'metrics.json').read_text(encoding='utf-8'))
+    assert metrics['bag'] == str(tmp_path / 'bag')
+    expected = json.loads(json.dumps(run.metrics()))
+    assert {k: metrics[k] for k in expected} == expected
+    page = (out / 'index.html').read_text(encoding='utf-8')
+    images = re.findall(r'<img src="([^"]+)"', page)
+    assert 'position_error.png' in images and 'base_attitude.png' in images
+    assert all((out / name).is_file() for name in images)
+    assert '<code>k_a</code>' in page and '<td>0.020</td>' in page
+    details = json.loads((out / 'report.json').read_text(encoding='utf-8'))
+    assert details['parameter_changes'][0]['name'] == 'k_a'
+    series = np.load(out / 'timeseries.npz')
+    np.testing.assert_array_equal(series['tau'], run.tau)
+
+
+def test_several_bags_give_one_metrics_mapping_per_bag(tmp_path: Path) -> None:
+    runs = {'a': _Run(seed=1), 'b': _Run(K=40, seed=2)}
+    for name, run in runs.items():
+        run.write(tmp_path / name)
+    out = tmp_path / 'report'
+    reports = write_report([tmp_path / name for name in runs], out, plots=False)
+    assert [r.path for r in reports] == [tmp_path / name for name in runs]
+    metrics = json.loads((out / 'metrics.json').read_text(encoding='utf-8'))
+    assert set(metrics) == {'a', 'b'}
+    for name, run in runs.items():
+        expected = json.loads(json.dumps(run.metrics()))
+        assert {k: metrics[name][k] for k in expected} == expected
+    assert (out / 'timeseries_a.npz').is_file() and (out / 'index.html').is_file()
+
+
+def test_what_is_not_a_bag_or_has_no_joint_states_is_refused(tmp_path: Path) -> None:
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(ToolsError, match='is not a readable rosbag2 bag'):
+        read_bag(tmp_path / 'empty')
+    with pytest.raises(ToolsError, match='is not a readable rosbag2 bag'):
+        read_bag(tmp_path / 'missing')
+    bag = BagWriter(tmp_path / 'bag')
+    conn = bag.add_topic('/chatter', 'std_msgs/msg/String')
+    cdr = _Cdr()
+    bag.write(conn, 1, cdr.raw(cdr.make('std_msgs/msg/String', data='hi')))
+    bag.close()
+    with pytest.raises(ToolsError, match=r"has no /joint_states topic; its topics: \['/chatter'"):
+        read_bag(tmp_path / 'bag')
+    code = fftsm_main(['report', str(tmp_path / 'bag'), '--out', str(tmp_path / 'r')])
+    assert code == 2
+
+
+def test_two_different_states_at_one_stamp_are_refused_as_two_runs(tmp_path: Path) -> None:
+    cdr = _Cdr()
+    bag = BagWriter(tmp_path / 'bag')
+    conn = bag.add_topic(JOINT_STATES, 'sensor_msgs/msg/JointState')
+    for k, q in enumerate((0.0, 0.1, 0.2)):  # the simulator restarted at t = 0
+        bag.write(conn, k, cdr.joints(0 if k == 2 else k * DT_NS, np.full(7, q), np.zeros(7)))
+    bag.close()
+    with pytest.raises(ToolsError, match=r'two different states at t = 0\.0 s'):
+        read_bag(tmp_path / 'bag')
+
+
+# --- a recorded lockstep run ------------------------------------------------------------------
+
+
+def _record_lockstep_run(tmp_path: Path, duration: float,
+                         mid_run: Any = None) -> tuple[Path, str]:
+    """Recorder, controller and lockstep simulator as child processes; the bag and the
+    recorder's log. ``mid_run(recorder)`` runs while the simulation goes on."""
+    from ros_helpers import start_controller, start_sim, wait_for
+
+    from fftsm_tools.processes import ChildProcess
+
+    bag = tmp_path / 'bag'
+    rec = ChildProcess('recorder', fftsm_argv('record', '--out', str(bag), '--use-sim-time',
+                                              '--progress-period', '0.2'),
+                       tmp_path / 'recorder.log')
+    procs: list[ChildProcess] = [rec]
+    try:
+        wait_for(lambda: 'fftsm record: recording' in rec.tail(), 30.0, 'the recorder', (rec,))
+        ctl = start_controller(tmp_path, '-p', 'scenario:=paper_case1', '-p',
+                               'use_sim_time:=true')
+        procs.append(ctl)
+        # The controller and the recorder are the two /joint_states subscribers.
+        sim = start_sim(tmp_path, '-p', 'scenario:=paper_case1', '-p', f'duration:={duration}',
+                        '-p', 'min_subscribers:=2')
+        procs.append(sim)
+        if mid_run is not None:
+            mid_run(rec, tuple(procs))
+        wait_for(lambda: sim.returncode is not None, 50.0, 'the simulator to finish',
+                 tuple(procs))
+        assert sim.returncode == 0, sim.tail()
+        time.sleep(0.5)  # the last messages reach the recorder
+    finally:
+        codes = {p.name: p.stop() for p in procs}
+    assert codes['recorder'] == 0, rec.tail()
+    return bag, rec.tail(5)
+
+
+def _report(bag: Path, out: Path) -> dict[str, Any]:
+    done = subprocess.run(fftsm_argv('report', str(bag), '--out', str(out), '--quiet'),
+                          env=ros_env(), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert (out / 'index.html').is_file()
+    return json.loads((out / 'report.json').read_text(encoding='utf-8'))  # type: ignore[no-any-return]
+
+
+def _assert_same_metrics(got: dict[str, Any], want: dict[str, Any], dt: float) -> None:
+    for kind in ('position', 'velocity'):
+        assert got['settling_time_s'][kind] == pytest.approx(
+            want['settling_time_s'][kind], abs=dt + 1e-12), kind
+        for group in ('final_abs_error', 'rms_after_settling'):
+            assert got[group][kind] == pytest.approx(want[group][kind], rel=1e-6), group
+    for key in ('peak_torque_Nm', 'torque_total_variation_Nm', 'chattering_index',
+                'base_attitude_drift_rad', 'duration_s'):
+        assert got[key] == pytest.approx(want[key], rel=1e-6), key
+    assert (got['samples'], got['saturation_count']) == (want['samples'],
+                                                         want['saturation_count'])
+
+
+@pytest.mark.ros
+def test_the_report_of_a_recorded_lockstep_run_has_the_headless_metrics(
+        tmp_path: Path) -> None:
+    from fftsm_tools.headless import run_headless
+    from fftsm_tools.scenario import load_scenario
+
+    duration = 1.5
+    scenario = load_scenario('paper_case1').with_duration(duration)
+    bag, log = _record_lockstep_run(tmp_path, duration)
+    details = _report(bag, tmp_path / 'report')
+    # Did the recorder keep up at lockstep speed? One message per step on every stream.
+    states = scenario.steps + 1
+    counts = details['topics']
+    per_step = [JOINT_STATES, COMMANDS, '/clock'] + [
+        expand_private(f'~/{name}') for name in ('reference', 'e1', 'e2', 's', 'u_eq', 'u_sw',
+                                                 'u_ad', 'c_hat', 'timing')]
+    dropped = {t: states - counts.get(t, 0) for t in per_step if counts.get(t, 0) != states}
+    assert not dropped, f'messages missing per topic (of {states}): {dropped}; {log}'
+    assert counts[BASE_ODOM] == scenario.steps // 10 + 1
+    odom = counts[BASE_ODOM]
+    assert details['coverage'] == {**{k: states for k in details['coverage']},
+                                   'base_position': odom, 'base_quaternion': odom,
+                                   'base_twist': odom}
+    got = json.loads((tmp_path / 'report' / 'metrics.json').read_text(encoding='utf-8'))
+    want = run_headless(scenario).metrics
+    _assert_same_metrics(got, want, scenario.dt)
+    assert got['missed_steps'] == 0
+    page = (tmp_path / 'report' / 'index.html').read_text(encoding='utf-8')
+    images = re.findall(r'<img src="([^"]+)"', page)
+    assert len(images) >= 8 and all((tmp_path / 'report' / i).is_file() for i in images)
+
+
+@pytest.mark.ros
+def test_a_gain_set_during_a_recorded_run_is_on_the_time_axis_where_it_took_effect(
+        tmp_path: Path) -> None:
+    from ros_helpers import wait_for
+
+    from fftsm_tools.headless import run_headless
+    from fftsm_tools.scenario import load_scenario
+
+    duration = 3.0  # long enough that the change surely comes mid-run
+    scenario = load_scenario('paper_case1').with_duration(duration)
+
+    def retune(rec: Any, procs: Any) -> None:
+        def states() -> int:
+            found = re.findall(r'/joint_states=(\d+)', rec.tail(3))
+            return int(found[-1]) if found else 0
+
+        wait_for(lambda: states() > 200, 40.0, '200 recorded states', procs)
+        done = subprocess.run(fftsm_argv('param', 'set', 'controller_node', 'k_a', '1.5'),
+                              env=ros_env(), capture_output=True, text=True, timeout=30)
+        assert done.returncode == 0 and 'Set parameter successful' in done.stdout, done
+
+    bag, _ = _record_lockstep_run(tmp_path, duration, retune)
+    details = _report(bag, tmp_path / 'report')
+    (change,) = [c for c in details['parameter_changes'] if c['name'] == 'k_a']
+    assert change['node'] == '/controller_node' and change['value'] == 1.5
+    series = np.load(tmp_path / 'report' / 'timeseries.npz')
+    plain = run_headless(scenario).series
+    differs = np.flatnonzero(np.abs(series['tau'] - plain['tau']).max(axis=1) > 1e-6)
+    assert differs.size, f'the change at t = {change["t"]} s never changed the torque'
+    k_star = int(differs[0])  # the first step computed with k_a = 1.5
+    # Marked at the state the run was in when the change arrived: k* or the step before.
+    assert series['t'][k_star] - scenario.dt - 1e-12 <= change['t'] <= series['t'][k_star], (
+        change, k_star)
+    got = json.loads((tmp_path / 'report' / 'metrics.json').read_text(encoding='utf-8'))
+    want = run_headless(scenario, gain_schedule={k_star: {'k_a': 1.5}}).metrics
+    _assert_same_metrics(got, want, scenario.dt)
+    page = (tmp_path / 'report' / 'index.html').read_text(encoding='utf-8')
+    assert f'<td>{change["t"]:.3f}</td>' in page and '<code>1.5</code>' in page
