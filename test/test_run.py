@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import time
@@ -84,7 +85,7 @@ def test_a_lockstep_run_writes_a_bag_both_readers_agree_on_and_the_headless_numb
 
     duration = 1.5
     code, out = finish(launch(tmp_path, '--scenario', 'paper_case1', '--duration',
-                              str(duration), '--no-report'))
+                              str(duration)))
     assert code == 0, out
     bag = tmp_path / 'run' / 'bag'
     info = check_metadata(bag)
@@ -104,9 +105,16 @@ def test_a_lockstep_run_writes_a_bag_both_readers_agree_on_and_the_headless_numb
     # Log times are the run's (sim) clock; the states are the headless run's.
     stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in ours])
     np.testing.assert_array_equal(stamps, np.arange(steps + 1) * 10**6)
-    reference = run_headless(load_scenario('paper_case1').with_duration(duration)).series
+    headless = run_headless(load_scenario('paper_case1').with_duration(duration))
     q = np.array([m.position for _, m in ours])
-    assert np.abs(q - reference['q']).max() <= 1e-9
+    assert np.abs(q - headless.series['q']).max() <= 1e-9
+    # The report of the bag gives the headless run's metrics.
+    report = json.loads((tmp_path / 'run' / 'report' / 'metrics.json').read_text())
+    assert report['settling_time_s'] == headless.metrics['settling_time_s']
+    for key in ('peak_torque_Nm', 'chattering_index', 'base_attitude_drift_rad'):
+        assert report[key] == pytest.approx(headless.metrics[key], rel=1e-6), key
+    assert report['missed_steps'] == 0
+    assert (tmp_path / 'run' / 'report' / 'index.html').is_file()
     params = yaml.safe_load((tmp_path / 'run' / 'params' / 'controller_node.yaml').read_text())
     assert params['controller_node']['ros__parameters']['k_a'] == 0.8
 
