@@ -250,9 +250,10 @@ FIELDS: Mapping[str, TopicSpec] = {
             "after this step's update.",
             (
                 Field('layout.dim[0]', "label 'c_hat', size 3, stride 3", '-'),
-                Field('data[0]', 'estimate of c1^2 (bound term c1)', '(N*m)^2'),
-                Field('data[1]', 'estimate of c2^2 (term c2 ||q||)', '(N*m/rad)^2'),
-                Field('data[2]', 'estimate of c3^2 (term c3 ||qdot||^2)', '(N*m*s^2/rad^2)^2'),
+                # f_dis = H0^-1 (d - dC qdot - dH qddot) is an acceleration (Assumption 1).
+                Field('data[0]', 'estimate of c1^2 (bound term c1 of ||f_dis||)', '(rad/s^2)^2'),
+                Field('data[1]', 'estimate of c2^2 (term c2 ||q||)', '(1/s^2)^2'),
+                Field('data[2]', 'estimate of c3^2 (term c3 ||qdot||^2)', '(1/rad)^2'),
             ),
         ),
         TopicSpec(
