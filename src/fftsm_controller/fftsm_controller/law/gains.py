@@ -101,7 +101,8 @@ GAIN_SPECS: tuple[GainSpec, ...] = (
              lower=0.0),
     GainSpec('eta', (0.8, 0.3, 2.0), 'Adaptation rates eta = diag(eta1, eta2, eta3), eq. (24) '
              '(-).', length=3, lower=0.0),
-    GainSpec('eps_n', 0.1, 'Adaptive-term constant epsilon_N, eqs. (23)-(24) (rad/s^2).',
+    GainSpec('eps_n', 0.1, 'Adaptive-term constant epsilon_N, eqs. (23)-(24); eps_n^2 has the '
+             'units of c_d^T theta ||s|| in eq. (27) (rad*s^-1.5).',
              lower=0.0),
     GainSpec('upsilon', (0.01, 0.01, 0.01), 'Leakage upsilon = diag(upsilon1, upsilon2, '
              'upsilon3) of the adaptive law, eq. (24) (-).', length=3, lower=0.0),
