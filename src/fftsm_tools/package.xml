@@ -14,6 +14,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- fftsm sweep --dask also needs dask and distributed (pip: requirements.txt). -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -15,6 +15,7 @@ setup(
         # The workspace's config/ (node YAMLs and scenarios) is installed with the tools.
         ('share/' + package_name + '/config', glob('../../config/*.yaml')),
         ('share/' + package_name + '/config/scenarios', glob('../../config/scenarios/*.yaml')),
+        ('share/' + package_name + '/config/studies', glob('../../config/studies/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

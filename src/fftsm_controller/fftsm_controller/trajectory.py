@@ -6,12 +6,12 @@ Every trajectory is a pure function of time with ``sample(t) -> Reference``. Pur
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from fftsm_controller.errors import FftsmControllerError
 
@@ -29,7 +29,8 @@ class Reference(NamedTuple):
 
 
 class Trajectory(Protocol):
-    n: int
+    @property
+    def n(self) -> int: ...
 
     def sample(self, t: float) -> Reference: ...
 
@@ -102,9 +103,9 @@ class PiecewiseQuintic:
         return int(self.end.q_d.size)
 
     @classmethod
-    def through(cls, times: Sequence[float], positions: Sequence[Sequence[float]],
-                velocities: Sequence[Sequence[float]] | None = None,
-                accelerations: Sequence[Sequence[float]] | None = None) -> PiecewiseQuintic:
+    def through(cls, times: ArrayLike, positions: ArrayLike,
+                velocities: ArrayLike | None = None,
+                accelerations: ArrayLike | None = None) -> PiecewiseQuintic:
         t = _vector('times', times)
         if t.size < 2 or not np.all(np.diff(t) > 0.0):
             raise TrajectoryError(f'times must be >= 2 strictly increasing values, got {times!r}')

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +19,7 @@ from fftsm_sim.errors import SimError
 from fftsm_sim.plant import DEFAULT_INTEGRATOR, INTEGRATORS
 from fftsm_sim.uncertainty import Uncertainty, parse_uncertainty
 
+_Section = Mapping[str, object] | None
 _PLANT_KEYS = ('initial_state', 'uncertainty', 'disturbance', 'integrator', 'substeps')
 _STATE_KEYS = ('q', 'qdot', 'base_twist')
 
@@ -66,8 +68,11 @@ def parse_plant_config(mapping: Mapping[str, object], path: str = 'plant') -> Pl
                        f'got {integrator!r}')
     return PlantConfig(
         q0=q0, qdot0=qdot0, base_twist0=base_twist0,
-        uncertainty=parse_uncertainty(section.get('uncertainty'), f'{path}.uncertainty'),
-        disturbance=parse_disturbance(section.get('disturbance'), f'{path}.disturbance'),
+        # Both parsers check that their section is a mapping (or None) themselves.
+        uncertainty=parse_uncertainty(cast(_Section, section.get('uncertainty')),
+                                      f'{path}.uncertainty'),
+        disturbance=parse_disturbance(cast(_Section, section.get('disturbance')),
+                                      f'{path}.disturbance'),
         integrator=str(integrator),
         substeps=as_int(section.get('substeps', 1), f'{path}.substeps', minimum=1),
     )

@@ -70,7 +70,7 @@ def run_headless(scenario: Scenario, progress: bool = False,
     plant = sim.plant
     bar = None
     if progress:
-        from tqdm import tqdm
+        from tqdm import tqdm  # type: ignore[import-untyped]
 
         bar = tqdm(total=steps, desc=scenario.name, unit='step', unit_scale=True,
                    mininterval=0.5, leave=False)
@@ -109,7 +109,8 @@ def write_run(result: RunResult, out: Path, plots: bool = True) -> None:
     import yaml
 
     out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out / 'timeseries.npz', **result.series)
+    # numpy's stub types **kwds loosely enough to collide with allow_pickle: the keys are ours.
+    np.savez_compressed(out / 'timeseries.npz', **result.series)  # type: ignore[arg-type]
     metrics = {'scenario': result.scenario.name, **result.metrics}
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n', encoding='utf-8')
     (out / 'scenario.yaml').write_text(yaml.safe_dump(dict(result.scenario.document),
