@@ -49,7 +49,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields, replace
-from typing import Any, NamedTuple, TypeAlias
+from typing import Any, Generic, NamedTuple, TypeAlias, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -87,6 +87,9 @@ __all__ = [
 
 
 # -- surfaces ----------------------------------------------------------------------------------
+
+
+_G = TypeVar('_G')
 
 
 class PowerTerm(NamedTuple):
@@ -280,7 +283,32 @@ class LinearBoundaryLayerGains:
                                                 tuple(f.name for f in fields(self))))
 
 
-class LinearBoundaryLayerController:
+class _StatelessLaw(Generic[_G]):
+    """What the two model-based baselines share: a typed gains record and no state."""
+
+    _gains_type: type[_G]
+
+    def __init__(self, gains: _G | None = None, n_joints: int = 7) -> None:
+        self.n = checked_n_joints(n_joints)
+        self.gains = self._gains_type() if gains is None else gains
+
+    @property
+    def gains(self) -> _G:
+        """The gains in use (assigning a new set takes effect at the next step)."""
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: _G) -> None:
+        if not isinstance(gains, self._gains_type):
+            raise LawError(f'gains must be a {self._gains_type.__name__} record, got '
+                           f'{type(gains).__name__}')
+        self._gains = gains
+
+    def reset(self) -> None:
+        """Nothing to reset: the law has no state."""
+
+
+class LinearBoundaryLayerController(_StatelessLaw[LinearBoundaryLayerGains]):
     r"""Linear sliding surface with a boundary layer (the textbook continuous SMC).
 
     .. math::
@@ -293,25 +321,7 @@ class LinearBoundaryLayerController:
     ``c_hat = 0`` (no adaptive state), ``Theta`` the regressor of eq. (23) for reference.
     """
 
-    def __init__(self, gains: LinearBoundaryLayerGains | None = None,
-                 n_joints: int = 7) -> None:
-        self.n = checked_n_joints(n_joints)
-        self.gains = LinearBoundaryLayerGains() if gains is None else gains
-
-    @property
-    def gains(self) -> LinearBoundaryLayerGains:
-        """The gains in use (assigning a new set takes effect at the next step)."""
-        return self._gains
-
-    @gains.setter
-    def gains(self, gains: LinearBoundaryLayerGains) -> None:
-        if not isinstance(gains, LinearBoundaryLayerGains):
-            raise LawError('gains must be a LinearBoundaryLayerGains record, got '
-                           f'{type(gains).__name__}')
-        self._gains = gains
-
-    def reset(self) -> None:
-        """Nothing to reset: the law has no state."""
+    _gains_type = LinearBoundaryLayerGains
 
     def step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
              H0: Matrix, C0qdot: Vector, dt: float) -> LawOutput:
@@ -360,7 +370,7 @@ class ComputedTorquePdGains:
         return replace(self, **values)
 
 
-class ComputedTorquePdController:
+class ComputedTorquePdController(_StatelessLaw[ComputedTorquePdGains]):
     r"""Computed torque with PD feedback on the nominal model.
 
     .. math::
@@ -373,24 +383,7 @@ class ComputedTorquePdController:
     ``Theta`` the regressor of eq. (23) for reference.
     """
 
-    def __init__(self, gains: ComputedTorquePdGains | None = None, n_joints: int = 7) -> None:
-        self.n = checked_n_joints(n_joints)
-        self.gains = ComputedTorquePdGains() if gains is None else gains
-
-    @property
-    def gains(self) -> ComputedTorquePdGains:
-        """The gains in use (assigning a new set takes effect at the next step)."""
-        return self._gains
-
-    @gains.setter
-    def gains(self, gains: ComputedTorquePdGains) -> None:
-        if not isinstance(gains, ComputedTorquePdGains):
-            raise LawError('gains must be a ComputedTorquePdGains record, got '
-                           f'{type(gains).__name__}')
-        self._gains = gains
-
-    def reset(self) -> None:
-        """Nothing to reset: the law has no state."""
+    _gains_type = ComputedTorquePdGains
 
     def step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
              H0: Matrix, C0qdot: Vector, dt: float) -> LawOutput:
