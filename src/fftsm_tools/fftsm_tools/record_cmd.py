@@ -17,6 +17,9 @@ from types import FrameType
 from typing import Any
 
 PROGRESS_PERIOD_S = 2.0
+#: On a stop, keep recording until this long without a message (s), at most DRAIN_MAX_S.
+DRAIN_QUIET_S = 0.3
+DRAIN_MAX_S = 2.0
 SPIN_TIMEOUT_S = 0.1
 
 
@@ -52,6 +55,21 @@ def register(subparsers: Any) -> None:
 def _progress_line(elapsed_s: float, counts: Mapping[str, int]) -> str:
     parts = ' '.join(f'{topic}={n}' for topic, n in counts.items())
     return f'fftsm record: t={elapsed_s:.1f}s total={sum(counts.values())} {parts}'.rstrip()
+
+
+def _drain(executor: Any, node: Any) -> None:
+    """Record what is already on its way before closing: spin until no message has arrived
+    for DRAIN_QUIET_S (at most DRAIN_MAX_S), so a recorder that lags its publishers (a loaded
+    machine) loses nothing they sent before the stop."""
+    deadline = time.monotonic() + DRAIN_MAX_S
+    total = sum(node.counts.values())
+    quiet_since = time.monotonic()
+    while time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET_S:
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        now_total = sum(node.counts.values())
+        if now_total != total:
+            total = now_total
+            quiet_since = time.monotonic()
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -104,6 +122,8 @@ def _run(args: argparse.Namespace) -> int:
                     print(_progress_line(now - start, node.counts), file=sys.stderr)
         except (KeyboardInterrupt, ExternalShutdownException):
             stop.append('shutdown')
+        else:
+            _drain(executor, node)
     except BaseException:
         bag.close()
         print(f'fftsm record: failed; bag finalised at {args.out}', file=sys.stderr)
