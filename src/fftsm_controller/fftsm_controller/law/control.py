@@ -258,6 +258,15 @@ class AdaptiveSlidingModeController:
             LawError: wrong shapes, non-finite inputs, ``dt < 0``; the state is untouched.
         """
         check_step_inputs(self.n, q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt)
+        try:
+            return self._step(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt)
+        except ArithmeticError as err:  # extreme but admissible gains (e.g. eps_n^2 == 0)
+            raise LawError(f'the law cannot be evaluated with these gains '
+                           f'({type(err).__name__}: {err}); got e1={q - q_d!r}') from err
+
+    def _step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
+              H0: Matrix, C0qdot: Vector, dt: float) -> LawOutput:
+        """The body of :meth:`step` after its checks; the adaptive state changes last."""
         g = self._gains
         e1 = q - q_d
         e2 = qdot - qdot_d

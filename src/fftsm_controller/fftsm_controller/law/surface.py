@@ -29,8 +29,13 @@ def n_factor(norm: float, m: float, n: float, r: float) -> float:
     r"""The fast factor of eq. (3) / eq. (7) / eq. (22).
 
     .. math:: N(x) = 1 + \frac{2}{\pi} m \arctan(n \|x\|^r)
+
+    A power too large for a float is its limit: ``arctan(inf) = pi/2``, ``N = 1 + m``.
     """
-    return 1.0 + _TWO_OVER_PI * m * math.atan(n * norm ** r)
+    try:
+        return 1.0 + _TWO_OVER_PI * m * math.atan(n * norm ** r)
+    except OverflowError:
+        return 1.0 + m
 
 
 def exponent_switch(norm_e1: float, alpha: float, beta: float) -> tuple[float, float]:
@@ -214,8 +219,11 @@ class NfsmsSurface:
                   else self._p_unit)
         N = n_factor(norm, g.s_m, g.s_n, g.s_r)
         if norm > 0.0:
-            N_dot = (self._n_dot_gain * norm ** self._sr_minus_1 * float(e1.dot(e2)) / norm
-                     / (1.0 + self._sn2 * norm ** self._two_sr))
+            try:
+                N_dot = (self._n_dot_gain * norm ** self._sr_minus_1 * float(e1.dot(e2)) / norm
+                         / (1.0 + self._sn2 * norm ** self._two_sr))
+            except OverflowError:  # ||e1||^(2 s_r) beyond a float: N_dot's limit, 0
+                N_dot = 0.0
         else:
             N_dot = 0.0
 
