@@ -8,7 +8,6 @@ and with the independent ``mcap`` reader, which must agree with each other, with
 
 from __future__ import annotations
 
-import dataclasses
 import re
 import signal
 import subprocess
@@ -22,12 +21,10 @@ from typing import Any
 
 import numpy as np
 import pytest
-import yaml
+from bag_helpers import bag_metadata, check_bag, read_rosbags
 from mcap.exceptions import McapError
-from mcap.reader import make_reader
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
-from mcap_ros2.decoder import DecoderFactory
 from rclpy.duration import Duration
 from rclpy.qos import (
     DurabilityPolicy,
@@ -162,7 +159,7 @@ def test_bag_writer_flush_puts_complete_chunks_on_disk_before_close(tmp_path: Pa
 
 def test_an_empty_bag_is_finalised_with_a_zero_start_time(tmp_path: Path) -> None:
     BagWriter(tmp_path / 'bag').close()
-    info = _metadata(tmp_path / 'bag')
+    info = bag_metadata(tmp_path / 'bag')
     assert info['message_count'] == 0
     assert info['starting_time']['nanoseconds_since_epoch'] == 0
 
@@ -259,40 +256,6 @@ def _run_and_signal(bag: Path, sig: int, topics: Sequence[str], wait_for: Sequen
 # --- reading bags back ------------------------------------------------------------------------
 
 
-def _metadata(bag: Path) -> dict[str, Any]:
-    text = (bag / 'metadata.yaml').read_text(encoding='utf8')
-    return yaml.safe_load(text)['rosbag2_bagfile_information']  # type: ignore[no-any-return]
-
-
-def _normal(value: Any) -> Any:
-    """A reader-independent form of a decoded message (rosbags and mcap_ros2 objects)."""
-    if isinstance(value, (str, bytes, bool, int, float)):
-        return value
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return tuple(_normal(v) for v in value)
-    if dataclasses.is_dataclass(value):  # rosbags: fields, then constants (upper case)
-        fields = [f.name for f in dataclasses.fields(value)
-                  if f.name != '__msgtype__' and not f.name.isupper()]
-    else:  # mcap_ros2
-        fields = list(value.__slots__)
-    return {f: _normal(getattr(value, f)) for f in fields}
-
-
-def _read_rosbags(bag: Path) -> list[tuple[str, int, bytes, Any]]:
-    store = typestore()
-    with Reader(bag) as reader:
-        return [(c.topic, t, bytes(raw), _normal(store.deserialize_cdr(raw, c.msgtype)))
-                for c, t, raw in reader.messages()]
-
-
-def _read_mcap(bag: Path) -> list[tuple[str, int, bytes, Any]]:
-    (path,) = bag.glob('*.mcap')
-    with path.open('rb') as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        return [(ch.topic, m.log_time, bytes(m.data), _normal(d))
-                for _, ch, m, d in reader.iter_decoded_messages(log_time_order=True)]
-
-
 def _stream_messages(path: Path) -> list[Message]:
     """Messages of a possibly unfinished MCAP file, read front to back until it ends."""
     out: list[Message] = []
@@ -304,26 +267,6 @@ def _stream_messages(path: Path) -> list[Message]:
         except (McapError, EOFError, ValueError):
             pass
     return out
-
-
-def _check_bag(bag: Path, topics: Sequence[str]) -> dict[str, list[Any]]:
-    """Both readers agree with each other and with metadata.yaml; returns messages by topic."""
-    info = _metadata(bag)
-    assert info['version'] == 9
-    assert info['storage_identifier'] == 'mcap'
-    ours = _read_rosbags(bag)
-    theirs = _read_mcap(bag)
-    assert sorted(ours, key=lambda m: (m[1], m[0], m[2])) == sorted(
-        theirs, key=lambda m: (m[1], m[0], m[2]))
-    by_topic: dict[str, list[Any]] = {}
-    for topic, _, _, msg in ours:
-        by_topic.setdefault(topic, []).append(msg)
-    counts = {t['topic_metadata']['name']: t['message_count']
-              for t in info['topics_with_message_count']}
-    assert counts == {t: len(m) for t, m in by_topic.items()}
-    assert info['message_count'] == len(ours)
-    assert set(topics) <= set(counts), counts
-    return by_topic
 
 
 def _check_talker_values(by_topic: dict[str, list[Any]]) -> None:
@@ -349,12 +292,12 @@ def test_sigint_finalises_a_bag_that_both_readers_read_identically(tmp_path: Pat
     bag = tmp_path / 'bag'
     out = _run_and_signal(bag, signal.SIGINT, EXPLICIT, EXPLICIT)
     assert 'stopped (SIGINT)' in out
-    by_topic = _check_bag(bag, EXPLICIT)
+    by_topic = check_bag(bag, EXPLICIT)
     _check_talker_values(by_topic)
     extra = [m['data'][0] for m in by_topic[EXTRA]]
     assert extra == [float(k) for k in range(len(extra))]
     offered = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
-               for t in _metadata(bag)['topics_with_message_count']}
+               for t in bag_metadata(bag)['topics_with_message_count']}
     assert offered[EXTRA][0]['reliability'] == 'best_effort'
     assert offered[JOINT_STATES][0]['reliability'] == 'reliable'
     assert offered[ROBOT_DESCRIPTION][0]['durability'] == 'transient_local'
@@ -369,7 +312,7 @@ def test_sigterm_finalises_a_bag_of_the_default_topics(tmp_path: Path) -> None:
     out = _run_and_signal(bag, signal.SIGTERM, (), wait_for, flags=['--odom-best-effort'])
     assert 'stopped (SIGTERM)' in out
     assert '/base/odom: a publisher cannot serve the recording QoS' in out
-    by_topic = _check_bag(bag, (*wait_for, ROBOT_DESCRIPTION, '/rosout'))
+    by_topic = check_bag(bag, (*wait_for, ROBOT_DESCRIPTION, '/rosout'))
     _check_talker_values(by_topic)
     assert EXTRA not in by_topic
     assert 'talker: publishing' in [m['msg'] for m in by_topic['/rosout']]
@@ -386,8 +329,8 @@ def test_with_sim_time_the_log_time_follows_clock(tmp_path: Path) -> None:
         with _child(_talker(*topics, flags=['--clock'])):
             rec.wait_for(r'/joint_states=[1-9]\d\d')
             assert rec.stop(signal.SIGINT) == 0, rec.output()
-    _check_bag(bag, topics)
-    states = [(t, m) for topic, t, _, m in _read_rosbags(bag) if topic == JOINT_STATES]
+    check_bag(bag, topics)
+    states = [(t, m) for topic, t, _, m in read_rosbags(bag) if topic == JOINT_STATES]
     # Log time = the latest /clock seen (0 before the first): within a few steps of the stamp.
     late_s = [t * 1e-9 - (m['header']['stamp']['sec'] + m['header']['stamp']['nanosec'] * 1e-9)
               for t, m in states]
@@ -405,8 +348,8 @@ def test_a_fault_inside_the_recorder_still_leaves_a_finalised_bag(tmp_path: Path
     assert code != 0, rec.output()
     assert 'injected recorder fault after 25 messages' in rec.output()
     assert 'bag finalised' in rec.output()
-    by_topic = _check_bag(bag, topics)
-    assert _metadata(bag)['message_count'] == 25
+    by_topic = check_bag(bag, topics)
+    assert bag_metadata(bag)['message_count'] == 25
     assert sum(len(m) for m in by_topic.values()) == 25
 
 

@@ -4,6 +4,14 @@ Callbacks check and store; :meth:`ControllerNode._update` is the one path that c
 publishes. The law, the nominal model and the reference live in
 :class:`~fftsm_controller.core.ControllerCore`, shared with the headless runner.
 
+Faults (docs/faults.md): a command is only ever sent in answer to a valid joint state, so when
+the states stop (the simulator died) the commands stop too; a steady-clock watchdog then warns
+(``no joint state for X s``) and counts ``state_timeouts`` in /diagnostics. A state whose time
+went back (to 0, or to anything earlier after such a gap: a new or reset simulator) resets the
+adaptive state and the step clock. Every refused input (joint state, trajectory, robot
+description, parameter change) is logged with its reason, counted in /diagnostics and changes
+nothing.
+
 Run: ``ros2 run fftsm_controller controller_node --ros-args --params-file
 config/controller.yaml -p scenario:=paper_case1`` (or the ``controller_node`` entry point of a
 pip install).
@@ -14,11 +22,14 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from numpy.typing import NDArray
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -55,6 +66,56 @@ from fftsm_msgs_py.scenario_files import read_scenario
 _THROTTLE_S = 1.0
 #: A command computed slower than this (s) counts as an overrun of the 1 kHz step.
 _OVERRUN_S = 1e-3
+#: Wall time (s) without a joint state, once states have arrived, after which the state
+#: watchdog warns and counts a ``state_timeouts``.
+STATE_TIMEOUT_S = 0.5
+_WATCHDOG_PERIOD_S = 0.1
+
+
+class _TrajectoryPoints(NamedTuple):
+    """A checked ``~/joint_trajectory``, in the controller's joint order."""
+
+    times: NDArray[np.float64]  # time_from_start of each point, > 0, increasing (s)
+    positions: NDArray[np.float64]  # (points, joints) (rad)
+    velocities: NDArray[np.float64]  # (points, joints), zero where not given (rad/s)
+    accelerations: NDArray[np.float64]  # (points, joints), zero where not given (rad/s^2)
+
+
+def _trajectory_points(msg: JointTrajectory, joints: tuple[str, ...]) -> _TrajectoryPoints:
+    """The points of ``msg``, checked: the joints named once each, >= 1 point, full finite
+    positions, velocities and accelerations full or empty, times > 0 strictly increasing.
+
+    Raises:
+        TrajectoryError: naming the first offending field and its value.
+    """
+    names = list(msg.joint_names)
+    if sorted(names) != sorted(joints):
+        raise TrajectoryError(f'joint_names {names!r} must name each of {list(joints)!r} once')
+    if not msg.points:
+        raise TrajectoryError('it has no points')
+    idx = [names.index(j) for j in joints]
+    n = len(joints)
+    times = np.empty(len(msg.points))
+    fields: dict[str, NDArray[np.float64]] = {
+        f: np.zeros((len(msg.points), n)) for f in ('positions', 'velocities', 'accelerations')}
+    for k, point in enumerate(msg.points):
+        tfs = point.time_from_start
+        times[k] = tfs.sec + tfs.nanosec * 1e-9
+        for field, out in fields.items():
+            raw = np.asarray(getattr(point, field), dtype=np.float64)
+            if raw.size == 0 and field != 'positions':
+                continue
+            if raw.shape != (n,):
+                raise TrajectoryError(f'point {k} has {raw.size} {field} for {n} joints')
+            if not np.isfinite(raw).all():
+                raise TrajectoryError(f'point {k} {field} are not finite: {raw.tolist()!r}')
+            out[k] = raw[idx]
+    steps = np.diff(np.concatenate(([0.0], times)))
+    if not (steps > 0.0).all():
+        raise TrajectoryError(f'time_from_start must be > 0 s and strictly increasing, got '
+                              f'{times.tolist()!r} s')
+    return _TrajectoryPoints(times, fields['positions'], fields['velocities'],
+                             fields['accelerations'])
 
 
 def _descriptor(name: str, description: str, read_only: bool, constraints: str = '',
@@ -69,10 +130,15 @@ class ControllerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(contract.CONTROLLER_NODE, **kwargs)
         self.counters = {'states': 0, 'commands': 0, 'rejected_states': 0, 'not_ready': 0,
-                         'rejected_trajectories': 0, 'overruns': 0}
+                         'rejected_trajectories': 0, 'rejected_descriptions': 0,
+                         'rejected_parameter_changes': 0, 'state_timeouts': 0,
+                         'time_resets': 0, 'overruns': 0}
         self._declaring = True
         self._pending_gains: Gains | None = None
-        self._pending_trajectory: JointTrajectory | None = None
+        self._pending_trajectory: _TrajectoryPoints | None = None
+        self._last_state_wall: float | None = None  # monotonic s of the latest joint state
+        self._states_stopped = False  # the watchdog saw no state for STATE_TIMEOUT_S
+        self._resumed_after_gap = False  # the first state after such a gap is not used yet
         self._core: ControllerCore | None = None
         self._command_pub: Any = None
         # Registered before anything is declared, so YAML and -p values are validated too.
@@ -91,7 +157,10 @@ class ControllerNode(Node):
                                  STREAM_QOS)
         self.create_service(Trigger, contract.RESET, self._on_reset)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
-        self.create_timer(0.5, self._publish_diagnostics)
+        # Steady clock: with use_sim_time a dead simulator stops /clock, and these must not stop.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.5, self._publish_diagnostics, clock=steady)
+        self.create_timer(_WATCHDOG_PERIOD_S, self._watch_states, clock=steady)
         self._intro = {name: self.create_publisher(
             Float64MultiArray if name in (contract.C_HAT, contract.TIMING) else JointState,
             name, INTROSPECTION_QOS) for name in contract.INTROSPECTION}
@@ -169,14 +238,12 @@ class ControllerNode(Node):
         for p in params:
             if p.name == 'publish_introspection':
                 if p.type_ != Parameter.Type.BOOL:
-                    return SetParametersResult(successful=False,
-                                               reason=f'publish_introspection={p.value!r}: '
-                                               'expected a bool')
-        current = self._pending_gains or self._active_gains()
+                    return self._reject_parameters(f'publish_introspection={p.value!r}: '
+                                                   'expected a bool')
+        current = self._pending_gains or self.active_gains
         gains, reason = propose_gains(current, changes)
         if gains is None:
-            self.get_logger().warning(f'rejected parameter change: {reason}')
-            return SetParametersResult(successful=False, reason=reason)
+            return self._reject_parameters(reason)
         for p in params:
             if p.name == 'publish_introspection':
                 self._publish_introspection = bool(p.value)
@@ -186,7 +253,14 @@ class ControllerNode(Node):
                 f'{k}={v!r}' for k, v in changes.items()) + ' (from the next control step)')
         return SetParametersResult(successful=True)
 
-    def _active_gains(self) -> Gains:
+    def _reject_parameters(self, reason: str) -> SetParametersResult:
+        self.counters['rejected_parameter_changes'] += 1
+        self.get_logger().warning(f'rejected parameter change: {reason}')
+        return SetParametersResult(successful=False, reason=reason)
+
+    @property
+    def active_gains(self) -> Gains:
+        """The gains the law uses now (an accepted change shows here from the next step)."""
         return self._core.law.gains if self._core is not None else self._config.gains
 
     # --- callbacks: check and store ---------------------------------------------------------
@@ -196,7 +270,9 @@ class ControllerNode(Node):
             try:
                 self._build_core(msg.data, contract.ROBOT_DESCRIPTION)
             except FftsmControllerError as err:
-                self.get_logger().error(f'cannot use the robot description: {err}')
+                self.counters['rejected_descriptions'] += 1
+                self.get_logger().error(f'robot description rejected, still waiting for a '
+                                        f'usable one: {err}')
 
     def _build_core(self, urdf: str, source: str) -> None:
         from fftsm_controller.nominal import NominalModel
@@ -215,7 +291,17 @@ class ControllerNode(Node):
                                f'commanding {contract.COMMANDS}')
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
-        self._pending_trajectory = msg
+        try:
+            points = _trajectory_points(msg, self.joints)
+        except TrajectoryError as err:
+            self._reject_trajectory(str(err))
+            return
+        self._pending_trajectory = points
+
+    def _reject_trajectory(self, reason: str) -> None:
+        self.counters['rejected_trajectories'] += 1
+        self.get_logger().warning(f'joint trajectory rejected, the reference is unchanged: '
+                                  f'{reason}')
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
@@ -229,6 +315,14 @@ class ControllerNode(Node):
     def _on_joint_state(self, msg: JointState) -> None:
         received = time.perf_counter()
         self.counters['states'] += 1
+        now = time.monotonic()
+        if self._states_stopped:
+            self._states_stopped = False
+            self._resumed_after_gap = True
+            assert self._last_state_wall is not None
+            self.get_logger().info(f'joint states resumed after {now - self._last_state_wall:.2f}'
+                                   ' s without any')
+        self._last_state_wall = now
         if self._core is None:
             self.counters['not_ready'] += 1
             self.get_logger().warning('joint state before the nominal model: no command',
@@ -257,11 +351,13 @@ class ControllerNode(Node):
             core.law.gains = self._pending_gains
             self._pending_gains = None
         last = core.last_time
-        if last is not None and t == 0.0 and last > 0.0:
-            self.get_logger().info('state time went back to 0: simulator restarted, resetting '
-                                   'the adaptive state')
+        if last is not None and t < last and (t == 0.0 or self._resumed_after_gap):
+            self.get_logger().info(f'state time went back from {last!r} s to {t!r} s (a new or '
+                                   'reset simulator): resetting the adaptive state')
+            self.counters['time_resets'] += 1
             core.reset()
             last = None
+        self._resumed_after_gap = False
         if self._pending_trajectory is not None:
             self._apply_trajectory(self._pending_trajectory, t)
             self._pending_trajectory = None
@@ -270,10 +366,17 @@ class ControllerNode(Node):
         except (FftsmControllerError, LawError) as err:
             self._reject_state(str(err))
             return
+        except ArithmeticError as err:  # a law-core defect must not take the node down
+            self._reject_state(f'the law failed at t = {t!r} s with the gains in use '
+                               f'({type(err).__name__}: {err})')
+            return
         numpy_to_float64_array(out.tau, self._command_msg)
         assert self._command_pub is not None
         self._command_pub.publish(self._command_msg)
         self.counters['commands'] += 1
+        if last is None:
+            self.get_logger().info(f'first state, t = {t!r} s: the law starts from c_hat = '
+                                   f'{self._config.c_hat0!r} with dt = 0')
         compute = time.perf_counter() - received
         if compute > _OVERRUN_S:
             self.counters['overruns'] += 1
@@ -282,37 +385,48 @@ class ControllerNode(Node):
             self._introspect(stamp_ns, ref, out, (compute, dt, t,
                                                   float(self.counters['overruns'])))
 
-    def _apply_trajectory(self, msg: JointTrajectory, t: float) -> None:
-        """Follow ``msg`` from the current reference (ros2_control JTC semantics: times from
+    def _apply_trajectory(self, points: _TrajectoryPoints, t: float) -> None:
+        """Follow ``points`` from the current reference (ros2_control JTC semantics: times from
         the state time at which it is taken up)."""
         core = self._core
         assert core is not None
+        now = core.trajectory.sample(t)
         try:
-            names = list(msg.joint_names)
-            if sorted(names) != sorted(self.joints) or not msg.points:
-                raise TrajectoryError(f'joint_names {names!r} must be the joints '
-                                      f'{list(self.joints)!r}, with >= 1 point')
-            idx = [names.index(j) for j in self.joints]
-            now = core.trajectory.sample(t)
-            times = [t]
-            pos, vel, acc = [now.q_d], [now.qdot_d], [now.qddot_d]
-            for point in msg.points:
-                times.append(t + point.time_from_start.sec + point.time_from_start.nanosec * 1e-9)
-                pos.append(np.asarray(point.positions, dtype=np.float64)[idx])
-                vel.append(np.asarray(point.velocities, dtype=np.float64)[idx]
-                           if len(point.velocities) else np.zeros(len(idx)))
-                acc.append(np.asarray(point.accelerations, dtype=np.float64)[idx]
-                           if len(point.accelerations) else np.zeros(len(idx)))
-            core.trajectory = PiecewiseQuintic.through(times, pos, vel, acc)
-        except (TrajectoryError, IndexError, ValueError) as err:
-            self.counters['rejected_trajectories'] += 1
-            self.get_logger().warning(f'joint trajectory rejected: {err}')
+            trajectory = PiecewiseQuintic.through(
+                [t, *(t + points.times)], [now.q_d, *points.positions],
+                [now.qdot_d, *points.velocities], [now.qddot_d, *points.accelerations])
+            if not np.isfinite(trajectory.coefficients).all():
+                raise TrajectoryError('its quintic segments overflow (points too far apart for '
+                                      'their times)')
+        except TrajectoryError as err:
+            self._reject_trajectory(str(err))
             return
-        self.get_logger().info(f'following a joint trajectory of {len(msg.points)} point(s) '
+        core.trajectory = trajectory
+        self.get_logger().info(f'following a joint trajectory of {points.times.size} point(s) '
                                f'from t = {t:.3f} s')
 
+    # --- watchdog and diagnostics -----------------------------------------------------------
+
+    def _watch_states(self) -> None:
+        """Warn (throttled) and count once when joint states stop for STATE_TIMEOUT_S."""
+        if self._last_state_wall is None:
+            return  # nothing has arrived yet: nothing has stopped
+        silent = time.monotonic() - self._last_state_wall
+        if silent <= STATE_TIMEOUT_S:
+            return
+        if not self._states_stopped:
+            self._states_stopped = True
+            self.counters['state_timeouts'] += 1
+        self.get_logger().warning(f'no joint state for {silent:.1f} s: no command is sent '
+                                  'until states resume', throttle_duration_sec=_THROTTLE_S)
+
     def _publish_diagnostics(self) -> None:
-        warn = '' if self._core is not None else 'waiting for the nominal model'
+        if self._core is None:
+            warn = 'waiting for the nominal model'
+        elif self._states_stopped and self._last_state_wall is not None:
+            warn = f'no joint state for {time.monotonic() - self._last_state_wall:.1f} s'
+        else:
+            warn = ''
         self._diag_pub.publish(counters_message(self.get_fully_qualified_name(),
                                                 'fftsm_controller', self.counters, warn,
                                                 self.get_clock().now().to_msg()))

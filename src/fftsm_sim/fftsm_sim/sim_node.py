@@ -8,10 +8,20 @@ of ``/effort_controller/commands``. Modes (parameter ``mode``):
   arrived is a counted miss and the previous command is held.
 - ``lockstep``: publish state k and /clock, wait for the command answering it (re-sending the
   state after ``lockstep_timeout`` of wall time, at most ``lockstep_retries`` times, then a
-  counted miss), then step. Results do not depend on machine load.
+  counted miss), then step. Results do not depend on machine load: the first state (t = 0)
+  is re-sent until it is answered, however long discovery takes, so no step is missed for
+  want of a matched controller. A late answer to a re-sent state repeats bit for bit the
+  answer already used (the controller sees the same state again, with dt = 0); one such repeat
+  per re-sent state is dropped (``stale_commands``), any other command is an answer. While the
+  watchdog holds zero torque the controller is taken to be gone and no repeat is expected.
 
-Watchdog (both modes): with no valid command for ``command_timeout`` of the node's clock (sim
-time in lockstep) the plant gets zero torque, with a throttled warning and a counter.
+Watchdog (both modes): once ``command_timeout`` of the node's clock (sim time in lockstep) has
+passed since the latest valid command, the plant gets zero torque, with a throttled warning and
+a counter. The clock is integer nanoseconds, so in lockstep a command is held for exactly
+``round(command_timeout / dt)`` steps whatever the rounding of ``k * dt``.
+
+A plant state that is no longer finite (the closed loop diverged) stops the simulation with an
+error naming the time and the torque, and the node exits with code 1.
 """
 
 from __future__ import annotations
@@ -105,7 +115,7 @@ class SimNode(Node):
         n = len(self.core.plant.joint_names)
         self._tau = np.zeros(n)  # latest valid command (N*m)
         self._applied = np.zeros(n)  # torque applied over the last step (N*m)
-        self._command_time: float | None = None  # node-clock time of the latest valid command
+        self._command_ns: int | None = None  # node-clock time of the latest valid command
         self._fresh = False  # a command arrived since the last state was published
         self._awaiting = False
         self._sent_wall = 0.0
@@ -116,10 +126,12 @@ class SimNode(Node):
         self._last_tick: float | None = None
         self._resends = 0
         self._stale_expected = 0
+        self._answered = False  # a command has been used since the start (or a reset)
         self._watchdog_active = False
+        self._failure = ''  # why the simulation stopped early (diverged), '' while it runs
         self._started = False
         self._ready_since: float | None = None
-        self._t0_wall = time.monotonic()
+        self._t0_wall_ns = time.monotonic_ns()
 
         self._state_pub = self.create_publisher(JointState, contract.JOINT_STATES, STREAM_QOS)
         self._clock_pub = self.create_publisher(Clock, contract.CLOCK, CLOCK_QOS)
@@ -172,12 +184,13 @@ class SimNode(Node):
                                       f'({self.counters["rejected_commands"]} so far): {err}',
                                       throttle_duration_sec=_THROTTLE_S)
             return
-        if self._stale_expected > 0:  # a late answer to a state that was re-sent
-            self._stale_expected -= 1
+        if self._stale_expected > 0 and np.array_equal(tau, self._tau):
+            self._stale_expected -= 1  # a late answer to a re-sent state: already used
             self.counters['stale_commands'] += 1
             return
         self._tau = tau
-        self._command_time = self._now()
+        self._answered = True
+        self._command_ns = self._now_ns()
         if not self._fresh:
             self.latency.append(time.monotonic() - self._sent_wall)
         self._fresh = True
@@ -189,7 +202,8 @@ class SimNode(Node):
         self.core.reset()
         self._tau[:] = 0.0
         self._applied[:] = 0.0
-        self._command_time = None
+        self._command_ns = None
+        self._answered = False
         if self._started:
             self._publish_state()
         response.success, response.message = True, 'plant back to the initial state at t = 0'
@@ -197,9 +211,9 @@ class SimNode(Node):
 
     # --- time and start-up ----------------------------------------------------------------------
 
-    def _now(self) -> float:
-        """The node clock (s): sim time in lockstep, wall time since start in realtime."""
-        return self.core.time if self.lockstep else time.monotonic() - self._t0_wall
+    def _now_ns(self) -> int:
+        """The node clock (ns): sim time in lockstep, wall time since start in realtime."""
+        return self.core.time_ns if self.lockstep else time.monotonic_ns() - self._t0_wall_ns
 
     def _gate(self) -> None:
         """Start once the consumers are matched (so no early state is lost); then, in lockstep,
@@ -217,16 +231,17 @@ class SimNode(Node):
                 return
             self._started = True
             self.get_logger().info('consumers matched: stepping')
-            self._command_time = self._now()  # the watchdog counts from the start
+            self._command_ns = self._now_ns()  # the watchdog counts from the start
             self._publish_state()
             if not self.lockstep:
                 self._step_timer = self.create_timer(self.core.dt, self._advance)
             return
         if self.lockstep and self._awaiting and \
                 time.monotonic() - self._sent_wall > self._p['lockstep_timeout']:
-            if self._resends < self._p['lockstep_retries']:
+            if self._resends < self._p['lockstep_retries'] or not self._answered:
                 self._resends += 1
-                self._stale_expected += 1
+                if not self._watchdog_active:
+                    self._stale_expected += 1
                 self.counters['state_resends'] += 1
                 self._publish_state(resend=True)
             else:
@@ -239,6 +254,8 @@ class SimNode(Node):
 
     def _advance(self) -> None:
         """Apply the command for the current state, step the plant, publish the next state."""
+        if self._failure:
+            return
         if self.end_step is not None and self.core.step_index >= self.end_step:
             self._finish()
             return
@@ -249,12 +266,13 @@ class SimNode(Node):
             self._last_tick = tick
             if not self._fresh:
                 self.counters['missed_commands'] += 1
-        stale = self._command_time is None or \
-            self._now() - self._command_time > self._p['command_timeout']
+        stale = self._command_ns is None or \
+            self._now_ns() - self._command_ns >= round(self._p['command_timeout'] * 1e9)
         if stale:
             if not self._watchdog_active:
                 self.counters['watchdog_trips'] += 1
             self._watchdog_active = True
+            self._stale_expected = 0  # no controller: the next answer is a fresh one
             self._applied[:] = 0.0
             self.get_logger().warning('no valid command within command_timeout: zero torque',
                                       throttle_duration_sec=_THROTTLE_S)
@@ -263,7 +281,10 @@ class SimNode(Node):
             self._applied[:] = self._tau
         self.core.step(self._applied)
         self.counters['steps'] += 1
-        self._publish_state()
+        try:
+            self._publish_state()
+        except InterfaceError as err:  # the codecs refuse a non-finite state
+            self._diverged(err)
 
     def _publish_state(self, resend: bool = False) -> None:
         core = self.core
@@ -285,10 +306,23 @@ class SimNode(Node):
         self._awaiting = True
         self._sent_wall = time.monotonic()
 
-    def _finish(self) -> None:
+    def _diverged(self, err: InterfaceError) -> None:
+        self._stop_stepping()
+        self._failure = f'diverged at t = {self.core.time:.3f} s'
+        self.get_logger().error(
+            f'the simulation diverged: the plant state at t = {self.core.time:.3f} s is not '
+            f'finite ({err}) after the torque {self._applied.tolist()!r} N*m; stopping')
+        self._publish_diagnostics()
+        if not self.done.done():
+            self.done.set_result(1)
+
+    def _stop_stepping(self) -> None:
         if self._step_timer is not None:
             self._step_timer.cancel()
         self._awaiting = False
+
+    def _finish(self) -> None:
+        self._stop_stepping()
         self._publish_diagnostics()
         self.get_logger().info(f'duration reached at t = {self.core.time:.3f} s: ' + ', '.join(
             f'{k} {v}' for k, v in self.counters.items()))
@@ -303,7 +337,7 @@ class SimNode(Node):
                 counters[f'{name}_p{pct}_us'] = 'nan' if value is None else f'{value * 1e6:.1f}'
         self._diag_pub.publish(counters_message(
             self.get_fully_qualified_name(), 'fftsm_sim', counters,
-            'watchdog: zero torque' if self._watchdog_active else '',
+            self._failure or ('watchdog: zero torque' if self._watchdog_active else ''),
             self.get_clock().now().to_msg()))
 
 

@@ -22,6 +22,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     'fftsm_tools.run_cmd',
     'fftsm_tools.record_cmd',
     'fftsm_tools.sweep_cmd',
+    'fftsm_tools.bag_cmd',
     'fftsm_tools.report_cmd',
     'fftsm_tools.param_cmd',
 )

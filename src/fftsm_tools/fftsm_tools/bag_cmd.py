@@ -1,0 +1,49 @@
+"""``fftsm bag``: operations on recorded bags. ``fftsm bag repair DIR`` rebuilds a bag whose
+recorder was killed (:mod:`fftsm_tools.bag_repair`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        'bag', help='operations on recorded bags (repair)',
+        description='Operations on rosbag2 MCAP bags written by fftsm record.')
+    actions = parser.add_subparsers(title='actions', metavar='ACTION', required=True)
+    repair = actions.add_parser(
+        'repair', help='rebuild a bag whose recorder was killed',
+        description='Rebuild a bag whose recorder died (kill -9, power loss): keep every whole '
+        'record of its MCAP file (the recorder flushes once a second, so only the last second '
+        'or so is lost), write a complete MCAP file (summary, footer) and metadata.yaml '
+        '(message counts, start time, duration, offered QoS), and keep the original as '
+        '<name>.mcap.orig. A complete bag is left as it is. See docs/recording.md.')
+    repair.add_argument('dir', type=Path, metavar='DIR', help='the bag directory')
+    repair.set_defaults(func=_repair)
+
+
+def _repair(args: argparse.Namespace) -> int:
+    from fftsm_tools.bag_repair import repair_bag
+    from fftsm_tools.errors import ToolsError
+
+    try:
+        result = repair_bag(args.dir)
+    except ToolsError as err:
+        print(f'fftsm bag repair: {err}', file=sys.stderr)
+        return 2
+    total = sum(result.counts.values())
+    if not result.repaired:
+        print(f'fftsm bag repair: {args.dir} is complete ({total} messages); nothing to repair')
+        return 0
+    lost = result.total_bytes - result.kept_bytes
+    print(f'fftsm bag repair: {args.dir}: {total} messages recovered from '
+          f'{result.kept_bytes} of {result.total_bytes} bytes ({lost} bytes lost: '
+          f'{result.stop}); original kept as {result.original}')
+    for topic, count in result.counts.items():
+        print(f'  {topic}: {count}')
+    for note in result.skipped:
+        print(f'  skipped {note}', file=sys.stderr)
+    return 0
