@@ -6,7 +6,7 @@ stopped at any moment:
 - ``flush()`` closes the pending MCAP chunk and hands it to the OS. rosbags keeps every message
   in an in-memory chunk until it reaches 1 MiB and offers no flush of its own, so this calls the
   MCAP storage writer's ``close_chunk()``; after ``kill -9`` the file holds every flushed chunk
-  (no summary or footer: ``mcap recover`` rebuilds them).
+  (no summary or footer: ``fftsm bag repair`` rebuilds them).
 - ``close()`` finalises the bag (MCAP summary and footer, ``metadata.yaml`` with the message
   counts) and is idempotent. rosbags' context manager *aborts* on an exception (no footer, no
   metadata), so callers use ``try/finally: close()`` instead.

@@ -289,15 +289,14 @@ def _open_messages(path: Path, topics: Mapping[str, str], progress: bool
                          'directory')
     if path.is_dir() and not (path / 'metadata.yaml').is_file():
         raise ToolsError(f'{str(path)!r} is not a readable rosbag2 bag: it has no '
-                         'metadata.yaml (a recorder killed with -9 leaves none: rebuild the '
-                         'file with "mcap recover BAG/BAG.mcap -o fixed.mcap" and pass '
-                         'fixed.mcap)')
+                         'metadata.yaml (a recorder killed with -9 leaves none: '
+                         f'"fftsm bag repair {path}" rebuilds it)')
     try:
         reader = Reader(path)
         reader.open()
     except (FileNotFoundError, ReaderError, OSError, ValueError, KeyError) as err:
-        hint = ' (an unfinished file? "mcap recover" rebuilds it)' if path.suffix == '.mcap' \
-            else ''
+        hint = (' (an unfinished file? "fftsm bag repair" on its bag directory rebuilds it)'
+                if path.suffix == '.mcap' else '')
         raise ToolsError(f'{str(path)!r} is not a readable rosbag2 bag: {err}{hint}') from err
     counts = {name: info.msgcount for name, info in reader.topics.items()}
     if JOINT_STATES not in counts:
