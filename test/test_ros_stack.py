@@ -271,8 +271,12 @@ def test_bad_joint_states_produce_no_command_and_are_counted(tmp_path: Path) -> 
                    (1_002_000_000, names, q[:6], qdot),  # wrong length
                    (1_003_000_000, names, q, [float('nan')] * 7),  # non-finite
                    (500_000_000, names, q, qdot)]  # earlier than the last state
-            for args in bad:
+            # The controller reads the newest state only (depth 1), so each bad state is sent
+            # on its own and its refusal awaited before the next.
+            for count, args in enumerate(bad, 1):
                 pub.state(*args)
+                wait_for(lambda c=count: diag.counter('controller_node', 'rejected_states') == c,
+                         10.0, f'{count} rejected states', (ctl,))
             pub.state(1_004_000_000, names, q, qdot)
             wait_for(lambda: len(probe.commands) == 2, 20.0, 'the second command', (ctl,))
             wait_for(lambda: diag.counter('controller_node', 'rejected_states') == 4, 10.0,

@@ -59,7 +59,12 @@ from fftsm_msgs_py.codecs import (
 )
 from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_msgs_py.qos import INTROSPECTION_QOS, ROBOT_DESCRIPTION_QOS, STREAM_QOS
+from fftsm_msgs_py.qos import (
+    INTROSPECTION_QOS,
+    LATEST_STATE_QOS,
+    ROBOT_DESCRIPTION_QOS,
+    STREAM_QOS,
+)
 from fftsm_msgs_py.runtime import run_node
 from fftsm_msgs_py.scenario_files import read_scenario
 
@@ -152,7 +157,7 @@ class ControllerNode(Node):
         self._publish_introspection = bool(self.get_parameter('publish_introspection').value)
 
         self._state_sub = self.create_subscription(JointState, contract.JOINT_STATES,
-                                                   self._on_joint_state, STREAM_QOS)
+                                                   self._on_joint_state, LATEST_STATE_QOS)
         self.create_subscription(JointTrajectory, '~/joint_trajectory', self._on_trajectory,
                                  STREAM_QOS)
         self.create_service(Trigger, contract.RESET, self._on_reset)

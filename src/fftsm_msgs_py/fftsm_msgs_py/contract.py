@@ -119,6 +119,14 @@ QOS: Mapping[str, QosSpec] = {
         'As the streams: a recording of a lockstep run then holds every step for the analysis; '
         'the cost on loopback is small and best-effort subscribers (plotters) still match.',
     ),
+    'latest_state': QosSpec(
+        'reliable', 'volatile', 1,
+        "The controller's /joint_states subscription (a reader profile): a control law must act "
+        'on the newest state only. With a deeper queue a controller that falls behind (a '
+        'loaded machine, real-time mode) answers stale states one after another and its '
+        'commands arrive later and later; with depth 1 it skips to the newest. Lockstep has '
+        'one state in flight at a time, so nothing is skipped there.',
+    ),
 }
 
 

@@ -60,3 +60,5 @@ CLOCK_QOS = profile('clock')
 ROBOT_DESCRIPTION_QOS = profile('latched')
 #: The controller's ``~/`` introspection topics.
 INTROSPECTION_QOS = profile('introspection')
+#: The controller's /joint_states reader: the newest state only.
+LATEST_STATE_QOS = profile('latest_state')
