@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import json
 import os
 import signal
 import sys
@@ -276,6 +277,11 @@ def write_report(out: Path) -> None:
         return
     try:
         report.write_report([out / 'bag'], out / 'report')
-        print(f'fftsm run: report in {out / "report"}', file=sys.stderr)
+        metrics = json.loads((out / 'report' / 'metrics.json').read_text(encoding='utf-8'))
+        ts = metrics['settling_time_s']
+        print(f'fftsm run: settling time position {ts["position"]} s, velocity '
+              f'{ts["velocity"]} s; peak torque {metrics["peak_torque_Nm"]:.0f} N*m; missed '
+              f'steps {metrics["missed_steps"]}; report in {out / "report"}/index.html',
+              file=sys.stderr)
     except ToolsError as err:
         print(f'fftsm run: no report: {err}', file=sys.stderr)
