@@ -44,7 +44,7 @@ def real_time_factor(scenario: Any) -> tuple[float, float]:
 def split_step_cost(scenario: Any, steps: int) -> tuple[dict[str, float], tuple[Any, ...]]:
     """Microseconds per step of each part of the headless loop (the run_headless body), and the
     law's inputs at the last step."""
-    from fftsm_tools.headless import SERIES, build_cores
+    from fftsm_tools.headless import SERIES, build_cores, record_sample
 
     controller, sim = build_cores(scenario)
     plant, nominal, law, trajectory = sim.plant, controller.nominal, controller.law, \
@@ -66,14 +66,7 @@ def split_step_cost(scenario: Any, steps: int) -> tuple[dict[str, float], tuple[
         t1 = clock()
         out = law.step(q, qdot, ref.q_d, ref.qdot_d, ref.qddot_d, H0, C0qdot, dt)
         t2 = clock()
-        row = (t, q, qdot, ref.q_d, ref.qdot_d, ref.qddot_d, out.e1, out.e2, out.tau, out.u_eq,
-               out.u_sw, out.u_ad, out.s, out.c_hat)
-        for name, value in zip(SERIES, row, strict=False):
-            series[name][k] = value
-        pose = plant.configuration
-        series['base_position'][k] = pose[:3]
-        series['base_quaternion'][k] = pose[3:7]
-        series['base_twist'][k] = plant.base_twist
+        record_sample(series, k, t, q, qdot, ref, out, plant)
         t3 = clock()
         sim.step(out.tau)
         t4 = clock()

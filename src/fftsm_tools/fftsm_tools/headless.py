@@ -55,6 +55,23 @@ def build_cores(scenario: Scenario, urdf: str | None = None) -> tuple[Any, Any]:
     return controller, sim
 
 
+def record_sample(series: Mapping[str, NDArray[np.float64]], k: int, t: float,
+                  q: NDArray[np.float64], qdot: NDArray[np.float64], ref: Any, out: Any,
+                  plant: Any) -> None:
+    """Store sample ``k`` of every :data:`SERIES` array but the disturbance (the loop stores
+    the one it applies)."""
+    values = {'t': t, 'q': q, 'qdot': qdot, 'q_d': ref.q_d, 'qdot_d': ref.qdot_d,
+              'qddot_d': ref.qddot_d, 'e1': out.e1, 'e2': out.e2, 'tau': out.tau,
+              'u_eq': out.u_eq, 'u_sw': out.u_sw, 'u_ad': out.u_ad, 's': out.s,
+              'c_hat': out.c_hat}
+    for name, value in values.items():
+        series[name][k] = value
+    pose = plant.configuration
+    series['base_position'][k] = pose[:3]
+    series['base_quaternion'][k] = pose[3:7]
+    series['base_twist'][k] = plant.base_twist
+
+
 def run_headless(scenario: Scenario, progress: bool = False,
                  on_step: Callable[[int], None] | None = None,
                  gain_schedule: Mapping[int, Mapping[str, Any]] | None = None) -> RunResult:
@@ -80,14 +97,7 @@ def run_headless(scenario: Scenario, progress: bool = False,
         if k in schedule:
             controller.law.gains = controller.law.gains.replace(schedule[k])
         ref, out = controller.update(t, q, qdot)
-        row = (t, q, qdot, ref.q_d, ref.qdot_d, ref.qddot_d, out.e1, out.e2, out.tau, out.u_eq,
-               out.u_sw, out.u_ad, out.s, out.c_hat)
-        for name, value in zip(SERIES, row, strict=False):
-            series[name][k] = value
-        pose = plant.configuration
-        series['base_position'][k] = pose[:3]
-        series['base_quaternion'][k] = pose[3:7]
-        series['base_twist'][k] = plant.base_twist
+        record_sample(series, k, t, q, qdot, ref, out, plant)
         if k < steps:
             sim.step(out.tau)
             series['disturbance'][k] = sim.last_disturbance
