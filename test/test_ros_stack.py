@@ -334,3 +334,22 @@ def test_a_realtime_run_publishes_at_about_1_khz_and_closes_the_loop(tmp_path: P
     q_d = np.array([trajectory.sample(t).q_d for t in stamps])
     assert np.abs(q_d[-1] - q_d[0]).max() > 0.1  # the reference moved
     assert np.abs(q - q_d)[-500:].max() < 1e-2, 'the loop did not close'
+
+
+@pytest.mark.parametrize('signal_name', ['SIGINT', 'SIGTERM'])
+def test_both_nodes_exit_0_on_sigint_and_sigterm(tmp_path: Path, signal_name: str) -> None:
+    import signal
+
+    from fftsm_sim.description import urdf_path
+
+    sig = getattr(signal, signal_name)
+    ctl = start_controller(tmp_path, '-p', f'urdf_path:={urdf_path()}')
+    sim = start_sim(tmp_path, '-p', 'duration:=0', '-p', 'min_subscribers:=1')
+    try:
+        wait_for(lambda: 'consumers matched' in sim.tail(), 60.0, 'the nodes to run', (sim, ctl))
+        for proc in (sim, ctl):
+            proc.proc.send_signal(sig)
+            assert proc.wait(20.0) == 0, proc.tail()
+    finally:
+        sim.stop()
+        ctl.stop()
