@@ -27,6 +27,7 @@ controller_node:
     scenario: ''
     law: 'nfsms'
     c_hat0: [0.0, 0.0, 0.0]
+    introspection_every: 1
     publish_introspection: true
     # Without a scenario the reference is the sinusoid of the trajectory_* parameters
     # (docs/parameters.md); their defaults are the DESIGN.md reference.

@@ -161,3 +161,15 @@ def test_a_joint_trajectory_is_followed_from_the_current_reference(harness: Harn
     np.testing.assert_allclose(by_time[3.0].position, goal, rtol=0, atol=1e-12)
     assert np.all(np.abs(np.array(middle.position) - goal) < np.abs(np.array(start.position)
                                                                     - goal))
+
+
+def test_introspection_every_publishes_for_every_nth_command(harness: Harness) -> None:
+    (result,) = harness.node.set_parameters([Parameter('introspection_every', value=3)])
+    assert result.successful, result.reason
+    (bad,) = harness.node.set_parameters([Parameter('introspection_every', value=0)])
+    assert not bad.successful and 'introspection_every=0' in bad.reason
+    before = len(harness.references)
+    for k in range(6):
+        harness.state(1.0 + k * 1e-3, Q)
+    harness.spin(0.3)
+    assert len(harness.references) - before == 2  # commands 1 and 4 of the six

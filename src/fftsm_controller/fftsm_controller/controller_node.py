@@ -155,6 +155,10 @@ class ControllerNode(Node):
             raise FftsmControllerError(f'joints must name {contract.N_JOINTS} joints, got '
                                        f'{list(self.joints)!r}')
         self._publish_introspection = bool(self.get_parameter('publish_introspection').value)
+        self._introspection_every = int(self.get_parameter('introspection_every').value)
+        if self._introspection_every < 1:
+            raise FftsmControllerError('introspection_every must be an integer >= 1, got '
+                                       f'{self._introspection_every!r}')
 
         self._state_sub = self.create_subscription(JointState, contract.JOINT_STATES,
                                                    self._on_joint_state, LATEST_STATE_QOS)
@@ -245,6 +249,10 @@ class ControllerNode(Node):
                 if p.type_ != Parameter.Type.BOOL:
                     return self._reject_parameters(f'publish_introspection={p.value!r}: '
                                                    'expected a bool')
+            if p.name == 'introspection_every':
+                if p.type_ != Parameter.Type.INTEGER or p.value < 1:
+                    return self._reject_parameters(f'introspection_every={p.value!r}: '
+                                                   'expected an integer >= 1')
         current = self._pending_gains or self.active_gains
         gains, reason = propose_gains(current, changes)
         if gains is None:
@@ -252,6 +260,8 @@ class ControllerNode(Node):
         for p in params:
             if p.name == 'publish_introspection':
                 self._publish_introspection = bool(p.value)
+            if p.name == 'introspection_every':
+                self._introspection_every = int(p.value)
         if changes:
             self._pending_gains = gains
             self.get_logger().info('accepted gains ' + ', '.join(
@@ -385,7 +395,8 @@ class ControllerNode(Node):
         compute = time.perf_counter() - received
         if compute > _OVERRUN_S:
             self.counters['overruns'] += 1
-        if self._publish_introspection:
+        if self._publish_introspection and \
+                (self.counters['commands'] - 1) % self._introspection_every == 0:
             dt = 0.0 if last is None else t - last
             self._introspect(stamp_ns, ref, out, (compute, dt, t,
                                                   float(self.counters['overruns'])))

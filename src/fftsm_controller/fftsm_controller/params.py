@@ -29,7 +29,7 @@ class NodeParam:
 
     name: str
     default: Any
-    kind: str  # 'string' | 'string_array' | 'double_array' | 'bool'
+    kind: str  # 'string' | 'string_array' | 'double_array' | 'bool' | 'integer'
     description: str
     read_only: bool = True
 
@@ -48,6 +48,9 @@ NODE_PARAMS: tuple[NodeParam, ...] = (
               'Control law: nfsms (the paper) or a comparison law of fftsm compare.'),
     NodeParam('c_hat0', [0.0, 0.0, 0.0], 'double_array',
               'Initial adaptive estimates c_hat_m(0) of eq. (24) (-).'),
+    NodeParam('introspection_every', 1, 'integer',
+              'Publish the introspection topics for every this many commands (1: all; a '
+              'recorded real-time run on few cores may want 10).', read_only=False),
     NodeParam('publish_introspection', True, 'bool',
               'Publish the ~/reference, ~/e1, ~/e2, ~/s, ~/c_hat, ~/u_* and ~/timing topics.',
               read_only=False),
@@ -105,6 +108,8 @@ def _yaml_value(value: Any) -> str:
         return repr(value)
     if isinstance(value, list | tuple):
         return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
+    if isinstance(value, int):
+        return repr(value)
     return repr(float(value))
 
 

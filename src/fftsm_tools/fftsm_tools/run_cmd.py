@@ -89,6 +89,10 @@ def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: floa
     controller: dict[str, Any] = {
         k: (list(v) if isinstance(v, tuple) else v) for k, v in gains.as_dict().items()}
     controller.update({'scenario': scenario_name, 'use_sim_time': mode == 'lockstep'})
+    if mode == 'realtime' and record and 'introspection_every' not in controller_sets:
+        # Recording twelve 1 kHz topics starves 2 cores in real time (docs/faults.md, soak):
+        # the introspection topics come every 10th command unless --set says otherwise.
+        controller['introspection_every'] = 10
     controller.update({k: v for k, v in controller_sets.items() if k not in controller})
     sim_sets = dict(sets[SIM_NODE])
     unknown = sorted(set(sim_sets) - set(SIM_PARAMS))
