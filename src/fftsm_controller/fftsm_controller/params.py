@@ -17,6 +17,7 @@ from typing import Any
 
 from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains, GainsError
 from fftsm_msgs_py.contract import CONTROLLER_NODE, JOINT_NAMES
+from fftsm_msgs_py.params_yaml import yaml_value
 
 #: q_c of DESIGN.md: [0, pi/3, 0, pi/4, pi/4, 0, pi/6] + 0.1 (rad).
 PAPER_CENTER = tuple(x + 0.1 for x in (0.0, math.pi / 3, 0.0, math.pi / 4, math.pi / 4, 0.0,
@@ -101,18 +102,6 @@ def propose_gains(current: Gains, changes: Mapping[str, Any]) -> tuple[Gains | N
         return None, '; '.join(err.problems)
 
 
-def _yaml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, str):
-        return repr(value)
-    if isinstance(value, list | tuple):
-        return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
-    if isinstance(value, int):
-        return repr(value)
-    return repr(float(value))
-
-
 def controller_yaml() -> str:
     """The text of ``config/controller.yaml``: every parameter at its default."""
     lines = ["# Parameters of the NFSMS controller node: the paper's section 4 gains and the",
@@ -120,9 +109,9 @@ def controller_yaml() -> str:
              '# of fftsm_controller): python -m fftsm_controller.params --write .',
              f'{CONTROLLER_NODE}:', '  ros__parameters:']
     for spec in GAIN_SPECS:
-        lines.append(f'    {spec.name}: {_yaml_value(spec.default)}')
+        lines.append(f'    {spec.name}: {yaml_value(spec.default)}')
     for param in NODE_PARAMS:
-        lines.append(f'    {param.name}: {_yaml_value(param.default)}')
+        lines.append(f'    {param.name}: {yaml_value(param.default)}')
     lines.append('    # Without a scenario the reference is the sinusoid of the trajectory_* '
                  'parameters')
     lines.append('    # (docs/parameters.md); their defaults are the DESIGN.md reference.')
@@ -143,10 +132,10 @@ def parameters_markdown() -> str:
     for spec in GAIN_SPECS:
         kind = 'double' if spec.length is None else f'double[{spec.length}]'
         rule = spec.rule + (f' ({spec.why})' if spec.why else '')
-        out.append(f'| `{spec.name}` | {kind} | `{_yaml_value(spec.default)}` | yes | {rule} | '
+        out.append(f'| `{spec.name}` | {kind} | `{yaml_value(spec.default)}` | yes | {rule} | '
                    f'{spec.description} |')
     for param in NODE_PARAMS + TRAJECTORY_PARAMS:
-        out.append(f'| `{param.name}` | {param.kind} | `{_yaml_value(param.default)}` | '
+        out.append(f'| `{param.name}` | {param.kind} | `{yaml_value(param.default)}` | '
                    f'{"no" if param.read_only else "yes"} | | {param.description} |')
     out += ['', 'The trajectory_* parameters exist only when `scenario` is empty; with a '
             'scenario, its `controller.trajectory` is the reference.', '']

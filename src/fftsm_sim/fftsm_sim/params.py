@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from fftsm_msgs_py.contract import SIM_NODE
+from fftsm_msgs_py.params_yaml import yaml_value
 
 #: The simulator's parameter schema: name -> (default, description with units, read_only).
 SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
@@ -34,19 +35,13 @@ SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
 }
 
 
-def _yaml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    return repr(value)
-
-
 def sim_yaml() -> str:
     """The text of ``config/sim.yaml``: every parameter at its default."""
     lines = ['# Parameters of the simulator node. Generated from the schema in',
              '# fftsm_sim/params.py: python -m fftsm_sim.params --write .',
              f'{SIM_NODE}:', '  ros__parameters:']
     for name, (default, *_) in SIM_PARAMS.items():
-        lines.append(f'    {name}: {_yaml_value(default)}')
+        lines.append(f'    {name}: {yaml_value(default)}')
     return '\n'.join(lines) + '\n'
 
 
@@ -56,7 +51,7 @@ def sim_parameters_markdown() -> str:
            'Real-valued parameters accept integers.', '',
            '| name | default | dynamic | description |', '|---|---|---|---|']
     for name, (default, description, read_only) in SIM_PARAMS.items():
-        out.append(f'| `{name}` | `{_yaml_value(default)}` | {"no" if read_only else "yes"} | '
+        out.append(f'| `{name}` | `{yaml_value(default)}` | {"no" if read_only else "yes"} | '
                    f'{description} |')
     return '\n'.join(out) + '\n'
 
