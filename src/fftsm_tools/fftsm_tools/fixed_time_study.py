@@ -25,6 +25,8 @@ from fractions import Fraction
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from fftsm_tools.argtypes import int_at_least
+
 if TYPE_CHECKING:
     from fftsm_controller.law.fixed_time import FixedTimeSystem
 
@@ -69,16 +71,6 @@ def _positive_number(text: str) -> float:
     return value
 
 
-def _point_count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from err
-    if value < 2:
-        raise argparse.ArgumentTypeError(f'{text!r} must be >= 2')
-    return value
-
-
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``fixed-time`` parser and set its ``func``."""
     parser = subparsers.add_parser(
@@ -99,7 +91,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     parser.add_argument(
         '--points',
-        type=_point_count,
+        type=int_at_least(2),
         default=41,
         metavar='N',
         help='number of log-spaced initial states (default: %(default)d)',

@@ -7,15 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-
-def _workers(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from err
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'{text!r} must be >= 1')
-    return value
+from fftsm_tools.argtypes import int_at_least
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -30,7 +22,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.add_argument('--out', required=True, type=Path, metavar='DIR',
                         help='output directory (re-use it to resume)')
     where = parser.add_mutually_exclusive_group()
-    where.add_argument('--workers', type=_workers, default=1, metavar='N',
+    where.add_argument('--workers', type=int_at_least(1), default=1, metavar='N',
                        help='local worker processes (default 1: in this process)')
     where.add_argument('--dask', metavar='ADDRESS',
                        help='run on this existing Dask scheduler (e.g. tcp://127.0.0.1:8786); '
