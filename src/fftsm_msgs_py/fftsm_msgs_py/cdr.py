@@ -1,0 +1,301 @@
+"""Serialized (CDR) codecs for the 1 kHz topics: wire bytes <-> numpy arrays, no message objects.
+
+rclpy turns every message object into its C structure field by field on publish, and builds a
+new object on receive: 30-120 us per JointState on this machine, several times per step.
+A node that publishes ``bytes`` (``Publisher.publish(data)``) and subscribes with ``raw=True``
+skips both, and these codecs do the (de)serialization with one ``struct`` call per scalar and one
+numpy view per array.
+
+The bytes are the standard OMG CDR encoding (XCDR1, little endian, the 4-byte encapsulation
+header ``00 01 00 00``) that Fast DDS and every ROS 2 Jazzy RMW put on the wire for these types,
+so ordinary subscribers, rosbag2, rosbags and the recorder see ordinary messages. Alignment
+follows CDR: every primitive is aligned to its size, counted from the end of the encapsulation
+header; a sequence is a uint32 count then its elements (no alignment when it is empty); a string
+is a uint32 length that counts a terminating NUL, then the bytes and the NUL.
+
+Decoders take any conforming writer's bytes (padding contents are ignored, trailing bytes are
+allowed) and raise :class:`~fftsm_msgs_py.errors.InterfaceError` for truncated, malformed or
+non-finite data, with the same rules as the message codecs in :mod:`fftsm_msgs_py.codecs`
+(``test/test_msgs_cdr.py`` checks one against the other and against rclpy's and rosbags'
+own (de)serializers).
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from fftsm_msgs_py.codecs import JointArrays, Vector, _check_finite, _index_map
+from fftsm_msgs_py.errors import InterfaceError
+
+#: The encapsulation header of little-endian plain CDR (XCDR1), the ROS 2 Jazzy default.
+ENCAPSULATION = b'\x00\x01\x00\x00'
+_HEAD = 4  # alignment is counted from here (the end of the encapsulation header)
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')  # builtin_interfaces/Time: int32 sec, uint32 nanosec
+_NS_PER_S = 1_000_000_000
+_SEC_MAX = 2**31 - 1
+JOINT_STATE_FIELDS = ('position', 'velocity', 'effort')
+
+
+def _align(offset: int, size: int) -> int:
+    """``offset`` (into the buffer) moved up to the next multiple of ``size`` past the header."""
+    return offset + (-(offset - _HEAD) % size)
+
+
+def _stamp_bytes(t_ns: int) -> bytes:
+    if isinstance(t_ns, bool) or not isinstance(t_ns, (int, np.integer)):
+        raise InterfaceError(f'stamp must be integer nanoseconds, got {t_ns!r}')
+    sec, nanosec = divmod(int(t_ns), _NS_PER_S)
+    if not 0 <= sec <= _SEC_MAX:
+        raise InterfaceError(f'stamp {t_ns!r} ns is outside [0, 2^31) s')
+    return _STAMP.pack(sec, nanosec)
+
+
+def _finite_vector(x: ArrayLike, n: int, what: str) -> Vector:
+    """``x`` as a float64 vector of length ``n`` with finite entries, else InterfaceError."""
+    try:
+        v = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InterfaceError(f'{what} is not a numeric vector: {x!r}') from err
+    if v.ndim != 1:
+        raise InterfaceError(f'{what} must be a vector, got shape {v.shape!r}')
+    if v.shape[0] != n:
+        raise InterfaceError(f'{what} has {v.shape[0]} values, expected {n}')
+    _check_finite(v, what, None)
+    return v
+
+
+class _Template:
+    """A buffer with fixed layout: constant parts written once, float64 slots as numpy views."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray(ENCAPSULATION)
+
+    def pad(self, size: int) -> None:
+        self.buf += bytes(_align(len(self.buf), size) - len(self.buf))
+
+    def u32(self, value: int) -> None:
+        self.pad(4)
+        self.buf += _U32.pack(value)
+
+    def string(self, text: str) -> None:
+        data = text.encode('utf-8')
+        if b'\x00' in data:
+            raise InterfaceError(f'a CDR string cannot contain NUL: {text!r}')
+        self.u32(len(data) + 1)
+        self.buf += data + b'\x00'
+
+    def doubles(self, n: int) -> tuple[int, int]:
+        """A float64[] of ``n`` slots; (start, stop) byte range of the values."""
+        self.u32(n)
+        if n:
+            self.pad(8)
+        start = len(self.buf)
+        self.buf += bytes(8 * n)
+        return start, len(self.buf)
+
+
+# --- writers ----------------------------------------------------------------------------------
+
+
+class JointStateWriter:
+    """sensor_msgs/JointState bytes for fixed joint names and a fixed set of filled fields.
+
+    ``fields`` names the float64[] fields that carry one value per joint; the others are sent
+    empty. :meth:`encode` then takes exactly those arrays (validated: length, finiteness).
+    """
+
+    def __init__(self, names: Sequence[str], fields: Sequence[str] = JOINT_STATE_FIELDS,
+                 frame_id: str = '') -> None:
+        unknown = [f for f in fields if f not in JOINT_STATE_FIELDS]
+        if unknown:
+            raise InterfaceError(f'unknown JointState fields {unknown!r}; known: '
+                                 f'{JOINT_STATE_FIELDS!r}')
+        self.names = tuple(str(x) for x in names)
+        self.fields = tuple(f for f in JOINT_STATE_FIELDS if f in fields)
+        n = len(self.names)
+        t = _Template()
+        t.buf += bytes(_STAMP.size)  # header.stamp, written per message
+        t.string(frame_id)
+        t.u32(n)
+        for name in self.names:
+            t.string(name)
+        slots = {f: t.doubles(n if f in self.fields else 0) for f in JOINT_STATE_FIELDS}
+        self._buf = t.buf
+        self._views = {f: np.frombuffer(memoryview(t.buf)[a:b], dtype=np.float64)
+                       for f, (a, b) in slots.items() if f in self.fields}
+
+    def encode(self, t_ns: int, position: ArrayLike | None = None,
+               velocity: ArrayLike | None = None, effort: ArrayLike | None = None) -> bytes:
+        """The message stamped ``t_ns`` (integer ns) with the given arrays, as CDR bytes."""
+        n = len(self.names)
+        for field, x in zip(JOINT_STATE_FIELDS, (position, velocity, effort), strict=True):
+            if field in self._views:
+                if x is None:
+                    raise InterfaceError(f'joint state {field} is missing: this writer fills '
+                                         f'{self.fields!r}')
+                self._views[field][:] = _finite_vector(x, n, f'joint state {field}')
+            elif x is not None:
+                raise InterfaceError(f'joint state {field} given, but this writer sends it '
+                                     f'empty (fills {self.fields!r})')
+        self._buf[_HEAD:_HEAD + _STAMP.size] = _stamp_bytes(t_ns)
+        return bytes(self._buf)
+
+
+class Float64ArrayWriter:
+    """std_msgs/Float64MultiArray bytes of ``n`` values.
+
+    Without ``label`` the layout is empty (the ros2_control command convention); with one, the
+    layout has one dimension ``label`` of size and stride ``n`` (as
+    :func:`fftsm_msgs_py.codecs.numpy_to_float64_array`).
+    """
+
+    def __init__(self, n: int, label: str | None = None) -> None:
+        t = _Template()
+        if label is None:
+            t.u32(0)
+        else:
+            t.u32(1)
+            t.string(label)
+            t.u32(n)  # size
+            t.u32(n)  # stride
+        t.u32(0)  # data_offset
+        a, b = t.doubles(n)
+        self.n = n
+        self._buf = t.buf
+        self._data = np.frombuffer(memoryview(t.buf)[a:b], dtype=np.float64)
+
+    def encode(self, x: ArrayLike) -> bytes:
+        self._data[:] = _finite_vector(x, self.n, 'Float64MultiArray data')
+        return bytes(self._buf)
+
+
+def clock_bytes(t_ns: int) -> bytes:
+    """rosgraph_msgs/Clock bytes for the time ``t_ns`` (integer ns)."""
+    return ENCAPSULATION + _stamp_bytes(t_ns)
+
+
+# --- readers ----------------------------------------------------------------------------------
+
+
+class _Cursor:
+    """Sequential CDR reads with bounds checks (InterfaceError on truncation)."""
+
+    def __init__(self, data: bytes, what: str) -> None:
+        if len(data) < _HEAD or data[:2] != ENCAPSULATION[:2]:
+            raise InterfaceError(f'{what}: not little-endian plain CDR (encapsulation '
+                                 f'{bytes(data[:4]).hex()!r}, expected {ENCAPSULATION.hex()!r})')
+        self.data = data
+        self.pos = _HEAD
+        self.what = what
+
+    def truncated(self) -> InterfaceError:
+        return InterfaceError(f'{self.what}: truncated at byte {self.pos} of {len(self.data)}')
+
+    def u32(self) -> int:
+        self.pos = _align(self.pos, 4)
+        if self.pos + 4 > len(self.data):
+            raise self.truncated()
+        (value,) = _U32.unpack_from(self.data, self.pos)
+        self.pos += 4
+        return int(value)
+
+    def skip_string(self) -> None:
+        size = self.u32()
+        if size < 1 or self.pos + size > len(self.data):
+            raise self.truncated()
+        self.pos += size
+
+    def string(self) -> str:
+        start = self.pos
+        self.skip_string()
+        raw = self.data[_align(start, 4) + 4:self.pos]
+        if raw[-1:] != b'\x00':
+            raise InterfaceError(f'{self.what}: a string at byte {start} lacks its NUL')
+        try:
+            return bytes(raw[:-1]).decode('utf-8')
+        except UnicodeDecodeError as err:
+            raise InterfaceError(f'{self.what}: a string at byte {start} is not UTF-8') from err
+
+    def doubles(self) -> Vector:
+        n = self.u32()
+        if n == 0:
+            return np.empty(0)
+        self.pos = _align(self.pos, 8)
+        end = self.pos + 8 * n
+        if end > len(self.data):
+            raise self.truncated()
+        v = np.frombuffer(self.data, dtype=np.float64, count=n, offset=self.pos)
+        self.pos = end
+        return v
+
+
+class JointStateReader:
+    """sensor_msgs/JointState bytes -> :class:`~fftsm_msgs_py.codecs.JointArrays` in the order of
+    ``joint_names``, with the rules of :func:`fftsm_msgs_py.codecs.joint_state_to_arrays` (exactly
+    these joints in any order, one finite position and velocity each, efforts full or empty).
+
+    The name list of the latest message is kept as bytes: a message that repeats it (every
+    message of one publisher, in practice) is not decoded name by name again.
+    """
+
+    def __init__(self, joint_names: Sequence[str]) -> None:
+        self.joint_names = tuple(joint_names)
+        self._names_raw = b''
+        self._names: tuple[str, ...] = ()
+        self._idx = np.arange(0)
+        self._identity = False
+
+    def decode(self, data: bytes) -> tuple[int, JointArrays]:
+        """``(stamp_ns, JointArrays)`` of one serialized JointState."""
+        c = _Cursor(data, 'joint state')
+        if len(data) < _HEAD + _STAMP.size:
+            raise c.truncated()
+        sec, nanosec = _STAMP.unpack_from(data, _HEAD)
+        if sec < 0 or nanosec >= _NS_PER_S:
+            raise InterfaceError(f'invalid stamp sec={sec!r} nanosec={nanosec!r}')
+        c.pos = _HEAD + _STAMP.size
+        c.skip_string()  # header.frame_id
+        start = c.pos
+        cached = self._names_raw
+        if cached and data[start:start + len(cached)] == cached:
+            c.pos = start + len(cached)
+        else:
+            names = tuple(c.string() for _ in range(c.u32()))
+            self._idx = _index_map(names, self.joint_names)
+            self._identity = bool((self._idx == np.arange(len(names))).all())
+            self._names, self._names_raw = names, bytes(data[start:c.pos])
+        n = len(self.joint_names)
+        out: list[Vector | None] = []
+        for field in JOINT_STATE_FIELDS:
+            raw = c.doubles()
+            if field == 'effort' and raw.size == 0:
+                out.append(None)
+                continue
+            if raw.size != n:
+                raise InterfaceError(f'joint state {field} has {raw.size} values for {n} names')
+            v = raw.copy() if self._identity else raw[self._idx]
+            _check_finite(v, f'joint state {field}', self.joint_names)
+            out.append(v)
+        q, qdot, effort = out
+        assert q is not None and qdot is not None
+        t_ns = sec * _NS_PER_S + nanosec
+        return t_ns, JointArrays(t_ns / _NS_PER_S, q, qdot, effort)
+
+
+def float64_array_from_bytes(data: bytes, n: int) -> Vector:
+    """Float64MultiArray bytes -> a finite vector of exactly ``n`` values (``data_offset`` 0),
+    the rules of :func:`fftsm_msgs_py.codecs.float64_array_to_numpy`."""
+    c = _Cursor(data, 'Float64MultiArray')
+    for _ in range(c.u32()):  # layout.dim: label, size, stride (not used)
+        c.skip_string()
+        c.u32()
+        c.u32()
+    offset = c.u32()
+    if offset != 0:
+        raise InterfaceError(f'Float64MultiArray data_offset must be 0, got {offset!r}')
+    return _finite_vector(c.doubles(), n, 'Float64MultiArray data').copy()

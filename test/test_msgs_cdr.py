@@ -1,0 +1,269 @@
+"""The CDR codecs of the 1 kHz topics, checked against three other implementations: rclpy's
+(de)serializer, rosbags' and the message codecs, and against bytes taken off the wire."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import Stores, get_typestore
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from fftsm_msgs_py import codecs
+from fftsm_msgs_py.cdr import (
+    Float64ArrayWriter,
+    JointStateReader,
+    JointStateWriter,
+    clock_bytes,
+    float64_array_from_bytes,
+)
+from fftsm_msgs_py.contract import JOINT_NAMES
+from fftsm_msgs_py.errors import InterfaceError
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+FIELD_SETS = [(), ('position',), ('velocity',), ('effort',), ('position', 'velocity'),
+              ('position', 'velocity', 'effort')]
+# Names of every length modulo 4 (string padding), one non-ASCII.
+ODD_NAMES = ('a', 'bc', 'def', 'ghij', 'klmno', 'gelenk_ä', 'j7')
+
+
+def _arrays(rng: np.random.Generator, n: int, fields: tuple[str, ...]) -> dict[str, Any]:
+    return {f: rng.normal(size=n) * 10.0 ** rng.integers(-3, 4) for f in fields}
+
+
+@pytest.mark.parametrize('fields', FIELD_SETS)
+@pytest.mark.parametrize('names', [JOINT_NAMES, ODD_NAMES])
+def test_joint_state_bytes_deserialize_in_rclpy_and_rosbags_to_the_same_message(
+        fields: tuple[str, ...], names: tuple[str, ...]) -> None:
+    rng = np.random.default_rng(len(fields) + len(names[0]))
+    for frame_id in ('', 'base', 'abc'):
+        writer = JointStateWriter(names, fields, frame_id)
+        for _ in range(5):
+            t_ns = int(rng.integers(0, 2**31 - 1)) * 10**9 + int(rng.integers(0, 10**9))
+            arrays = _arrays(rng, len(names), fields)
+            data = writer.encode(t_ns, **arrays)
+            msg = deserialize_message(data, JointState)
+            bag = TYPESTORE.deserialize_cdr(data, 'sensor_msgs/msg/JointState')
+            for m in (msg, bag):
+                assert (m.header.stamp.sec, m.header.stamp.nanosec) == divmod(t_ns, 10**9)
+                assert m.header.frame_id == frame_id
+                assert list(m.name) == list(names)
+                for f in ('position', 'velocity', 'effort'):
+                    expected = arrays.get(f, np.empty(0))
+                    np.testing.assert_array_equal(np.asarray(getattr(m, f)), expected)
+
+
+def test_joint_state_bytes_decode_like_the_message_codec_in_any_name_order() -> None:
+    rng = np.random.default_rng(1)
+    reader = JointStateReader(JOINT_NAMES)
+    for k in range(40):
+        order = list(rng.permutation(7)) if k % 3 else list(range(7))
+        names = [JOINT_NAMES[i] for i in order]
+        efforts = [] if k % 4 == 0 else rng.normal(size=7).tolist()
+        msg = JointState(name=names, position=rng.normal(size=7).tolist(),
+                         velocity=rng.normal(size=7).tolist(), effort=efforts)
+        msg.header.stamp = codecs.ns_to_stamp(k * 1_000_000)
+        msg.header.frame_id = 'x' * (k % 5)
+        t_ns, got = reader.decode(serialize_message(msg))
+        want = codecs.joint_state_to_arrays(msg, JOINT_NAMES)
+        assert t_ns == k * 1_000_000 and got.stamp_s == want.stamp_s
+        np.testing.assert_array_equal(got.q, want.q)
+        np.testing.assert_array_equal(got.qdot, want.qdot)
+        if want.effort is None:
+            assert got.effort is None
+        else:
+            assert got.effort is not None
+            np.testing.assert_array_equal(got.effort, want.effort)
+
+
+def test_the_reader_round_trips_the_writer_and_returns_arrays_it_may_keep() -> None:
+    writer = JointStateWriter(JOINT_NAMES)
+    reader = JointStateReader(JOINT_NAMES)
+    q = np.arange(7.0)
+    t_ns, first = reader.decode(writer.encode(5, q, -q, 2 * q))
+    assert t_ns == 5 and first.stamp_s == 5e-9
+    reader.decode(writer.encode(6, q + 1, q, q))  # the writer's buffer and the cache change
+    np.testing.assert_array_equal(first.q, q)
+    np.testing.assert_array_equal(first.qdot, -q)
+    first.q[0] = 99.0  # writable copies, not views of the received bytes
+
+
+def _state(**overrides: Any) -> JointState:
+    fields: dict[str, Any] = {'name': list(JOINT_NAMES), 'position': [0.0] * 7,
+                              'velocity': [0.0] * 7, 'effort': []}
+    fields.update(overrides)
+    return JointState(**fields)
+
+
+@pytest.mark.parametrize('overrides', [
+    {'name': [*JOINT_NAMES[:6], 'elbow']},
+    {'name': list(JOINT_NAMES[:6]), 'position': [0.0] * 6, 'velocity': [0.0] * 6},
+    {'name': [*JOINT_NAMES[:6], JOINT_NAMES[0]]},
+    {'position': [0.0] * 6},
+    {'velocity': []},
+    {'effort': [1.0] * 3},
+    {'position': [0.0, 0.0, float('nan'), 0.0, 0.0, 0.0, 0.0]},
+    {'velocity': [0.0, 0.0, 0.0, 0.0, float('inf'), 0.0, 0.0]},
+    {'effort': [0.0] * 6 + [float('-inf')]},
+])
+def test_a_bad_joint_state_is_refused_with_the_message_codecs_reason(
+        overrides: dict[str, Any]) -> None:
+    msg = _state(**overrides)
+    with pytest.raises(InterfaceError) as want:
+        codecs.joint_state_to_arrays(msg, JOINT_NAMES)
+    with pytest.raises(InterfaceError) as got:
+        JointStateReader(JOINT_NAMES).decode(serialize_message(msg))
+    assert str(got.value) == str(want.value)
+
+
+def test_a_name_list_that_changes_is_decoded_again() -> None:
+    reader = JointStateReader(JOINT_NAMES)
+    q = np.arange(7.0)
+    reader.decode(JointStateWriter(JOINT_NAMES).encode(0, q, q, q))
+    backwards = JointStateWriter(JOINT_NAMES[::-1])
+    _, state = reader.decode(backwards.encode(1, q, q, q))
+    np.testing.assert_array_equal(state.q, q[::-1])
+    with pytest.raises(InterfaceError, match='unknown joints'):
+        reader.decode(JointStateWriter([f'x{i}' for i in range(7)], ('position',)).encode(
+            2, np.zeros(7)))
+
+
+def test_every_truncation_and_a_foreign_encapsulation_raise_interface_errors() -> None:
+    q = np.arange(7.0)
+    samples = [JointStateWriter(JOINT_NAMES).encode(3, q, q, q),
+               Float64ArrayWriter(7).encode(q), Float64ArrayWriter(3, 'c_hat').encode(q[:3])]
+    for k, data in enumerate(samples):
+        for cut in range(len(data)):
+            with pytest.raises(InterfaceError):
+                if k == 0:
+                    JointStateReader(JOINT_NAMES).decode(data[:cut])
+                else:
+                    float64_array_from_bytes(data[:cut], 7 if k == 1 else 3)
+    big_endian = b'\x00\x00\x00\x00' + samples[1][4:]
+    with pytest.raises(InterfaceError, match='not little-endian plain CDR'):
+        float64_array_from_bytes(big_endian, 7)
+
+
+def test_a_huge_count_is_a_truncation_not_an_allocation() -> None:
+    data = bytearray(Float64ArrayWriter(1).encode([1.0]))
+    data[12:16] = (2**32 - 1).to_bytes(4, 'little')  # data count
+    with pytest.raises(InterfaceError, match='truncated'):
+        float64_array_from_bytes(bytes(data), 1)
+
+
+def test_the_writers_refuse_what_the_message_codecs_refuse() -> None:
+    writer = JointStateWriter(JOINT_NAMES, ('position',))
+    with pytest.raises(InterfaceError, match='velocity given, but this writer sends it empty'):
+        writer.encode(0, np.zeros(7), np.zeros(7))
+    with pytest.raises(InterfaceError, match='position is missing'):
+        writer.encode(0)
+    with pytest.raises(InterfaceError, match='has 6 values, expected 7'):
+        writer.encode(0, np.zeros(6))
+    with pytest.raises(InterfaceError, match='must be a vector'):
+        writer.encode(0, np.zeros((7, 1)))
+    with pytest.raises(InterfaceError, match=r'not finite at index 3: nan'):
+        writer.encode(0, [0, 0, 0, float('nan'), 0, 0, 0])
+    with pytest.raises(InterfaceError, match='integer nanoseconds'):
+        writer.encode(0.5, np.zeros(7))  # type: ignore[arg-type]
+    with pytest.raises(InterfaceError, match=r'outside \[0, 2\^31\) s'):
+        writer.encode(-1, np.zeros(7))
+    with pytest.raises(InterfaceError, match='unknown JointState fields'):
+        JointStateWriter(JOINT_NAMES, ('positions',))
+    with pytest.raises(InterfaceError, match='cannot contain NUL'):
+        JointStateWriter(('a\x00b',))
+    with pytest.raises(InterfaceError, match=r'not finite at index 0: inf'):
+        Float64ArrayWriter(2).encode([float('inf'), 0.0])
+    # Finite values whose sum of squares overflows are finite: no false alarm.
+    np.testing.assert_array_equal(
+        float64_array_from_bytes(Float64ArrayWriter(2).encode([1e200, -1e200]), 2),
+        [1e200, -1e200])
+
+
+@pytest.mark.parametrize('label', [None, 'c_hat', 'timing'])
+def test_float64_array_bytes_match_the_message_codec(label: str | None) -> None:
+    x = np.random.default_rng(2).normal(size=4)
+    data = Float64ArrayWriter(4, label).encode(x)
+    msg = deserialize_message(data, Float64MultiArray)
+    want = codecs.numpy_to_float64_array(x, label=label)
+    assert msg.layout == want.layout
+    np.testing.assert_array_equal(msg.data, x)
+    bag = TYPESTORE.deserialize_cdr(data, 'std_msgs/msg/Float64MultiArray')
+    np.testing.assert_array_equal(bag.data, x)
+    np.testing.assert_array_equal(float64_array_from_bytes(serialize_message(want), 4),
+                                  codecs.float64_array_to_numpy(want, 4))
+
+
+def test_float64_array_decoding_refuses_what_the_message_codec_refuses() -> None:
+    cases = [Float64MultiArray(data=[1.0] * 6), Float64MultiArray(data=[1.0, float('nan')] * 3
+                                                                  + [0.0])]
+    offset = Float64MultiArray(data=[1.0] * 7)
+    offset.layout.data_offset = 2
+    offset.layout.dim = [MultiArrayDimension(label='x', size=7, stride=7)]
+    for msg in [*cases, offset]:
+        with pytest.raises(InterfaceError) as want:
+            codecs.float64_array_to_numpy(msg, 7)
+        with pytest.raises(InterfaceError) as got:
+            float64_array_from_bytes(serialize_message(msg), 7)
+        assert str(got.value) == str(want.value)
+
+
+def test_clock_bytes_are_a_clock_message() -> None:
+    for t_ns in (0, 1, 999_999_999, 1_000_000_000, 12_345_678_901_234):
+        msg = deserialize_message(clock_bytes(t_ns), Clock)
+        assert (msg.clock.sec, msg.clock.nanosec) == divmod(t_ns, 10**9)
+
+
+def test_bytes_off_the_wire_decode_and_our_bytes_arrive_as_messages() -> None:
+    """Through DDS (loopback, the test domain): an ordinary publisher to a raw reader, and our
+    bytes to an ordinary subscriber."""
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+
+    from fftsm_msgs_py.qos import STREAM_QOS
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node('cdr_wire_test', context=context)
+        executor = EventsExecutor(context=context)
+        executor.add_node(node)
+        raw: list[bytes] = []
+        typed: list[JointState] = []
+        node.create_subscription(JointState, '/cdr_test_raw', raw.append, STREAM_QOS, raw=True)
+        node.create_subscription(JointState, '/cdr_test_typed', typed.append, STREAM_QOS)
+        pub_msg = node.create_publisher(JointState, '/cdr_test_raw', STREAM_QOS)
+        pub_raw = node.create_publisher(JointState, '/cdr_test_typed', STREAM_QOS)
+        deadline = time.monotonic() + 20.0
+        while (pub_msg.get_subscription_count() < 1 or pub_raw.get_subscription_count() < 1) \
+                and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        sent = [_state(effort=[]), _state(velocity=[0.5] * 7, effort=[1.5] * 7),
+                _state(name=list(JOINT_NAMES[::-1]), position=list(range(7)))]
+        writer = JointStateWriter(JOINT_NAMES, ('position', 'velocity'))
+        for k, msg in enumerate(sent):
+            pub_msg.publish(msg)
+            pub_raw.publish(writer.encode(k, np.full(7, k), np.full(7, -k)))
+        while (len(raw) < 3 or len(typed) < 3) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert len(raw) == 3 and len(typed) == 3
+    reader = JointStateReader(JOINT_NAMES)
+    for data, msg in zip(raw, sent, strict=True):
+        _, got = reader.decode(data)
+        want = codecs.joint_state_to_arrays(msg, JOINT_NAMES)
+        np.testing.assert_array_equal(got.q, want.q)
+        np.testing.assert_array_equal(got.qdot, want.qdot)
+        assert (got.effort is None) == (want.effort is None)
+    for k, msg in enumerate(typed):
+        assert msg.header.stamp.nanosec == k and list(msg.name) == list(JOINT_NAMES)
+        np.testing.assert_array_equal(msg.position, np.full(7, k))
+        np.testing.assert_array_equal(msg.velocity, np.full(7, -k))
+        assert len(msg.effort) == 0
