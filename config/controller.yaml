@@ -27,6 +27,8 @@ controller_node:
     scenario: ''
     law: 'nfsms'
     c_hat0: [0.0, 0.0, 0.0]
+    cpu_affinity: ''
+    thread_priority: 0
     introspection_every: 1
     publish_introspection: true
     # Without a scenario the reference is the sinusoid of the trajectory_* parameters

@@ -14,3 +14,5 @@ sim_node:
     min_subscribers: 1
     start_delay: 0.5
     odom_every: 10
+    cpu_affinity: ''
+    thread_priority: 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import time
@@ -23,6 +24,27 @@ REQUIRED_METADATA = ('version', 'storage_identifier', 'duration', 'starting_time
                      'ros_distro')
 REQUIRED_TOPIC = ('name', 'type', 'serialization_format', 'offered_qos_profiles',
                   'type_description_hash')
+
+
+def test_the_launcher_pins_sim_and_controller_apart_and_set_overrides_it() -> None:
+    from fftsm_tools.run_cmd import node_parameters, parse_sets, rt_tuning
+    from fftsm_tools.scenario import load_scenario
+
+    assert rt_tuning([3, 1, 2], 'realtime') == ({'thread_priority': 50, 'cpu_affinity': '1'},
+                                                {'thread_priority': 50, 'cpu_affinity': '2'})
+    assert rt_tuning([0], 'realtime') == ({'thread_priority': 50}, {'thread_priority': 50})
+    assert rt_tuning([0, 1], 'lockstep') == ({'cpu_affinity': '0'}, {'cpu_affinity': '1'})
+    sets = parse_sets(['controller_node.cpu_affinity=0-1', 'sim_node.thread_priority=0'])
+    params = node_parameters('paper_case1', load_scenario('paper_case1'), 'realtime', 1.0,
+                             sets, True, rt_tuning([0, 1], 'realtime'))
+    assert params['controller_node']['cpu_affinity'] == '0-1'
+    assert params['controller_node']['thread_priority'] == 50
+    assert params['sim_node']['cpu_affinity'] == '0'
+    assert params['sim_node']['thread_priority'] == 0
+    untuned = node_parameters('paper_case1', load_scenario('paper_case1'), 'lockstep', 1.0,
+                              parse_sets([]), True)
+    assert 'cpu_affinity' not in untuned['sim_node']
+    assert 'thread_priority' not in untuned['controller_node']
 
 
 def launch(tmp_path: Path, *args: str) -> subprocess.Popen[bytes]:
@@ -117,6 +139,15 @@ def test_a_lockstep_run_writes_a_bag_both_readers_agree_on_and_the_headless_numb
     assert (tmp_path / 'run' / 'report' / 'index.html').is_file()
     params = yaml.safe_load((tmp_path / 'run' / 'params' / 'controller_node.yaml').read_text())
     assert params['controller_node']['ros__parameters']['k_a'] == 0.8
+    # By default each node runs on a CPU of its own (SCHED_FIFO only in real time).
+    cpus = sorted(os.sched_getaffinity(0))
+    for node, log, cpu in (('sim_node', 'sim', 0), ('controller_node', 'controller', 1)):
+        params = yaml.safe_load((tmp_path / 'run' / 'params' / f'{node}.yaml').read_text())
+        assert 'thread_priority' not in params[node]['ros__parameters']
+        text = (tmp_path / 'run' / 'logs' / f'{log}.log').read_text()
+        if len(cpus) >= 2:
+            assert params[node]['ros__parameters']['cpu_affinity'] == str(cpus[cpu])
+            assert f'threads pinned to CPU(s) [{cpus[cpu]}]' in text, text
 
 
 def _wait_for_states(bag_dir: Path, proc: subprocess.Popen[bytes], seconds: float) -> None:

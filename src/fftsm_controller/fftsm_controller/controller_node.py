@@ -51,12 +51,7 @@ from fftsm_controller.params import (
 )
 from fftsm_controller.trajectory import PiecewiseQuintic, TrajectoryError
 from fftsm_msgs_py import contract
-from fftsm_msgs_py.codecs import (
-    arrays_to_joint_state,
-    joint_state_to_arrays,
-    numpy_to_float64_array,
-    stamp_to_ns,
-)
+from fftsm_msgs_py.cdr import Float64ArrayWriter, JointStateReader, JointStateWriter
 from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import (
@@ -65,7 +60,7 @@ from fftsm_msgs_py.qos import (
     ROBOT_DESCRIPTION_QOS,
     STREAM_QOS,
 )
-from fftsm_msgs_py.runtime import run_node
+from fftsm_msgs_py.runtime import pin_process, run_node, set_thread_priority
 from fftsm_msgs_py.scenario_files import read_scenario
 
 _THROTTLE_S = 1.0
@@ -154,14 +149,28 @@ class ControllerNode(Node):
         if len(self.joints) != contract.N_JOINTS:
             raise FftsmControllerError(f'joints must name {contract.N_JOINTS} joints, got '
                                        f'{list(self.joints)!r}')
+        priority = self.get_parameter('thread_priority').value
+        try:
+            cpus = pin_process(self.get_parameter('cpu_affinity').value)
+            priority_warning = set_thread_priority(priority)
+        except InterfaceError as err:
+            raise FftsmControllerError(str(err)) from err
+        if priority_warning:
+            self.get_logger().warning(priority_warning)
+        if cpus or (priority and not priority_warning):
+            self.get_logger().info(f'threads pinned to CPU(s) {sorted(cpus) or "any"}, '
+                                   f'SCHED_FIFO priority {priority or "off"}')
         self._publish_introspection = bool(self.get_parameter('publish_introspection').value)
         self._introspection_every = int(self.get_parameter('introspection_every').value)
         if self._introspection_every < 1:
             raise FftsmControllerError('introspection_every must be an integer >= 1, got '
                                        f'{self._introspection_every!r}')
 
+        # The 1 kHz topics travel as CDR bytes (fftsm_msgs_py.cdr): no message objects per step.
+        self._state_reader = JointStateReader(self.joints)
         self._state_sub = self.create_subscription(JointState, contract.JOINT_STATES,
-                                                   self._on_joint_state, LATEST_STATE_QOS)
+                                                   self._on_joint_state, LATEST_STATE_QOS,
+                                                   raw=True)
         self.create_subscription(JointTrajectory, '~/joint_trajectory', self._on_trajectory,
                                  STREAM_QOS)
         self.create_service(Trigger, contract.RESET, self._on_reset)
@@ -173,10 +182,23 @@ class ControllerNode(Node):
         self._intro = {name: self.create_publisher(
             Float64MultiArray if name in (contract.C_HAT, contract.TIMING) else JointState,
             name, INTROSPECTION_QOS) for name in contract.INTROSPECTION}
-        self._command_msg = Float64MultiArray()
-        self._intro_msgs = {name: (Float64MultiArray() if name in (contract.C_HAT,
-                                                                   contract.TIMING)
-                                   else JointState()) for name in contract.INTROSPECTION}
+        n = len(self.joints)
+        self._command_writer = Float64ArrayWriter(n)
+        c = contract
+        self._intro_writers: dict[str, JointStateWriter | Float64ArrayWriter] = {
+            c.REFERENCE: JointStateWriter(self.joints),
+            c.E1: JointStateWriter(self.joints, ('position',)),
+            c.E2: JointStateWriter(self.joints, ('velocity',)),
+            c.S: JointStateWriter(self.joints, ('velocity',)),
+            c.U_EQ: JointStateWriter(self.joints, ('effort',)),
+            c.U_SW: JointStateWriter(self.joints, ('effort',)),
+            c.U_AD: JointStateWriter(self.joints, ('effort',)),
+            c.C_HAT: Float64ArrayWriter(3, 'c_hat'),
+            c.TIMING: Float64ArrayWriter(4, 'timing'),
+        }
+        if set(self._intro_writers) != set(contract.INTROSPECTION):
+            raise FftsmControllerError('introspection writers do not match the contract: '
+                                       f'{sorted(self._intro_writers)!r}')
 
         urdf_path = str(self.get_parameter('urdf_path').value)
         if urdf_path:
@@ -218,9 +240,10 @@ class ControllerNode(Node):
         params: tuple[NodeParam, ...] = tuple(p for p in NODE_PARAMS if p.name != 'scenario')
         if not scenario:
             params += TRAJECTORY_PARAMS
-        for p in params:
+        for p in params:  # cpu_affinity takes an int too (-p cpu_affinity:=1)
             self.declare_parameter(p.name, node_defaults.get(p.name, p.default),
-                                   _descriptor(p.name, p.description, p.read_only))
+                                   _descriptor(p.name, p.description, p.read_only,
+                                               dynamic_typing=p.name == 'cpu_affinity'))
         self._declaring = False
         values = {spec.name: self.get_parameter(spec.name).value for spec in GAIN_SPECS}
         try:
@@ -327,7 +350,7 @@ class ControllerNode(Node):
         response.success, response.message = True, 'adaptive state and time reset'
         return response
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, data: bytes) -> None:
         received = time.perf_counter()
         self.counters['states'] += 1
         now = time.monotonic()
@@ -344,11 +367,11 @@ class ControllerNode(Node):
                                       throttle_duration_sec=_THROTTLE_S)
             return
         try:
-            state = joint_state_to_arrays(msg, self.joints)
+            stamp_ns, state = self._state_reader.decode(data)
         except InterfaceError as err:
             self._reject_state(str(err))
             return
-        self._update(stamp_to_ns(msg.header.stamp), state.q, state.qdot, received)
+        self._update(stamp_ns, state.q, state.qdot, received)
 
     def _reject_state(self, reason: str) -> None:
         self.counters['rejected_states'] += 1
@@ -385,9 +408,13 @@ class ControllerNode(Node):
             self._reject_state(f'the law failed at t = {t!r} s with the gains in use '
                                f'({type(err).__name__}: {err})')
             return
-        numpy_to_float64_array(out.tau, self._command_msg)
+        try:
+            command = self._command_writer.encode(out.tau)
+        except InterfaceError as err:  # the law checks tau; this is the last line of defence
+            self._reject_state(f'no command: {err}')
+            return
         assert self._command_pub is not None
-        self._command_pub.publish(self._command_msg)
+        self._command_pub.publish(command)
         self.counters['commands'] += 1
         if last is None:
             self.get_logger().info(f'first state, t = {t!r} s: the law starts from c_hat = '
@@ -449,18 +476,19 @@ class ControllerNode(Node):
 
     def _introspect(self, stamp_ns: int, ref: Any, out: Any,
                     timing: tuple[float, float, float, float]) -> None:
-        m, names = self._intro_msgs, self.joints
-        c = contract
-        slots = ((c.REFERENCE, (ref.q_d, ref.qdot_d, ref.qddot_d)), (c.E1, (out.e1, None, None)),
-                 (c.E2, (None, out.e2, None)), (c.S, (None, out.s, None)),
-                 (c.U_EQ, (None, None, out.u_eq)), (c.U_SW, (None, None, out.u_sw)),
-                 (c.U_AD, (None, None, out.u_ad)))
-        for name, (pos, vel, eff) in slots:
-            self._intro[name].publish(arrays_to_joint_state(stamp_ns, names, pos, vel, eff,
-                                                            m[name]))
-        self._intro[c.C_HAT].publish(numpy_to_float64_array(out.c_hat, m[c.C_HAT], 'c_hat'))
-        self._intro[c.TIMING].publish(numpy_to_float64_array(np.array(timing), m[c.TIMING],
-                                                             'timing'))
+        w, pub, c = self._intro_writers, self._intro, contract
+        joint_states = ((c.REFERENCE, (ref.q_d, ref.qdot_d, ref.qddot_d)),
+                        (c.E1, (out.e1, None, None)), (c.E2, (None, out.e2, None)),
+                        (c.S, (None, out.s, None)), (c.U_EQ, (None, None, out.u_eq)),
+                        (c.U_SW, (None, None, out.u_sw)), (c.U_AD, (None, None, out.u_ad)))
+        for name, (pos, vel, eff) in joint_states:
+            writer = w[name]
+            assert isinstance(writer, JointStateWriter)
+            pub[name].publish(writer.encode(stamp_ns, pos, vel, eff))
+        for name, values in ((c.C_HAT, out.c_hat), (c.TIMING, np.array(timing))):
+            vector_writer = w[name]
+            assert isinstance(vector_writer, Float64ArrayWriter)
+            pub[name].publish(vector_writer.encode(values))
 
 
 def main(args: list[str] | None = None) -> int:

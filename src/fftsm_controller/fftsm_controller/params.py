@@ -49,6 +49,14 @@ NODE_PARAMS: tuple[NodeParam, ...] = (
               'Control law: nfsms (the paper) or a comparison law of fftsm compare.'),
     NodeParam('c_hat0', [0.0, 0.0, 0.0], 'double_array',
               'Initial adaptive estimates c_hat_m(0) of eq. (24) (-).'),
+    NodeParam('cpu_affinity', '', 'string',
+              'CPUs for every thread of the node, taskset syntax ("1", "0,2", "2-3"); empty: '
+              'not pinned. fftsm run pins the controller to CPU 1 and the simulator to CPU 0 '
+              'on machines with 2 or more.'),
+    NodeParam('thread_priority', 0, 'integer',
+              "SCHED_FIFO priority (1-99) of every thread of the node, as ros2_control's "
+              'thread_priority; 0: normal scheduling. Where it is not allowed, a warning and '
+              'normal scheduling. fftsm run sets 50.'),
     NodeParam('introspection_every', 1, 'integer',
               'Publish the introspection topics for every this many commands (1: all; a '
               'recorded real-time run on few cores may want 10).', read_only=False),

@@ -7,12 +7,97 @@ signals, so the executor is always spun in short slices; SIGINT/SIGTERM end the 
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
+
+from fftsm_msgs_py.errors import InterfaceError
 
 #: Longest blocking slice of the executor (s): bounds the reaction time to a signal.
 SPIN_SLICE_S = 0.1
+
+
+def parse_cpu_list(spec: int | str) -> frozenset[int]:
+    """A CPU list in taskset/cpuset syntax (``'1'``, ``'0,2'``, ``'2-3'``, or an int, which is
+    what ``-p cpu_affinity:=1`` gives) -> CPU numbers; ``''`` -> the empty set (no pinning).
+    Raises InterfaceError naming the bad part."""
+    if isinstance(spec, bool) or not isinstance(spec, (int, str)):
+        raise InterfaceError(f'cpu_affinity must be a CPU list such as "1" or "0,2", got '
+                             f'{spec!r}')
+    text = str(spec)
+    if not text.strip():
+        return frozenset()
+    cpus: set[int] = set()
+    for part in (p.strip() for p in text.split(',')):
+        low, sep, high = part.partition('-')
+        try:
+            first, last = int(low), int(high if sep else low)
+        except ValueError as err:
+            raise InterfaceError(f'cpu_affinity {text!r}: {part!r} is not a CPU number or '
+                                 'range (expected e.g. "1", "0,2" or "2-3")') from err
+        if first < 0 or last < first:
+            raise InterfaceError(f'cpu_affinity {text!r}: {part!r} is not a valid range')
+        cpus.update(range(first, last + 1))
+    return frozenset(cpus)
+
+
+def pin_process(spec: int | str) -> frozenset[int]:
+    """Pin every thread of this process (the DDS threads included: they exist once a node
+    does) and the threads it starts later to the CPUs of ``spec`` (:func:`parse_cpu_list`);
+    ``''`` changes nothing. The pinned set, or the empty set when nothing changed.
+
+    Two busy nodes on a 2-core machine preempt each other's threads thousands of times a
+    second; one core each keeps a node's main and DDS threads together (docs/performance.md).
+    """
+    cpus = parse_cpu_list(spec)
+    if not cpus:
+        return cpus
+    allowed = os.sched_getaffinity(0)
+    if not cpus <= allowed:
+        raise InterfaceError(f'cpu_affinity {spec!r}: CPUs {sorted(cpus - allowed)} are not '
+                             f'available to this process (it may use {sorted(allowed)})')
+    for tid in _threads():
+        try:
+            os.sched_setaffinity(tid, cpus)
+        except ProcessLookupError:  # a thread that ended meanwhile
+            continue
+    return cpus
+
+
+def _threads() -> list[int]:
+    return [int(task.name) for task in Path('/proc/self/task').iterdir()]
+
+
+def set_thread_priority(priority: int) -> str:
+    """Run every thread of this process (and those it starts later) under ``SCHED_FIFO`` at
+    ``priority`` (1-99), as ros2_control's ``thread_priority`` does; 0 changes nothing.
+
+    A system that does not allow it (no CAP_SYS_NICE, no rtprio limit) is not an error: the
+    reason comes back as a warning for the log, and the threads stay as they were. Returns ''
+    when nothing needs saying.
+
+    Raises:
+        InterfaceError: a priority outside 0-99.
+    """
+    if isinstance(priority, bool) or not isinstance(priority, int) or \
+            not 0 <= priority <= 99:
+        raise InterfaceError(f'thread_priority must be an integer 0-99 (0: unchanged), got '
+                             f'{priority!r}')
+    if priority == 0:
+        return ''
+    param = os.sched_param(priority)
+    for tid in _threads():
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+        except ProcessLookupError:  # a thread that ended meanwhile
+            continue
+        except PermissionError as err:
+            return (f'thread_priority {priority}: SCHED_FIFO is not allowed here ({err}); '
+                    'running at normal priority (allow it with CAP_SYS_NICE or an rtprio '
+                    'limit, see docs/performance.md)')
+    return ''
 
 
 def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,

@@ -32,6 +32,12 @@ SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
                         'command publisher exists.', True),
     'start_delay': (0.5, 'Wall time (s) to wait after the subscribers are matched.', True),
     'odom_every': (10, 'Publish /base/odom every this many steps.', True),
+    'cpu_affinity': ('', 'CPUs for every thread of the node, taskset syntax ("0", "0,2", '
+                     '"2-3"); empty: not pinned. fftsm run pins the simulator to CPU 0 and the '
+                     'controller to CPU 1 on machines with 2 or more.', True),
+    'thread_priority': (0, 'SCHED_FIFO priority (1-99) of every thread of the node, as '
+                        "ros2_control's thread_priority; 0: normal scheduling. Where it is "
+                        'not allowed, a warning and normal scheduling. fftsm run sets 50.', True),
 }
 
 

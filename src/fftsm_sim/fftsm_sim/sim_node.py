@@ -44,16 +44,12 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from fftsm_msgs_py import contract
-from fftsm_msgs_py.codecs import (
-    arrays_to_joint_state,
-    arrays_to_odometry,
-    float64_array_to_numpy,
-    ns_to_stamp,
-)
+from fftsm_msgs_py.cdr import JointStateWriter, clock_bytes, float64_array_from_bytes
+from fftsm_msgs_py.codecs import arrays_to_odometry
 from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import CLOCK_QOS, ROBOT_DESCRIPTION_QOS, STREAM_QOS
-from fftsm_msgs_py.runtime import run_node
+from fftsm_msgs_py.runtime import pin_process, run_node, set_thread_priority
 from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_sim.core import SimCore
 from fftsm_sim.description import load_urdf
@@ -92,10 +88,17 @@ class SimNode(Node):
             # Real-valued parameters take integers too (``-p duration:=2``).
             self.declare_parameter(name, default, ParameterDescriptor(
                 name=name, description=description, read_only=read_only,
-                dynamic_typing=isinstance(default, float)))
+                dynamic_typing=isinstance(default, float) or name == 'cpu_affinity'))
         p = {name: self.get_parameter(name).value for name in SIM_PARAMS}
         if p['mode'] not in ('lockstep', 'realtime'):
             raise SimError(f"mode must be 'lockstep' or 'realtime', got {p['mode']!r}")
+        try:
+            cpus = pin_process(p['cpu_affinity'])
+            priority_warning = set_thread_priority(p['thread_priority'])
+        except InterfaceError as err:
+            raise SimError(str(err)) from err
+        if priority_warning:
+            self.get_logger().warning(priority_warning)
         try:
             path, doc = read_scenario(p['scenario'])
             config = parse_plant_config(doc['plant'])
@@ -132,6 +135,7 @@ class SimNode(Node):
         self._started = False
         self._ready_since: float | None = None
         self._t0_wall_ns = time.monotonic_ns()
+        self._stepping_wall: list[float] = []  # monotonic s of the first step [, of the end]
 
         self._state_pub = self.create_publisher(JointState, contract.JOINT_STATES, STREAM_QOS)
         self._clock_pub = self.create_publisher(Clock, contract.CLOCK, CLOCK_QOS)
@@ -140,10 +144,12 @@ class SimNode(Node):
         description = self.create_publisher(String, contract.ROBOT_DESCRIPTION,
                                             ROBOT_DESCRIPTION_QOS)
         description.publish(String(data=urdf))
+        # The 1 kHz topics travel as CDR bytes (fftsm_msgs_py.cdr): no message objects per step.
         self._command_sub = self.create_subscription(Float64MultiArray, contract.COMMANDS,
-                                                     self._on_command, STREAM_QOS)
+                                                     self._on_command, STREAM_QOS, raw=True)
+        self._state_writer = JointStateWriter(self.core.plant.joint_names)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self._state_msg, self._clock_msg, self._odom_msg = JointState(), Clock(), Odometry()
+        self._odom_msg = Odometry()
         self._gate_timer = self.create_timer(0.01, self._gate)
         self.create_timer(0.5, self._publish_diagnostics)
         self._step_timer: Any = None
@@ -151,6 +157,9 @@ class SimNode(Node):
             f'{p["mode"]} simulation of {path.name}, dt = {dt} s, duration = '
             f'{duration if duration > 0 else "unbounded"} s; waiting for '
             f'{p["min_subscribers"]} subscriber(s) and a command publisher')
+        if cpus or (p['thread_priority'] and not priority_warning):
+            self.get_logger().info(f'threads pinned to CPU(s) {sorted(cpus) or "any"}, '
+                                   f'SCHED_FIFO priority {p["thread_priority"] or "off"}')
 
     # --- parameters and callbacks: check and store -------------------------------------------
 
@@ -175,9 +184,9 @@ class SimNode(Node):
             self._p[param.name] = param.value
         return SetParametersResult(successful=True)
 
-    def _on_command(self, msg: Float64MultiArray) -> None:
+    def _on_command(self, data: bytes) -> None:
         try:
-            tau = float64_array_to_numpy(msg, self._tau.size)
+            tau = float64_array_from_bytes(data, self._tau.size)
         except InterfaceError as err:
             self.counters['rejected_commands'] += 1
             self.get_logger().warning(f'command rejected, not applied '
@@ -230,6 +239,7 @@ class SimNode(Node):
             if now - self._ready_since < self._p['start_delay']:
                 return
             self._started = True
+            self._stepping_wall = [time.monotonic()]
             self.get_logger().info('consumers matched: stepping')
             self._command_ns = self._now_ns()  # the watchdog counts from the start
             self._publish_state()
@@ -291,10 +301,10 @@ class SimNode(Node):
         t_ns = core.time_ns
         plant = core.plant
         if self.lockstep:
-            ns_to_stamp(t_ns, self._clock_msg.clock)
-            self._clock_pub.publish(self._clock_msg)
-        self._state_pub.publish(arrays_to_joint_state(
-            t_ns, plant.joint_names, plant.q, plant.qdot, self._applied, self._state_msg))
+            # Before the state, so a recorder on sim time logs state k at k * dt (its stamp).
+            self._clock_pub.publish(clock_bytes(t_ns))
+        self._state_pub.publish(self._state_writer.encode(t_ns, plant.q, plant.qdot,
+                                                          self._applied))
         if not resend:
             self._fresh = False
             self._resends = 0
@@ -323,6 +333,7 @@ class SimNode(Node):
 
     def _finish(self) -> None:
         self._stop_stepping()
+        self._stepping_wall.append(time.monotonic())
         self._publish_diagnostics()
         self.get_logger().info(f'duration reached at t = {self.core.time:.3f} s: ' + ', '.join(
             f'{k} {v}' for k, v in self.counters.items()))
@@ -331,6 +342,9 @@ class SimNode(Node):
 
     def _publish_diagnostics(self) -> None:
         counters: dict[str, object] = {**self.counters, 'sim_time_s': repr(self.core.time)}
+        if self._stepping_wall:  # wall time since stepping began (until the end, once reached)
+            end = self._stepping_wall[-1] if len(self._stepping_wall) > 1 else time.monotonic()
+            counters['wall_time_s'] = f'{end - self._stepping_wall[0]:.6f}'
         for name, ring in (('latency', self.latency), ('jitter', self.jitter)):
             for pct in (50, 99):
                 value = ring.percentile(pct, absolute=name == 'jitter')

@@ -42,6 +42,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID if set, '
                         'else one derived from the process id)')
+    parser.add_argument('--no-rt-tuning', action='store_true',
+                        help='leave the CPU affinity and scheduling of the nodes alone (by '
+                        'default, on 2 or more CPUs, the simulator runs on the first and the '
+                        'controller on the second; in realtime mode both SCHED_FIFO 50 where '
+                        'allowed)')
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
     parser.add_argument('--no-report', action='store_true', help='do not write the report')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
@@ -70,10 +75,28 @@ def parse_sets(items: Sequence[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def rt_tuning(cpus: Sequence[int], mode: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The (sim, controller) ``cpu_affinity`` and ``thread_priority`` the launcher sets on
+    the CPUs ``cpus`` it may use: one CPU each (the first two), and in real time SCHED_FIFO
+    50. Pinned apart, the two nodes stop preempting each other's threads; in real time the
+    priority keeps the wake-ups of the 1 kHz loop prompt (docs/performance.md). Lockstep
+    results do not depend on timing, and there the recorder needs its share of the CPUs."""
+    ordered = sorted(cpus)
+    priority = {'thread_priority': 50} if mode == 'realtime' else {}
+    sim: dict[str, Any] = dict(priority)
+    controller: dict[str, Any] = dict(priority)
+    if len(ordered) >= 2:
+        sim['cpu_affinity'] = str(ordered[0])
+        controller['cpu_affinity'] = str(ordered[1])
+    return sim, controller
+
+
 def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: float,
-                    sets: Mapping[str, Mapping[str, Any]], record: bool
+                    sets: Mapping[str, Mapping[str, Any]], record: bool,
+                    tuning: tuple[Mapping[str, Any], Mapping[str, Any]] = ({}, {})
                     ) -> dict[str, dict[str, Any]]:
-    """The parameter files' contents, validated before anything starts."""
+    """The parameter files' contents, validated before anything starts. ``tuning`` holds the
+    (sim, controller) defaults of :func:`rt_tuning`; ``--set`` values win over them."""
     from fftsm_controller.params import NODE_PARAMS, propose_gains
     from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
     from fftsm_sim.params import SIM_PARAMS
@@ -93,13 +116,15 @@ def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: floa
         # Recording twelve 1 kHz topics starves 2 cores in real time (docs/faults.md, soak):
         # the introspection topics come every 10th command unless --set says otherwise.
         controller['introspection_every'] = 10
-    controller.update({k: v for k, v in controller_sets.items() if k not in controller})
+    controller.update(tuning[1])
+    controller.update({k: v for k, v in controller_sets.items() if k not in controller
+                       or k in tuning[1]})
     sim_sets = dict(sets[SIM_NODE])
     unknown = sorted(set(sim_sets) - set(SIM_PARAMS))
     if unknown:
         raise ToolsError(f'--set: unknown sim_node parameter(s) {unknown}')
     sim = {'mode': mode, 'scenario': scenario_name, 'duration': duration,
-           'min_subscribers': 2 if record else 1, 'start_delay': 1.0, **sim_sets}
+           'min_subscribers': 2 if record else 1, 'start_delay': 1.0, **tuning[0], **sim_sets}
     return {CONTROLLER_NODE: controller, SIM_NODE: sim}
 
 
@@ -187,8 +212,10 @@ def run(args: argparse.Namespace) -> int:
             scenario = scenario.with_duration(args.duration)
         sets = parse_sets(args.set)
         record = not args.no_record
+        cpus = sorted(os.sched_getaffinity(0))
+        tuning = ({}, {}) if args.no_rt_tuning else rt_tuning(cpus, args.mode)
         params = node_parameters(args.scenario, scenario, args.mode, scenario.duration, sets,
-                                 record)
+                                 record, tuning)
     except (ScenarioError, ToolsError) as err:
         print(f'fftsm run: {err}', file=sys.stderr)
         return 2

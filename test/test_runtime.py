@@ -1,0 +1,102 @@
+"""Process set-up of the nodes: CPU pinning and SCHED_FIFO (cpu_affinity, thread_priority)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.runtime import parse_cpu_list, pin_process, set_thread_priority
+
+
+@pytest.mark.parametrize(('spec', 'cpus'), [
+    ('', set()), ('  ', set()), ('1', {1}), (1, {1}), (0, {0}), ('0,2', {0, 2}),
+    ('2-3', {2, 3}), ('0, 2-4', {0, 2, 3, 4}), ('3-3', {3}),
+])
+def test_cpu_lists_in_taskset_syntax_parse(spec: int | str, cpus: set[int]) -> None:
+    assert parse_cpu_list(spec) == cpus
+
+
+@pytest.mark.parametrize(('spec', 'match'), [
+    ('a', "'a' is not a CPU number"), ('1,', "'' is not a CPU number"),
+    ('3-1', "'3-1' is not a valid range"), (-1, "'-1' is not a CPU number"),
+    ('1-', "'1-' is not a CPU number"), (True, 'must be a CPU list'), (1.5, 'must be a CPU list'),
+])
+def test_bad_cpu_lists_are_refused_with_the_part_at_fault(spec: object, match: str) -> None:
+    with pytest.raises(InterfaceError, match=match):
+        parse_cpu_list(spec)  # type: ignore[arg-type]
+
+
+def test_an_empty_list_pins_nothing_and_unavailable_cpus_are_refused() -> None:
+    before = os.sched_getaffinity(0)
+    assert pin_process('') == frozenset()
+    assert os.sched_getaffinity(0) == before
+    with pytest.raises(InterfaceError, match=r'CPUs \[4095\] are not available'):
+        pin_process('4095')
+    assert os.sched_getaffinity(0) == before
+
+
+_PIN_SCRIPT = """
+import os, sys, threading, time
+from fftsm_msgs_py.runtime import pin_process
+cpu = int(sys.argv[1])
+stop = threading.Event()
+threading.Thread(target=stop.wait).start()
+print(sorted(pin_process(str(cpu))))
+threading.Thread(target=stop.wait).start()
+time.sleep(0.05)
+tasks = os.listdir('/proc/self/task')
+print(len(tasks), all(os.sched_getaffinity(int(t)) == {cpu} for t in tasks))
+stop.set()
+"""
+
+
+def test_pinning_moves_every_thread_of_the_process_and_the_threads_it_starts_later() -> None:
+    cpu = min(os.sched_getaffinity(0))
+    out = subprocess.run([sys.executable, '-c', _PIN_SCRIPT, str(cpu)], capture_output=True,
+                         text=True, timeout=60, check=True).stdout.split('\n')
+    assert out[0] == f'[{cpu}]'
+    assert out[1] == '3 True'  # the main thread, the one started before and the one after
+
+
+@pytest.mark.parametrize('priority', [-1, 100, 1.5, True, '50'])
+def test_thread_priorities_outside_0_to_99_are_refused(priority: object) -> None:
+    with pytest.raises(InterfaceError, match='thread_priority must be an integer 0-99'):
+        set_thread_priority(priority)  # type: ignore[arg-type]
+
+
+def test_priority_0_leaves_the_scheduling_alone() -> None:
+    before = os.sched_getscheduler(0)
+    assert set_thread_priority(0) == ''
+    assert os.sched_getscheduler(0) == before
+
+
+_FIFO_SCRIPT = """
+import os, threading, time
+from fftsm_msgs_py.runtime import set_thread_priority
+stop = threading.Event()
+threading.Thread(target=stop.wait).start()
+warning = set_thread_priority(10)
+threading.Thread(target=stop.wait).start()
+time.sleep(0.05)
+tasks = os.listdir('/proc/self/task')
+fifo = [os.sched_getscheduler(int(t)) == os.SCHED_FIFO
+        and os.sched_getparam(int(t)).sched_priority == 10 for t in tasks]
+print(len(tasks), all(fifo), any(fifo))
+print(warning)
+stop.set()
+"""
+
+
+def test_a_priority_makes_every_thread_fifo_or_says_why_it_cannot() -> None:
+    out = subprocess.run([sys.executable, '-c', _FIFO_SCRIPT], capture_output=True, text=True,
+                         timeout=60, check=True).stdout.split('\n')
+    count, all_fifo, any_fifo = out[0].split()
+    assert count == '3'
+    if out[1]:  # not allowed on this machine: nothing changed, and the warning says so
+        assert 'SCHED_FIFO is not allowed here' in out[1] and any_fifo == 'False'
+    else:
+        assert all_fifo == 'True'
