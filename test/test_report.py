@@ -372,7 +372,7 @@ def test_a_gain_set_during_a_recorded_run_is_on_the_time_axis_where_it_took_effe
     from fftsm_tools.headless import run_headless
     from fftsm_tools.scenario import load_scenario
 
-    duration = 3.0  # long enough that the change surely comes mid-run
+    duration = 8.0  # long enough that the change surely comes mid-run (4 s of wall time at 2x)
     scenario = load_scenario('paper_case1').with_duration(duration)
 
     def retune(rec: Any, procs: Any) -> None:
