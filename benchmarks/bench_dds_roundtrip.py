@@ -2,7 +2,10 @@
 processes on loopback (EventsExecutor on both sides, the contract's stream QoS), with no
 computation at all. A lockstep step costs at least this plus the plant and the law.
 
-    .venv/bin/python benchmarks/bench_dds_roundtrip.py [--count 3000]
+    .venv/bin/python benchmarks/bench_dds_roundtrip.py [--count 3000] [--raw] [--pin]
+
+``--raw`` sends CDR bytes and reads with raw subscriptions (what the nodes do); ``--pin`` runs
+the two processes on CPUs 0 and 1 (what ``fftsm run`` does to the nodes).
 
 Not a test: the numbers depend on the machine's load.
 """
@@ -19,23 +22,27 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 50))
 
 
-def node(role: str, count: int) -> int:
+def node(role: str, count: int, raw: bool, cpu: str) -> int:
     import numpy as np
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.task import Future
     from std_msgs.msg import Float64MultiArray
 
+    from fftsm_msgs_py.cdr import Float64ArrayWriter
     from fftsm_msgs_py.qos import STREAM_QOS
+    from fftsm_msgs_py.runtime import pin_process
 
     rclpy.init()
     n = rclpy.create_node(f'roundtrip_{role}')
+    pin_process(cpu)
     executor = EventsExecutor()
     executor.add_node(n)
     done: Future = Future()
     if role == 'echo':
         pong = n.create_publisher(Float64MultiArray, '/bench_pong', STREAM_QOS)
-        n.create_subscription(Float64MultiArray, '/bench_ping', pong.publish, STREAM_QOS)
+        n.create_subscription(Float64MultiArray, '/bench_ping', pong.publish, STREAM_QOS,
+                              raw=raw)
         n.create_subscription(Float64MultiArray, '/bench_stop',
                               lambda _m: done.set_result(0), STREAM_QOS)
         deadline = time.monotonic() + 120.0
@@ -44,7 +51,9 @@ def node(role: str, count: int) -> int:
         return 0
     ping = n.create_publisher(Float64MultiArray, '/bench_ping', STREAM_QOS)
     stop = n.create_publisher(Float64MultiArray, '/bench_stop', STREAM_QOS)
-    msg = Float64MultiArray(data=[0.0] * 7)
+    msg: Float64MultiArray | bytes = Float64MultiArray(data=[0.0] * 7)
+    if raw:
+        msg = Float64ArrayWriter(7).encode([0.0] * 7)
     rtts: list[float] = []
     sent = [0.0]
 
@@ -56,7 +65,7 @@ def node(role: str, count: int) -> int:
         sent[0] = time.perf_counter()
         ping.publish(msg)
 
-    n.create_subscription(Float64MultiArray, '/bench_pong', on_pong, STREAM_QOS)
+    n.create_subscription(Float64MultiArray, '/bench_pong', on_pong, STREAM_QOS, raw=raw)
     while ping.get_subscription_count() < 1 or stop.get_subscription_count() < 1:
         executor.spin_until_future_complete(Future(), timeout_sec=0.05)
     executor.spin_until_future_complete(Future(), timeout_sec=1.0)
@@ -65,10 +74,11 @@ def node(role: str, count: int) -> int:
     deadline = time.monotonic() + 60.0
     while not done.done() and time.monotonic() < deadline:
         executor.spin_until_future_complete(done, timeout_sec=0.1)
-    stop.publish(msg)
+    stop.publish(Float64MultiArray())
     executor.spin_until_future_complete(Future(), timeout_sec=0.2)
     r = np.array(rtts) * 1e6
-    print(f'{r.size} round trips: p50 {np.percentile(r, 50):.0f} us, p90 '
+    print(f'{"bytes" if raw else "message objects"}, {"pinned" if cpu else "not pinned"}: '
+          f'{r.size} round trips: p50 {np.percentile(r, 50):.0f} us, p90 '
           f'{np.percentile(r, 90):.0f} us, p99 {np.percentile(r, 99):.0f} us '
           f'(floor of one lockstep step: {1e6 / max(np.percentile(r, 50), 1):.0f} steps/s '
           f'= {1e3 / max(np.percentile(r, 50), 1):.1f}x real time at 1 kHz)')
@@ -78,16 +88,22 @@ def node(role: str, count: int) -> int:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--count', type=int, default=3000, help='round trips to time')
+    parser.add_argument('--raw', action='store_true',
+                        help='CDR bytes and raw subscriptions instead of message objects')
+    parser.add_argument('--pin', action='store_true',
+                        help='the ping process on CPU 0, the echo process on CPU 1')
     parser.add_argument('--role', choices=('ping', 'echo'), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.role:
-        return node(args.role, args.count)
+        cpu = ('0' if args.role == 'ping' else '1') if args.pin else ''
+        return node(args.role, args.count, args.raw, cpu)
+    flags = [f for f, on in (('--raw', args.raw), ('--pin', args.pin)) if on]
     env = dict(os.environ)
     env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
-    echo = subprocess.Popen([sys.executable, __file__, '--role', 'echo'], env=env)
+    echo = subprocess.Popen([sys.executable, __file__, '--role', 'echo', *flags], env=env)
     try:
         return subprocess.run([sys.executable, __file__, '--role', 'ping', '--count',
-                               str(args.count)], env=env, check=False).returncode
+                               str(args.count), *flags], env=env, check=False).returncode
     finally:
         try:
             echo.wait(10.0)

@@ -8,6 +8,10 @@ latency p50/p99 and step-timer jitter p99 (from the simulator's /diagnostics, ov
 10 s window), and the CPU used by each node (from /proc); for the lockstep run: the real-time
 factor (simulated s per wall s). Targets on the 2-core machine (issue 5): <= 0.5 % missed,
 p99 latency <= 600 us, lockstep >= 2x. Not a test: the numbers depend on the machine's load.
+
+The nodes run as ``fftsm run --no-record`` starts them: pinned apart (``--pin``) and
+SCHED_FIFO (``--priority``). The figures come from the simulator's own /diagnostics; this
+process subscribes to nothing else, so it adds no reader to the 1 kHz topics.
 """
 
 from __future__ import annotations
@@ -30,32 +34,28 @@ def cpu_seconds(pid: int) -> float:
 
 
 class Watcher:
-    """/diagnostics counters and /joint_states arrival times, in this process."""
+    """The simulator's /diagnostics counters, in this process.
+
+    It does not subscribe to /joint_states: a third reader of the 1 kHz topics would cost the
+    simulator a delivery per state and take CPU from the two nodes being measured. The wall
+    time of the stepping comes from the simulator's own ``wall_time_s``.
+    """
 
     def __init__(self) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.experimental import EventsExecutor
-        from rclpy.qos import QoSProfile
-        from sensor_msgs.msg import JointState
 
         from fftsm_msgs_py.diagnostics import counters_from_message
 
         rclpy.init()
         self.node = rclpy.create_node('bench_watcher')
         self.sim: dict[str, str] = {}
-        self.states: list[tuple[float, int]] = []
 
         def on_diag(msg: DiagnosticArray) -> None:
             self.sim = counters_from_message(msg, '/sim_node') or self.sim
 
-        def on_state(msg: JointState) -> None:
-            st = msg.header.stamp
-            self.states.append((time.monotonic(), st.sec * 10**9 + st.nanosec))
-
         self.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
-        self.node.create_subscription(JointState, '/joint_states', on_state,
-                                      QoSProfile(depth=100))
         self.executor = EventsExecutor()
         self.executor.add_node(self.node)
 
@@ -74,40 +74,50 @@ class Watcher:
         rclpy.try_shutdown()
 
 
+def tuning(cpus: str, priority: int) -> list[str]:
+    out = ['-p', f'cpu_affinity:={cpus}'] if cpus else []
+    return out + (['-p', f'thread_priority:={priority}'] if priority else [])
+
+
 def run_pair(mode: str, duration: float, introspection: bool, logs: Path,
-             watcher: Watcher) -> tuple[float, dict[str, float]]:
-    """Run controller + sim; returns (wall time of stepping, CPU s per node)."""
+             watcher: Watcher, cpus: tuple[str, str], priority: int
+             ) -> tuple[float, dict[str, float]]:
+    """Run controller + sim; returns (wall time of stepping, CPU s per node over the part of it
+    between the first and the last /diagnostics)."""
     from fftsm_tools.processes import ChildProcess, node_argv
 
     ctl = ChildProcess(f'controller_{mode}', node_argv(
         'fftsm_controller', 'controller_node', '-p', 'scenario:=paper_case1', '-p',
         f'use_sim_time:={str(mode == "lockstep").lower()}', '-p',
-        f'publish_introspection:={str(introspection).lower()}'), logs / f'ctl_{mode}.log')
+        f'publish_introspection:={str(introspection).lower()}', *tuning(cpus[1], priority)),
+        logs / f'ctl_{mode}.log')
     sim = ChildProcess(f'sim_{mode}', node_argv(
         'fftsm_sim', 'sim_node', '-p', f'mode:={mode}', '-p', f'duration:={duration}', '-p',
-        'min_subscribers:=2', '-p', 'exit_at_end:=false'), logs / f'sim_{mode}.log')
-    watcher.states.clear()
+        'min_subscribers:=1', '-p', 'exit_at_end:=false', *tuning(cpus[0], priority)),
+        logs / f'sim_{mode}.log')
     watcher.sim = {}
-    cpu0 = {'sim': 0.0, 'controller': 0.0}
-    started = None
+    first: tuple[float, float, float] | None = None  # (wall_time_s, cpu sim, cpu controller)
     deadline = time.monotonic() + 60.0 + 20.0 * duration
     try:
         while time.monotonic() < deadline:
-            watcher.spin(0.2)
-            if started is None and watcher.states:
-                started = time.monotonic()
-                cpu0 = {'sim': cpu_seconds(sim.proc.pid),
-                        'controller': cpu_seconds(ctl.proc.pid)}
-            t_sim = float(watcher.sim.get('sim_time_s', 0.0))
-            if t_sim >= duration - 1e-9 and watcher.states and \
-                    watcher.states[-1][1] >= round(duration * 1e9):
-                break
+            watcher.spin(0.05)
             if sim.returncode is not None or ctl.returncode is not None:
                 raise RuntimeError(f'a node died:\n{sim.tail()}\n{ctl.tail()}')
-        wall = watcher.states[-1][0] - watcher.states[0][0]
-        cpu = {'sim': cpu_seconds(sim.proc.pid) - cpu0['sim'],
-               'controller': cpu_seconds(ctl.proc.pid) - cpu0['controller']}
-        watcher.spin(0.7)  # one more /diagnostics with the final counters
+            if 'wall_time_s' not in watcher.sim:
+                continue
+            if first is None:
+                first = (float(watcher.sim['wall_time_s']), cpu_seconds(sim.proc.pid),
+                         cpu_seconds(ctl.proc.pid))
+            if float(watcher.sim['sim_time_s']) >= duration - 1e-9:
+                break
+        else:
+            raise RuntimeError(f'no end of the run in time:\n{sim.tail()}\n{ctl.tail()}')
+        assert first is not None
+        cpu_end = (cpu_seconds(sim.proc.pid), cpu_seconds(ctl.proc.pid))
+        wall = float(watcher.sim['wall_time_s'])
+        span = max(wall - first[0], 1e-9)
+        cpu = {'sim': (cpu_end[0] - first[1]) / span * wall,
+               'controller': (cpu_end[1] - first[2]) / span * wall}
         return wall, cpu
     finally:
         sim.stop()
@@ -122,16 +132,27 @@ def main() -> int:
                         help='lockstep run length (simulated s), 0 to skip')
     parser.add_argument('--no-introspection', action='store_true',
                         help='controller without its ~/ introspection topics')
+    parser.add_argument('--pin', default='0:1', metavar='SIM:CONTROLLER',
+                        help="the nodes' cpu_affinity parameters, as fftsm run sets them on 2 "
+                        "or more CPUs (default 0:1); ':' for no pinning")
+    parser.add_argument('--priority', type=int, default=50,
+                        help="the nodes' thread_priority (SCHED_FIFO), as fftsm run sets it in "
+                        'real time and with --no-record (default 50; 0: normal scheduling)')
     args = parser.parse_args()
     introspection = not args.no_introspection
+    sim_cpus, sep, ctl_cpus = args.pin.partition(':')
+    if not sep:
+        parser.error(f'--pin {args.pin!r}: expected SIM:CONTROLLER, e.g. 0:1 or :')
+    cpus = (sim_cpus, ctl_cpus)
     print(f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, introspection '
-          f'{"on" if introspection else "off"}', flush=True)
+          f'{"on" if introspection else "off"}, cpu_affinity sim {sim_cpus!r} controller '
+          f'{ctl_cpus!r}, thread_priority {args.priority}', flush=True)
     watcher = Watcher()
     with tempfile.TemporaryDirectory() as tmp:
         try:
             if args.realtime > 0:
                 wall, cpu = run_pair('realtime', args.realtime, introspection, Path(tmp),
-                                     watcher)
+                                     watcher, cpus, args.priority)
                 c = watcher.sim
                 steps = int(c.get('steps', 0))
                 missed = int(c.get('missed_commands', 0))
@@ -145,13 +166,15 @@ def main() -> int:
                       f'{100 * cpu["controller"] / wall:.0f} % of one core')
             if args.lockstep > 0:
                 wall, cpu = run_pair('lockstep', args.lockstep, introspection, Path(tmp),
-                                     watcher)
+                                     watcher, cpus, args.priority)
                 print(f'lockstep, {args.lockstep:g} simulated s in {wall:.2f} s wall: '
                       f'real-time factor {args.lockstep / wall:.2f}x (target >= 2x); CPU: sim '
                       f'{100 * cpu["sim"] / wall:.0f} %, controller '
                       f'{100 * cpu["controller"] / wall:.0f} %')
                 print(f'  state-to-command latency p50 {watcher.sim.get("latency_p50_us")} us, '
-                      f'p99 {watcher.sim.get("latency_p99_us")} us')
+                      f'p99 {watcher.sim.get("latency_p99_us")} us; state re-sends '
+                      f'{watcher.sim.get("state_resends")}, stale commands '
+                      f'{watcher.sim.get("stale_commands")}')
         finally:
             watcher.close()
     return 0

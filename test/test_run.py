@@ -30,13 +30,16 @@ def test_the_launcher_pins_sim_and_controller_apart_and_set_overrides_it() -> No
     from fftsm_tools.run_cmd import node_parameters, parse_sets, rt_tuning
     from fftsm_tools.scenario import load_scenario
 
-    assert rt_tuning([3, 1, 2], 'realtime') == ({'thread_priority': 50, 'cpu_affinity': '1'},
-                                                {'thread_priority': 50, 'cpu_affinity': '2'})
-    assert rt_tuning([0], 'realtime') == ({'thread_priority': 50}, {'thread_priority': 50})
-    assert rt_tuning([0, 1], 'lockstep') == ({'cpu_affinity': '0'}, {'cpu_affinity': '1'})
+    fifo = {'thread_priority': 50}
+    assert rt_tuning([3, 1, 2], 'realtime', True) == ({**fifo, 'cpu_affinity': '1'},
+                                                      {**fifo, 'cpu_affinity': '2'})
+    assert rt_tuning([0], 'realtime', True) == (fifo, fifo)
+    assert rt_tuning([0, 1], 'lockstep', True) == ({'cpu_affinity': '0'}, {'cpu_affinity': '1'})
+    assert rt_tuning([0, 1], 'lockstep', False) == ({**fifo, 'cpu_affinity': '0'},
+                                                    {**fifo, 'cpu_affinity': '1'})
     sets = parse_sets(['controller_node.cpu_affinity=0-1', 'sim_node.thread_priority=0'])
     params = node_parameters('paper_case1', load_scenario('paper_case1'), 'realtime', 1.0,
-                             sets, True, rt_tuning([0, 1], 'realtime'))
+                             sets, True, rt_tuning([0, 1], 'realtime', True))
     assert params['controller_node']['cpu_affinity'] == '0-1'
     assert params['controller_node']['thread_priority'] == 50
     assert params['sim_node']['cpu_affinity'] == '0'

@@ -56,7 +56,7 @@ NODE_PARAMS: tuple[NodeParam, ...] = (
     NodeParam('thread_priority', 0, 'integer',
               "SCHED_FIFO priority (1-99) of every thread of the node, as ros2_control's "
               'thread_priority; 0: normal scheduling. Where it is not allowed, a warning and '
-              'normal scheduling. fftsm run sets 50.'),
+              'normal scheduling. fftsm run sets 50 in real time and with --no-record.'),
     NodeParam('introspection_every', 1, 'integer',
               'Publish the introspection topics for every this many commands (1: all; a '
               'recorded real-time run on few cores may want 10).', read_only=False),

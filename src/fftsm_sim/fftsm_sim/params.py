@@ -37,7 +37,8 @@ SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
                      'controller to CPU 1 on machines with 2 or more.', True),
     'thread_priority': (0, 'SCHED_FIFO priority (1-99) of every thread of the node, as '
                         "ros2_control's thread_priority; 0: normal scheduling. Where it is "
-                        'not allowed, a warning and normal scheduling. fftsm run sets 50.', True),
+                        'not allowed, a warning and normal scheduling. fftsm run sets 50 in '
+                        'real time and with --no-record.', True),
 }
 
 

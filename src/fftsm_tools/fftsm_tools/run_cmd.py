@@ -45,8 +45,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.add_argument('--no-rt-tuning', action='store_true',
                         help='leave the CPU affinity and scheduling of the nodes alone (by '
                         'default, on 2 or more CPUs, the simulator runs on the first and the '
-                        'controller on the second; in realtime mode both SCHED_FIFO 50 where '
-                        'allowed)')
+                        'controller on the second, and both run SCHED_FIFO 50 where allowed, '
+                        'in realtime mode or with --no-record)')
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
     parser.add_argument('--no-report', action='store_true', help='do not write the report')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
@@ -75,14 +75,16 @@ def parse_sets(items: Sequence[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def rt_tuning(cpus: Sequence[int], mode: str) -> tuple[dict[str, Any], dict[str, Any]]:
+def rt_tuning(cpus: Sequence[int], mode: str, record: bool
+              ) -> tuple[dict[str, Any], dict[str, Any]]:
     """The (sim, controller) ``cpu_affinity`` and ``thread_priority`` the launcher sets on
-    the CPUs ``cpus`` it may use: one CPU each (the first two), and in real time SCHED_FIFO
-    50. Pinned apart, the two nodes stop preempting each other's threads; in real time the
-    priority keeps the wake-ups of the 1 kHz loop prompt (docs/performance.md). Lockstep
-    results do not depend on timing, and there the recorder needs its share of the CPUs."""
+    the CPUs ``cpus`` it may use: one CPU each (the first two), and SCHED_FIFO 50 in real
+    time or when nothing is recorded. Pinned apart, the two nodes stop preempting each
+    other's threads; the priority keeps the wake-ups of the 1 kHz loop prompt
+    (docs/performance.md). A recorded lockstep run goes as fast as the recorder keeps up,
+    and FIFO nodes would starve it (half the states were lost from a bag that way)."""
     ordered = sorted(cpus)
-    priority = {'thread_priority': 50} if mode == 'realtime' else {}
+    priority = {'thread_priority': 50} if mode == 'realtime' or not record else {}
     sim: dict[str, Any] = dict(priority)
     controller: dict[str, Any] = dict(priority)
     if len(ordered) >= 2:
@@ -213,7 +215,7 @@ def run(args: argparse.Namespace) -> int:
         sets = parse_sets(args.set)
         record = not args.no_record
         cpus = sorted(os.sched_getaffinity(0))
-        tuning = ({}, {}) if args.no_rt_tuning else rt_tuning(cpus, args.mode)
+        tuning = ({}, {}) if args.no_rt_tuning else rt_tuning(cpus, args.mode, record)
         params = node_parameters(args.scenario, scenario, args.mode, scenario.duration, sets,
                                  record, tuning)
     except (ScenarioError, ToolsError) as err:
