@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
@@ -19,6 +20,7 @@ from fftsm_msgs_py.cdr import (
     Float64ArrayWriter,
     JointStateReader,
     JointStateWriter,
+    OdometryWriter,
     clock_bytes,
     float64_array_from_bytes,
 )
@@ -178,10 +180,17 @@ def test_the_writers_refuse_what_the_message_codecs_refuse() -> None:
         JointStateWriter(('a\x00b',))
     with pytest.raises(InterfaceError, match=r'not finite at index 0: inf'):
         Float64ArrayWriter(2).encode([float('inf'), 0.0])
-    # Finite values whose sum of squares overflows are finite: no false alarm.
+
+
+@pytest.mark.filterwarnings('ignore:overflow encountered:RuntimeWarning')
+def test_finite_values_whose_sum_of_squares_overflows_are_not_refused() -> None:
+    big = [1e200, -1e200, 1e308]
     np.testing.assert_array_equal(
-        float64_array_from_bytes(Float64ArrayWriter(2).encode([1e200, -1e200]), 2),
-        [1e200, -1e200])
+        float64_array_from_bytes(Float64ArrayWriter(3).encode(big), 3), big)
+    _, state = JointStateReader(JOINT_NAMES).decode(
+        JointStateWriter(JOINT_NAMES, ('position', 'velocity')).encode(
+            0, np.full(7, 1e300), np.full(7, -1e300)))
+    np.testing.assert_array_equal(state.q, np.full(7, 1e300))
 
 
 @pytest.mark.parametrize('label', [None, 'c_hat', 'timing'])
@@ -267,3 +276,33 @@ def test_bytes_off_the_wire_decode_and_our_bytes_arrive_as_messages() -> None:
         np.testing.assert_array_equal(msg.position, np.full(7, k))
         np.testing.assert_array_equal(msg.velocity, np.full(7, -k))
         assert len(msg.effort) == 0
+
+
+def test_odometry_bytes_are_the_message_codecs_odometry() -> None:
+    rng = np.random.default_rng(3)
+    writer = OdometryWriter()
+    for k in range(10):
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        p, v, w = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+        data = writer.encode(k * 10_000_000, p, quat, v, w)
+        want = codecs.arrays_to_odometry(k * 10_000_000, p, quat, v, w)
+        assert deserialize_message(data, Odometry) == want
+        bag = TYPESTORE.deserialize_cdr(data, 'nav_msgs/msg/Odometry')
+        assert (bag.header.frame_id, bag.child_frame_id) == (want.header.frame_id,
+                                                             want.child_frame_id)
+        np.testing.assert_array_equal(
+            [bag.pose.pose.orientation.w, bag.twist.twist.angular.z], [quat[3], w[2]])
+
+
+def test_odometry_bytes_refuse_what_the_message_codec_refuses() -> None:
+    good = (np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3), np.zeros(3))
+    for i, bad in ((1, np.array([0.0, 0.0, 0.0, 2.0])), (0, np.array([0.0, np.nan, 0.0])),
+                   (2, np.zeros(2)), (3, np.array([np.inf, 0.0, 0.0]))):
+        args = list(good)
+        args[i] = bad
+        with pytest.raises(InterfaceError) as want:
+            codecs.arrays_to_odometry(0, *args)
+        with pytest.raises(InterfaceError) as got:
+            OdometryWriter().encode(0, *args)
+        assert str(got.value) == str(want.value)

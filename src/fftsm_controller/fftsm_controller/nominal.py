@@ -8,6 +8,7 @@ which receives the terms as arrays.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -176,6 +177,8 @@ class NominalModel:
             raise ModelError(
                 f'{name} must have shape ({self._n},), got shape {array.shape}: {value!r}'
             )
-        if not np.isfinite(array).all():
+        # One reduction on the hot path: the sum of squares is finite exactly when every entry
+        # is (short of an overflow beyond 1e154, which the exact check then clears).
+        if not math.isfinite(float(array.dot(array))) and not np.isfinite(array).all():
             raise ModelError(f'{name} must be finite, got {value!r}')
         return array

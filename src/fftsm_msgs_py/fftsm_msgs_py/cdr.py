@@ -22,13 +22,15 @@ own (de)serializers).
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from fftsm_msgs_py.codecs import JointArrays, Vector, _check_finite, _index_map
+from fftsm_msgs_py.codecs import JointArrays, Vector, _check_finite, _index_map, _quaternion
+from fftsm_msgs_py.contract import BASE_FRAME, WORLD_FRAME
 from fftsm_msgs_py.errors import InterfaceError
 
 #: The encapsulation header of little-endian plain CDR (XCDR1), the ROS 2 Jazzy default.
@@ -55,6 +57,14 @@ def _stamp_bytes(t_ns: int) -> bytes:
     return _STAMP.pack(sec, nanosec)
 
 
+def _check(v: Vector, what: str, names: Sequence[str] | None) -> None:
+    """InterfaceError naming the first non-finite entry of ``v``. One reduction on the hot
+    path: the sum of squares is finite exactly when every entry is, short of an overflow
+    beyond 1e154 (numpy then warns once), which the exact check clears."""
+    if not math.isfinite(float(v.dot(v))):
+        _check_finite(v, what, names)
+
+
 def _finite_vector(x: ArrayLike, n: int, what: str) -> Vector:
     """``x`` as a float64 vector of length ``n`` with finite entries, else InterfaceError."""
     try:
@@ -65,7 +75,7 @@ def _finite_vector(x: ArrayLike, n: int, what: str) -> Vector:
         raise InterfaceError(f'{what} must be a vector, got shape {v.shape!r}')
     if v.shape[0] != n:
         raise InterfaceError(f'{what} has {v.shape[0]} values, expected {n}')
-    _check_finite(v, what, None)
+    _check(v, what, None)
     return v
 
 
@@ -174,6 +184,36 @@ class Float64ArrayWriter:
         return bytes(self._buf)
 
 
+class OdometryWriter:
+    """nav_msgs/Odometry bytes for fixed frames, with the conventions and checks of
+    :func:`fftsm_msgs_py.codecs.arrays_to_odometry` (covariances zero)."""
+
+    def __init__(self, frame_id: str = WORLD_FRAME, child_frame_id: str = BASE_FRAME) -> None:
+        t = _Template()
+        t.buf += bytes(_STAMP.size)
+        t.string(frame_id)
+        t.string(child_frame_id)
+        t.pad(8)
+        start = len(t.buf)
+        # pose.pose (position 3, orientation 4), pose.covariance 36, twist.twist (linear 3,
+        # angular 3), twist.covariance 36: 85 float64 in a row (fixed arrays carry no count).
+        t.buf += bytes(8 * 85)
+        self._buf = t.buf
+        values = np.frombuffer(memoryview(t.buf)[start:], dtype=np.float64)
+        self._position, self._orientation = values[0:3], values[3:7]
+        self._linear, self._angular = values[43:46], values[46:49]
+
+    def encode(self, t_ns: int, position: ArrayLike, orientation_xyzw: ArrayLike,
+               linear: ArrayLike, angular: ArrayLike) -> bytes:
+        """Base pose (m, unit quaternion x y z w) and twist (m/s, rad/s, base frame)."""
+        self._position[:] = _finite_vector(position, 3, 'base position')
+        self._orientation[:] = _quaternion(orientation_xyzw, 'base orientation')
+        self._linear[:] = _finite_vector(linear, 3, 'base linear velocity')
+        self._angular[:] = _finite_vector(angular, 3, 'base angular velocity')
+        self._buf[_HEAD:_HEAD + _STAMP.size] = _stamp_bytes(t_ns)
+        return bytes(self._buf)
+
+
 def clock_bytes(t_ns: int) -> bytes:
     """rosgraph_msgs/Clock bytes for the time ``t_ns`` (integer ns)."""
     return ENCAPSULATION + _stamp_bytes(t_ns)
@@ -239,47 +279,72 @@ class JointStateReader:
     ``joint_names``, with the rules of :func:`fftsm_msgs_py.codecs.joint_state_to_arrays` (exactly
     these joints in any order, one finite position and velocity each, efforts full or empty).
 
-    The name list of the latest message is kept as bytes: a message that repeats it (every
-    message of one publisher, in practice) is not decoded name by name again.
+    The layout of the latest message is kept: a message with the same frame_id, names and
+    array lengths (every message of one publisher, in practice) is read at the same offsets
+    without being parsed again.
     """
 
     def __init__(self, joint_names: Sequence[str]) -> None:
         self.joint_names = tuple(joint_names)
-        self._names_raw = b''
-        self._names: tuple[str, ...] = ()
         self._idx = np.arange(0)
         self._identity = False
+        # The latest layout: (end of frame_id + names, their bytes, the three (count position,
+        # count bytes), the three (offset, count) of the arrays, end of the last array).
+        self._layout: tuple[int, bytes, tuple[tuple[int, bytes], ...],
+                            tuple[tuple[int, int], ...], int] | None = None
+
+    def _parse(self, data: bytes) -> tuple[tuple[int, int], ...]:
+        """Parse the layout after the stamp (bounds-checked) and keep it; the arrays' offsets
+        and counts."""
+        c = _Cursor(data, 'joint state')
+        c.pos = _HEAD + _STAMP.size
+        c.skip_string()  # header.frame_id
+        names = tuple(c.string() for _ in range(c.u32()))
+        idx = _index_map(names, self.joint_names)
+        names_end = c.pos
+        counts: list[tuple[int, bytes]] = []
+        arrays: list[tuple[int, int]] = []
+        for _ in JOINT_STATE_FIELDS:
+            count_pos = _align(c.pos, 4)
+            raw = c.doubles()
+            counts.append((count_pos, bytes(data[count_pos:count_pos + 4])))
+            arrays.append((c.pos - 8 * raw.size, raw.size))
+        self._idx = idx
+        self._identity = bool((idx == np.arange(len(names))).all())
+        prefix = bytes(data[_HEAD + _STAMP.size:names_end])
+        self._layout = (names_end, prefix, tuple(counts), tuple(arrays), c.pos)
+        return tuple(arrays)
 
     def decode(self, data: bytes) -> tuple[int, JointArrays]:
         """``(stamp_ns, JointArrays)`` of one serialized JointState."""
-        c = _Cursor(data, 'joint state')
-        if len(data) < _HEAD + _STAMP.size:
-            raise c.truncated()
+        if len(data) < _HEAD + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
+            _Cursor(data, 'joint state')  # the encapsulation error, if that is what it is
+            raise _Cursor(data, 'joint state').truncated()
         sec, nanosec = _STAMP.unpack_from(data, _HEAD)
         if sec < 0 or nanosec >= _NS_PER_S:
             raise InterfaceError(f'invalid stamp sec={sec!r} nanosec={nanosec!r}')
-        c.pos = _HEAD + _STAMP.size
-        c.skip_string()  # header.frame_id
-        start = c.pos
-        cached = self._names_raw
-        if cached and data[start:start + len(cached)] == cached:
-            c.pos = start + len(cached)
+        layout = self._layout
+        if layout is not None and len(data) >= layout[4] \
+                and data[_HEAD + _STAMP.size:layout[0]] == layout[1] \
+                and all(data[p:p + 4] == b for p, b in layout[2]):
+            arrays = layout[3]
         else:
-            names = tuple(c.string() for _ in range(c.u32()))
-            self._idx = _index_map(names, self.joint_names)
-            self._identity = bool((self._idx == np.arange(len(names))).all())
-            self._names, self._names_raw = names, bytes(data[start:c.pos])
+            arrays = self._parse(data)
         n = len(self.joint_names)
+        # Every float64 of XCDR1 sits at a multiple of 8 past the header: one view holds them.
+        words = np.frombuffer(data, dtype=np.float64, count=(len(data) - _HEAD) // 8,
+                              offset=_HEAD)
         out: list[Vector | None] = []
-        for field in JOINT_STATE_FIELDS:
-            raw = c.doubles()
-            if field == 'effort' and raw.size == 0:
+        for field, (offset, count) in zip(JOINT_STATE_FIELDS, arrays, strict=True):
+            if field == 'effort' and count == 0:
                 out.append(None)
                 continue
-            if raw.size != n:
-                raise InterfaceError(f'joint state {field} has {raw.size} values for {n} names')
+            if count != n:
+                raise InterfaceError(f'joint state {field} has {count} values for {n} names')
+            first = (offset - _HEAD) // 8
+            raw = words[first:first + n]
             v = raw.copy() if self._identity else raw[self._idx]
-            _check_finite(v, f'joint state {field}', self.joint_names)
+            _check(v, f'joint state {field}', self.joint_names)
             out.append(v)
         q, qdot, effort = out
         assert q is not None and qdot is not None

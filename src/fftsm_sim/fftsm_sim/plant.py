@@ -334,6 +334,8 @@ class FreeFloatingPlant:
             raise SimError(f'{name} must be {n} finite numbers, got {value!r}') from err
         if array.shape != (n,):
             raise SimError(f'{name} must have shape ({n},), got shape {array.shape}: {value!r}')
-        if not np.isfinite(array).all():
+        # One reduction on the hot path: the sum of squares is finite exactly when every entry
+        # is (short of an overflow beyond 1e154, which the exact check then clears).
+        if not math.isfinite(float(array.dot(array))) and not np.isfinite(array).all():
             raise SimError(f'{name} must be finite, got {value!r}')
         return array

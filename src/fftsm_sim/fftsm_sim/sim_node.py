@@ -44,8 +44,12 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from fftsm_msgs_py import contract
-from fftsm_msgs_py.cdr import JointStateWriter, clock_bytes, float64_array_from_bytes
-from fftsm_msgs_py.codecs import arrays_to_odometry
+from fftsm_msgs_py.cdr import (
+    JointStateWriter,
+    OdometryWriter,
+    clock_bytes,
+    float64_array_from_bytes,
+)
 from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import CLOCK_QOS, ROBOT_DESCRIPTION_QOS, STREAM_QOS
@@ -149,7 +153,7 @@ class SimNode(Node):
                                                      self._on_command, STREAM_QOS, raw=True)
         self._state_writer = JointStateWriter(self.core.plant.joint_names)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self._odom_msg = Odometry()
+        self._odom_writer = OdometryWriter()
         self._gate_timer = self.create_timer(0.01, self._gate)
         self.create_timer(0.5, self._publish_diagnostics)
         self._step_timer: Any = None
@@ -311,8 +315,8 @@ class SimNode(Node):
             if core.step_index % self._p['odom_every'] == 0:
                 x = plant.configuration
                 v = plant.base_twist
-                self._odom_pub.publish(arrays_to_odometry(t_ns, x[:3], x[3:7], v[:3], v[3:6],
-                                                          self._odom_msg))
+                self._odom_pub.publish(self._odom_writer.encode(t_ns, x[:3], x[3:7], v[:3],
+                                                                v[3:6]))
         self._awaiting = True
         self._sent_wall = time.monotonic()
 
