@@ -47,8 +47,11 @@ from fftsm_msgs_py.contract import (
 from fftsm_tools.bag import BagWriter, known_type, rosbags_qos
 from fftsm_tools.errors import ToolsError
 
-#: Reader history depth of every recording subscription (0.1 s of a 1 kHz stream).
-RECORD_DEPTH = 100
+#: Reader history depth of every recording subscription: 1 s of a 1 kHz stream, so a recorder
+#: that falls behind for a moment (2 cores, pinned FIFO nodes) catches up without losing any
+#: message. Fast DDS allocates it as it fills: no memory is taken up front (RSS measured the
+#: same at 100 and 1000).
+RECORD_DEPTH = 1000
 ROSOUT = '/rosout'
 
 #: Topics every rcl node publishes, with their type and publisher QoS (rcl defaults).
