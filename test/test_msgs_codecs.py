@@ -6,6 +6,7 @@ import math
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -329,3 +330,60 @@ def test_odometry_rejects_non_unit_quaternions_and_bad_vectors() -> None:
     msg.twist.twist.angular.y = math.nan
     with pytest.raises(InterfaceError, match='angular velocity is not finite at index 1'):
         codecs.odometry_to_arrays(msg)
+
+
+def _trajectory(names: list[str] | None = None, **point: Any) -> Any:
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    fields: dict[str, Any] = {'positions': [0.1] * 7, 'time_from_start': Duration(sec=1)}
+    fields.update(point)
+    return JointTrajectory(joint_names=list(contract.JOINT_NAMES) if names is None else names,
+                           points=[JointTrajectoryPoint(**fields)])
+
+
+def test_a_joint_trajectory_decodes_in_the_callers_joint_order_with_zero_defaults() -> None:
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    names = list(reversed(contract.JOINT_NAMES))
+    msg = _trajectory(names, positions=list(range(7)), velocities=[1.0] * 7)
+    msg.points.append(JointTrajectoryPoint(positions=[2.0] * 7, accelerations=[3.0] * 7,
+                                           time_from_start=Duration(sec=2, nanosec=500)))
+    got = codecs.joint_trajectory_to_arrays(msg, contract.JOINT_NAMES)
+    np.testing.assert_array_equal(got.times, [1.0, 2.0000005])
+    np.testing.assert_array_equal(got.positions[0], np.arange(7.0)[::-1])
+    np.testing.assert_array_equal(got.velocities, [[1.0] * 7, [0.0] * 7])
+    np.testing.assert_array_equal(got.accelerations, [[0.0] * 7, [3.0] * 7])
+
+
+@pytest.mark.parametrize(('names', 'point', 'match'), [
+    ([*contract.JOINT_NAMES[:6], 'x'], {}, 'must name each of'),
+    ([*contract.JOINT_NAMES[:6], contract.JOINT_NAMES[0]], {}, 'must name each of'),
+    (None, {'positions': [0.1] * 6}, 'point 0 has 6 positions for 7 joints'),
+    (None, {'positions': []}, 'point 0 has 0 positions for 7 joints'),
+    (None, {'velocities': [0.0] * 3}, 'point 0 has 3 velocities for 7 joints'),
+    (None, {'accelerations': [float('nan')] * 7}, 'point 0 accelerations are not finite'),
+    (None, {'positions': [float('inf')] + [0.0] * 6}, 'point 0 positions are not finite'),
+])
+def test_a_bad_joint_trajectory_is_refused_naming_the_field(
+        names: list[str] | None, point: dict[str, Any], match: str) -> None:
+    with pytest.raises(InterfaceError, match=match):
+        codecs.joint_trajectory_to_arrays(_trajectory(names, **point), contract.JOINT_NAMES)
+
+
+def test_trajectory_times_must_be_positive_and_increasing_and_points_present() -> None:
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    with pytest.raises(InterfaceError, match='it has no points'):
+        codecs.joint_trajectory_to_arrays(_trajectory().__class__(
+            joint_names=list(contract.JOINT_NAMES)), contract.JOINT_NAMES)
+    with pytest.raises(InterfaceError, match=r'> 0 s and strictly increasing, got \[0.0\]'):
+        codecs.joint_trajectory_to_arrays(_trajectory(time_from_start=Duration()),
+                                          contract.JOINT_NAMES)
+    msg = _trajectory()
+    msg.points.append(JointTrajectoryPoint(positions=[0.0] * 7,
+                                           time_from_start=Duration(sec=1)))
+    with pytest.raises(InterfaceError, match=r'strictly increasing, got \[1.0, 1.0\]'):
+        codecs.joint_trajectory_to_arrays(msg, contract.JOINT_NAMES)

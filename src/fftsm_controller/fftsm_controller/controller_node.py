@@ -22,11 +22,10 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from numpy.typing import NDArray
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
@@ -52,6 +51,7 @@ from fftsm_controller.params import (
 from fftsm_controller.trajectory import PiecewiseQuintic, TrajectoryError
 from fftsm_msgs_py import contract
 from fftsm_msgs_py.cdr import Float64ArrayWriter, JointStateReader, JointStateWriter
+from fftsm_msgs_py.codecs import TrajectoryArrays, joint_trajectory_to_arrays
 from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import (
@@ -72,52 +72,6 @@ STATE_TIMEOUT_S = 0.5
 _WATCHDOG_PERIOD_S = 0.1
 
 
-class _TrajectoryPoints(NamedTuple):
-    """A checked ``~/joint_trajectory``, in the controller's joint order."""
-
-    times: NDArray[np.float64]  # time_from_start of each point, > 0, increasing (s)
-    positions: NDArray[np.float64]  # (points, joints) (rad)
-    velocities: NDArray[np.float64]  # (points, joints), zero where not given (rad/s)
-    accelerations: NDArray[np.float64]  # (points, joints), zero where not given (rad/s^2)
-
-
-def _trajectory_points(msg: JointTrajectory, joints: tuple[str, ...]) -> _TrajectoryPoints:
-    """The points of ``msg``, checked: the joints named once each, >= 1 point, full finite
-    positions, velocities and accelerations full or empty, times > 0 strictly increasing.
-
-    Raises:
-        TrajectoryError: naming the first offending field and its value.
-    """
-    names = list(msg.joint_names)
-    if sorted(names) != sorted(joints):
-        raise TrajectoryError(f'joint_names {names!r} must name each of {list(joints)!r} once')
-    if not msg.points:
-        raise TrajectoryError('it has no points')
-    idx = [names.index(j) for j in joints]
-    n = len(joints)
-    times = np.empty(len(msg.points))
-    fields: dict[str, NDArray[np.float64]] = {
-        f: np.zeros((len(msg.points), n)) for f in ('positions', 'velocities', 'accelerations')}
-    for k, point in enumerate(msg.points):
-        tfs = point.time_from_start
-        times[k] = tfs.sec + tfs.nanosec * 1e-9
-        for field, out in fields.items():
-            raw = np.asarray(getattr(point, field), dtype=np.float64)
-            if raw.size == 0 and field != 'positions':
-                continue
-            if raw.shape != (n,):
-                raise TrajectoryError(f'point {k} has {raw.size} {field} for {n} joints')
-            if not np.isfinite(raw).all():
-                raise TrajectoryError(f'point {k} {field} are not finite: {raw.tolist()!r}')
-            out[k] = raw[idx]
-    steps = np.diff(np.concatenate(([0.0], times)))
-    if not (steps > 0.0).all():
-        raise TrajectoryError(f'time_from_start must be > 0 s and strictly increasing, got '
-                              f'{times.tolist()!r} s')
-    return _TrajectoryPoints(times, fields['positions'], fields['velocities'],
-                             fields['accelerations'])
-
-
 def _descriptor(name: str, description: str, read_only: bool, constraints: str = '',
                 **kwargs: Any) -> ParameterDescriptor:
     return ParameterDescriptor(name=name, description=description, read_only=read_only,
@@ -135,7 +89,7 @@ class ControllerNode(Node):
                          'time_resets': 0, 'overruns': 0}
         self._declaring = True
         self._pending_gains: Gains | None = None
-        self._pending_trajectory: _TrajectoryPoints | None = None
+        self._pending_trajectory: TrajectoryArrays | None = None
         self._last_state_wall: float | None = None  # monotonic s of the latest joint state
         self._states_stopped = False  # the watchdog saw no state for STATE_TIMEOUT_S
         self._resumed_after_gap = False  # the first state after such a gap is not used yet
@@ -330,8 +284,8 @@ class ControllerNode(Node):
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         try:
-            points = _trajectory_points(msg, self.joints)
-        except TrajectoryError as err:
+            points = joint_trajectory_to_arrays(msg, self.joints)
+        except InterfaceError as err:
             self._reject_trajectory(str(err))
             return
         self._pending_trajectory = points
@@ -428,7 +382,7 @@ class ControllerNode(Node):
             self._introspect(stamp_ns, ref, out, (compute, dt, t,
                                                   float(self.counters['overruns'])))
 
-    def _apply_trajectory(self, points: _TrajectoryPoints, t: float) -> None:
+    def _apply_trajectory(self, points: TrajectoryArrays, t: float) -> None:
         """Follow ``points`` from the current reference (ros2_control JTC semantics: times from
         the state time at which it is taken up)."""
         core = self._core

@@ -24,6 +24,7 @@ from nav_msgs.msg import Odometry
 from numpy.typing import ArrayLike, NDArray
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from trajectory_msgs.msg import JointTrajectory
 
 from fftsm_msgs_py.contract import BASE_FRAME, WORLD_FRAME
 from fftsm_msgs_py.errors import InterfaceError
@@ -53,6 +54,15 @@ class JointArrays(NamedTuple):
     q: Vector  # rad
     qdot: Vector  # rad/s
     effort: Vector | None  # N*m; None when the message carries no efforts
+
+
+class TrajectoryArrays(NamedTuple):
+    """A decoded JointTrajectory, in the caller's joint order."""
+
+    times: Vector  # time_from_start of each point, > 0, strictly increasing (s)
+    positions: NDArray[np.float64]  # (points, joints) (rad)
+    velocities: NDArray[np.float64]  # (points, joints), zero where not given (rad/s)
+    accelerations: NDArray[np.float64]  # (points, joints), zero where not given (rad/s^2)
 
 
 class BaseArrays(NamedTuple):
@@ -233,6 +243,50 @@ def arrays_to_joint_state(
             continue
         setattr(out, field, _to_array(_vector(x, n, f'joint state {field}')))
     return out
+
+
+# --- JointTrajectory -------------------------------------------------------------------------
+
+
+def joint_trajectory_to_arrays(msg: JointTrajectory,
+                               joint_names: Sequence[str]) -> TrajectoryArrays:
+    """A JointTrajectory -> its points in the order of ``joint_names``, checked as
+    ros2_control's joint_trajectory_controller checks a goal: the joints named once each, at
+    least one point, full finite positions, velocities and accelerations full or empty (then
+    zero), ``time_from_start`` > 0 and strictly increasing.
+
+    Raises:
+        InterfaceError: naming the first offending field and its value.
+    """
+    joints = tuple(joint_names)
+    names = list(msg.joint_names)
+    if sorted(names) != sorted(joints):
+        raise InterfaceError(f'joint_names {names!r} must name each of {list(joints)!r} once')
+    if not msg.points:
+        raise InterfaceError('it has no points')
+    idx = [names.index(j) for j in joints]
+    n = len(joints)
+    times = np.empty(len(msg.points))
+    fields: dict[str, NDArray[np.float64]] = {
+        f: np.zeros((len(msg.points), n)) for f in ('positions', 'velocities', 'accelerations')}
+    for k, point in enumerate(msg.points):
+        tfs = point.time_from_start
+        times[k] = tfs.sec + tfs.nanosec * 1e-9
+        for field, out in fields.items():
+            raw = np.asarray(getattr(point, field), dtype=np.float64)
+            if raw.size == 0 and field != 'positions':
+                continue
+            if raw.shape != (n,):
+                raise InterfaceError(f'point {k} has {raw.size} {field} for {n} joints')
+            if not np.isfinite(raw).all():
+                raise InterfaceError(f'point {k} {field} are not finite: {raw.tolist()!r}')
+            out[k] = raw[idx]
+    steps = np.diff(np.concatenate(([0.0], times)))
+    if not (steps > 0.0).all():
+        raise InterfaceError(f'time_from_start must be > 0 s and strictly increasing, got '
+                             f'{times.tolist()!r} s')
+    return TrajectoryArrays(times, fields['positions'], fields['velocities'],
+                            fields['accelerations'])
 
 
 # --- Float64MultiArray ------------------------------------------------------------------------
