@@ -383,3 +383,58 @@ def _read_first_channel(path: Path) -> Channel | None:
         except (McapError, EOFError, ValueError):
             pass
     return None
+
+
+class _Backlog:
+    """A recorder's executor and node on a fake clock: ``spin_once`` takes the next message
+    if it has arrived by the end of the timeout (each take costs ``cost`` s), else waits out
+    the timeout."""
+
+    def __init__(self, arrivals: list[float], cost: float = 0.0) -> None:
+        self.now = 0.0
+        self.arrivals = list(arrivals)
+        self.cost = cost
+        self.counts = {'/joint_states': 0}
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def spin_once(self, timeout_sec: float) -> None:
+        if self.arrivals and self.arrivals[0] <= self.now + timeout_sec:
+            self.now = max(self.now, self.arrivals.pop(0)) + self.cost
+            self.counts['/joint_states'] += 1
+        else:
+            self.now += timeout_sec
+
+
+def _drain(backlog: _Backlog, monkeypatch: pytest.MonkeyPatch) -> None:
+    import types
+
+    from fftsm_tools import record_cmd
+
+    monkeypatch.setattr(record_cmd, 'time', types.SimpleNamespace(monotonic=backlog.monotonic))
+    record_cmd._drain(backlog, backlog)
+
+
+def test_the_drain_on_stop_takes_a_backlog_that_keeps_arriving(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from fftsm_tools.record_cmd import DRAIN_QUIET_S
+
+    # A lagging recorder: 1000 queued messages at 1 ms each, then stragglers 0.2 s apart.
+    backlog = _Backlog([0.0] * 1000 + [1.2, 1.4, 1.6], cost=1e-3)
+    _drain(backlog, monkeypatch)
+    assert backlog.counts['/joint_states'] == 1003
+    assert 1.6 + DRAIN_QUIET_S <= backlog.now <= 1.6 + DRAIN_QUIET_S + 0.11
+
+
+def test_the_drain_stops_after_a_quiet_spell_and_at_its_limit(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from fftsm_tools.record_cmd import DRAIN_MAX_S, DRAIN_QUIET_S
+
+    late = _Backlog([0.1, 0.2, 0.2 + DRAIN_QUIET_S + 0.2])  # the last comes after the quiet
+    _drain(late, monkeypatch)
+    assert late.counts['/joint_states'] == 2 and late.arrivals
+    endless = _Backlog([0.05 * k for k in range(1000)])  # a publisher that never stops
+    _drain(endless, monkeypatch)
+    assert DRAIN_MAX_S <= endless.now <= DRAIN_MAX_S + 0.11
+    assert endless.counts['/joint_states'] == pytest.approx(DRAIN_MAX_S / 0.05, abs=2)
