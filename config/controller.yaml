@@ -29,6 +29,7 @@ controller_node:
     c_hat0: [0.0, 0.0, 0.0]
     cpu_affinity: ''
     thread_priority: 0
+    state_timeout: 0.5
     introspection_every: 1
     publish_introspection: true
     # Without a scenario the reference is the sinusoid of the trajectory_* parameters

@@ -173,3 +173,16 @@ def test_introspection_every_publishes_for_every_nth_command(harness: Harness) -
         harness.state(1.0 + k * 1e-3, Q)
     harness.spin(0.3)
     assert len(harness.references) - before == 2  # commands 1 and 4 of the six
+
+
+def test_the_state_timeout_is_a_dynamic_parameter_the_watchdog_uses(harness: Harness) -> None:
+    (bad,) = harness.node.set_parameters([Parameter('state_timeout', value=0.0)])
+    assert not bad.successful and 'state_timeout=0.0' in bad.reason
+    (ok,) = harness.node.set_parameters([Parameter('state_timeout', value=2)])  # int: s
+    assert ok.successful, ok.reason
+    harness.state(1.0, Q)
+    harness.spin(0.8)  # beyond the default 0.5 s, within the 2 s set
+    assert harness.node.counters['state_timeouts'] == 0
+    (short,) = harness.node.set_parameters([Parameter('state_timeout', value=0.2)])
+    assert short.successful, short.reason
+    harness.spin_until(lambda: harness.node.counters['state_timeouts'] == 1, 5.0)

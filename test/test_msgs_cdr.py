@@ -182,8 +182,7 @@ def test_the_writers_refuse_what_the_message_codecs_refuse() -> None:
         Float64ArrayWriter(2).encode([float('inf'), 0.0])
 
 
-@pytest.mark.filterwarnings('ignore:overflow encountered:RuntimeWarning')
-def test_finite_values_whose_sum_of_squares_overflows_are_not_refused() -> None:
+def test_huge_finite_values_are_not_refused() -> None:
     big = [1e200, -1e200, 1e308]
     np.testing.assert_array_equal(
         float64_array_from_bytes(Float64ArrayWriter(3).encode(big), 3), big)
@@ -306,3 +305,16 @@ def test_odometry_bytes_refuse_what_the_message_codec_refuses() -> None:
         with pytest.raises(InterfaceError) as got:
             OdometryWriter().encode(0, *args)
         assert str(got.value) == str(want.value)
+
+
+def test_all_finite_agrees_with_numpy_on_every_kind_of_entry() -> None:
+    from fftsm_msgs_py.finite import all_finite
+
+    rng = np.random.default_rng(4)
+    specials = [0.0, -0.0, 1e-320, 1e308, -1e308, np.inf, -np.inf, np.nan]
+    for size in (1, 3, 7, 13):
+        for _ in range(200):
+            v = rng.normal(size=size) * 10.0 ** rng.integers(-300, 300, size=size)
+            if rng.random() < 0.5:
+                v[rng.integers(size)] = specials[rng.integers(len(specials))]
+            assert all_finite(v) == bool(np.isfinite(v).all()), v

@@ -66,9 +66,6 @@ from fftsm_msgs_py.scenario_files import read_scenario
 _THROTTLE_S = 1.0
 #: A command computed slower than this (s) counts as an overrun of the 1 kHz step.
 _OVERRUN_S = 1e-3
-#: Wall time (s) without a joint state, once states have arrived, after which the state
-#: watchdog warns and counts a ``state_timeouts``.
-STATE_TIMEOUT_S = 0.5
 _WATCHDOG_PERIOD_S = 0.1
 
 
@@ -91,7 +88,7 @@ class ControllerNode(Node):
         self._pending_gains: Gains | None = None
         self._pending_trajectory: TrajectoryArrays | None = None
         self._last_state_wall: float | None = None  # monotonic s of the latest joint state
-        self._states_stopped = False  # the watchdog saw no state for STATE_TIMEOUT_S
+        self._states_stopped = False  # the watchdog saw no state for state_timeout
         self._resumed_after_gap = False  # the first state after such a gap is not used yet
         self._core: ControllerCore | None = None
         self._command_pub: Any = None
@@ -115,6 +112,10 @@ class ControllerNode(Node):
             self.get_logger().info(f'threads pinned to CPU(s) {sorted(cpus) or "any"}, '
                                    f'SCHED_FIFO priority {priority or "off"}')
         self._publish_introspection = bool(self.get_parameter('publish_introspection').value)
+        self._state_timeout = float(self.get_parameter('state_timeout').value)
+        if not self._state_timeout > 0.0:
+            raise FftsmControllerError(f'state_timeout must be a number of seconds > 0, got '
+                                       f'{self._state_timeout!r}')
         self._introspection_every = int(self.get_parameter('introspection_every').value)
         if self._introspection_every < 1:
             raise FftsmControllerError('introspection_every must be an integer >= 1, got '
@@ -197,7 +198,8 @@ class ControllerNode(Node):
         for p in params:  # cpu_affinity takes an int too (-p cpu_affinity:=1)
             self.declare_parameter(p.name, node_defaults.get(p.name, p.default),
                                    _descriptor(p.name, p.description, p.read_only,
-                                               dynamic_typing=p.name == 'cpu_affinity'))
+                                               dynamic_typing=p.name in ('cpu_affinity',
+                                                                         'state_timeout')))
         self._declaring = False
         values = {spec.name: self.get_parameter(spec.name).value for spec in GAIN_SPECS}
         try:
@@ -230,6 +232,11 @@ class ControllerNode(Node):
                 if p.type_ != Parameter.Type.INTEGER or p.value < 1:
                     return self._reject_parameters(f'introspection_every={p.value!r}: '
                                                    'expected an integer >= 1')
+            if p.name == 'state_timeout':
+                if p.type_ not in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER) or \
+                        not p.value > 0:
+                    return self._reject_parameters(f'state_timeout={p.value!r}: expected a '
+                                                   'number of seconds > 0')
         current = self._pending_gains or self.active_gains
         gains, reason = propose_gains(current, changes)
         if gains is None:
@@ -239,6 +246,8 @@ class ControllerNode(Node):
                 self._publish_introspection = bool(p.value)
             if p.name == 'introspection_every':
                 self._introspection_every = int(p.value)
+            if p.name == 'state_timeout':
+                self._state_timeout = float(p.value)
         if changes:
             self._pending_gains = gains
             self.get_logger().info('accepted gains ' + ', '.join(
@@ -405,11 +414,11 @@ class ControllerNode(Node):
     # --- watchdog and diagnostics -----------------------------------------------------------
 
     def _watch_states(self) -> None:
-        """Warn (throttled) and count once when joint states stop for STATE_TIMEOUT_S."""
+        """Warn (throttled) and count once when joint states stop for ``state_timeout``."""
         if self._last_state_wall is None:
             return  # nothing has arrived yet: nothing has stopped
         silent = time.monotonic() - self._last_state_wall
-        if silent <= STATE_TIMEOUT_S:
+        if silent <= self._state_timeout:
             return
         if not self._states_stopped:
             self._states_stopped = True

@@ -8,7 +8,6 @@ which receives the terms as arrays.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -17,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from fftsm_controller.errors import ModelError
 from fftsm_msgs_py.contract import JOINT_NAMES
+from fftsm_msgs_py.finite import all_finite
 
 _NB = 6  # base twist size (free-flyer root)
 _NQB = 7  # free-flyer configuration size [x y z qx qy qz qw]
@@ -177,8 +177,6 @@ class NominalModel:
             raise ModelError(
                 f'{name} must have shape ({self._n},), got shape {array.shape}: {value!r}'
             )
-        # One reduction on the hot path: the sum of squares is finite exactly when every entry
-        # is (short of an overflow beyond 1e154, which the exact check then clears).
-        if not math.isfinite(float(array.dot(array))) and not np.isfinite(array).all():
+        if not all_finite(array):
             raise ModelError(f'{name} must be finite, got {value!r}')
         return array

@@ -30,7 +30,7 @@ class NodeParam:
 
     name: str
     default: Any
-    kind: str  # 'string' | 'string_array' | 'double_array' | 'bool' | 'integer'
+    kind: str  # 'string' | 'string_array' | 'double' | 'double_array' | 'bool' | 'integer'
     description: str
     read_only: bool = True
 
@@ -57,6 +57,10 @@ NODE_PARAMS: tuple[NodeParam, ...] = (
               "SCHED_FIFO priority (1-99) of every thread of the node, as ros2_control's "
               'thread_priority; 0: normal scheduling. Where it is not allowed, a warning and '
               'normal scheduling. fftsm run sets 50 in real time and with --no-record.'),
+    NodeParam('state_timeout', 0.5, 'double',
+              'State watchdog: wall time (s, > 0) without a joint state, once states have '
+              'arrived, after which the controller warns and counts a state_timeouts.',
+              read_only=False),
     NodeParam('introspection_every', 1, 'integer',
               'Publish the introspection topics for every this many commands (1: all; a '
               'recorded real-time run on few cores may want 10).', read_only=False),

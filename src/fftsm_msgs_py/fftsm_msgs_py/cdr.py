@@ -22,7 +22,6 @@ own (de)serializers).
 
 from __future__ import annotations
 
-import math
 import struct
 from collections.abc import Sequence
 
@@ -32,6 +31,7 @@ from numpy.typing import ArrayLike
 from fftsm_msgs_py.codecs import JointArrays, Vector, _check_finite, _index_map, _quaternion
 from fftsm_msgs_py.contract import BASE_FRAME, WORLD_FRAME
 from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.finite import all_finite
 
 #: The encapsulation header of little-endian plain CDR (XCDR1), the ROS 2 Jazzy default.
 ENCAPSULATION = b'\x00\x01\x00\x00'
@@ -58,10 +58,9 @@ def _stamp_bytes(t_ns: int) -> bytes:
 
 
 def _check(v: Vector, what: str, names: Sequence[str] | None) -> None:
-    """InterfaceError naming the first non-finite entry of ``v``. One reduction on the hot
-    path: the sum of squares is finite exactly when every entry is, short of an overflow
-    beyond 1e154 (numpy then warns once), which the exact check clears."""
-    if not math.isfinite(float(v.dot(v))):
+    """InterfaceError naming the first non-finite entry of ``v`` (one BLAS call when all are
+    finite: :func:`fftsm_msgs_py.finite.all_finite`)."""
+    if not all_finite(v):
         _check_finite(v, what, names)
 
 

@@ -27,6 +27,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from fftsm_msgs_py.contract import JOINT_NAMES
+from fftsm_msgs_py.finite import all_finite
 from fftsm_sim.errors import SimError
 from fftsm_sim.uncertainty import Uncertainty
 
@@ -334,8 +335,6 @@ class FreeFloatingPlant:
             raise SimError(f'{name} must be {n} finite numbers, got {value!r}') from err
         if array.shape != (n,):
             raise SimError(f'{name} must have shape ({n},), got shape {array.shape}: {value!r}')
-        # One reduction on the hot path: the sum of squares is finite exactly when every entry
-        # is (short of an overflow beyond 1e154, which the exact check then clears).
-        if not math.isfinite(float(array.dot(array))) and not np.isfinite(array).all():
+        if not all_finite(array):
             raise SimError(f'{name} must be finite, got {value!r}')
         return array
