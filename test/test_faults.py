@@ -341,8 +341,11 @@ def _kill_and_replace_the_controller(tmp_path: Path, scenario: str, mode: str,
             start = time.monotonic()
             wait_for(lambda: _tracking(probe, start, scenario), 60.0, 'tracking',
                      (sim, ctl, rec))
-            ctl.kill()
+            # Taken just before the kill: the hold (command_timeout after the last command) may
+            # be over before kill() returns on a loaded machine. States answered before the
+            # kill have stamps <= last_answered, so held_for below still measures the hold.
             killed, killed_ns = time.monotonic(), time.time_ns()
+            ctl.kill()
             time.sleep(0.5)
             last_answered = probe.timing[-1][1][2]  # stamp_s of the last state answered
             size_early = mcap_path.stat().st_size

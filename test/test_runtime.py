@@ -100,3 +100,33 @@ def test_a_priority_makes_every_thread_fifo_or_says_why_it_cannot() -> None:
         assert 'SCHED_FIFO is not allowed here' in out[1] and any_fifo == 'False'
     else:
         assert all_fifo == 'True'
+
+
+_SHUTDOWN_IN_CALLBACK = """
+import sys
+import rclpy
+from rclpy.node import Node
+from std_msgs.msg import String
+from fftsm_msgs_py.runtime import run_node
+
+class Publishing(Node):
+    def __init__(self):
+        super().__init__('shutdown_in_callback')
+        self.pub = self.create_publisher(String, '/shutdown_test', 1)
+        self.create_timer(0.05, self.tick)
+
+    def tick(self):
+        rclpy.shutdown()  # what the SIGTERM handler does, here mid-callback
+        self.pub.publish(String(data='x'))  # RCLError: the publisher's context is invalid
+
+sys.exit(run_node(Publishing, [], 'test'))
+"""
+
+
+@pytest.mark.ros
+def test_a_shutdown_while_a_callback_publishes_is_a_clean_exit() -> None:
+    from fftsm_tools.procenv import ros_env
+
+    done = subprocess.run([sys.executable, '-c', _SHUTDOWN_IN_CALLBACK], env=ros_env(),
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr

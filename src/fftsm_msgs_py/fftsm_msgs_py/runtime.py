@@ -104,8 +104,10 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
              prog: str = 'node') -> int:
     """``rclpy.init``, build the node, spin until shutdown (or the node's ``done`` future
     completes), destroy, shut down. A ``ValueError`` while building (our packages' errors and
-    rejected start-up parameters) is printed as one line and gives exit code 2."""
+    rejected start-up parameters) is printed as one line and gives exit code 2. A signal that
+    arrives while a callback publishes is a clean stop too (exit code 0)."""
     import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
     from rclpy.exceptions import InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
@@ -120,7 +122,13 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
         executor.add_node(node)
         done: Future = getattr(node, 'done', None) or Future()
         while rclpy.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=SPIN_SLICE_S)
+            try:
+                executor.spin_until_future_complete(done, timeout_sec=SPIN_SLICE_S)
+            except RCLError:
+                # A SIGINT/SIGTERM shut the context down while a callback was publishing:
+                # 'publisher's context is invalid' is the stop, not a failure.
+                if rclpy.ok():
+                    raise
         code = int(done.result() or 0) if done.done() else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
