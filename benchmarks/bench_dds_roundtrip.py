@@ -5,7 +5,8 @@ computation at all. A lockstep step costs at least this plus the plant and the l
     .venv/bin/python benchmarks/bench_dds_roundtrip.py [--count 3000] [--raw] [--pin]
 
 ``--raw`` sends CDR bytes and reads with raw subscriptions (what the nodes do); ``--pin`` runs
-the two processes on CPUs 0 and 1 (what ``fftsm run`` does to the nodes).
+the two processes on CPUs 0 and 1 (what ``fftsm run`` does to the nodes); ``--poll`` holds
+``/dev/cpu_dma_latency`` at 0 so that idle CPUs poll (what ``fftsm run`` does too).
 
 Not a test: the numbers depend on the machine's load.
 """
@@ -92,6 +93,8 @@ def main() -> int:
                         help='CDR bytes and raw subscriptions instead of message objects')
     parser.add_argument('--pin', action='store_true',
                         help='the ping process on CPU 0, the echo process on CPU 1')
+    parser.add_argument('--poll', action='store_true',
+                        help='idle CPUs poll instead of halting (/dev/cpu_dma_latency = 0)')
     parser.add_argument('--role', choices=('ping', 'echo'), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.role:
@@ -100,6 +103,12 @@ def main() -> int:
     flags = [f for f, on in (('--raw', args.raw), ('--pin', args.pin)) if on]
     env = dict(os.environ)
     env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+    from fftsm_tools.cpu_latency import CpuLatencyRequest
+
+    request = CpuLatencyRequest(0)
+    if args.poll:
+        why_not = request.__enter__()
+        print(f'CPU wake-up latency request: {why_not or "held at 0 us"}', flush=True)
     echo = subprocess.Popen([sys.executable, __file__, '--role', 'echo', *flags], env=env)
     try:
         return subprocess.run([sys.executable, __file__, '--role', 'ping', '--count',
@@ -109,6 +118,7 @@ def main() -> int:
             echo.wait(10.0)
         except subprocess.TimeoutExpired:
             echo.kill()
+        request.__exit__(None, None, None)
 
 
 if __name__ == '__main__':

@@ -9,9 +9,11 @@ latency p50/p99 and step-timer jitter p99 (from the simulator's /diagnostics, ov
 factor (simulated s per wall s). Targets on the 2-core machine (issue 5): <= 0.5 % missed,
 p99 latency <= 600 us, lockstep >= 2x. Not a test: the numbers depend on the machine's load.
 
-The nodes run as ``fftsm run --no-record`` starts them: pinned apart (``--pin``) and
-SCHED_FIFO (``--priority``). The figures come from the simulator's own /diagnostics; this
-process subscribes to nothing else, so it adds no reader to the 1 kHz topics.
+The nodes run as ``fftsm run --no-record`` starts them: pinned apart (``--pin``),
+SCHED_FIFO (``--priority``), with idle CPUs polling (``/dev/cpu_dma_latency`` = 0 while the
+benchmark runs; ``--no-latency-request`` to compare). The figures come from the simulator's
+own /diagnostics; this process subscribes to nothing else, so it adds no reader to the 1 kHz
+topics.
 """
 
 from __future__ import annotations
@@ -138,6 +140,8 @@ def main() -> int:
     parser.add_argument('--priority', type=int, default=50,
                         help="the nodes' thread_priority (SCHED_FIFO), as fftsm run sets it in "
                         'real time and with --no-record (default 50; 0: normal scheduling)')
+    parser.add_argument('--no-latency-request', action='store_true',
+                        help='do not hold /dev/cpu_dma_latency at 0 (idle CPUs may halt)')
     args = parser.parse_args()
     introspection = not args.no_introspection
     sim_cpus, sep, ctl_cpus = args.pin.partition(':')
@@ -147,6 +151,12 @@ def main() -> int:
     print(f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, introspection '
           f'{"on" if introspection else "off"}, cpu_affinity sim {sim_cpus!r} controller '
           f'{ctl_cpus!r}, thread_priority {args.priority}', flush=True)
+    from fftsm_tools.cpu_latency import CpuLatencyRequest
+
+    request = CpuLatencyRequest(0)
+    why_not = 'not requested (--no-latency-request)' if args.no_latency_request \
+        else request.__enter__()
+    print(f'CPU wake-up latency request: {why_not or "held at 0 us"}', flush=True)
     watcher = Watcher()
     with tempfile.TemporaryDirectory() as tmp:
         try:
@@ -177,6 +187,7 @@ def main() -> int:
                       f'{watcher.sim.get("stale_commands")}')
         finally:
             watcher.close()
+            request.__exit__(None, None, None)
     return 0
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -130,3 +131,39 @@ def test_a_shutdown_while_a_callback_publishes_is_a_clean_exit() -> None:
     done = subprocess.run([sys.executable, '-c', _SHUTDOWN_IN_CALLBACK], env=ros_env(),
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
+
+
+def test_a_cpu_latency_request_writes_its_value_and_holds_it_while_open(tmp_path: Path) -> None:
+    import struct
+
+    from fftsm_tools.cpu_latency import CpuLatencyRequest
+
+    def held_open() -> bool:
+        fds = Path('/proc/self/fd')
+        return any(os.path.realpath(fds / fd) == str(device.resolve())
+                   for fd in os.listdir(fds))
+
+    device = tmp_path / 'cpu_dma_latency'
+    device.write_bytes(b'')
+    with CpuLatencyRequest(7, str(device)) as why_not:
+        assert why_not == ''
+        assert struct.unpack('i', device.read_bytes()) == (7,)
+        assert held_open()  # the kernel keeps a request while its file is open
+    assert not held_open()
+    with CpuLatencyRequest(0, str(tmp_path / 'absent')) as why_not:
+        assert 'no CPU wake-up latency request' in why_not and 'No such file' in why_not
+    with pytest.raises(ValueError, match='max_us must be an integer >= 0'):
+        CpuLatencyRequest(-1)
+
+
+def test_the_kernel_keeps_the_request_only_while_it_is_held() -> None:
+    from fftsm_tools.cpu_latency import DEVICE, CpuLatencyRequest, current_limit_us
+
+    before = current_limit_us()
+    with CpuLatencyRequest(0) as why_not:
+        inside = current_limit_us()
+    if why_not:  # no device, or not allowed (not root): nothing changed
+        assert inside == before
+        return
+    assert inside == 0, DEVICE
+    assert current_limit_us() == before

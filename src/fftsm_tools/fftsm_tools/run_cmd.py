@@ -43,10 +43,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                         help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID if set, '
                         'else one derived from the process id)')
     parser.add_argument('--no-rt-tuning', action='store_true',
-                        help='leave the CPU affinity and scheduling of the nodes alone (by '
+                        help='leave CPU affinity, scheduling and idle states alone (by '
                         'default, on 2 or more CPUs, the simulator runs on the first and the '
-                        'controller on the second, and both run SCHED_FIFO 50 where allowed, '
-                        'in realtime mode or with --no-record)')
+                        'controller on the second; both run SCHED_FIFO 50 where allowed, in '
+                        'realtime mode or with --no-record; and, where allowed, idle CPUs '
+                        'poll instead of halting while the run lasts: /dev/cpu_dma_latency = 0)')
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
     parser.add_argument('--no-report', action='store_true', help='do not write the report')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
@@ -230,8 +231,17 @@ def run(args: argparse.Namespace) -> int:
     # The launcher's own progress subscriber obeys the network rule too.
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(domain)
-    return launch(scenario.duration, args.mode, params, out, domain, record,
-                  not args.no_report, not args.quiet)
+    if args.no_rt_tuning:
+        return launch(scenario.duration, args.mode, params, out, domain, record,
+                      not args.no_report, not args.quiet)
+    from fftsm_tools.cpu_latency import CpuLatencyRequest
+
+    with CpuLatencyRequest(0) as why_not:
+        if why_not:
+            print(f'fftsm run: {why_not}; idle CPUs may halt, and wake up slower',
+                  file=sys.stderr)
+        return launch(scenario.duration, args.mode, params, out, domain, record,
+                      not args.no_report, not args.quiet)
 
 
 def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], out: Path,
