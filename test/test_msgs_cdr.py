@@ -146,9 +146,11 @@ def test_every_truncation_and_a_foreign_encapsulation_raise_interface_errors() -
                     JointStateReader(JOINT_NAMES).decode(data[:cut])
                 else:
                     float64_array_from_bytes(data[:cut], 7 if k == 1 else 3)
-    big_endian = b'\x00\x00\x00\x00' + samples[1][4:]
     with pytest.raises(InterfaceError, match='not little-endian plain CDR'):
-        float64_array_from_bytes(big_endian, 7)
+        float64_array_from_bytes(b'\x00\x00\x00\x00' + samples[1][4:], 7)
+    for data in (b'\x00\x00\x00\x00' + samples[0][4:], b'\x00\x00'):
+        with pytest.raises(InterfaceError, match='not little-endian plain CDR'):
+            JointStateReader(JOINT_NAMES).decode(data)
 
 
 def test_a_huge_count_is_a_truncation_not_an_allocation() -> None:

@@ -317,7 +317,7 @@ class JointStateReader:
     def decode(self, data: bytes) -> tuple[int, JointArrays]:
         """``(stamp_ns, JointArrays)`` of one serialized JointState."""
         if len(data) < _HEAD + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
-            _Cursor(data, 'joint state')  # the encapsulation error, if that is what it is
+            # The cursor refuses a foreign encapsulation itself; else the stamp is cut off.
             raise _Cursor(data, 'joint state').truncated()
         sec, nanosec = _STAMP.unpack_from(data, _HEAD)
         if sec < 0 or nanosec >= _NS_PER_S:
