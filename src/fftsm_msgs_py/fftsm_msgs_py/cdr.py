@@ -221,6 +221,16 @@ def clock_bytes(t_ns: int) -> bytes:
 # --- readers ----------------------------------------------------------------------------------
 
 
+def clock_ns_from_bytes(data: bytes) -> int:
+    """rosgraph_msgs/Clock bytes -> the time in integer nanoseconds."""
+    if len(data) < _HEAD + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
+        raise _Cursor(data, 'clock').truncated()
+    sec, nanosec = _STAMP.unpack_from(data, _HEAD)
+    if sec < 0 or nanosec >= _NS_PER_S:
+        raise InterfaceError(f'invalid clock sec={sec!r} nanosec={nanosec!r}')
+    return int(sec) * _NS_PER_S + int(nanosec)
+
+
 class _Cursor:
     """Sequential CDR reads with bounds checks (InterfaceError on truncation)."""
 
