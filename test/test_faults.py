@@ -437,8 +437,14 @@ def test_a_killed_simulator_stops_the_commands_and_a_new_one_is_controlled_from_
             wait_for(lambda: probe.states and probe.states[-1][1] > 0.5e9, 60.0,
                      'state t > 0.5 s', (sim, ctl))
             sim.kill()
-            time.sleep(0.2)  # a command in flight when the simulator died
-            commands_after_death = len(probe.commands)
+            # Commands in flight when the simulator died, and the probe's own queue: wait
+            # until the count has stood still for 0.5 s (the probe may lag the 2 kHz stack).
+            commands_after_death, still_since = len(probe.commands), time.monotonic()
+            give_up = still_since + 10.0  # a controller that kept commanding fails below
+            while time.monotonic() - still_since < 0.5 and time.monotonic() < give_up:
+                time.sleep(0.05)
+                if len(probe.commands) != commands_after_death:
+                    commands_after_death, still_since = len(probe.commands), time.monotonic()
             wait_for(lambda: probe.counter(CONTROLLER_NODE, 'state_timeouts') == 1, 10.0,
                      'the state watchdog in the diagnostics', (ctl,))
             level, message, _ = probe.status[f'/{CONTROLLER_NODE}']
