@@ -4,7 +4,10 @@
     .venv/bin/python benchmarks/bench_soak.py --duration 180 --period 60
 
 Runs ``fftsm record`` (the default topics, as ``fftsm run`` does), the controller and the
-simulator in real-time mode as separate processes (loopback DDS, a domain of its own) and prints
+simulator in real-time mode as separate processes (loopback DDS, a domain of its own), tuned as
+``fftsm run --mode realtime`` tunes them (the nodes pinned apart and SCHED_FIFO 50, idle CPUs
+polling, introspection every 10th command; ``--no-rt-tuning`` and ``--introspection-every``
+change that), and prints
 every ``--period`` seconds: simulator steps and missed control steps (count and % in the
 period), state-to-command latency p50/p99 and timer jitter p99 (the simulator's /diagnostics,
 over its last 10 s window), controller overruns, and the resident memory (VmRSS of
@@ -110,13 +113,20 @@ def soak(args: argparse.Namespace, out: Path) -> int:
     try:
         procs['recorder'] = ChildProcess('recorder', fftsm_argv(
             'record', '--out', str(out / 'bag'), '--progress-period', '0'), out / 'recorder.log')
+        from fftsm_tools.run_cmd import rt_tuning
+
+        tuning = ({}, {}) if args.no_rt_tuning else rt_tuning(
+            sorted(os.sched_getaffinity(0)), 'realtime', True)
+        sim_tuning, ctl_tuning = ([a for k, v in t.items() for a in ('-p', f'{k}:={v}')]
+                                  for t in tuning)
         procs['controller'] = ChildProcess('controller', node_argv(
             'fftsm_controller', 'controller_node', '-p', f'scenario:={scenario}', '-p',
-            f'publish_introspection:={str(not args.no_introspection).lower()}'),
+            f'publish_introspection:={str(not args.no_introspection).lower()}', '-p',
+            f'introspection_every:={args.introspection_every}', *ctl_tuning),
             out / 'controller.log')
         procs['sim'] = ChildProcess('sim', node_argv(
             'fftsm_sim', 'sim_node', '-p', f'scenario:={scenario}', '-p', 'mode:=realtime', '-p',
-            'duration:=0', '-p', 'min_subscribers:=2', '-p', 'start_delay:=1.0'),
+            'duration:=0', '-p', 'min_subscribers:=2', '-p', 'start_delay:=1.0', *sim_tuning),
             out / 'sim.log')
         deadline = time.monotonic() + 120.0
         while diag.get('sim_node', 'steps', '0') in ('0', 'nan'):
@@ -205,6 +215,11 @@ def main() -> int:
                         'reference)')
     parser.add_argument('--no-introspection', action='store_true',
                         help='controller without its ~/ introspection topics')
+    parser.add_argument('--introspection-every', type=int, default=10, metavar='N',
+                        help='the controller publishes its introspection for every Nth command '
+                        '(default %(default)s, as a recorded real-time fftsm run)')
+    parser.add_argument('--no-rt-tuning', action='store_true',
+                        help='nodes neither pinned nor SCHED_FIFO, idle CPUs may halt')
     parser.add_argument('--out', type=Path, default=None,
                         help='keep logs and bag here (default: a temporary directory)')
     args = parser.parse_args()
@@ -213,11 +228,19 @@ def main() -> int:
                      f'{args.period!r}')
     print(f'soak of {args.duration:g} s, ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, '
           f'{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}', flush=True)
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        return soak(args, args.out)
-    with tempfile.TemporaryDirectory() as tmp:
-        return soak(args, Path(tmp))
+    import contextlib
+
+    from fftsm_tools.cpu_latency import CpuLatencyRequest
+
+    request = contextlib.nullcontext('skipped (--no-rt-tuning)') if args.no_rt_tuning \
+        else CpuLatencyRequest(0)
+    with request as why_not:
+        print(f'CPU wake-up latency request: {why_not or "held at 0 us"}', flush=True)
+        if args.out is not None:
+            args.out.mkdir(parents=True, exist_ok=True)
+            return soak(args, args.out)
+        with tempfile.TemporaryDirectory() as tmp:
+            return soak(args, Path(tmp))
 
 
 if __name__ == '__main__':
