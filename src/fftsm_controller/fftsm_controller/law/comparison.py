@@ -284,7 +284,8 @@ class LinearBoundaryLayerGains:
 
 
 class _StatelessLaw(Generic[_G]):
-    """What the two model-based baselines share: a typed gains record and no state."""
+    """What the two model-based baselines share: a typed gains record, no state, and the step
+    around their terms (input checks, errors, torque check, the LawOutput record)."""
 
     _gains_type: type[_G]
 
@@ -307,6 +308,28 @@ class _StatelessLaw(Generic[_G]):
     def reset(self) -> None:
         """Nothing to reset: the law has no state."""
 
+    def step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
+             H0: Matrix, C0qdot: Vector, dt: float) -> LawOutput:
+        """One control step (``dt`` is only validated: the law has no state).
+
+        Raises:
+            LawError: wrong shapes, non-finite inputs, ``dt < 0``.
+        """
+        check_step_inputs(self.n, q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt)
+        e1 = q - q_d
+        e2 = qdot - qdot_d
+        u_eq, u_sw, s = self._terms(e1, e2, qddot_d, H0, C0qdot)
+        u_ad = np.zeros(self.n)
+        tau = u_eq + u_sw + u_ad
+        check_torque(tau, e1, e2)
+        return LawOutput(tau, u_eq, u_sw, u_ad, e1, e2, s, s.copy(), np.zeros(3),
+                         regressor(q, qdot))
+
+    def _terms(self, e1: Vector, e2: Vector, qddot_d: Vector, H0: Matrix,
+               C0qdot: Vector) -> tuple[Vector, Vector, Vector]:
+        """``(u_eq, u_sw, s)`` of the law from the errors (validated inputs)."""
+        raise NotImplementedError
+
 
 class LinearBoundaryLayerController(_StatelessLaw[LinearBoundaryLayerGains]):
     r"""Linear sliding surface with a boundary layer (the textbook continuous SMC).
@@ -323,26 +346,12 @@ class LinearBoundaryLayerController(_StatelessLaw[LinearBoundaryLayerGains]):
 
     _gains_type = LinearBoundaryLayerGains
 
-    def step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
-             H0: Matrix, C0qdot: Vector, dt: float) -> LawOutput:
-        """One control step (``dt`` is only validated: the law has no state).
-
-        Raises:
-            LawError: wrong shapes, non-finite inputs, ``dt < 0``.
-        """
-        check_step_inputs(self.n, q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt)
+    def _terms(self, e1: Vector, e2: Vector, qddot_d: Vector, H0: Matrix,
+               C0qdot: Vector) -> tuple[Vector, Vector, Vector]:
         g = self._gains
-        e1 = q - q_d
-        e2 = qdot - qdot_d
         s = e2 + g.lam * e1
         sat = np.clip(s / g.phi, -1.0, 1.0)
-        u_eq = C0qdot + H0.dot(qddot_d - g.lam * e2)
-        u_sw = -H0.dot(g.K * sat)
-        u_ad = np.zeros(self.n)
-        tau = u_eq + u_sw + u_ad
-        check_torque(tau, e1, e2)
-        return LawOutput(tau, u_eq, u_sw, u_ad, e1, e2, s, s.copy(), np.zeros(3),
-                         regressor(q, qdot))
+        return C0qdot + H0.dot(qddot_d - g.lam * e2), -H0.dot(g.K * sat), s
 
 
 @dataclass(frozen=True)
@@ -385,25 +394,11 @@ class ComputedTorquePdController(_StatelessLaw[ComputedTorquePdGains]):
 
     _gains_type = ComputedTorquePdGains
 
-    def step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
-             H0: Matrix, C0qdot: Vector, dt: float) -> LawOutput:
-        """One control step (``dt`` is only validated: the law has no state).
-
-        Raises:
-            LawError: wrong shapes, non-finite inputs, ``dt < 0``.
-        """
-        check_step_inputs(self.n, q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt)
+    def _terms(self, e1: Vector, e2: Vector, qddot_d: Vector, H0: Matrix,
+               C0qdot: Vector) -> tuple[Vector, Vector, Vector]:
         g = self._gains
-        e1 = q - q_d
-        e2 = qdot - qdot_d
-        u_eq = C0qdot + H0.dot(qddot_d)
-        u_sw = -H0.dot(g.kd * e2 + g.kp * e1)
-        u_ad = np.zeros(self.n)
-        tau = u_eq + u_sw + u_ad
-        check_torque(tau, e1, e2)
-        s = e2 + (g.kp / g.kd) * e1
-        return LawOutput(tau, u_eq, u_sw, u_ad, e1, e2, s, s.copy(), np.zeros(3),
-                         regressor(q, qdot))
+        return (C0qdot + H0.dot(qddot_d), -H0.dot(g.kd * e2 + g.kp * e1),
+                e2 + (g.kp / g.kd) * e1)
 
 
 # -- by name -----------------------------------------------------------------------------------
