@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from fftsm_controller.law.gains import Gains
 from fftsm_controller.params import (
     check_gain_value,
@@ -45,3 +47,22 @@ def test_sim_config_and_docs_are_generated_from_the_sim_schema() -> None:
     assert (REPO / 'config' / 'sim.yaml').read_text() == sim_yaml(), \
         'regenerate: python -m fftsm_sim.params --write .'
     assert (REPO / 'docs' / 'sim_parameters.md').read_text() == sim_parameters_markdown()
+
+
+def test_the_params_commands_write_what_the_schemas_generate(tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture[str]
+                                                             ) -> None:
+    from fftsm_controller import params as controller_params
+    from fftsm_sim import params as sim_params
+
+    (tmp_path / 'config').mkdir()
+    (tmp_path / 'docs').mkdir()
+    assert controller_params.main(['--write', str(tmp_path)]) == 0
+    assert sim_params.main(['--write', str(tmp_path)]) == 0
+    assert (tmp_path / 'config/controller.yaml').read_text() == controller_params.controller_yaml()
+    assert (tmp_path / 'docs/parameters.md').read_text() == controller_params.parameters_markdown()
+    assert (tmp_path / 'config/sim.yaml').read_text() == sim_params.sim_yaml()
+    assert (tmp_path / 'docs/sim_parameters.md').read_text() == \
+        sim_params.sim_parameters_markdown()
+    assert sim_params.main([]) == 0
+    assert capsys.readouterr().out == sim_params.sim_yaml()

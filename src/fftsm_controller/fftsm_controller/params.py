@@ -8,16 +8,14 @@ descriptors), validation of a proposed change as a whole set, the YAML defaults 
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains, GainsError
 from fftsm_msgs_py.contract import CONTROLLER_NODE, JOINT_NAMES
-from fftsm_msgs_py.params_yaml import yaml_value
+from fftsm_msgs_py.params_yaml import generator_main, yaml_value
 
 #: q_c of DESIGN.md: [0, pi/3, 0, pi/4, pi/4, 0, pi/6] + 0.1 (rad).
 PAPER_CENTER = tuple(x + 0.1 for x in (0.0, math.pi / 3, 0.0, math.pi / 4, math.pi / 4, 0.0,
@@ -155,19 +153,9 @@ def parameters_markdown() -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog='python -m fftsm_controller.params',
-        description='Print or regenerate config/controller.yaml and docs/parameters.md from '
-        'the parameter schema.')
-    parser.add_argument('--write', type=Path, metavar='REPO',
-                        help='write both files under this workspace root')
-    args = parser.parse_args(argv)
-    if args.write is None:
-        print(controller_yaml(), end='')
-        return 0
-    (args.write / 'config' / 'controller.yaml').write_text(controller_yaml(), encoding='utf-8')
-    (args.write / 'docs' / 'parameters.md').write_text(parameters_markdown(), encoding='utf-8')
-    return 0
+    return generator_main('python -m fftsm_controller.params',
+                          [('config/controller.yaml', controller_yaml),
+                           ('docs/parameters.md', parameters_markdown)], argv)
 
 
 if __name__ == '__main__':

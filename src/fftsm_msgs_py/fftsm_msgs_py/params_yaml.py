@@ -1,8 +1,12 @@
 """How a parameter value is written in the generated ROS parameter YAMLs and docs tables
-(``config/controller.yaml``, ``config/sim.yaml``, ``docs/*parameters.md``)."""
+(``config/controller.yaml``, ``config/sim.yaml``, ``docs/*parameters.md``), and the command
+that prints or regenerates them."""
 
 from __future__ import annotations
 
+import argparse
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 
@@ -19,3 +23,21 @@ def yaml_value(value: Any) -> str:
     if isinstance(value, int):
         return repr(value)
     return repr(float(value))
+
+
+def generator_main(prog: str, files: Sequence[tuple[str, Callable[[], str]]],
+                   argv: Sequence[str] | None = None) -> int:
+    """``python -m PKG.params [--write REPO]``: print the first file's text (the YAML), or
+    write every ``(path under the workspace, text)`` of ``files``."""
+    names = ' and '.join(path for path, _ in files)
+    parser = argparse.ArgumentParser(
+        prog=prog, description=f'Print or regenerate {names} from the parameter schema.')
+    parser.add_argument('--write', type=Path, metavar='REPO',
+                        help='write the files under this workspace root')
+    args = parser.parse_args(argv)
+    if args.write is None:
+        print(files[0][1](), end='')
+        return 0
+    for path, text in files:
+        (args.write / path).write_text(text(), encoding='utf-8')
+    return 0

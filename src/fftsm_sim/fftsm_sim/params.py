@@ -3,13 +3,11 @@ come from :data:`SIM_PARAMS` (``python -m fftsm_sim.params --write .`` regenerat
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 from fftsm_msgs_py.contract import SIM_NODE
-from fftsm_msgs_py.params_yaml import yaml_value
+from fftsm_msgs_py.params_yaml import generator_main, yaml_value
 
 #: The simulator's parameter schema: name -> (default, description with units, read_only).
 SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
@@ -64,19 +62,9 @@ def sim_parameters_markdown() -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog='python -m fftsm_sim.params',
-        description='Print or regenerate config/sim.yaml and docs/sim_parameters.md.')
-    parser.add_argument('--write', type=Path, metavar='REPO',
-                        help='write both files under this workspace root')
-    args = parser.parse_args(argv)
-    if args.write is None:
-        print(sim_yaml(), end='')
-        return 0
-    (args.write / 'config' / 'sim.yaml').write_text(sim_yaml(), encoding='utf-8')
-    (args.write / 'docs' / 'sim_parameters.md').write_text(sim_parameters_markdown(),
-                                                           encoding='utf-8')
-    return 0
+    return generator_main('python -m fftsm_sim.params',
+                          [('config/sim.yaml', sim_yaml),
+                           ('docs/sim_parameters.md', sim_parameters_markdown)], argv)
 
 
 if __name__ == '__main__':
