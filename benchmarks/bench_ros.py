@@ -25,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from diagnostics_watch import DiagnosticsWatch
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 os.environ.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
@@ -35,54 +37,13 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-class Watcher:
-    """The simulator's /diagnostics counters, in this process.
-
-    It does not subscribe to /joint_states: a third reader of the 1 kHz topics would cost the
-    simulator a delivery per state and take CPU from the two nodes being measured. The wall
-    time of the stepping comes from the simulator's own ``wall_time_s``.
-    """
-
-    def __init__(self) -> None:
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.experimental import EventsExecutor
-
-        from fftsm_msgs_py.diagnostics import counters_from_message
-
-        rclpy.init()
-        self.node = rclpy.create_node('bench_watcher')
-        self.sim: dict[str, str] = {}
-
-        def on_diag(msg: DiagnosticArray) -> None:
-            self.sim = counters_from_message(msg, '/sim_node') or self.sim
-
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
-        self.executor = EventsExecutor()
-        self.executor.add_node(self.node)
-
-    def spin(self, seconds: float) -> None:
-        from rclpy.task import Future
-
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.executor.spin_until_future_complete(Future(), timeout_sec=0.1)
-
-    def close(self) -> None:
-        import rclpy
-
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown()
-
-
 def tuning(cpus: str, priority: int) -> list[str]:
     out = ['-p', f'cpu_affinity:={cpus}'] if cpus else []
     return out + (['-p', f'thread_priority:={priority}'] if priority else [])
 
 
 def run_pair(mode: str, duration: float, introspection: bool, logs: Path,
-             watcher: Watcher, cpus: tuple[str, str], priority: int
+             watcher: DiagnosticsWatch, cpus: tuple[str, str], priority: int
              ) -> tuple[float, dict[str, float]]:
     """Run controller + sim; returns (wall time of stepping, CPU s per node over the part of it
     between the first and the last /diagnostics)."""
@@ -97,7 +58,7 @@ def run_pair(mode: str, duration: float, introspection: bool, logs: Path,
         'fftsm_sim', 'sim_node', '-p', f'mode:={mode}', '-p', f'duration:={duration}', '-p',
         'min_subscribers:=1', '-p', 'exit_at_end:=false', *tuning(cpus[0], priority)),
         logs / f'sim_{mode}.log')
-    watcher.sim = {}
+    watcher.latest.clear()
     first: tuple[float, float, float] | None = None  # (wall_time_s, cpu sim, cpu controller)
     deadline = time.monotonic() + 60.0 + 20.0 * duration
     try:
@@ -105,18 +66,19 @@ def run_pair(mode: str, duration: float, introspection: bool, logs: Path,
             watcher.spin(0.05)
             if sim.returncode is not None or ctl.returncode is not None:
                 raise RuntimeError(f'a node died:\n{sim.tail()}\n{ctl.tail()}')
-            if 'wall_time_s' not in watcher.sim:
+            if 'wall_time_s' not in watcher.counters('sim_node'):
                 continue
             if first is None:
-                first = (float(watcher.sim['wall_time_s']), cpu_seconds(sim.proc.pid),
+                first = (float(watcher.get('sim_node', 'wall_time_s')),
+                         cpu_seconds(sim.proc.pid),
                          cpu_seconds(ctl.proc.pid))
-            if float(watcher.sim['sim_time_s']) >= duration - 1e-9:
+            if float(watcher.get('sim_node', 'sim_time_s')) >= duration - 1e-9:
                 break
         else:
             raise RuntimeError(f'no end of the run in time:\n{sim.tail()}\n{ctl.tail()}')
         assert first is not None
         cpu_end = (cpu_seconds(sim.proc.pid), cpu_seconds(ctl.proc.pid))
-        wall = float(watcher.sim['wall_time_s'])
+        wall = float(watcher.get('sim_node', 'wall_time_s'))
         span = max(wall - first[0], 1e-9)
         cpu = {'sim': (cpu_end[0] - first[1]) / span * wall,
                'controller': (cpu_end[1] - first[2]) / span * wall}
@@ -157,13 +119,13 @@ def main() -> int:
     why_not = 'not requested (--no-latency-request)' if args.no_latency_request \
         else request.__enter__()
     print(f'CPU wake-up latency request: {why_not or "held at 0 us"}', flush=True)
-    watcher = Watcher()
+    watcher = DiagnosticsWatch('bench_watcher')
     with tempfile.TemporaryDirectory() as tmp:
         try:
             if args.realtime > 0:
                 wall, cpu = run_pair('realtime', args.realtime, introspection, Path(tmp),
                                      watcher, cpus, args.priority)
-                c = watcher.sim
+                c = watcher.counters('sim_node')
                 steps = int(c.get('steps', 0))
                 missed = int(c.get('missed_commands', 0))
                 print(f'real time, {args.realtime:g} s: {steps} steps in {wall:.2f} s wall; '
@@ -181,10 +143,10 @@ def main() -> int:
                       f'real-time factor {args.lockstep / wall:.2f}x (target >= 2x); CPU: sim '
                       f'{100 * cpu["sim"] / wall:.0f} %, controller '
                       f'{100 * cpu["controller"] / wall:.0f} %')
-                print(f'  state-to-command latency p50 {watcher.sim.get("latency_p50_us")} us, '
-                      f'p99 {watcher.sim.get("latency_p99_us")} us; state re-sends '
-                      f'{watcher.sim.get("state_resends")}, stale commands '
-                      f'{watcher.sim.get("stale_commands")}')
+                c = watcher.counters('sim_node')
+                print(f'  state-to-command latency p50 {c.get("latency_p50_us")} us, p99 '
+                      f'{c.get("latency_p99_us")} us; state re-sends {c.get("state_resends")}, '
+                      f'stale commands {c.get("stale_commands")}')
         finally:
             watcher.close()
             request.__exit__(None, None, None)

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from diagnostics_watch import DiagnosticsWatch
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 50))
@@ -67,48 +68,12 @@ def on_reference_scenario(directory: Path) -> Path:
     return path
 
 
-class Diagnostics:
-    """The latest /diagnostics counters of each node, in this process."""
-
-    def __init__(self) -> None:
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
-
-        rclpy.init()
-        self.node = rclpy.create_node('bench_soak')
-        self.latest: dict[str, dict[str, str]] = {}
-
-        def on_diagnostics(msg: DiagnosticArray) -> None:
-            for status in msg.status:
-                self.latest[status.name] = {kv.key: kv.value for kv in status.values}
-
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-
-    def spin(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=min(0.1, max(0.0, end - time.monotonic())))
-
-    def get(self, node: str, key: str, default: str = 'nan') -> str:
-        return self.latest.get(f'/{node}', {}).get(key, default)
-
-    def close(self) -> None:
-        import rclpy
-
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown()
-
-
 def soak(args: argparse.Namespace, out: Path) -> int:
     from fftsm_tools.procenv import fftsm_argv
     from fftsm_tools.processes import ChildProcess, node_argv
 
     scenario = args.scenario or str(on_reference_scenario(out))
-    diag = Diagnostics()
+    diag = DiagnosticsWatch('bench_soak')
     procs: dict[str, ChildProcess] = {}
     try:
         procs['recorder'] = ChildProcess('recorder', fftsm_argv(
