@@ -326,3 +326,10 @@ def test_all_finite_agrees_with_numpy_on_every_kind_of_entry() -> None:
             if rng.random() < 0.5:
                 v[rng.integers(size)] = specials[rng.integers(len(specials))]
             assert all_finite(v) == bool(np.isfinite(v).all()), v
+
+
+def test_a_joint_state_with_an_invalid_stamp_is_refused() -> None:
+    data = bytearray(JointStateWriter(JOINT_NAMES).encode(0, *(np.zeros(7),) * 3))
+    data[8:12] = (10**9).to_bytes(4, 'little')  # nanosec out of range
+    with pytest.raises(InterfaceError, match='invalid joint state stamp'):
+        JointStateReader(JOINT_NAMES).decode(bytes(data))

@@ -28,10 +28,17 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from fftsm_msgs_py.codecs import JointArrays, Vector, _check_finite, _index_map, _quaternion
+from fftsm_msgs_py.codecs import (
+    JointArrays,
+    Vector,
+    _check_finite,
+    _index_map,
+    _quaternion,
+    _vector,
+    split_ns,
+)
 from fftsm_msgs_py.contract import BASE_FRAME, WORLD_FRAME
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_msgs_py.finite import all_finite
 
 #: The encapsulation header of little-endian plain CDR (XCDR1), the ROS 2 Jazzy default.
 ENCAPSULATION = b'\x00\x01\x00\x00'
@@ -39,7 +46,6 @@ _HEAD = 4  # alignment is counted from here (the end of the encapsulation header
 _U32 = struct.Struct('<I')
 _STAMP = struct.Struct('<iI')  # builtin_interfaces/Time: int32 sec, uint32 nanosec
 _NS_PER_S = 1_000_000_000
-_SEC_MAX = 2**31 - 1
 JOINT_STATE_FIELDS = ('position', 'velocity', 'effort')
 
 
@@ -49,33 +55,7 @@ def _align(offset: int, size: int) -> int:
 
 
 def _stamp_bytes(t_ns: int) -> bytes:
-    if isinstance(t_ns, bool) or not isinstance(t_ns, (int, np.integer)):
-        raise InterfaceError(f'stamp must be integer nanoseconds, got {t_ns!r}')
-    sec, nanosec = divmod(int(t_ns), _NS_PER_S)
-    if not 0 <= sec <= _SEC_MAX:
-        raise InterfaceError(f'stamp {t_ns!r} ns is outside [0, 2^31) s')
-    return _STAMP.pack(sec, nanosec)
-
-
-def _check(v: Vector, what: str, names: Sequence[str] | None) -> None:
-    """InterfaceError naming the first non-finite entry of ``v`` (one BLAS call when all are
-    finite: :func:`fftsm_msgs_py.finite.all_finite`)."""
-    if not all_finite(v):
-        _check_finite(v, what, names)
-
-
-def _finite_vector(x: ArrayLike, n: int, what: str) -> Vector:
-    """``x`` as a float64 vector of length ``n`` with finite entries, else InterfaceError."""
-    try:
-        v = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise InterfaceError(f'{what} is not a numeric vector: {x!r}') from err
-    if v.ndim != 1:
-        raise InterfaceError(f'{what} must be a vector, got shape {v.shape!r}')
-    if v.shape[0] != n:
-        raise InterfaceError(f'{what} has {v.shape[0]} values, expected {n}')
-    _check(v, what, None)
-    return v
+    return _STAMP.pack(*split_ns(t_ns))
 
 
 class _Template:
@@ -147,7 +127,7 @@ class JointStateWriter:
                 if x is None:
                     raise InterfaceError(f'joint state {field} is missing: this writer fills '
                                          f'{self.fields!r}')
-                self._views[field][:] = _finite_vector(x, n, f'joint state {field}')
+                self._views[field][:] = _vector(x, n, f'joint state {field}')
             elif x is not None:
                 raise InterfaceError(f'joint state {field} given, but this writer sends it '
                                      f'empty (fills {self.fields!r})')
@@ -179,7 +159,7 @@ class Float64ArrayWriter:
         self._data = np.frombuffer(memoryview(t.buf)[a:b], dtype=np.float64)
 
     def encode(self, x: ArrayLike) -> bytes:
-        self._data[:] = _finite_vector(x, self.n, 'Float64MultiArray data')
+        self._data[:] = _vector(x, self.n, 'Float64MultiArray data')
         return bytes(self._buf)
 
 
@@ -205,10 +185,10 @@ class OdometryWriter:
     def encode(self, t_ns: int, position: ArrayLike, orientation_xyzw: ArrayLike,
                linear: ArrayLike, angular: ArrayLike) -> bytes:
         """Base pose (m, unit quaternion x y z w) and twist (m/s, rad/s, base frame)."""
-        self._position[:] = _finite_vector(position, 3, 'base position')
+        self._position[:] = _vector(position, 3, 'base position')
         self._orientation[:] = _quaternion(orientation_xyzw, 'base orientation')
-        self._linear[:] = _finite_vector(linear, 3, 'base linear velocity')
-        self._angular[:] = _finite_vector(angular, 3, 'base angular velocity')
+        self._linear[:] = _vector(linear, 3, 'base linear velocity')
+        self._angular[:] = _vector(angular, 3, 'base angular velocity')
         self._buf[_HEAD:_HEAD + _STAMP.size] = _stamp_bytes(t_ns)
         return bytes(self._buf)
 
@@ -221,14 +201,21 @@ def clock_bytes(t_ns: int) -> bytes:
 # --- readers ----------------------------------------------------------------------------------
 
 
-def clock_ns_from_bytes(data: bytes) -> int:
-    """rosgraph_msgs/Clock bytes -> the time in integer nanoseconds."""
+def _leading_stamp_ns(data: bytes, what: str) -> int:
+    """The builtin_interfaces/Time that opens ``data`` (Clock, and every message with a
+    header), in integer nanoseconds, checked."""
     if len(data) < _HEAD + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
-        raise _Cursor(data, 'clock').truncated()
+        # The cursor refuses a foreign encapsulation itself; else the stamp is cut off.
+        raise _Cursor(data, what).truncated()
     sec, nanosec = _STAMP.unpack_from(data, _HEAD)
     if sec < 0 or nanosec >= _NS_PER_S:
-        raise InterfaceError(f'invalid clock sec={sec!r} nanosec={nanosec!r}')
+        raise InterfaceError(f'invalid {what} stamp sec={sec!r} nanosec={nanosec!r}')
     return int(sec) * _NS_PER_S + int(nanosec)
+
+
+def clock_ns_from_bytes(data: bytes) -> int:
+    """rosgraph_msgs/Clock bytes -> the time in integer nanoseconds."""
+    return _leading_stamp_ns(data, 'clock')
 
 
 class _Cursor:
@@ -326,12 +313,7 @@ class JointStateReader:
 
     def decode(self, data: bytes) -> tuple[int, JointArrays]:
         """``(stamp_ns, JointArrays)`` of one serialized JointState."""
-        if len(data) < _HEAD + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
-            # The cursor refuses a foreign encapsulation itself; else the stamp is cut off.
-            raise _Cursor(data, 'joint state').truncated()
-        sec, nanosec = _STAMP.unpack_from(data, _HEAD)
-        if sec < 0 or nanosec >= _NS_PER_S:
-            raise InterfaceError(f'invalid stamp sec={sec!r} nanosec={nanosec!r}')
+        t_ns = _leading_stamp_ns(data, 'joint state')
         layout = self._layout
         if layout is not None and len(data) >= layout[4] \
                 and data[_HEAD + _STAMP.size:layout[0]] == layout[1] \
@@ -353,11 +335,10 @@ class JointStateReader:
             first = (offset - _HEAD) // 8
             raw = words[first:first + n]
             v = raw.copy() if self._identity else raw[self._idx]
-            _check(v, f'joint state {field}', self.joint_names)
+            _check_finite(v, f'joint state {field}', self.joint_names)
             out.append(v)
         q, qdot, effort = out
         assert q is not None and qdot is not None
-        t_ns = sec * _NS_PER_S + nanosec
         return t_ns, JointArrays(t_ns / _NS_PER_S, q, qdot, effort)
 
 
@@ -372,4 +353,4 @@ def float64_array_from_bytes(data: bytes, n: int) -> Vector:
     offset = c.u32()
     if offset != 0:
         raise InterfaceError(f'Float64MultiArray data_offset must be 0, got {offset!r}')
-    return _finite_vector(c.doubles(), n, 'Float64MultiArray data').copy()
+    return _vector(c.doubles(), n, 'Float64MultiArray data').copy()

@@ -28,6 +28,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from fftsm_msgs_py.contract import BASE_FRAME, WORLD_FRAME
 from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.finite import all_finite
 
 Vector = NDArray[np.float64]
 
@@ -87,13 +88,19 @@ def time_to_ns(t_s: float) -> int:
     return round(float(t_s) * 1e9)
 
 
-def ns_to_stamp(t_ns: int, msg: Time | None = None) -> Time:
-    """Integer nanoseconds -> ``builtin_interfaces/Time`` (filled into ``msg`` if given)."""
+def split_ns(t_ns: int) -> tuple[int, int]:
+    """Integer nanoseconds -> ``(sec, nanosec)`` of a ``builtin_interfaces/Time``, checked."""
     if isinstance(t_ns, bool) or not isinstance(t_ns, (int, np.integer)):
         raise InterfaceError(f'stamp must be integer nanoseconds, got {t_ns!r}')
     sec, nanosec = divmod(int(t_ns), _NS_PER_S)
     if not 0 <= sec <= _SEC_MAX:
         raise InterfaceError(f'stamp {t_ns!r} ns is outside [0, 2^31) s')
+    return sec, nanosec
+
+
+def ns_to_stamp(t_ns: int, msg: Time | None = None) -> Time:
+    """Integer nanoseconds -> ``builtin_interfaces/Time`` (filled into ``msg`` if given)."""
+    sec, nanosec = split_ns(t_ns)
     out = Time() if msg is None else msg
     out.sec = sec
     out.nanosec = nanosec
@@ -151,10 +158,9 @@ def _vector(x: ArrayLike, n: int | None, what: str) -> Vector:
 
 
 def _check_finite(v: Vector, what: str, names: Sequence[str] | None) -> None:
-    finite = np.isfinite(v)
-    if finite.all():  # the hot path: one reduction, no index search
+    if all_finite(v):  # the hot path: one BLAS call, no index search
         return
-    bad = np.flatnonzero(~finite)
+    bad = np.flatnonzero(~np.isfinite(v))
     if bad.size:
         i = int(bad[0])
         where = f'{names[i]!r}' if names is not None else f'index {i}'
