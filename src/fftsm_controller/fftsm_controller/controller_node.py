@@ -60,7 +60,7 @@ from fftsm_msgs_py.qos import (
     ROBOT_DESCRIPTION_QOS,
     STREAM_QOS,
 )
-from fftsm_msgs_py.runtime import pin_process, run_node, set_thread_priority
+from fftsm_msgs_py.runtime import run_node, tune_process
 from fftsm_msgs_py.scenario_files import read_scenario
 
 _THROTTLE_S = 1.0
@@ -100,17 +100,11 @@ class ControllerNode(Node):
         if len(self.joints) != contract.N_JOINTS:
             raise FftsmControllerError(f'joints must name {contract.N_JOINTS} joints, got '
                                        f'{list(self.joints)!r}')
-        priority = self.get_parameter('thread_priority').value
         try:
-            cpus = pin_process(self.get_parameter('cpu_affinity').value)
-            priority_warning = set_thread_priority(priority)
+            tune_process(self, self.get_parameter('cpu_affinity').value,
+                         self.get_parameter('thread_priority').value)
         except InterfaceError as err:
             raise FftsmControllerError(str(err)) from err
-        if priority_warning:
-            self.get_logger().warning(priority_warning)
-        if cpus or (priority and not priority_warning):
-            self.get_logger().info(f'threads pinned to CPU(s) {sorted(cpus) or "any"}, '
-                                   f'SCHED_FIFO priority {priority or "off"}')
         self._publish_introspection = bool(self.get_parameter('publish_introspection').value)
         self._state_timeout = float(self.get_parameter('state_timeout').value)
         if not self._state_timeout > 0.0:

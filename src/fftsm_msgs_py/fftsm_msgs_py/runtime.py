@@ -100,6 +100,22 @@ def set_thread_priority(priority: int) -> str:
     return ''
 
 
+def tune_process(node: Any, cpu_affinity: int | str, thread_priority: int) -> None:
+    """A node's ``cpu_affinity`` and ``thread_priority`` parameters applied to its process
+    (:func:`pin_process`, :func:`set_thread_priority`), with what came of it in ``node``'s log.
+
+    Raises:
+        InterfaceError: a malformed CPU list, unavailable CPUs or a priority outside 0-99.
+    """
+    cpus = pin_process(cpu_affinity)
+    priority_warning = set_thread_priority(thread_priority)
+    if priority_warning:
+        node.get_logger().warning(priority_warning)
+    if cpus or (thread_priority and not priority_warning):
+        node.get_logger().info(f'threads pinned to CPU(s) {sorted(cpus) or "any"}, '
+                               f'SCHED_FIFO priority {thread_priority or "off"}')
+
+
 def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
              prog: str = 'node') -> int:
     """``rclpy.init``, build the node, spin until shutdown (or the node's ``done`` future

@@ -53,7 +53,7 @@ from fftsm_msgs_py.cdr import (
 from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import CLOCK_QOS, ROBOT_DESCRIPTION_QOS, STREAM_QOS
-from fftsm_msgs_py.runtime import pin_process, run_node, set_thread_priority
+from fftsm_msgs_py.runtime import run_node, tune_process
 from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_sim.core import SimCore
 from fftsm_sim.description import load_urdf
@@ -97,12 +97,9 @@ class SimNode(Node):
         if p['mode'] not in ('lockstep', 'realtime'):
             raise SimError(f"mode must be 'lockstep' or 'realtime', got {p['mode']!r}")
         try:
-            cpus = pin_process(p['cpu_affinity'])
-            priority_warning = set_thread_priority(p['thread_priority'])
+            tune_process(self, p['cpu_affinity'], p['thread_priority'])
         except InterfaceError as err:
             raise SimError(str(err)) from err
-        if priority_warning:
-            self.get_logger().warning(priority_warning)
         try:
             path, doc = read_scenario(p['scenario'])
             config = parse_plant_config(doc['plant'])
@@ -161,9 +158,6 @@ class SimNode(Node):
             f'{p["mode"]} simulation of {path.name}, dt = {dt} s, duration = '
             f'{duration if duration > 0 else "unbounded"} s; waiting for '
             f'{p["min_subscribers"]} subscriber(s) and a command publisher')
-        if cpus or (p['thread_priority'] and not priority_warning):
-            self.get_logger().info(f'threads pinned to CPU(s) {sorted(cpus) or "any"}, '
-                                   f'SCHED_FIFO priority {p["thread_priority"] or "off"}')
 
     # --- parameters and callbacks: check and store -------------------------------------------
 
