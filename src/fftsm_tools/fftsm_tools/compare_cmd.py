@@ -154,9 +154,7 @@ def run(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
     try:
-        scenario = load_scenario(args.scenario)
-        if args.duration is not None:
-            scenario = scenario.with_duration(args.duration)
+        scenario = load_scenario(args.scenario, args.duration)
     except ScenarioError as err:
         print(f'fftsm compare: {err}', file=sys.stderr)
         return 2

@@ -210,9 +210,7 @@ def run(args: argparse.Namespace) -> int:
     from fftsm_tools.scenario import ScenarioError, load_scenario
 
     try:
-        scenario = load_scenario(args.scenario)
-        if args.duration is not None:
-            scenario = scenario.with_duration(args.duration)
+        scenario = load_scenario(args.scenario, args.duration)
         sets = parse_sets(args.set)
         record = not args.no_record
         cpus = sorted(os.sched_getaffinity(0))

@@ -81,13 +81,15 @@ def parse_scenario(doc: Any, source: Path | None = None,
                     controller, plant, source, dict(doc))
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load and validate a scenario by name or path."""
+def load_scenario(name_or_path: str | Path, duration: float | None = None) -> Scenario:
+    """Load and validate a scenario by name or path; with ``duration`` (s), run that long
+    instead of the scenario's duration (the ``--duration`` of the commands)."""
     try:
         path, doc = read_scenario(name_or_path)
     except InterfaceError as err:
         raise ScenarioError(str(err)) from err
-    return parse_scenario(doc, path)
+    scenario = parse_scenario(doc, path)
+    return scenario if duration is None else scenario.with_duration(duration)
 
 
 __all__ = ['Scenario', 'ScenarioError', 'config_dir', 'list_scenarios', 'load_scenario',

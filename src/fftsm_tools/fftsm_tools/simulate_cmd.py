@@ -29,9 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from fftsm_tools.scenario import ScenarioError, load_scenario
 
     try:
-        scenario = load_scenario(args.scenario)
-        if args.duration is not None:
-            scenario = scenario.with_duration(args.duration)
+        scenario = load_scenario(args.scenario, args.duration)
     except ScenarioError as err:
         print(f'fftsm simulate: {err}', file=sys.stderr)
         return 2
