@@ -22,7 +22,6 @@ from fftsm_msgs_py.cdr import (
     JointStateWriter,
     OdometryWriter,
     clock_bytes,
-    clock_ns_from_bytes,
     float64_array_from_bytes,
 )
 from fftsm_msgs_py.contract import JOINT_NAMES
@@ -223,15 +222,10 @@ def test_float64_array_decoding_refuses_what_the_message_codec_refuses() -> None
         assert str(got.value) == str(want.value)
 
 
-def test_clock_bytes_are_a_clock_message_and_read_back() -> None:
+def test_clock_bytes_are_a_clock_message() -> None:
     for t_ns in (0, 1, 999_999_999, 1_000_000_000, 12_345_678_901_234):
         msg = deserialize_message(clock_bytes(t_ns), Clock)
         assert (msg.clock.sec, msg.clock.nanosec) == divmod(t_ns, 10**9)
-        assert clock_ns_from_bytes(serialize_message(msg)) == t_ns
-    with pytest.raises(InterfaceError, match='truncated'):
-        clock_ns_from_bytes(clock_bytes(5)[:10])
-    with pytest.raises(InterfaceError, match='invalid clock'):
-        clock_ns_from_bytes(clock_bytes(0)[:8] + (10**9).to_bytes(4, 'little'))
 
 
 def test_bytes_off_the_wire_decode_and_our_bytes_arrive_as_messages() -> None:

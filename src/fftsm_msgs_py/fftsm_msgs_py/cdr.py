@@ -202,8 +202,8 @@ def clock_bytes(t_ns: int) -> bytes:
 
 
 def _leading_stamp_ns(data: bytes, what: str) -> int:
-    """The builtin_interfaces/Time that opens ``data`` (Clock, and every message with a
-    header), in integer nanoseconds, checked."""
+    """The builtin_interfaces/Time that opens ``data`` (every message with a header), in
+    integer nanoseconds, checked."""
     if len(data) < _HEAD + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
         # The cursor refuses a foreign encapsulation itself; else the stamp is cut off.
         raise _Cursor(data, what).truncated()
@@ -211,11 +211,6 @@ def _leading_stamp_ns(data: bytes, what: str) -> int:
     if sec < 0 or nanosec >= _NS_PER_S:
         raise InterfaceError(f'invalid {what} stamp sec={sec!r} nanosec={nanosec!r}')
     return int(sec) * _NS_PER_S + int(nanosec)
-
-
-def clock_ns_from_bytes(data: bytes) -> int:
-    """rosgraph_msgs/Clock bytes -> the time in integer nanoseconds."""
-    return _leading_stamp_ns(data, 'clock')
 
 
 class _Cursor:

@@ -2,11 +2,8 @@
 
 Subscriptions are ``raw=True``, so the bag holds exactly the bytes the publisher sent (rclpy's
 ``serialize_message`` can differ from them, e.g. for empty arrays). The log time of every message
-is wall time in nanoseconds, or with ``use_sim_time`` the simulation time of the latest /clock
-message taken before it, in the order the messages arrived (0 before the first). A recorder
-that lags behind with a queue of messages then still logs state k at the time of step k: the
-node's own sim-time clock (rclpy's TimeSource reads /clock with depth 1) would jump to the
-newest /clock and log the whole queue at that time.
+is the node's clock in nanoseconds: wall time, or simulation time with ``use_sim_time`` (then 0
+until the first /clock arrives).
 
 Which topics and when:
 - A topic whose type and publisher QoS are known in advance (the contract topics,
@@ -38,9 +35,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
-from fftsm_msgs_py.cdr import clock_ns_from_bytes
 from fftsm_msgs_py.contract import (
-    CLOCK,
     CONTROLLER_NODE,
     DIAGNOSTICS,
     FIELDS,
@@ -177,8 +172,6 @@ class Recorder(Node):
                 f'flush {flush_period_s!r}'
             )
         self._bag = bag
-        self._use_sim_time = use_sim_time
-        self._sim_now_ns = 0  # the latest /clock taken, in arrival order (use_sim_time)
         self._fail_after = fail_after
         self._received = 0
         self._requests = {t.name: t for t in (topics or default_topics(controller_node))}
@@ -191,10 +184,6 @@ class Recorder(Node):
                 spec = known[1]
                 self._subscribe(request.name, known[0], _record_qos(
                     spec.reliability == 'reliable', spec.durability == 'transient_local'))
-        if use_sim_time:  # the log clock, in arrival order with the recorded messages; best
-            # effort, so that any /clock publisher serves it
-            self.create_subscription(_message_class('rosgraph_msgs/msg/Clock'), CLOCK,
-                                     self._on_clock, _record_qos(False, False), raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period_s, self.discover, clock=steady)
         self.create_timer(flush_period_s, self._bag.flush, clock=steady)
@@ -285,13 +274,6 @@ class Recorder(Node):
 
     # -- the one write path ---------------------------------------------------------------------
 
-    def _on_clock(self, raw: bytes) -> None:
-        try:
-            self._sim_now_ns = clock_ns_from_bytes(raw)  # back to 0 too, on a reset
-        except ValueError as err:
-            self._warn_once(CLOCK, 'clock', f'{CLOCK}: an unreadable clock message ({err}); '
-                            'the log time stays at the previous one')
-
     def _on_message(self, topic: str, msgtype: str, raw: bytes) -> None:
         if self._fail_after is not None and self._received >= self._fail_after:
             raise RuntimeError(f'injected recorder fault after {self._received} messages')
@@ -300,12 +282,6 @@ class Recorder(Node):
             infos = self.get_publishers_info_by_topic(topic)
             offered = [rosbags_qos(i.qos_profile) for i in infos]
             conn = self._bag.add_topic(topic, msgtype, offered)
-        if self._use_sim_time:
-            if topic == CLOCK:  # recorded and logged at its own time
-                self._on_clock(raw)
-            log_ns = self._sim_now_ns
-        else:
-            log_ns = self.get_clock().now().nanoseconds
-        self._bag.write(conn, log_ns, raw)
+        self._bag.write(conn, self.get_clock().now().nanoseconds, raw)
         self._received += 1
 
