@@ -136,7 +136,11 @@ class _Run:
         self.position, self.twist = rng.normal(size=(K, 3)), rng.normal(size=(K, 6))
         self.odom_rows = list(range(0, K, 5))
 
-    def write(self, path: Path, event_between: int = 20, missed: int = 3) -> None:
+    def write(self, path: Path, event_between: int = 20, missed: int = 3,
+              event_log_delay_ns: int = 0, event_stamp_ns: int | None = None) -> None:
+        """``event_log_delay_ns``: the parameter event is logged that much later than it was
+        stamped (a recorder working through a queue); ``event_stamp_ns``: its own stamp
+        (default: halfway between the states ``event_between`` and the next)."""
         cdr = _Cdr()
         bag = BagWriter(path)
         try:
@@ -171,8 +175,9 @@ class _Run:
                     bag.write(conns[BASE_ODOM], stamp, cdr.odometry(
                         stamp, self.position[k], self.quat[k], self.twist[k]))
                 if k == event_between:
-                    bag.write(conns[PARAMETER_EVENTS], stamp + DT_NS // 2, cdr.parameter_event(
-                        stamp + DT_NS // 2, '/controller_node', 'k_a', 2))
+                    at = stamp + DT_NS // 2 if event_stamp_ns is None else event_stamp_ns
+                    bag.write(conns[PARAMETER_EVENTS], stamp + DT_NS // 2 + event_log_delay_ns,
+                              cdr.parameter_event(at, '/controller_node', 'k_a', 2))
             bag.write(conns[DIAGNOSTICS], self.stamps[-1], cdr.diagnostics(
                 self.stamps[-1], '/sim_node', {'steps': self.K - 1, 'missed_commands': missed}))
         finally:
@@ -208,6 +213,21 @@ def test_a_bag_gives_back_the_series_and_the_metrics_of_the_same_arrays(tmp_path
     assert change.label == 'k_a=2'
     assert report.topics[JOINT_STATES] == run.K + 1
     assert any('1 repeated state' in note for note in report.notes), report.notes
+
+
+def test_a_change_is_marked_at_its_own_stamp_when_the_recorder_logged_it_late(
+        tmp_path: Path) -> None:
+    run = _Run()
+    # Logged 30 steps late, as by a recorder whose sim-time clock jumped ahead over a queue:
+    # the event's stamp (the controller's clock) still puts it between the states 20 and 21.
+    run.write(tmp_path / 'late', event_log_delay_ns=30 * DT_NS)
+    (change,) = read_bag(tmp_path / 'late').changes
+    assert change.t == 0.02
+    # A node on wall time stamps off the states' axis: then the log time places the change.
+    run.write(tmp_path / 'wall', event_log_delay_ns=30 * DT_NS,
+              event_stamp_ns=1_797_000_000 * 10**9)
+    (change,) = read_bag(tmp_path / 'wall').changes
+    assert change.t == 0.05
 
 
 def test_the_report_directory_holds_metrics_plots_and_a_page_that_shows_them(

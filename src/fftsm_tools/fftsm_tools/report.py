@@ -24,9 +24,11 @@ A row that a topic lacks is NaN; the metrics use the rows where ``e1``, ``e2`` a
 known, the base rows that have a pose, the effort limits of ``/robot_description`` and the
 simulator's ``missed_commands`` from its last ``/diagnostics`` status. A parameter change of
 ``/parameter_events`` is put on the run's time axis at the state the run was in when the change
-arrived (the latest state recorded at or before it; log times are the recorder's clock, which is
-simulation time with ``--use-sim-time``). The node applies it from that step's command or the
-next one: the mark is right to within one step.
+arrived: the latest state at or before the event's own stamp, which is the changing node's clock
+(simulation time for a node on sim time, so a recorder that lags does not move the mark); for
+an event stamped off the states' time axis (a node on wall time), the latest state recorded at
+or before the event's log time. The node applies it from that step's command or the next one:
+the mark is right to within one step.
 """
 
 from __future__ import annotations
@@ -98,7 +100,7 @@ _PARAMETER_FIELDS = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 
 class ParameterChange:
     """One changed parameter of a ``/parameter_events`` message."""
 
-    t: float  #: s, the run clock: the latest state recorded at or before the event
+    t: float  #: s, the run clock: the latest state at or before the event (module docstring)
     log_time_ns: int  #: the recorder's clock when the event arrived
     node: str
     name: str
@@ -204,7 +206,7 @@ class _Collected:
     c_hat: list[Array] = field(default_factory=list)
     commands: list[tuple[int, Array]] = field(default_factory=list)
     odom: dict[int, tuple[Array, Array, Array]] = field(default_factory=dict)
-    events: list[tuple[int, str, str, Any]] = field(default_factory=list)
+    events: list[tuple[int, int, str, str, Any]] = field(default_factory=list)  # log, stamp
     scenario: str | None = None
     missed: int | None = None
     urdf: str | None = None
@@ -260,8 +262,9 @@ def _read_message(c: _Collected, kind: str, msg: Any, log_ns: int, controller: s
         c.odom.setdefault(stamp, (v[:3], v[3:7], v[7:]))
     elif kind == PARAMETER_EVENTS:
         node = str(msg.node)
+        stamp = int(msg.stamp.sec) * 1_000_000_000 + int(msg.stamp.nanosec)
         for p in msg.changed_parameters:
-            c.events.append((log_ns, node, str(p.name), parameter_value(p.value)))
+            c.events.append((log_ns, stamp, node, str(p.name), parameter_value(p.value)))
         if _is_node(node, controller):
             for p in msg.new_parameters:
                 if p.name == 'scenario' and parameter_value(p.value):
@@ -502,15 +505,17 @@ def _assemble(path: Path, c: _Collected, counts: dict[str, int],
     metrics = compute_metrics(series['t'][rows], series['e1'][rows], series['e2'][rows],
                               tau[rows], base_quat_xyzw=quat, effort_limit=limits,
                               missed_steps=c.missed)
-    changes = _changes(c, series['t'], log_ns)
+    changes = _changes(c, series['t'], np.array(stamps, dtype=np.int64), log_ns)
     return BagReport(path, series, metrics, changes, counts, coverage, tuple(notes), c.scenario)
 
 
-def _changes(c: _Collected, t: Array, log_ns: NDArray[np.int64]
+def _changes(c: _Collected, t: Array, stamps: NDArray[np.int64], log_ns: NDArray[np.int64]
              ) -> tuple[ParameterChange, ...]:
     out = []
-    for event_ns, node, name, value in c.events:
-        row = max(int(np.searchsorted(log_ns, event_ns, side='right')) - 1, 0)
+    for event_ns, event_stamp, node, name, value in c.events:
+        on_axis = stamps.size > 0 and stamps[0] <= event_stamp <= stamps[-1]
+        times, at = (stamps, event_stamp) if on_axis else (log_ns, event_ns)
+        row = max(int(np.searchsorted(times, at, side='right')) - 1, 0)
         out.append(ParameterChange(float(t[row]), event_ns, node, name, value))
     return tuple(out)
 
