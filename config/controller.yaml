@@ -32,5 +32,6 @@ controller_node:
     state_timeout: 0.5
     introspection_every: 1
     publish_introspection: true
+    recorder_window: 8
     # Without a scenario the reference is the sinusoid of the trajectory_* parameters
     # (docs/parameters.md); their defaults are the DESIGN.md reference.

@@ -13,6 +13,7 @@ sim_node:
     lockstep_retries: 3
     min_subscribers: 1
     start_delay: 0.5
+    recorder_window: 8
     odom_every: 10
     cpu_affinity: ''
     thread_priority: 0

@@ -81,3 +81,39 @@ def wait_for(predicate: Callable[[], bool], timeout: float, what: str,
         time.sleep(0.05)
     logs = '\n'.join(f'--- {p.name} (rc={p.returncode})\n{p.tail(30)}' for p in procs)
     raise AssertionError(f'timed out after {timeout} s waiting for {what}\n{logs}')
+
+
+def record_lockstep_run(tmp_path: Path, duration: float, *, recorder_args: tuple[str, ...] = (),
+                        node_args: tuple[str, ...] = (), mid_run: Any = None,
+                        timeout: float = 50.0) -> tuple[Path, str]:
+    """Recorder, controller and lockstep simulator (paper_case1) as child processes, the
+    recorder first (the ``ros2 bag record`` habit); the bag and the recorder's last log lines.
+    ``node_args`` go to both nodes; ``mid_run(recorder, procs)`` runs while the simulation goes
+    on."""
+    from fftsm_tools.procenv import fftsm_argv
+
+    bag = tmp_path / 'bag'
+    rec = ChildProcess('recorder', fftsm_argv('record', '--out', str(bag), '--use-sim-time',
+                                              '--progress-period', '0.2', *recorder_args),
+                       tmp_path / 'recorder.log')
+    procs: list[ChildProcess] = [rec]
+    try:
+        wait_for(lambda: 'fftsm record: recording' in rec.tail(), 30.0, 'the recorder', (rec,))
+        ctl = start_controller(tmp_path, '-p', 'scenario:=paper_case1', '-p',
+                               'use_sim_time:=true', *node_args)
+        procs.append(ctl)
+        # The controller and the recorder are the two /joint_states subscribers.
+        sim = start_sim(tmp_path, '-p', 'scenario:=paper_case1', '-p', f'duration:={duration}',
+                        '-p', 'min_subscribers:=2', *node_args)
+        procs.append(sim)
+        if mid_run is not None:
+            mid_run(rec, tuple(procs))
+        wait_for(lambda: sim.returncode is not None, timeout, 'the simulator to finish',
+                 tuple(procs))
+        assert sim.returncode == 0, sim.tail()
+    finally:
+        # The simulator has ended; the controller, then the recorder (which drains what is on
+        # its way before closing the bag).
+        codes = {p.name: p.stop() for p in reversed(procs)}
+    assert codes['recorder'] == 0, rec.tail()
+    return bag, rec.tail(5)

@@ -42,6 +42,9 @@ class Harness:
                                         STREAM_QOS)
         self.driver.create_subscription(JointState, '/controller_node/reference',
                                         self.references.append, INTROSPECTION_QOS)
+        self.sliding: list[Any] = []
+        self.driver.create_subscription(JointState, '/controller_node/s',
+                                        self.sliding.append, INTROSPECTION_QOS)
         self.executor = EventsExecutor(context=context)
         self.executor.add_node(self.node)
         self.executor.add_node(self.driver)
@@ -168,11 +171,14 @@ def test_introspection_every_publishes_for_every_nth_command(harness: Harness) -
     assert result.successful, result.reason
     (bad,) = harness.node.set_parameters([Parameter('introspection_every', value=0)])
     assert not bad.successful and 'introspection_every=0' in bad.reason
-    before = len(harness.references)
+    before, before_s = len(harness.references), len(harness.sliding)
     for k in range(6):
         harness.state(1.0 + k * 1e-3, Q)
     harness.spin(0.3)
-    assert len(harness.references) - before == 2  # commands 1 and 4 of the six
+    assert len(harness.sliding) - before_s == 2  # commands 1 and 4 of the six
+    assert [m.header.stamp.nanosec for m in harness.sliding[before_s:]] == [0, 3_000_000]
+    # The reference goes with every command: reports know e1 and e2 at every state.
+    assert len(harness.references) - before == 6
 
 
 def test_the_state_timeout_is_a_dynamic_parameter_the_watchdog_uses(harness: Harness) -> None:

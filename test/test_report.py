@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import re
 import subprocess
-import time
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +29,7 @@ from fftsm_tools.errors import ToolsError
 from fftsm_tools.headless import SERIES
 from fftsm_tools.metrics import compute_metrics
 from fftsm_tools.procenv import fftsm_argv, ros_env
-from fftsm_tools.report import read_bag, write_report
+from fftsm_tools.report import read_bag, write_report, write_reports
 
 Array = NDArray[np.float64]
 DT_NS = 1_000_000
@@ -137,10 +136,13 @@ class _Run:
         self.odom_rows = list(range(0, K, 5))
 
     def write(self, path: Path, event_between: int = 20, missed: int = 3,
-              event_log_delay_ns: int = 0, event_stamp_ns: int | None = None) -> None:
+              event_log_delay_ns: int = 0, event_stamp_ns: int | None = None,
+              drop: range = range(0), sim: dict[str, int | str] | None = None) -> None:
         """``event_log_delay_ns``: the parameter event is logged that much later than it was
         stamped (a recorder working through a queue); ``event_stamp_ns``: its own stamp
-        (default: halfway between the states ``event_between`` and the next)."""
+        (default: halfway between the states ``event_between`` and the next); ``drop``: the
+        steps whose messages the bag lacks (a lossy recording); ``sim``: more counters of the
+        simulator's last /diagnostics status."""
         cdr = _Cdr()
         bag = BagWriter(path)
         try:
@@ -158,6 +160,8 @@ class _Run:
                       cdr.raw(cdr.make('std_msgs/msg/String', data=URDF)))
             reversed_names = list(reversed(JOINT_NAMES))  # consumers reorder by name
             for k, stamp in enumerate(self.stamps):
+                if k in drop:
+                    continue
                 effort = np.zeros(7) if k == 0 else self.tau[k - 1]
                 state = cdr.joints(stamp, self.q[k][::-1], self.qdot[k][::-1], effort[::-1],
                                    names=reversed_names)
@@ -179,7 +183,8 @@ class _Run:
                     bag.write(conns[PARAMETER_EVENTS], stamp + DT_NS // 2 + event_log_delay_ns,
                               cdr.parameter_event(at, '/controller_node', 'k_a', 2))
             bag.write(conns[DIAGNOSTICS], self.stamps[-1], cdr.diagnostics(
-                self.stamps[-1], '/sim_node', {'steps': self.K - 1, 'missed_commands': missed}))
+                self.stamps[-1], '/sim_node', {'steps': self.K - 1, 'missed_commands': missed,
+                                               **(sim or {})}))
         finally:
             bag.close()
 
@@ -204,7 +209,8 @@ def test_a_bag_gives_back_the_series_and_the_metrics_of_the_same_arrays(tmp_path
     np.testing.assert_array_equal(s['base_quaternion'][odom], run.quat[odom])
     np.testing.assert_array_equal(s['base_twist'][odom], run.twist[odom])
     assert np.isnan(s['base_position'][1]).all()
-    assert report.metrics == run.metrics()
+    assert report.metrics == {**run.metrics(), 'not_computable': {}}
+    assert report.completeness is not None and report.completeness.complete
     assert report.metrics['saturation_count'] > 0 and report.metrics['missed_steps'] == 3
     # The change arrived between the states 20 and 21: marked at the state 20.
     (change,) = report.changes
@@ -228,6 +234,59 @@ def test_a_change_is_marked_at_its_own_stamp_when_the_recorder_logged_it_late(
               event_stamp_ns=1_797_000_000 * 10**9)
     (change,) = read_bag(tmp_path / 'wall').changes
     assert change.t == 0.05
+
+
+_FINISHED = {'dt_s': '0.001', 'end_step': 59, 'finished': 1}
+
+
+@pytest.mark.parametrize(('drop', 'sim', 'said', 'blanked', 'kept'), [
+    (range(0, 10), _FINISHED, 'the bag starts after t = 0: 10 state(s) missing between t = 0 '
+     'and t = 0.010 s', {'settling_time_s.position', 'peak_torque_Nm', 'saturation_count',
+                         'base_attitude_drift_rad', 'rms_after_settling.velocity'},
+     {'final_abs_error.position', 'missed_steps'}),
+    (range(20, 30), _FINISHED, 'gap: 10 state(s) missing between t = 0.019 s and t = 0.030 s',
+     {'settling_time_s.velocity', 'torque_total_variation_Nm', 'chattering_index'},
+     {'final_abs_error.velocity', 'base_attitude_drift_rad', 'missed_steps'}),
+    (range(50, 60), _FINISHED, 'the bag ends before the run did: 10 state(s) missing between '
+     't = 0.049 s and the end', {'final_abs_error.position', 'peak_torque_Nm',
+                                 'base_attitude_drift_rad'}, {'missed_steps'}),
+    (range(0), {**_FINISHED, 'finished': 0, 'sim_time_s': '0.059', 'end_step': 2000},
+     "the run was interrupted: the simulator's last status is at t = 0.059 s of the planned "
+     '2.000 s, not at its end', {'settling_time_s.position', 'final_abs_error.position',
+                                 'missed_steps'}, {'peak_torque_Nm', 'saturation_count'}),
+])
+def test_a_bag_that_lacks_part_of_the_run_says_so_and_gives_no_metric_that_needs_it(
+        tmp_path: Path, drop: range, sim: dict[str, Any], said: str, blanked: set[str],
+        kept: set[str]) -> None:
+    run = _Run()
+    run.write(tmp_path / 'bag', drop=drop, sim=sim)
+    report = read_bag(tmp_path / 'bag')
+    c = report.completeness
+    assert c is not None and not c.complete
+    assert said in c.sentences() and any(said in note for note in report.notes), report.notes
+    flat = {f'{k}.{kk}' if isinstance(v, dict) else k: vv
+            for k, v in report.metrics.items() if k not in ('not_computable', 'tolerances')
+            for kk, vv in (v.items() if isinstance(v, dict) else [(None, v)])}
+    for name in blanked:
+        assert flat[name] is None and name in report.metrics['not_computable'], name
+    for name in kept:
+        assert flat[name] is not None and name not in report.metrics['not_computable'], name
+    out = tmp_path / 'report'
+    write_reports([report], out, plots=False)
+    page = (out / 'index.html').read_text(encoding='utf-8')
+    assert 'INCOMPLETE' in page and 'not computable: ' in page
+    details = json.loads((out / 'report.json').read_text(encoding='utf-8'))
+    assert details['completeness']['complete'] is False
+
+
+def test_a_complete_bag_of_a_finished_run_is_complete_and_keeps_every_metric(
+        tmp_path: Path) -> None:
+    run = _Run()
+    run.write(tmp_path / 'bag', sim=_FINISHED)
+    report = read_bag(tmp_path / 'bag')
+    assert report.completeness is not None and report.completeness.complete
+    assert report.completeness.expected == run.K == report.completeness.states
+    assert report.metrics == {**run.metrics(), 'not_computable': {}}
 
 
 def test_the_report_directory_holds_metrics_plots_and_a_page_that_shows_them(
@@ -299,36 +358,9 @@ def test_two_different_states_at_one_stamp_are_refused_as_two_runs(tmp_path: Pat
 
 def _record_lockstep_run(tmp_path: Path, duration: float,
                          mid_run: Any = None) -> tuple[Path, str]:
-    """Recorder, controller and lockstep simulator as child processes; the bag and the
-    recorder's log. ``mid_run(recorder)`` runs while the simulation goes on."""
-    from ros_helpers import start_controller, start_sim, wait_for
+    from ros_helpers import record_lockstep_run
 
-    from fftsm_tools.processes import ChildProcess
-
-    bag = tmp_path / 'bag'
-    rec = ChildProcess('recorder', fftsm_argv('record', '--out', str(bag), '--use-sim-time',
-                                              '--progress-period', '0.2'),
-                       tmp_path / 'recorder.log')
-    procs: list[ChildProcess] = [rec]
-    try:
-        wait_for(lambda: 'fftsm record: recording' in rec.tail(), 30.0, 'the recorder', (rec,))
-        ctl = start_controller(tmp_path, '-p', 'scenario:=paper_case1', '-p',
-                               'use_sim_time:=true')
-        procs.append(ctl)
-        # The controller and the recorder are the two /joint_states subscribers.
-        sim = start_sim(tmp_path, '-p', 'scenario:=paper_case1', '-p', f'duration:={duration}',
-                        '-p', 'min_subscribers:=2')
-        procs.append(sim)
-        if mid_run is not None:
-            mid_run(rec, tuple(procs))
-        wait_for(lambda: sim.returncode is not None, 50.0, 'the simulator to finish',
-                 tuple(procs))
-        assert sim.returncode == 0, sim.tail()
-        time.sleep(0.5)  # the last messages reach the recorder
-    finally:
-        codes = {p.name: p.stop() for p in procs}
-    assert codes['recorder'] == 0, rec.tail()
-    return bag, rec.tail(5)
+    return record_lockstep_run(tmp_path, duration, mid_run=mid_run)
 
 
 def _report(bag: Path, out: Path) -> dict[str, Any]:

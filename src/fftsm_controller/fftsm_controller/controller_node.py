@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
@@ -57,9 +57,11 @@ from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import (
     INTROSPECTION_QOS,
     LATEST_STATE_QOS,
+    RECORDER_STATUS_QOS,
     ROBOT_DESCRIPTION_QOS,
     STREAM_QOS,
 )
+from fftsm_msgs_py.recorder_link import RECORDER_STATUS, RecorderGate, status_from_bytes
 from fftsm_msgs_py.runtime import run_node, tune_process
 from fftsm_msgs_py.scenario_files import read_scenario
 
@@ -83,7 +85,8 @@ class ControllerNode(Node):
         self.counters = {'states': 0, 'commands': 0, 'rejected_states': 0, 'not_ready': 0,
                          'rejected_trajectories': 0, 'rejected_descriptions': 0,
                          'rejected_parameter_changes': 0, 'state_timeouts': 0,
-                         'time_resets': 0, 'overruns': 0}
+                         'time_resets': 0, 'overruns': 0, 'recorder_holds': 0,
+                         'recorder_stalls': 0}
         self._declaring = True
         self._pending_gains: Gains | None = None
         self._pending_trajectory: TrajectoryArrays | None = None
@@ -115,6 +118,22 @@ class ControllerNode(Node):
             raise FftsmControllerError('introspection_every must be an integer >= 1, got '
                                        f'{self._introspection_every!r}')
 
+        # Lockstep with a recorder: answer no new state while the recorder is behind on the
+        # commands or the introspection (fftsm_msgs_py.recorder_link).
+        window = int(self.get_parameter('recorder_window').value)
+        if not 0 <= window <= 9:
+            raise FftsmControllerError(f'recorder_window must be an integer from 0 to 9, got '
+                                       f'{window!r}')
+        lockstep = bool(self.get_parameter('use_sim_time').value)
+        self._recorder = RecorderGate(
+            (contract.COMMANDS, *(self.resolve_topic_name(name)
+                                  for name in contract.INTROSPECTION)),
+            window if lockstep else 0)
+        self._held_state: tuple[bytes, float] | None = None
+        self._status_sub = self.create_subscription(
+            DiagnosticStatus, RECORDER_STATUS, self._on_recorder_status, RECORDER_STATUS_QOS,
+            raw=True)
+
         # The 1 kHz topics travel as CDR bytes (fftsm_msgs_py.cdr): no message objects per step.
         self._state_reader = JointStateReader(self.joints)
         self._state_sub = self.create_subscription(JointState, contract.JOINT_STATES,
@@ -128,6 +147,8 @@ class ControllerNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.5, self._publish_diagnostics, clock=steady)
         self.create_timer(_WATCHDOG_PERIOD_S, self._watch_states, clock=steady)
+        self._intro_topics = {name: self.resolve_topic_name(name)
+                              for name in contract.INTROSPECTION}
         self._intro = {name: self.create_publisher(
             Float64MultiArray if name in (contract.C_HAT, contract.TIMING) else JointState,
             name, INTROSPECTION_QOS) for name in contract.INTROSPECTION}
@@ -307,9 +328,41 @@ class ControllerNode(Node):
         response.success, response.message = True, 'adaptive state and time reset'
         return response
 
+    def _on_recorder_status(self, data: bytes) -> None:
+        try:
+            progress = status_from_bytes(data)
+        except InterfaceError as err:
+            self.get_logger().warning(f'recorder status ignored: {err}',
+                                      throttle_duration_sec=_THROTTLE_S)
+            return
+        self._recorder.on_status(progress, time.monotonic())
+        if self._held_state is not None:
+            self._answer_held_state()
+
+    def _answer_held_state(self) -> None:
+        if self._recorder.blocked(time.monotonic()):
+            return
+        if self._recorder.stalls != self.counters['recorder_stalls']:
+            self.counters['recorder_stalls'] = self._recorder.stalls
+            self.get_logger().warning(
+                f'the recorder has not caught up for {self._recorder.stall_timeout_s:.0f} s: '
+                'no longer waiting for it (the bag may miss messages from here on)')
+        assert self._held_state is not None
+        data, received = self._held_state
+        self._held_state = None
+        self._take_state(data, received)
+
     def _on_joint_state(self, data: bytes) -> None:
         received = time.perf_counter()
         self.counters['states'] += 1
+        if self._recorder.blocked(time.monotonic()):
+            if self._held_state is None:
+                self.counters['recorder_holds'] += 1
+            self._held_state = (data, received)  # the newest state waits for the recorder
+            return
+        self._take_state(data, received)
+
+    def _take_state(self, data: bytes, received: float) -> None:
         now = time.monotonic()
         if self._states_stopped:
             self._states_stopped = False
@@ -372,6 +425,7 @@ class ControllerNode(Node):
             return
         assert self._command_pub is not None
         self._command_pub.publish(command)
+        self._recorder.published(contract.COMMANDS)
         self.counters['commands'] += 1
         if last is None:
             self.get_logger().info(f'first state, t = {t!r} s: the law starts from c_hat = '
@@ -379,11 +433,11 @@ class ControllerNode(Node):
         compute = time.perf_counter() - received
         if compute > _OVERRUN_S:
             self.counters['overruns'] += 1
-        if self._publish_introspection and \
-                (self.counters['commands'] - 1) % self._introspection_every == 0:
+        if self._publish_introspection:
             dt = 0.0 if last is None else t - last
             self._introspect(stamp_ns, ref, out, (compute, dt, t,
-                                                  float(self.counters['overruns'])))
+                                                  float(self.counters['overruns'])),
+                             (self.counters['commands'] - 1) % self._introspection_every == 0)
 
     def _apply_trajectory(self, points: TrajectoryArrays, t: float) -> None:
         """Follow ``points`` from the current reference (ros2_control JTC semantics: times from
@@ -408,7 +462,12 @@ class ControllerNode(Node):
     # --- watchdog and diagnostics -----------------------------------------------------------
 
     def _watch_states(self) -> None:
-        """Warn (throttled) and count once when joint states stop for ``state_timeout``."""
+        """Warn (throttled) and count once when joint states stop for ``state_timeout``.
+        Also: a state held for a recorder that has gone, or stalled, is answered now."""
+        if self._held_state is not None:
+            if self._status_sub.get_publisher_count() == 0:
+                self._recorder.lost()
+            self._answer_held_state()
         if self._last_state_wall is None:
             return  # nothing has arrived yet: nothing has stopped
         silent = time.monotonic() - self._last_state_wall
@@ -432,20 +491,29 @@ class ControllerNode(Node):
                                                 self.get_clock().now().to_msg()))
 
     def _introspect(self, stamp_ns: int, ref: Any, out: Any,
-                    timing: tuple[float, float, float, float]) -> None:
+                    timing: tuple[float, float, float, float], every_topic: bool) -> None:
+        """The reference with every command (so e1 and e2 are known at every answered state);
+        the other introspection topics only when ``every_topic`` (introspection_every)."""
         w, pub, c = self._intro_writers, self._intro, contract
-        joint_states = ((c.REFERENCE, (ref.q_d, ref.qdot_d, ref.qddot_d)),
-                        (c.E1, (out.e1, None, None)), (c.E2, (None, out.e2, None)),
-                        (c.S, (None, out.s, None)), (c.U_EQ, (None, None, out.u_eq)),
-                        (c.U_SW, (None, None, out.u_sw)), (c.U_AD, (None, None, out.u_ad)))
+        joint_states: tuple[tuple[str, tuple[Any, Any, Any]], ...] = (
+            (c.REFERENCE, (ref.q_d, ref.qdot_d, ref.qddot_d)),)
+        if every_topic:
+            joint_states += ((c.E1, (out.e1, None, None)), (c.E2, (None, out.e2, None)),
+                             (c.S, (None, out.s, None)), (c.U_EQ, (None, None, out.u_eq)),
+                             (c.U_SW, (None, None, out.u_sw)),
+                             (c.U_AD, (None, None, out.u_ad)))
         for name, (pos, vel, eff) in joint_states:
             writer = w[name]
             assert isinstance(writer, JointStateWriter)
             pub[name].publish(writer.encode(stamp_ns, pos, vel, eff))
+            self._recorder.published(self._intro_topics[name])
+        if not every_topic:
+            return
         for name, values in ((c.C_HAT, out.c_hat), (c.TIMING, np.array(timing))):
             vector_writer = w[name]
             assert isinstance(vector_writer, Float64ArrayWriter)
             pub[name].publish(vector_writer.encode(values))
+            self._recorder.published(self._intro_topics[name])
 
 
 def main(args: list[str] | None = None) -> int:

@@ -61,10 +61,15 @@ NODE_PARAMS: tuple[NodeParam, ...] = (
               read_only=False),
     NodeParam('introspection_every', 1, 'integer',
               'Publish the introspection topics for every this many commands (1: all; a '
-              'recorded real-time run on few cores may want 10).', read_only=False),
+              'recorded real-time run on few cores may want 10); ~/reference goes with every '
+              'command, so that reports know e1 and e2 at every state.', read_only=False),
     NodeParam('publish_introspection', True, 'bool',
               'Publish the ~/reference, ~/e1, ~/e2, ~/s, ~/c_hat, ~/u_* and ~/timing topics.',
               read_only=False),
+    NodeParam('recorder_window', 8, 'integer',
+              'With use_sim_time (lockstep) and a recorder (fftsm record): answer no new state '
+              'while the recorder is this many messages behind on a topic of the controller; '
+              '0: do not wait for a recorder. At most 9 (the writers keep 10).'),
 )
 
 #: The sinusoid reference q_d = center + amplitude sin(omega t + phase), per joint.

@@ -103,11 +103,18 @@ QOS: Mapping[str, QosSpec] = {
         'Depth 10 absorbs scheduling jitter at 1 kHz with bounded memory.',
     ),
     'clock': QosSpec(
-        'reliable', 'volatile', 1,
+        'reliable', 'volatile', 10,
         "rclpy's TimeSource subscribes /clock best effort, depth 1 (rclpy/time_source.py), as "
         "does rclcpp's ClockQoS; a reliable publisher matches those and reliable subscribers "
-        '(recorders, echo) alike. Depth 1: only the latest time matters. No node may rely on '
-        '/clock delivery for lockstep: the state stamp carries the time of each step.',
+        '(recorders, echo) alike. Depth 10 on the writer, as the streams: a recorder that is a '
+        'few steps behind still gets every /clock (the lockstep recorder window is 8). No node '
+        'may rely on /clock delivery for lockstep: the state stamp carries the time of each '
+        'step.',
+    ),
+    'recorder_status': QosSpec(
+        'reliable', 'volatile', 10,
+        "The recorder's progress (/fftsm_recorder/status), which lockstep nodes wait on: "
+        'reliable, so that a node waiting for it is never left without the latest count.',
     ),
     'latched': QosSpec(
         'reliable', 'transient_local', 1,

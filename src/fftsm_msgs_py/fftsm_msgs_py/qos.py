@@ -60,5 +60,7 @@ CLOCK_QOS = profile('clock')
 ROBOT_DESCRIPTION_QOS = profile('latched')
 #: The controller's ``~/`` introspection topics.
 INTROSPECTION_QOS = profile('introspection')
+#: /fftsm_recorder/status (fftsm_msgs_py.recorder_link).
+RECORDER_STATUS_QOS = profile('recorder_status')
 #: The controller's /joint_states reader: the newest state only.
 LATEST_STATE_QOS = profile('latest_state')

@@ -29,6 +29,10 @@ SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
     'min_subscribers': (1, 'Start stepping once /joint_states has this many subscribers and a '
                         'command publisher exists.', True),
     'start_delay': (0.5, 'Wall time (s) to wait after the subscribers are matched.', True),
+    'recorder_window': (8, 'Lockstep with a recorder (fftsm record): publish no new state while '
+                        'the recorder is this many messages behind on a topic of the simulator, '
+                        'and start only once it has matched every publisher it records; 0: do '
+                        'not wait for a recorder. At most 9 (the writers keep 10).', True),
     'odom_every': (10, 'Publish /base/odom every this many steps.', True),
     'cpu_affinity': ('', 'CPUs for every thread of the node, taskset syntax ("0", "0,2", '
                      '"2-3"); empty: not pinned. fftsm run pins the simulator to CPU 0 and the '

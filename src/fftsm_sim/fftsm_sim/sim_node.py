@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
@@ -52,7 +52,19 @@ from fftsm_msgs_py.cdr import (
 )
 from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_msgs_py.qos import CLOCK_QOS, ROBOT_DESCRIPTION_QOS, STREAM_QOS
+from fftsm_msgs_py.qos import (
+    CLOCK_QOS,
+    RECORDER_STATUS_QOS,
+    ROBOT_DESCRIPTION_QOS,
+    STREAM_QOS,
+)
+from fftsm_msgs_py.recorder_link import (
+    RECORDER_STATUS,
+    RecorderGate,
+    TopicProgress,
+    status_from_bytes,
+    unmatched_topics,
+)
 from fftsm_msgs_py.runtime import run_node, tune_process
 from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_sim.core import SimCore
@@ -63,6 +75,10 @@ from fftsm_sim.plant_config import parse_plant_config
 
 _THROTTLE_S = 1.0
 _STATS_WINDOW = 10000  # steps (10 s at 1 kHz)
+#: A recorder silent this long (wall s) is taken to be descheduled: the step is not given up.
+_RECORDER_QUIET_S = 0.1
+#: How long (wall s) to wait at start for a recorder to match every publisher it records.
+_RECORDER_START_TIMEOUT_S = 10.0
 
 
 class RingBuffer:
@@ -115,7 +131,8 @@ class SimNode(Node):
         self._p = p
         self.done = Future()
         self.counters = {'steps': 0, 'missed_commands': 0, 'rejected_commands': 0,
-                         'watchdog_trips': 0, 'state_resends': 0, 'stale_commands': 0}
+                         'watchdog_trips': 0, 'state_resends': 0, 'stale_commands': 0,
+                         'recorder_holds': 0, 'recorder_stalls': 0}
         n = len(self.core.plant.joint_names)
         self._tau = np.zeros(n)  # latest valid command (N*m)
         self._applied = np.zeros(n)  # torque applied over the last step (N*m)
@@ -137,6 +154,17 @@ class SimNode(Node):
         self._ready_since: float | None = None
         self._t0_wall_ns = time.monotonic_ns()
         self._stepping_wall: list[float] = []  # monotonic s of the first step [, of the end]
+        # Lockstep with a recorder: hold the next state while the recorder is behind
+        # (fftsm_msgs_py.recorder_link); the gate counts what this node publishes.
+        if not 0 <= p['recorder_window'] <= 9:
+            raise SimError(f"recorder_window must be an integer from 0 to 9, got "
+                           f"{p['recorder_window']!r}")
+        self._recorder = RecorderGate((contract.JOINT_STATES, contract.CLOCK,
+                                       contract.BASE_ODOM),
+                                      p['recorder_window'] if self.lockstep else 0)
+        self._recorder_progress: dict[str, TopicProgress] | None = None
+        self._held = False  # the next state waits for the recorder
+        self._recorder_wait_since: float | None = None
 
         self._state_pub = self.create_publisher(JointState, contract.JOINT_STATES, STREAM_QOS)
         self._clock_pub = self.create_publisher(Clock, contract.CLOCK, CLOCK_QOS)
@@ -149,6 +177,9 @@ class SimNode(Node):
         self._command_sub = self.create_subscription(Float64MultiArray, contract.COMMANDS,
                                                      self._on_command, STREAM_QOS, raw=True)
         self._state_writer = JointStateWriter(self.core.plant.joint_names)
+        self._status_sub = self.create_subscription(
+            DiagnosticStatus, RECORDER_STATUS, self._on_recorder_status, RECORDER_STATUS_QOS,
+            raw=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self._odom_writer = OdometryWriter()
         self._gate_timer = self.create_timer(0.01, self._gate)
@@ -204,6 +235,18 @@ class SimNode(Node):
         if self.lockstep and self._awaiting:
             self._advance()
 
+    def _on_recorder_status(self, data: bytes) -> None:
+        try:
+            progress = status_from_bytes(data)
+        except InterfaceError as err:
+            self.get_logger().warning(f'recorder status ignored: {err}',
+                                      throttle_duration_sec=_THROTTLE_S)
+            return
+        self._recorder_progress = progress
+        self._recorder.on_status(progress, time.monotonic())
+        if self._held:
+            self._publish_next()
+
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
         self.core.reset()
@@ -227,7 +270,8 @@ class SimNode(Node):
         watch for a missing answer."""
         if not self._started:
             ready = (self._state_pub.get_subscription_count() >= self._p['min_subscribers']
-                     and self._command_sub.get_publisher_count() >= 1)
+                     and self._command_sub.get_publisher_count() >= 1
+                     and self._recorder_ready())
             if not ready:
                 self._ready_since = None
                 return
@@ -244,7 +288,13 @@ class SimNode(Node):
             if not self.lockstep:
                 self._step_timer = self.create_timer(self.core.dt, self._advance)
             return
+        if self._held:
+            if self._status_sub.get_publisher_count() == 0:
+                self._recorder.lost()  # the recorder is gone: nothing to wait for
+            self._publish_next()
+            return
         if self.lockstep and self._awaiting and \
+                self._recorder.quiet_for(time.monotonic()) <= _RECORDER_QUIET_S and \
                 time.monotonic() - self._sent_wall > self._p['lockstep_timeout']:
             if self._resends < self._p['lockstep_retries'] or not self._answered:
                 self._resends += 1
@@ -257,6 +307,28 @@ class SimNode(Node):
                 self.get_logger().warning('no command for this step: holding the previous one',
                                           throttle_duration_sec=_THROTTLE_S)
                 self._advance()
+
+    def _recorder_ready(self) -> bool:
+        """No recorder, or one that has matched every publisher (that this node can see) of
+        the topics it records: so it records them from their first message. Gives up, with a
+        warning, after _RECORDER_START_TIMEOUT_S."""
+        if not self._p['recorder_window'] or self._status_sub.get_publisher_count() == 0:
+            return True
+        now = time.monotonic()
+        if self._recorder_wait_since is None:
+            self._recorder_wait_since = now
+        progress = self._recorder_progress
+        missing = ['(no status yet)'] if progress is None else \
+            unmatched_topics(progress, self.count_publishers)
+        if not missing:
+            return True
+        if now - self._recorder_wait_since > _RECORDER_START_TIMEOUT_S:
+            self.get_logger().warning(
+                f'the recorder has not matched every publisher of {missing} after '
+                f'{_RECORDER_START_TIMEOUT_S:.0f} s; starting anyway (the bag may miss their '
+                'first messages)', once=True)
+            return True
+        return False
 
     # --- the one step path ----------------------------------------------------------------------
 
@@ -289,6 +361,24 @@ class SimNode(Node):
             self._applied[:] = self._tau
         self.core.step(self._applied)
         self.counters['steps'] += 1
+        self._publish_next()
+
+    def _publish_next(self) -> None:
+        """Publish the state just reached, unless the recorder is too far behind: then hold
+        it until the recorder's status says it has caught up."""
+        if self._recorder.blocked(time.monotonic()):
+            if not self._held:
+                self._held = True
+                self._awaiting = False
+                self.counters['recorder_holds'] += 1
+            return
+        if self._recorder.stalls != self.counters['recorder_stalls']:
+            self.counters['recorder_stalls'] = self._recorder.stalls
+            self.get_logger().warning(
+                'the recorder has not caught up for '
+                f'{self._recorder.stall_timeout_s:.0f} s: no longer waiting for it (the bag '
+                'may miss messages from here on)')
+        self._held = False
         try:
             self._publish_state()
         except InterfaceError as err:  # the codecs refuse a non-finite state
@@ -301,8 +391,10 @@ class SimNode(Node):
         if self.lockstep:
             # Before the state, so a recorder on sim time logs state k at k * dt (its stamp).
             self._clock_pub.publish(clock_bytes(t_ns))
+            self._recorder.published(contract.CLOCK)
         self._state_pub.publish(self._state_writer.encode(t_ns, plant.q, plant.qdot,
                                                           self._applied))
+        self._recorder.published(contract.JOINT_STATES)
         if not resend:
             self._fresh = False
             self._resends = 0
@@ -311,6 +403,7 @@ class SimNode(Node):
                 v = plant.base_twist
                 self._odom_pub.publish(self._odom_writer.encode(t_ns, x[:3], x[3:7], v[:3],
                                                                 v[3:6]))
+                self._recorder.published(contract.BASE_ODOM)
         self._awaiting = True
         self._sent_wall = time.monotonic()
 
@@ -339,7 +432,12 @@ class SimNode(Node):
             self.done.set_result(0)
 
     def _publish_diagnostics(self) -> None:
-        counters: dict[str, object] = {**self.counters, 'sim_time_s': repr(self.core.time)}
+        # The run's own facts, for reports of its bag: the step, the planned end (steps, 0:
+        # unbounded) and whether it was reached.
+        counters: dict[str, object] = {
+            **self.counters, 'sim_time_s': repr(self.core.time), 'dt_s': repr(self.core.dt),
+            'end_step': self.end_step or 0,
+            'finished': int(len(self._stepping_wall) > 1)}
         if self._stepping_wall:  # wall time since stepping began (until the end, once reached)
             end = self._stepping_wall[-1] if len(self._stepping_wall) > 1 else time.monotonic()
             counters['wall_time_s'] = f'{end - self._stepping_wall[0]:.6f}'

@@ -49,6 +49,8 @@ def register(subparsers: Any) -> None:
                         help='seconds between message-count lines on stderr (0: none)')
     # Test hook: the recorder callback raises after N messages (the bag must still finalise).
     parser.add_argument('--inject-fault-after', type=int, default=None, help=argparse.SUPPRESS)
+    # Test hook: the recorder takes this long (us) over each message (a slow disk, a busy CPU).
+    parser.add_argument('--inject-delay-us', type=int, default=0, help=argparse.SUPPRESS)
     parser.set_defaults(func=_run)
 
 
@@ -105,7 +107,7 @@ def _run(args: argparse.Namespace) -> int:
         node = Recorder(
             bag, requests, use_sim_time=args.use_sim_time,
             controller_node=args.controller_node or CONTROLLER_NODE,
-            fail_after=args.inject_fault_after,
+            fail_after=args.inject_fault_after, delay_us=args.inject_delay_us,
         )
         executor = EventsExecutor()
         executor.add_node(node)

@@ -20,11 +20,17 @@ message arrives.
 
 The bag is flushed every ``flush_period_s`` on a steady-clock timer (so a paused simulation clock
 never delays it). Closing the bag is the caller's job (``try/finally: bag.close()``).
+
+The recorder publishes its progress on ``/fftsm_recorder/status`` (messages written and
+publishers matched, per topic), at most every ``STATUS_MIN_PERIOD_S`` while messages arrive and
+every ``STATUS_PERIOD_S`` in any case: lockstep nodes wait on it, so that a recorded lockstep run
+loses nothing (:mod:`fftsm_msgs_py.recorder_link`, docs/recording.md).
 """
 
 from __future__ import annotations
 
 import importlib
+import time
 from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
@@ -44,6 +50,8 @@ from fftsm_msgs_py.contract import (
     QosSpec,
     expand_private,
 )
+from fftsm_msgs_py.qos import RECORDER_STATUS_QOS
+from fftsm_msgs_py.recorder_link import RECORDER_STATUS, TopicProgress, status_bytes
 from fftsm_tools.bag import BagWriter, known_type, rosbags_qos
 from fftsm_tools.errors import ToolsError
 
@@ -53,6 +61,9 @@ from fftsm_tools.errors import ToolsError
 #: same at 100 and 1000).
 RECORD_DEPTH = 1000
 ROSOUT = '/rosout'
+#: Status publishing: at most this often while messages arrive, and this often at least (s).
+STATUS_MIN_PERIOD_S = 0.001
+STATUS_PERIOD_S = 0.005
 
 #: Topics every rcl node publishes, with their type and publisher QoS (rcl defaults).
 RCL_TOPICS: Mapping[str, tuple[str, QosSpec]] = {
@@ -146,8 +157,9 @@ class _Sub(NamedTuple):
 class Recorder(Node):
     """Records ``topics`` (default :func:`default_topics`) into ``bag``.
 
-    ``fail_after`` is a test hook: the callback raises after that many messages, to check that
-    the caller still finalises the bag.
+    ``fail_after`` and ``delay_us`` are test hooks: the callback raises after that many
+    messages, to check that the caller still finalises the bag; it spends that long on each
+    message, as a recorder on a slow disk or a loaded CPU would.
     """
 
     def __init__(
@@ -161,6 +173,7 @@ class Recorder(Node):
         discovery_period_s: float = 0.5,
         flush_period_s: float = 1.0,
         fail_after: int | None = None,
+        delay_us: int = 0,
     ) -> None:
         super().__init__(
             node_name,
@@ -173,6 +186,7 @@ class Recorder(Node):
             )
         self._bag = bag
         self._fail_after = fail_after
+        self._delay_s = delay_us / 1e6
         self._received = 0
         self._requests = {t.name: t for t in (topics or default_topics(controller_node))}
         self._known = _known_topics(controller_node)
@@ -184,9 +198,16 @@ class Recorder(Node):
                 spec = known[1]
                 self._subscribe(request.name, known[0], _record_qos(
                     spec.reliability == 'reliable', spec.durability == 'transient_local'))
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        self._status_pub = self.create_publisher(DiagnosticStatus, RECORDER_STATUS,
+                                                 RECORDER_STATUS_QOS)
+        self._status_name = self.get_fully_qualified_name()
+        self._status_wall = 0.0
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period_s, self.discover, clock=steady)
         self.create_timer(flush_period_s, self._bag.flush, clock=steady)
+        self.create_timer(STATUS_PERIOD_S, self.publish_status, clock=steady)
 
     # -- public state ---------------------------------------------------------------------------
 
@@ -203,6 +224,21 @@ class Recorder(Node):
     def waiting(self) -> tuple[str, ...]:
         """Requested topics not subscribed yet (no publisher seen)."""
         return tuple(name for name in self._requests if name not in self._subs)
+
+    def progress(self) -> dict[str, TopicProgress]:
+        """Per requested topic: messages written and publishers matched (0 while not
+        subscribed)."""
+        counts = self._bag.counts
+        out: dict[str, TopicProgress] = {}
+        for name in self._requests:
+            sub = self._subs.get(name)
+            matched = sub.handle.get_publisher_count() if sub is not None else 0
+            out[name] = TopicProgress(counts.get(name, 0), matched)
+        return out
+
+    def publish_status(self) -> None:
+        self._status_wall = time.monotonic()
+        self._status_pub.publish(status_bytes(self._status_name, self.progress()))
 
     # -- discovery ------------------------------------------------------------------------------
 
@@ -277,6 +313,8 @@ class Recorder(Node):
     def _on_message(self, topic: str, msgtype: str, raw: bytes) -> None:
         if self._fail_after is not None and self._received >= self._fail_after:
             raise RuntimeError(f'injected recorder fault after {self._received} messages')
+        if self._delay_s:
+            time.sleep(self._delay_s)
         conn = self._bag.connection(topic)
         if conn is None:
             infos = self.get_publishers_info_by_topic(topic)
@@ -284,4 +322,6 @@ class Recorder(Node):
             conn = self._bag.add_topic(topic, msgtype, offered)
         self._bag.write(conn, self.get_clock().now().nanoseconds, raw)
         self._received += 1
+        if time.monotonic() - self._status_wall >= STATUS_MIN_PERIOD_S:
+            self.publish_status()
 

@@ -1,0 +1,156 @@
+"""Lockstep flow control between a recorder and the nodes whose messages it records.
+
+The recorder (``fftsm record``) publishes its progress on :data:`RECORDER_STATUS`: for every topic
+it records, how many messages it has written and how many publishers its subscription has
+matched. Each node of a lockstep run keeps a :class:`RecorderGate` over its own 1 kHz topics and
+publishes nothing new while the recorder is ``window`` or more messages behind on one of them.
+With ``window`` smaller than every writer's and reader's history depth, no history can overflow,
+so a recorded lockstep run loses nothing whatever the load (docs/recording.md). Before the first
+step the simulator also waits until the recorder has matched every publisher it can see of the
+topics the recorder records (:func:`unmatched_topics`).
+
+The status travels as ``diagnostic_msgs/msg/DiagnosticStatus`` CDR bytes: one KeyValue per topic,
+key the topic name, value ``"<recorded> <matched>"``. This module is ROS-free: the gate is told
+the time and the status, and answers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from typing import NamedTuple
+
+from fftsm_msgs_py.cdr import _Cursor, _Template
+from fftsm_msgs_py.errors import InterfaceError
+
+#: The recorder's progress topic (diagnostic_msgs/msg/DiagnosticStatus).
+RECORDER_STATUS = '/fftsm_recorder/status'
+RECORDER_STATUS_TYPE = 'diagnostic_msgs/msg/DiagnosticStatus'
+#: Default gate window (messages per topic): below the depth 10 of every gated writer.
+DEFAULT_WINDOW = 8
+#: A gate that has been closed this long (s of wall time) gives its recorder up, with a warning.
+STALL_TIMEOUT_S = 5.0
+
+
+class TopicProgress(NamedTuple):
+    """What the recorder has of one topic."""
+
+    recorded: int
+    matched: int
+
+
+def status_bytes(name: str, progress: Mapping[str, TopicProgress]) -> bytes:
+    """DiagnosticStatus CDR of the recorder ``name`` with ``progress`` per topic."""
+    t = _Template()
+    t.buf += b'\x00'  # level OK
+    t.string(name)
+    t.string('recording')
+    t.string('fftsm_recorder')
+    t.u32(len(progress))
+    for topic, p in progress.items():
+        t.string(topic)
+        t.string(f'{int(p.recorded)} {int(p.matched)}')
+    return bytes(t.buf)
+
+
+def status_from_bytes(data: bytes) -> dict[str, TopicProgress]:
+    """The progress per topic of a status message (InterfaceError if malformed)."""
+    c = _Cursor(data, 'recorder status')
+    if c.pos + 1 > len(data):
+        raise c.truncated()
+    c.pos += 1  # level
+    for _ in range(3):  # name, message, hardware_id
+        c.skip_string()
+    out: dict[str, TopicProgress] = {}
+    for _ in range(c.u32()):
+        topic = c.string()
+        value = c.string()
+        try:
+            recorded, matched = (int(x) for x in value.split())
+        except ValueError as err:
+            raise InterfaceError(f'recorder status: {topic}: expected "<recorded> <matched>", '
+                                 f'got {value!r}') from err
+        out[topic] = TopicProgress(recorded, matched)
+    return out
+
+
+def unmatched_topics(progress: Mapping[str, TopicProgress],
+                     publishers: Callable[[str], int]) -> list[str]:
+    """The recorded topics on which the recorder has matched fewer publishers than
+    ``publishers(topic)`` (the caller's view of the graph) shows."""
+    return [t for t, p in progress.items() if p.matched < publishers(t)]
+
+
+class RecorderGate:
+    """Whether a node may publish the next message of its gated ``topics``.
+
+    The node calls :meth:`published` after each message, :meth:`on_status` on each recorder
+    status and :meth:`lost` when the recorder's status publisher is gone; :meth:`blocked` says
+    whether to hold the next message. Only the topics the recorder reports are gated. A recorder
+    that joined late (already more than ``window`` behind at its first status) is gated from
+    where it stands, not waited for to fetch what it can no longer get. A gate closed for
+    ``stall_timeout_s`` gives the recorder up (``stalls`` counts it): a recorder that no longer
+    reads must not stop the run.
+    """
+
+    def __init__(self, topics: Iterable[str], window: int = DEFAULT_WINDOW,
+                 stall_timeout_s: float = STALL_TIMEOUT_S) -> None:
+        if window < 0:
+            raise InterfaceError(f'recorder window must be >= 0 messages, got {window!r}')
+        self.window = window
+        self.stall_timeout_s = stall_timeout_s
+        self.counts = dict.fromkeys(topics, 0)
+        self._behind = dict.fromkeys(self.counts, 0)
+        self._recorded: dict[str, int] = {}
+        self.engaged = False
+        self.given_up = False
+        self.stalls = 0
+        self.last_status_s: float | None = None
+        self._closed_since: float | None = None
+
+    def published(self, topic: str) -> None:
+        self.counts[topic] += 1
+
+    def on_status(self, progress: Mapping[str, TopicProgress], now_s: float) -> None:
+        if self.window == 0 or self.given_up:
+            return
+        recorded = {t: progress[t].recorded for t in self.counts if t in progress}
+        if not self.engaged:
+            for topic, n in recorded.items():
+                lag = self.counts[topic] - n
+                self._behind[topic] = lag if lag > self.window else 0
+            self.engaged = True
+        self._recorded.update(recorded)
+        self.last_status_s = now_s
+
+    def lost(self) -> None:
+        """The recorder is gone: nothing to wait for (a new one engages afresh)."""
+        self.engaged = False
+        self._recorded.clear()
+        self._closed_since = None
+
+    def lag(self) -> dict[str, int]:
+        """Messages published and not yet recorded, per gated topic the recorder reports."""
+        return {t: self.counts[t] - self._behind[t] - n for t, n in self._recorded.items()}
+
+    def blocked(self, now_s: float) -> bool:
+        if not self.engaged:
+            return False
+        if not any(lag >= self.window for lag in self.lag().values()):
+            self._closed_since = None
+            return False
+        if self._closed_since is None:
+            self._closed_since = now_s
+        elif now_s - self._closed_since > self.stall_timeout_s:
+            self.given_up = True
+            self.stalls += 1
+            self.lost()
+            return False
+        return True
+
+    def quiet_for(self, now_s: float) -> float:
+        """Seconds since the latest status of an engaged recorder (0 when not engaged)."""
+        if not self.engaged or self.last_status_s is None:
+            return 0.0
+        return now_s - self.last_status_s
+
+

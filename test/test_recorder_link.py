@@ -1,0 +1,132 @@
+"""The recorder's lockstep flow control (fftsm_msgs_py.recorder_link) at fixed times: the status
+bytes against the rosbags (de)serializer, and the gate's decisions step by step."""
+
+from __future__ import annotations
+
+import pytest
+
+from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.recorder_link import (
+    RECORDER_STATUS_TYPE,
+    RecorderGate,
+    TopicProgress,
+    status_bytes,
+    status_from_bytes,
+    unmatched_topics,
+)
+from fftsm_tools.bag import typestore
+
+A, B = '/joint_states', '/clock'
+
+
+def test_status_bytes_are_the_diagnostic_status_rosbags_reads_and_writes() -> None:
+    store = typestore()
+    progress = {A: TopicProgress(1501, 1), '/controller_node/e1': TopicProgress(0, 0)}
+    msg = store.deserialize_cdr(status_bytes('/fftsm_recorder', progress), RECORDER_STATUS_TYPE)
+    assert (msg.level, msg.name, msg.hardware_id) == (0, '/fftsm_recorder', 'fftsm_recorder')
+    assert [(kv.key, kv.value) for kv in msg.values] == [(A, '1501 1'),
+                                                        ('/controller_node/e1', '0 0')]
+    kv = store.types['diagnostic_msgs/msg/KeyValue']
+    other = store.types[RECORDER_STATUS_TYPE](
+        level=1, name='rec', message='x', hardware_id='h',
+        values=[kv(key=B, value='7 2'), kv(key=A, value='3 1')])
+    raw = bytes(store.serialize_cdr(other, RECORDER_STATUS_TYPE))
+    assert status_from_bytes(raw) == {B: TopicProgress(7, 2), A: TopicProgress(3, 1)}
+
+
+@pytest.mark.parametrize('cut', [3, 5, 12, 30])
+def test_a_truncated_or_malformed_status_is_refused(cut: int) -> None:
+    raw = status_bytes('rec', {A: TopicProgress(1, 1)})
+    with pytest.raises(InterfaceError, match='recorder status'):
+        status_from_bytes(raw[:cut])
+    bad = status_bytes('rec', {A: TopicProgress(1, 1)}).replace(b'1 1', b'one')
+    with pytest.raises(InterfaceError, match=r'/joint_states: expected "<recorded> <matched>"'):
+        status_from_bytes(bad)
+
+
+def test_unmatched_topics_are_those_with_fewer_matches_than_the_graph_shows() -> None:
+    progress = {A: TopicProgress(0, 1), B: TopicProgress(0, 0), '/x': TopicProgress(0, 2)}
+    graph = {A: 1, B: 1, '/x': 3}
+    assert unmatched_topics(progress, graph.__getitem__) == [B, '/x']
+    graph = {A: 1, B: 0, '/x': 2}
+    assert unmatched_topics(progress, graph.__getitem__) == []
+
+
+def _publish(gate: RecorderGate, topic: str, n: int) -> None:
+    for _ in range(n):
+        gate.published(topic)
+
+
+def test_the_gate_closes_at_window_messages_behind_and_opens_as_the_recorder_catches_up(
+        ) -> None:
+    gate = RecorderGate((A, B), window=3)
+    _publish(gate, A, 5)
+    assert not gate.blocked(0.0)  # no recorder status yet: nothing to wait for
+    gate.on_status({A: TopicProgress(5, 1), B: TopicProgress(0, 1)}, 0.0)
+    assert gate.engaged and gate.lag() == {A: 0, B: 0}
+    _publish(gate, A, 2)
+    assert not gate.blocked(0.1)  # 2 behind
+    gate.published(A)
+    assert gate.blocked(0.2)  # 3 behind: the next one would be the 4th outstanding
+    gate.on_status({A: TopicProgress(6, 1)}, 0.3)
+    assert gate.lag() == {A: 2, B: 0} and not gate.blocked(0.3)
+    _publish(gate, B, 3)
+    assert gate.blocked(0.4)  # any one gated topic closes it
+
+
+def test_only_the_topics_the_recorder_reports_are_gated() -> None:
+    gate = RecorderGate((A, B), window=2)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)
+    _publish(gate, B, 10)
+    assert not gate.blocked(0.0)
+    gate.published(A)
+    gate.published(A)
+    assert gate.blocked(0.0)
+
+
+def test_a_late_recorder_is_gated_from_where_it_stands() -> None:
+    gate = RecorderGate((A,), window=3)
+    _publish(gate, A, 1000)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)  # joined after 1000 messages
+    assert gate.lag() == {A: 0} and not gate.blocked(0.0)
+    _publish(gate, A, 3)
+    assert gate.blocked(0.0)
+    # In time (at most window behind at its first status) it is waited for from the start.
+    gate = RecorderGate((A,), window=3)
+    _publish(gate, A, 3)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)
+    assert gate.lag() == {A: 3} and gate.blocked(0.0)
+
+
+def test_a_stalled_recorder_is_given_up_after_the_timeout_and_a_lost_one_at_once() -> None:
+    gate = RecorderGate((A,), window=1, stall_timeout_s=5.0)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)
+    gate.published(A)
+    assert gate.blocked(1.0) and gate.blocked(6.0)  # closed since 1.0 s: not yet 5 s
+    assert not gate.blocked(6.01) and gate.stalls == 1 and gate.given_up
+    gate.on_status({A: TopicProgress(0, 1)}, 7.0)  # a given-up recorder is not waited for
+    _publish(gate, A, 5)
+    assert not gate.blocked(7.0)
+
+    gate = RecorderGate((A,), window=1)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)
+    gate.published(A)
+    assert gate.blocked(0.0)
+    gate.lost()
+    assert not gate.blocked(0.0) and not gate.engaged and gate.stalls == 0
+
+
+def test_window_zero_never_waits_and_a_negative_window_is_refused() -> None:
+    gate = RecorderGate((A,), window=0)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)
+    _publish(gate, A, 100)
+    assert not gate.engaged and not gate.blocked(0.0) and gate.quiet_for(9.0) == 0.0
+    with pytest.raises(InterfaceError, match='recorder window must be >= 0'):
+        RecorderGate((A,), window=-1)
+
+
+def test_quiet_for_is_the_time_since_the_latest_status() -> None:
+    gate = RecorderGate((A,), window=2)
+    assert gate.quiet_for(3.0) == 0.0
+    gate.on_status({A: TopicProgress(0, 1)}, 1.0)
+    assert gate.quiet_for(1.25) == pytest.approx(0.25)

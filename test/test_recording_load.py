@@ -1,0 +1,77 @@
+"""A recorded lockstep run is lossless whatever the load: CPU hogs beside the stack, and a
+recorder slower than the stack (docs/recording.md). Without the recorder gate the slow
+recorder loses messages, which shows that these tests can fail."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hogs import cpu_hogs
+from ros_helpers import record_lockstep_run
+
+from fftsm_msgs_py.contract import BASE_ODOM, CLOCK, COMMANDS, INTROSPECTION, JOINT_STATES
+from fftsm_msgs_py.contract import expand_private as private
+
+pytestmark = pytest.mark.ros
+
+PER_STEP = (JOINT_STATES, COMMANDS, CLOCK, *(private(name) for name in INTROSPECTION))
+
+
+def _counts(bag: Path) -> dict[str, int]:
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader:
+        return {name: info.msgcount for name, info in reader.topics.items()}
+
+
+def _states(bag: Path) -> np.ndarray:
+    from rosbags.rosbag2 import Reader
+
+    from fftsm_tools.bag import typestore
+
+    store = typestore()
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == JOINT_STATES]
+        return np.array([store.deserialize_cdr(raw, c.msgtype).position
+                         for c, _, raw in reader.messages(connections=conns)])
+
+
+def _missing(counts: dict[str, int], steps: int) -> dict[str, int]:
+    want = {topic: steps + 1 for topic in PER_STEP}
+    want[BASE_ODOM] = steps // 10 + 1
+    return {t: n - counts.get(t, 0) for t, n in want.items() if counts.get(t, 0) != n}
+
+
+def test_two_cpu_hogs_beside_a_recorded_lockstep_run_cost_no_message(tmp_path: Path) -> None:
+    from fftsm_tools.headless import run_headless
+    from fftsm_tools.scenario import load_scenario
+
+    duration = 1.0
+    with cpu_hogs(2):
+        bag, log = record_lockstep_run(tmp_path, duration, timeout=120.0)
+    steps = round(duration / 1e-3)
+    assert not _missing(_counts(bag), steps), (_missing(_counts(bag), steps), log)
+    headless = run_headless(load_scenario('paper_case1').with_duration(duration))
+    assert np.abs(_states(bag) - headless.series['q']).max() <= 1e-9
+
+
+def test_a_recorder_slower_than_the_stack_holds_it_back_and_loses_nothing(
+        tmp_path: Path) -> None:
+    duration = 2.0  # 2001 messages a topic: more than the recorder's queues (1000) hold
+    steps = round(duration / 1e-3)
+    # 150 us per message: 14 messages a step take the recorder 2 ms, several times the
+    # stack's step, so it would fall thousands of messages behind.
+    slow = ('--inject-delay-us', '150')
+    bag, log = record_lockstep_run(tmp_path / 'gated', duration, recorder_args=slow,
+                                   timeout=120.0)
+    assert not _missing(_counts(bag), steps), (_missing(_counts(bag), steps), log)
+    sim_log = (tmp_path / 'gated' / 'sim.log').read_text(encoding='utf-8')
+    assert 'recorder_holds 0,' not in sim_log, sim_log  # it did have to wait
+    # The same without the gate (window 0 on both nodes): the recorder's queues overflow.
+    ungated = ('-p', 'recorder_window:=0')
+    bag, log = record_lockstep_run(tmp_path / 'ungated', duration, recorder_args=slow,
+                                   node_args=ungated, timeout=120.0)
+    lost = _missing(_counts(bag), steps)
+    assert lost and sum(lost.values()) > 100, (lost, log)
