@@ -138,8 +138,10 @@ def test_a_lockstep_run_writes_a_bag_both_readers_agree_on_and_the_headless_numb
     assert report['settling_time_s'] == headless.metrics['settling_time_s']
     for key in ('peak_torque_Nm', 'chattering_index', 'base_attitude_drift_rad'):
         assert report[key] == pytest.approx(headless.metrics[key], rel=1e-6), key
-    assert report['missed_steps'] == 0
+    assert report['missed_steps'] == 0 and report['not_computable'] == {}
     assert (tmp_path / 'run' / 'report' / 'index.html').is_file()
+    position = headless.metrics['settling_time_s']['position']
+    assert f'settling time position {position:.3f} s' in out, out
     params = yaml.safe_load((tmp_path / 'run' / 'params' / 'controller_node.yaml').read_text())
     assert params['controller_node']['ros__parameters']['k_a'] == 0.8
     # By default each node runs on a CPU of its own (SCHED_FIFO only in real time).
@@ -164,6 +166,37 @@ def _wait_for_states(bag_dir: Path, proc: subprocess.Popen[bytes], seconds: floa
     raise AssertionError('the run did not start recording')
 
 
+def test_a_realtime_report_draws_every_series_it_has(tmp_path: Path) -> None:
+    """A recorded real-time run decimates its introspection (every 10th command): the report
+    still draws e1 and e2 at every answered state and the decimated series as the samples it
+    has, never an empty axis."""
+    from fftsm_tools.plots import FIGURE_DATA
+
+    code, out = finish(launch(tmp_path, '--scenario', 'paper_case1', '--mode', 'realtime',
+                              '--duration', '2'))
+    assert code == 0, out
+    report = tmp_path / 'run' / 'report'
+    details = json.loads((report / 'report.json').read_text(encoding='utf-8'))
+    states = details['states']
+    drawn = np.load(report / FIGURE_DATA)
+    points = {key.rsplit('|', 1)[0]: drawn[key].size for key in drawn.files
+              if key.endswith('|y')}
+    for figure in ('position_error', 'velocity_error', 'torque', 'sliding_variable',
+                   'adaptive_estimates', 'position_error_norm', 'velocity_error_norm'):
+        lines = {k: n for k, n in points.items() if k.startswith(f'{figure}|')}
+        assert lines and all(n >= 2 for n in lines.values()), (figure, lines)
+    # e1 from /joint_states and ~/reference at every state the controller answered (nearly
+    # all); the decimated ~/s at about one in ten; every drawn point is a finite sample.
+    assert points['position_error|joint 1'] == details['coverage']['e1'] >= 0.9 * states
+    assert 0.05 * states <= points['sliding_variable|joint 1'] <= 0.15 * states
+    assert set(points) >= {'adaptive_estimates|c1_sq', 'adaptive_estimates|c3_sq'}
+    for key in drawn.files:
+        assert np.isfinite(drawn[key]).all(), key
+    metrics = json.loads((report / 'metrics.json').read_text(encoding='utf-8'))
+    assert metrics['samples'] == details['coverage']['e1']
+    assert 'states in the bag' in details['metric_rows']['peak_torque_Nm']
+
+
 def test_sigint_mid_run_leaves_a_finalised_readable_bag(tmp_path: Path) -> None:
     proc = launch(tmp_path, '--scenario', 'paper_case1', '--duration', '30', '--no-report')
     _wait_for_states(tmp_path / 'run' / 'bag', proc, 1.0)
@@ -175,6 +208,34 @@ def test_sigint_mid_run_leaves_a_finalised_readable_bag(tmp_path: Path) -> None:
     states = read_rosbags(bag, '/joint_states')
     assert 10 < len(states) < 30000
     assert len(read_mcap(bag, '/joint_states')) == len(states)
+    # Its report says the run was cut short and gives no settling time or final error.
+    from fftsm_tools.report import read_bag
+
+    report = read_bag(bag)
+    assert report.completeness is not None and report.completeness.interrupted, report.notes
+    assert 'of the planned 30.000 s' in report.completeness.interrupted
+    assert report.metrics['settling_time_s'] == {'position': None, 'velocity': None}
+    assert report.metrics['final_abs_error']['position'] is None
+    assert report.metrics['not_computable']['final_abs_error.position'] == \
+        'the run was interrupted'
+
+
+def test_the_run_summary_says_did_not_settle_and_not_computable_in_words() -> None:
+    from fftsm_tools.run_cmd import summary_line
+
+    metrics = {'settling_time_s': {'position': 0.70712, 'velocity': None},
+               'tolerances': {'position_rad': 1e-3, 'velocity_rad_s': 1e-2},
+               'peak_torque_Nm': 3112.4, 'missed_steps': 0, 'not_computable': {}}
+    assert summary_line(metrics) == ('settling time position 0.707 s, velocity did not settle '
+                                     '(tolerance 0.01 rad/s); peak torque 3112 N*m; missed '
+                                     'steps 0')
+    metrics['not_computable'] = {'settling_time_s.position': 'the bag starts after t = 0',
+                                 'peak_torque_Nm': 'the bag starts after t = 0'}
+    metrics['missed_steps'] = None
+    line = summary_line(metrics)
+    assert 'position not computable (the bag starts after t = 0)' in line
+    assert 'peak torque not computable' in line and 'missed steps unknown' in line
+    assert 'None' not in line
 
 
 def test_a_controller_crash_is_reported_and_the_bag_is_still_finalised(tmp_path: Path) -> None:

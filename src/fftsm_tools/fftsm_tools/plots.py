@@ -1,7 +1,11 @@
 """Plots of runs (headless time series or series read back from bags), one or several overlaid.
 
 Every function takes ``runs``: run label -> series mapping with the keys of
-:data:`fftsm_tools.headless.SERIES` (those present are plotted) and writes PNG files.
+:data:`fftsm_tools.headless.SERIES` (those present are plotted) and writes PNG files. A series
+read from a bag may lack rows (NaN: decimated introspection, a lost message): only the rows it
+has are drawn, as dots joined by a line when some are missing, never as an empty axis. Every
+function returns the arrays it drew (:data:`Drawn`), which :func:`plot_run` also saves beside
+the figures.
 """
 
 from __future__ import annotations
@@ -17,6 +21,18 @@ from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL, attitude_angle
 from fftsm_tools.plotting import pyplot
 
 Series = Mapping[str, NDArray[np.float64]]
+#: What a figure shows: line label -> (t, y) of the points drawn.
+Drawn = dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
+
+
+def _draw(ax: Any, t: NDArray[np.float64], y: NDArray[np.float64], label: str, drawn: Drawn,
+          log: bool = False, **style: Any) -> None:
+    """Plot the finite points of ``y`` against ``t``; dots as well when some are missing."""
+    known = np.isfinite(y)
+    if not known.all():
+        style = {'marker': '.', 'markersize': 2.5, **style}
+    (ax.semilogy if log else ax.plot)(t[known], y[known], label=label, **style)
+    drawn[label] = (t[known], y[known])
 
 
 def _mark_events(ax: Any, events: Sequence[tuple[float, str]]) -> None:
@@ -27,14 +43,19 @@ def _mark_events(ax: Any, events: Sequence[tuple[float, str]]) -> None:
 
 
 def plot_joints(series: Series, key: str, ylabel: str, title: str, path: Path,
-                events: Sequence[tuple[float, str]] = (), t_max: float | None = None) -> None:
-    """One curve per joint of ``series[key]`` against time (paper figures 1-3 style)."""
+                events: Sequence[tuple[float, str]] = (), t_max: float | None = None,
+                labels: Sequence[str] | None = None) -> Drawn:
+    """One curve per joint (or per ``labels`` entry) of ``series[key]`` against time (paper
+    figures 1-3 style)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
     t = series['t']
     x = series[key]
+    drawn: Drawn = {}
     for i in range(x.shape[1]):
-        ax.plot(t, x[:, i], lw=1.0, label=f'joint {i + 1}' if x.shape[1] == 7 else f'{i + 1}')
+        label = labels[i] if labels is not None else (
+            f'joint {i + 1}' if x.shape[1] == 7 else f'{i + 1}')
+        _draw(ax, t, x[:, i], label, drawn, lw=1.0)
     ax.set_xlabel('t (s)')
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -45,16 +66,20 @@ def plot_joints(series: Series, key: str, ylabel: str, title: str, path: Path,
     _mark_events(ax, events)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return drawn
 
 
 def plot_overlay_norm(runs: Mapping[str, Series], key: str, tol: float, ylabel: str,
-                      title: str, path: Path, events: Sequence[tuple[float, str]] = ()) -> None:
+                      title: str, path: Path, events: Sequence[tuple[float, str]] = ()
+                      ) -> Drawn:
     """``max_i |x_i|`` of several runs on a log axis with the settling band (figures 5-6)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
+    drawn: Drawn = {}
     for label, series in runs.items():
-        peak = np.max(np.abs(series[key]), axis=1)
-        ax.semilogy(series['t'], np.maximum(peak, 1e-12), lw=1.1, label=label)
+        x = np.abs(series[key])
+        peak = np.where(np.isfinite(x).all(axis=1), np.max(x, axis=1), np.nan)
+        _draw(ax, series['t'], np.maximum(peak, 1e-12), label, drawn, log=True, lw=1.1)
     ax.axhline(tol, color='k', ls='--', lw=0.8, label=f'tolerance {tol:g}')
     ax.set_xlabel('t (s)')
     ax.set_ylabel(ylabel)
@@ -64,17 +89,20 @@ def plot_overlay_norm(runs: Mapping[str, Series], key: str, tol: float, ylabel: 
     _mark_events(ax, events)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return drawn
 
 
-def plot_base(runs: Mapping[str, Series], path: Path) -> None:
+def plot_base(runs: Mapping[str, Series], path: Path) -> Drawn:
     """Base attitude angle from the identity (rad): the free-floating signature."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.5), constrained_layout=True)
+    drawn: Drawn = {}
     for label, series in runs.items():
         if 'base_quaternion' in series:
             angle = attitude_angle(series['base_quaternion'])
             known = np.isfinite(angle)  # a bag has the base pose every odom_every steps only
             ax.plot(series['t'][known], angle[known], label=label)
+            drawn[label] = (series['t'][known], angle[known])
     ax.set_xlabel('t (s)')
     ax.set_ylabel('base attitude angle (rad)')
     ax.set_title('Base rotation caused by the arm (free-floating base)')
@@ -82,30 +110,48 @@ def plot_base(runs: Mapping[str, Series], path: Path) -> None:
     ax.legend(fontsize=8)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return drawn
+
+
+#: The file beside the figures of :func:`plot_run` that holds the arrays they draw: keys
+#: ``<figure stem>|<line label>|t`` and ``...|y``.
+FIGURE_DATA = 'figure_data.npz'
 
 
 def plot_run(runs: Mapping[str, Series], out: Path,
              events: Sequence[tuple[float, str]] = ()) -> list[Path]:
-    """The standard figure set of one or several runs; returns the files written."""
+    """The standard figure set of one or several runs and :data:`FIGURE_DATA`; returns the
+    figures written."""
+    from fftsm_msgs_py.contract import C_HAT_LABELS
+
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
+    figures: dict[str, Drawn] = {}
     first_label, first = next(iter(runs.items()))
-    panels = [('e1', 'e1 = q - q_d (rad)', 'position_error.png'),
-              ('e2', 'e2 = qdot - qdot_d (rad/s)', 'velocity_error.png'),
-              ('tau', 'tau (N*m)', 'torque.png'),
-              ('s', 's (rad/s)', 'sliding_variable.png'),
-              ('c_hat', 'c_hat', 'adaptive_estimates.png')]
-    for key, ylabel, name in panels:
+    panels = [('e1', 'e1 = q - q_d (rad)', 'position_error.png', None),
+              ('e2', 'e2 = qdot - qdot_d (rad/s)', 'velocity_error.png', None),
+              ('tau', 'tau (N*m)', 'torque.png', None),
+              ('s', 's (rad/s)', 'sliding_variable.png', None),
+              ('c_hat', 'c_hat', 'adaptive_estimates.png', C_HAT_LABELS)]
+    for key, ylabel, name, labels in panels:
         if key in first:
-            plot_joints(first, key, ylabel, f'{first_label}: {key}', out / name, events)
+            figures[name] = plot_joints(first, key, ylabel, f'{first_label}: {key}', out / name,
+                                        events, labels=labels)
             written.append(out / name)
     if 'e1' in first:
-        plot_overlay_norm(runs, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)',
-                          'Position error', out / 'position_error_norm.png', events)
-        plot_overlay_norm(runs, 'e2', VELOCITY_TOL, 'max_i |e2_i| (rad/s)',
-                          'Velocity error', out / 'velocity_error_norm.png', events)
+        figures['position_error_norm.png'] = plot_overlay_norm(
+            runs, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)', 'Position error',
+            out / 'position_error_norm.png', events)
+        figures['velocity_error_norm.png'] = plot_overlay_norm(
+            runs, 'e2', VELOCITY_TOL, 'max_i |e2_i| (rad/s)', 'Velocity error',
+            out / 'velocity_error_norm.png', events)
         written += [out / 'position_error_norm.png', out / 'velocity_error_norm.png']
     if 'base_quaternion' in first:
-        plot_base(runs, out / 'base_attitude.png')
+        figures['base_attitude.png'] = plot_base(runs, out / 'base_attitude.png')
         written.append(out / 'base_attitude.png')
+    arrays = {f'{Path(name).stem}|{label}|{axis}': xy[i]
+              for name, drawn in figures.items() for label, xy in drawn.items()
+              for i, axis in enumerate('ty')}
+    savez: Any = np.savez_compressed
+    savez(out / FIGURE_DATA, **arrays)
     return written

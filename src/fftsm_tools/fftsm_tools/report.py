@@ -69,6 +69,7 @@ from fftsm_msgs_py.contract import (
     S,
     expand_private,
 )
+from fftsm_tools.coverage import Completeness, RunFacts, assess, blank_metrics
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.metrics import compute_metrics
 
@@ -123,6 +124,10 @@ class BagReport:
     coverage: dict[str, int]  #: rows with a value, per series key
     notes: tuple[str, ...]
     scenario: str | None = None  #: the controller's ``scenario`` parameter, if recorded
+    #: What the bag holds of the run (fftsm_tools.coverage); None for reports of old callers.
+    completeness: Completeness | None = None
+    #: Per metric: the rows it was computed over.
+    metric_rows: dict[str, str] = field(default_factory=dict)
 
 
 def format_value(value: Any) -> str:
@@ -209,6 +214,7 @@ class _Collected:
     events: list[tuple[int, int, str, str, Any]] = field(default_factory=list)  # log, stamp
     scenario: str | None = None
     missed: int | None = None
+    sim_counters: dict[str, str] | None = None  # the simulator's latest /diagnostics status
     urdf: str | None = None
 
     def put(self, key: str, stamp: int, value: Array) -> None:
@@ -273,6 +279,7 @@ def _read_message(c: _Collected, kind: str, msg: Any, log_ns: int, controller: s
         for status in msg.status:
             if _is_node(str(status.name), SIM_NODE):
                 counters = {str(kv.key): str(kv.value) for kv in status.values}
+                c.sim_counters = counters
                 if MISSED_COUNTER in counters:
                     c.missed = int(counters[MISSED_COUNTER])
     elif kind == ROBOT_DESCRIPTION:
@@ -491,12 +498,12 @@ def _assemble(path: Path, c: _Collected, counts: dict[str, int],
 
     rows = np.all(np.isfinite(series['e1']) & np.isfinite(series['e2']) & np.isfinite(tau),
                   axis=1)
-    if np.count_nonzero(rows) < 2:
+    used = int(np.count_nonzero(rows))
+    if used < 2:
         raise ToolsError(f'bag {str(path)!r}: fewer than 2 states with e1, e2 and tau known; '
                          'no metrics')
     if not rows.all():
-        notes.append(f'metrics over the {int(np.count_nonzero(rows))} of {K} rows where e1, '
-                     'e2 and tau are all known')
+        notes.append(f'metrics over the {used} of {K} rows where e1, e2 and tau are all known')
     quat = None
     if 'base_quaternion' in series:
         q_rows = series['base_quaternion']
@@ -505,8 +512,22 @@ def _assemble(path: Path, c: _Collected, counts: dict[str, int],
     metrics = compute_metrics(series['t'][rows], series['e1'][rows], series['e2'][rows],
                               tau[rows], base_quat_xyzw=quat, effort_limit=limits,
                               missed_steps=c.missed)
+    completeness = assess(stamps, RunFacts.from_counters(c.sim_counters))
+    notes += completeness.sentences()
+    metrics = blank_metrics(metrics, completeness.not_computable)
+    for metric, reason in completeness.not_computable.items():
+        notes.append(f'{metric}: not computable ({reason})')
+    state_rows = f'{used} of {K} states in the bag (those with e1, e2 and tau known)'
+    metric_rows = {key: state_rows for key in metrics
+                   if key not in ('tolerances', 'not_computable', 'base_attitude_drift_rad',
+                                  'missed_steps')}
+    if quat is not None:
+        metric_rows['base_attitude_drift_rad'] = (f'the first and last of the {len(quat)} '
+                                                  'states with a base pose (/base/odom)')
+    metric_rows['missed_steps'] = "the simulator's last /diagnostics status"
     changes = _changes(c, series['t'], np.array(stamps, dtype=np.int64), log_ns)
-    return BagReport(path, series, metrics, changes, counts, coverage, tuple(notes), c.scenario)
+    return BagReport(path, series, metrics, changes, counts, coverage, tuple(notes), c.scenario,
+                     completeness, metric_rows)
 
 
 def _changes(c: _Collected, t: Array, stamps: NDArray[np.int64], log_ns: NDArray[np.int64]
@@ -545,6 +566,9 @@ def _details(report: BagReport) -> dict[str, Any]:
     return {
         'bag': str(report.path), 'states': int(report.series['t'].size),
         'topics': report.topics, 'coverage': report.coverage, 'notes': list(report.notes),
+        'completeness': (report.completeness.as_dict() if report.completeness is not None
+                         else None),
+        'metric_rows': report.metric_rows,
         'parameter_changes': [{'t': ch.t, 'log_time_ns': ch.log_time_ns, 'node': ch.node,
                                'name': ch.name, 'value': ch.value} for ch in report.changes],
     }
@@ -572,12 +596,33 @@ def index_html(reports: Mapping[str, BagReport], images: Sequence[str]) -> str:
     """The report page: metrics table, parameter changes, recording coverage, the plots."""
     names = list(reports)
     head = ''.join(f'<th>{html.escape(n)}</th>' for n in names)
-    flat = {n: _flatten(metrics_document(r)) for n, r in reports.items()}
+    docs = {n: metrics_document(r) for n, r in reports.items()}
+    blank = {n: d.get('not_computable') or {} for n, d in docs.items()}
+    flat = {n: _flatten({k: v for k, v in d.items() if k != 'not_computable'})
+            for n, d in docs.items()}
     keys = list(dict.fromkeys(k for f in flat.values() for k in f if k != 'bag'))
+
+    def cell(n: str, k: str) -> str:
+        if k in blank[n]:
+            return f'<td class="nc">not computable: {html.escape(blank[n][k])}</td>'
+        return f'<td>{_cell(flat[n].get(k))}</td>'
+
     metric_rows = ''.join(
         f'<tr><td><code>{html.escape(k)}</code></td>'
-        + ''.join(f'<td>{_cell(flat[n].get(k))}</td>' for n in names) + '</tr>\n'
+        + ''.join(cell(n, k) for n in names) + '</tr>\n'
         for k in keys)
+    complete_items = ''
+    for n, r in reports.items():
+        c = r.completeness
+        if c is None:
+            continue
+        said = c.sentences() or ['every state of the run']
+        verdict = 'complete' if c.complete else 'INCOMPLETE'
+        complete_items += (f'<li><b>{html.escape(n)}: {verdict}</b>: '
+                           + '; '.join(html.escape(x) for x in said) + '</li>\n')
+    rows_items = ''.join(
+        f'<li>{html.escape(n)}: <code>{html.escape(k)}</code>: {html.escape(v)}</li>\n'
+        for n, r in reports.items() for k, v in r.metric_rows.items())
     changes = [(ch, n) for n, r in reports.items() for ch in r.changes]
     change_rows = ''.join(
         f'<tr><td>{ch.t:.3f}</td><td>{html.escape(n)}</td><td>{html.escape(ch.node)}</td>'
@@ -607,14 +652,22 @@ def index_html(reports: Mapping[str, BagReport], images: Sequence[str]) -> str:
 body {{ font-family: sans-serif; margin: 2em; }} table {{ border-collapse: collapse; }}
 td, th {{ border: 1px solid #bbb; padding: 0.2em 0.6em; text-align: right; }}
 td:first-child {{ text-align: left; }} img {{ max-width: 100%; }}
+td.nc {{ color: #a00; text-align: left; }}
 </style></head><body>
 <h1>fftsm report</h1>
 <ul>
 {bags}</ul>
+<h2>What the bag holds of the run</h2>
+<ul>
+{complete_items}</ul>
 <h2>Metrics</h2>
-<p>DESIGN.md definitions (<code>fftsm_tools.metrics</code>), as in <code>metrics.json</code>.</p>
+<p>Definitions in docs/design.md (<code>fftsm_tools.metrics</code>), as in
+<code>metrics.json</code>. A metric the bag's data cannot give is marked not computable, with
+the reason.</p>
 <table><tr><th>metric</th>{head}</tr>
 {metric_rows}</table>
+<details><summary>Rows each metric used</summary><ul>
+{rows_items}</ul></details>
 <h2>Parameter changes</h2>
 <p>From <code>/parameter_events</code>, at the state the run was in when the change arrived;
 the node applies it from that step or the next (dotted red lines on the plots).</p>

@@ -45,6 +45,7 @@ def summary_markdown(cases: dict[str, dict[str, Any]]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fftsm_msgs_py.contract import C_HAT_LABELS
     from fftsm_tools.headless import run_headless, write_run
     from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL
     from fftsm_tools.plots import plot_joints, plot_overlay_norm
@@ -72,8 +73,8 @@ def run(args: argparse.Namespace) -> int:
                 out / 'fig2_velocity_errors.png', t_max=3.0)
     plot_joints(first, 'tau', 'tau (N*m)', 'Fig. 3: control input torques (case 1)',
                 out / 'fig3_torques.png')
-    plot_joints(first, 'c_hat', 'c_hat', 'Fig. 4: adaptive estimates of c_m (case 1)',
-                out / 'fig4_adaptive_estimates.png')
+    plot_joints(first, 'c_hat', 'c_hat (-)', 'Fig. 4: adaptive estimates of c_m (case 1)',
+                out / 'fig4_adaptive_estimates.png', labels=C_HAT_LABELS)
     runs = {name: r.series for name, r in results.items()}
     plot_overlay_norm(runs, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)',
                       'Fig. 5: position tracking error, four initial states',

@@ -317,12 +317,35 @@ def write_report(out: Path) -> None:
               f'{out / "bag"}', file=sys.stderr)
         return
     try:
+        print(f'fftsm run: writing the report of {out / "bag"} ...', file=sys.stderr)
         report.write_report([out / 'bag'], out / 'report')
         metrics = json.loads((out / 'report' / 'metrics.json').read_text(encoding='utf-8'))
-        ts = metrics['settling_time_s']
-        print(f'fftsm run: settling time position {ts["position"]} s, velocity '
-              f'{ts["velocity"]} s; peak torque {metrics["peak_torque_Nm"]:.0f} N*m; missed '
-              f'steps {metrics["missed_steps"]}; report in {out / "report"}/index.html',
+        print(f'fftsm run: {summary_line(metrics)}; report in {out / "report"}/index.html',
               file=sys.stderr)
     except ToolsError as err:
         print(f'fftsm run: no report: {err}', file=sys.stderr)
+
+
+def summary_line(metrics: Mapping[str, Any]) -> str:
+    """The run's settling times, peak torque and missed steps in words: ``did not settle``
+    (with the tolerance) for a None settling time, ``not computable`` (with the reason) for a
+    metric the bag cannot give."""
+    blank = metrics.get('not_computable') or {}
+    tolerances = metrics.get('tolerances') or {}
+
+    def settling(kind: str, unit: str) -> str:
+        key = f'settling_time_s.{kind}'
+        if key in blank:
+            return f'{kind} not computable ({blank[key]})'
+        value = metrics['settling_time_s'][kind]
+        if value is None:
+            tol = tolerances.get(f'{kind}_{unit}')
+            return f'{kind} did not settle (tolerance {tol:g} {unit.replace("_", "/")})' \
+                if tol is not None else f'{kind} did not settle'
+        return f'{kind} {value:.3f} s'
+
+    peak = ('not computable' if 'peak_torque_Nm' in blank or metrics['peak_torque_Nm'] is None
+            else f'{metrics["peak_torque_Nm"]:.0f} N*m')
+    missed = metrics.get('missed_steps')
+    return (f'settling time {settling("position", "rad")}, {settling("velocity", "rad_s")}; '
+            f'peak torque {peak}; missed steps {"unknown" if missed is None else missed}')
