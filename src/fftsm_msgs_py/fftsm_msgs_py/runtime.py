@@ -129,6 +129,9 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
     from rclpy.experimental import EventsExecutor
     from rclpy.task import Future
 
+    from fftsm_msgs_py.dds_profile import use_default_profile
+
+    use_default_profile()  # before the first participant: announcements every 0.2 s
     rclpy.init(args=None if args is None else list(args))
     node = None
     code = 0

@@ -45,6 +45,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Network rule: unless the user chose a discovery range, every fftsm command (and every
     # child it starts) keeps DDS on this machine.
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    # Unless the user has a Fast DDS profile: participants announce every 0.2 s, not 3 s.
+    from fftsm_msgs_py.dds_profile import use_default_profile
+
+    use_default_profile()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -12,6 +12,7 @@ import os
 import sys
 from collections.abc import Mapping
 
+from fftsm_msgs_py.dds_profile import use_default_profile
 from fftsm_tools.errors import ToolsError
 
 #: Fast DDS maps domain ids to UDP ports; above 232 the ports overflow.
@@ -26,7 +27,9 @@ def ros_env(
 
     Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and ``ROS_DOMAIN_ID`` (``domain_id``, else
     the parent's, which must then be set), drops the bootstrap guard and the deprecated
-    ``ROS_LOCALHOST_ONLY``, and makes Python output unbuffered so logs arrive line by line.
+    ``ROS_LOCALHOST_ONLY``, points Fast DDS at the shipped participant profile unless the
+    user has one (:mod:`fftsm_msgs_py.dds_profile`), and makes Python output unbuffered so
+    logs arrive line by line.
     """
     env = dict(os.environ if base is None else base)
     if domain_id is None:
@@ -43,6 +46,7 @@ def ros_env(
         env.pop(key, None)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_DOMAIN_ID'] = str(domain_id)
+    use_default_profile(env)
     env['PYTHONUNBUFFERED'] = '1'
     return env
 
