@@ -192,3 +192,21 @@ def test_the_state_timeout_is_a_dynamic_parameter_the_watchdog_uses(harness: Har
     (short,) = harness.node.set_parameters([Parameter('state_timeout', value=0.2)])
     assert short.successful, short.reason
     harness.spin_until(lambda: harness.node.counters['state_timeouts'] == 1, 5.0)
+
+
+def test_the_state_watchdog_trips_within_one_check_period_of_the_timeout(
+        harness: Harness) -> None:
+    """The default 0.5 s: a trip is seen after 0.5 s of silence and before 0.5 s plus one
+    watchdog period (0.1 s), with a little slack for this test's own polling."""
+    from fftsm_controller.controller_node import _WATCHDOG_PERIOD_S
+
+    timeout = float(harness.node.get_parameter('state_timeout').value)
+    assert timeout == 0.5
+    harness.state(1.0, Q)
+    sent = harness.node._last_state_wall
+    assert sent is not None
+    while harness.node.counters['state_timeouts'] == 0:
+        assert time.monotonic() - sent < 5.0, 'the watchdog never tripped'
+        harness.spin(0.005)
+    silent = time.monotonic() - sent
+    assert timeout <= silent <= timeout + _WATCHDOG_PERIOD_S + 0.05, silent

@@ -93,9 +93,12 @@ def test_config_controller_yaml_holds_the_paper_gains() -> None:
 def test_gains_yaml_errors_name_the_file(tmp_path: Path) -> None:
     bad = tmp_path / 'g.yaml'
     bad.write_text(yaml.safe_dump({'controller_node': {'ros__parameters': {'beta1': 0.6}}}))
-    with pytest.raises(GainsError, match=r'beta1=0\.6 violates'):
+    with pytest.raises(GainsError, match=r'beta1=0\.6 violates') as invalid:
         load_gains_yaml(bad)
-    with pytest.raises(GainsError, match='has no other_node.ros__parameters'):
+    with pytest.raises(GainsError, match='has no other_node.ros__parameters') as no_node:
         load_gains_yaml(bad, node_name='other_node')
-    with pytest.raises(GainsError, match='cannot read gains file'):
-        load_gains_yaml(tmp_path / 'missing.yaml')
+    missing = tmp_path / 'missing.yaml'
+    with pytest.raises(GainsError, match='cannot read gains file') as unreadable:
+        load_gains_yaml(missing)
+    for err, path in ((invalid, bad), (no_node, bad), (unreadable, missing)):
+        assert str(path) in str(err.value), str(err.value)

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from fftsm_controller.law.control import NfsmsController, adaptive_update, regressor
+from fftsm_controller.law.control import NfsmsController, regressor
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
 from fftsm_controller.law.surface import (
@@ -170,13 +170,18 @@ def test_adaptive_state_matches_the_closed_form_for_constant_inputs() -> None:
     np.testing.assert_allclose(law.c_hat, closed, rtol=1e-10)
 
 
-def test_adaptive_update_is_forward_euler_to_first_order() -> None:
+def test_the_adaptive_step_is_forward_euler_to_first_order() -> None:
+    """The controller's own update of c_hat over a tiny dt is eq. (24)'s Euler step."""
+    rng = np.random.default_rng(3)
     gains = Gains.paper()
-    c0, Theta = np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0])
+    c0 = np.array([0.1, 0.2, 0.3])
+    law = NfsmsController(gains, c_hat0=c0)
     dt = 1e-7
-    euler = c0 + dt * np.array(gains.eta) * (Theta * 0.5 / (2 * gains.eps_n ** 2)
+    out = law.step(**random_inputs(rng), dt=dt)
+    s2 = float(out.s @ out.s)
+    euler = c0 + dt * np.array(gains.eta) * (out.Theta * s2 / (2 * gains.eps_n ** 2)
                                              - np.array(gains.upsilon) * c0)
-    np.testing.assert_allclose(adaptive_update(c0, Theta, 0.5, gains, dt), euler, rtol=1e-12)
+    np.testing.assert_allclose(law.c_hat, euler, rtol=1e-9)
 
 
 def test_zero_dt_adapts_nothing_and_repeats_the_command() -> None:

@@ -122,10 +122,15 @@ def test_the_law_gives_a_finite_torque_or_says_why_for_any_gains_in_the_envelope
 ])
 def test_admissible_extreme_gains_give_a_law_error_not_another_exception(
         change: dict[str, float], q: float, qdot: float) -> None:
+    """Not a finite but absurd torque either (once -8.4e114 N*m came back): a LawError that
+    says why, and the adaptive state untouched."""
     law = NfsmsController(Gains.paper().replace(change), N)
     z = np.zeros(N)
-    with np.errstate(all='ignore'):
-        _law_answers(law, [(np.full(N, q), np.full(N, qdot), z, z, z, z, np.eye(N), 1e-3)])
+    before = law.c_hat
+    with np.errstate(all='ignore'), pytest.raises(LawError,
+                                                  match='cannot be evaluated with these gains'):
+        law.step(np.full(N, q), np.full(N, qdot), z, z, z, np.eye(N), z, 1e-3)
+    np.testing.assert_array_equal(law.c_hat, before)
 
 
 # --- nodes in this process --------------------------------------------------------------------

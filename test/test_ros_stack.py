@@ -328,7 +328,7 @@ def test_a_realtime_run_publishes_at_about_1_khz_and_closes_the_loop(tmp_path: P
     assert stamps[-1] - stamps[0] == pytest.approx(3.0, abs=0.01)
     wall = np.array(arrivals)
     rate = (wall.size - 1) / (wall[-1] - wall[0])
-    assert 500.0 < rate < 2000.0, f'{rate:.0f} Hz'
+    assert abs(rate - 1000.0) <= 50.0, f'{rate:.0f} Hz over the run, not 1 kHz'
     trajectory = parse_trajectory(base.controller.trajectory_spec, 7)
     q = np.array([s[1] for s in probe.states])
     q_d = np.array([trajectory.sample(t).q_d for t in stamps])

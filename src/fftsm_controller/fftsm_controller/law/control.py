@@ -84,28 +84,6 @@ def regressor(q: Vector, qdot: Vector) -> Vector:
     return np.array([1.0, qq, vv * vv])
 
 
-def adaptive_update(c_hat: Vector, Theta: Vector, s_norm2: float, gains: Gains,
-                    dt: float) -> Vector:
-    r"""Integrate the adaptive law eq. (24) over ``dt`` with ``Theta`` and ``||s||^2`` held.
-
-    .. math::
-        \dot{\hat c}_m = \eta\left(\frac{\Theta \|s\|^2}{2\varepsilon_N^2}
-                         - \upsilon \hat c_m\right)
-
-    For held inputs this is a linear ODE per component (rate ``r = eta_i upsilon_i``) with the
-    exact solution used here (zero-order-hold discretisation, exact for any ``dt >= 0``):
-
-    .. math::
-        \hat c(t+dt) = \hat c(t) + \left(\frac{\Theta_i \|s\|^2}{2\varepsilon_N^2\upsilon_i}
-                       - \hat c(t)\right)\left(1 - e^{-r\,dt}\right)
-    """
-    eta = np.asarray(gains.eta)
-    ups = np.asarray(gains.upsilon)
-    target = Theta * s_norm2 / (2.0 * gains.eps_n ** 2 * ups)
-    result: Vector = c_hat + (target - c_hat) * -np.expm1(-eta * ups * dt)
-    return result
-
-
 def check_step_inputs(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector,
                       qddot_d: Vector, H0: Matrix, C0qdot: Vector, dt: float) -> None:
     """The boundary checks of every law's ``step``: shapes, ``dt``, finiteness.
@@ -224,7 +202,20 @@ class AdaptiveSlidingModeController:
         return value
 
     def _adapted(self, Theta: Vector, s_norm2: float, dt: float) -> Vector:
-        """:func:`adaptive_update` with the gains' constants precomputed (same numbers)."""
+        r"""Integrate the adaptive law eq. (24) over ``dt`` with ``Theta`` and ``||s||^2`` held.
+
+        .. math::
+            \dot{\hat c}_m = \eta\left(\frac{\Theta \|s\|^2}{2\varepsilon_N^2}
+                             - \upsilon \hat c_m\right)
+
+        For held inputs this is a linear ODE per component (rate ``r = eta_i upsilon_i``) with
+        the exact solution used here (zero-order hold, exact for any ``dt >= 0``):
+
+        .. math::
+            \hat c(t+dt) = \hat c(t) + \left(\frac{\Theta_i \|s\|^2}
+                           {2\varepsilon_N^2\upsilon_i} - \hat c(t)\right)
+                           \left(1 - e^{-r\,dt}\right)
+        """
         if dt != self._decay_dt:
             self._decay = -np.expm1(self._neg_rate * dt)
             self._decay_dt = dt

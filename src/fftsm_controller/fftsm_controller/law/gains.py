@@ -237,7 +237,10 @@ def load_gains_yaml(path: str | Path, node_name: str = 'controller_node') -> Gai
         raise GainsError([f'{str(path)!r} has no {node_name}.ros__parameters mapping']) from err
     if not isinstance(params, Mapping):
         raise GainsError([f'{str(path)!r}: {node_name}.ros__parameters is not a mapping'])
-    return make_gains({k: v for k, v in params.items() if k in SPECS_BY_NAME})
+    try:
+        return make_gains({k: v for k, v in params.items() if k in SPECS_BY_NAME})
+    except GainsError as err:
+        raise GainsError([f'{str(path)!r}: {problem}' for problem in err.problems]) from err
 
 
 GAIN_NAMES: tuple[str, ...] = tuple(spec.name for spec in GAIN_SPECS)

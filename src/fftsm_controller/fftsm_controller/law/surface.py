@@ -30,12 +30,10 @@ def n_factor(norm: float, m: float, n: float, r: float) -> float:
 
     .. math:: N(x) = 1 + \frac{2}{\pi} m \arctan(n \|x\|^r)
 
-    A power too large for a float is its limit: ``arctan(inf) = pi/2``, ``N = 1 + m``.
+    A power too large for a float raises ``OverflowError``: the law's ``step`` turns it into a
+    ``LawError`` (a state that far out gives no meaningful torque, docs/control_law.md).
     """
-    try:
-        return 1.0 + _TWO_OVER_PI * m * math.atan(n * norm ** r)
-    except OverflowError:
-        return 1.0 + m
+    return 1.0 + _TWO_OVER_PI * m * math.atan(n * norm ** r)
 
 
 def exponent_switch(norm_e1: float, alpha: float, beta: float) -> tuple[float, float]:
@@ -218,12 +216,9 @@ class NfsmsSurface:
         pc, pz = (self._p_large if norm > 1.0 else self._p_small if norm < 1.0
                   else self._p_unit)
         N = n_factor(norm, g.s_m, g.s_n, g.s_r)
-        if norm > 0.0:
-            try:
-                N_dot = (self._n_dot_gain * norm ** self._sr_minus_1 * float(e1.dot(e2)) / norm
-                         / (1.0 + self._sn2 * norm ** self._two_sr))
-            except OverflowError:  # ||e1||^(2 s_r) beyond a float: N_dot's limit, 0
-                N_dot = 0.0
+        if norm > 0.0:  # (an OverflowError of ||e1||^(2 s_r) is the caller's LawError)
+            N_dot = (self._n_dot_gain * norm ** self._sr_minus_1 * float(e1.dot(e2)) / norm
+                     / (1.0 + self._sn2 * norm ** self._two_sr))
         else:
             N_dot = 0.0
 
