@@ -2,7 +2,7 @@
 # Mutation testing of the law core with cosmic-ray (docs/testing.md): every mutant of
 # config/mutation/law.toml's modules against the law's own tests; prints the score and the
 # survivors. It mutates a throw-away copy of HEAD (a git worktree), never this checkout.
-# Takes about half an hour on 2 cores. Usage: bash scripts/mutation.sh [CONFIG.toml]
+# Takes about an hour on 2 cores. Usage: bash scripts/mutation.sh [CONFIG.toml]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/venv.sh"
@@ -11,12 +11,15 @@ config="$(realpath "${1:-$root/config/mutation/law.toml}")"
 work="$(mktemp -d)"
 trap 'git -C "$root" worktree remove --force "$work/tree" >/dev/null 2>&1 || true; rm -rf "$work"' EXIT
 git -C "$root" worktree add --detach "$work/tree" HEAD >/dev/null
+cp "$config" "$work/config.toml"  # the config as given, even when HEAD's differs
+config="$work/config.toml"
 cd "$work/tree"
 # The copy's packages before the editable installs of this checkout.
 export PYTHONPATH="$PWD/src/fftsm_msgs_py:$PWD/src/fftsm_controller:$PWD/src/fftsm_sim:$PWD/src/fftsm_tools"
 export PATH="$root/.venv/bin:$PATH"
 session="$work/session.sqlite"
 cosmic-ray init "$config" "$session"
+cr-filter-operators "$session" "$config"
 cosmic-ray baseline "$config" 2>&1 | tail -3
 cosmic-ray exec "$config" "$session"
 cr-report "$session" --show-pending | tee "$root/mutation-report.txt" | tail -5
