@@ -262,3 +262,13 @@ def test_law_core_imports_neither_rclpy_nor_pinocchio() -> None:
             'bad = [m for m in ("rclpy", "pinocchio") if m in sys.modules]\n'
             'assert not bad, bad\n')
     subprocess.run([sys.executable, '-c', code], check=True)
+
+
+@pytest.mark.parametrize('c_hat0', [[1.0, 2.0], [1.0, 2.0, 3.0, 4.0], [[1.0, 2.0, 3.0]],
+                                    [0.0, math.nan, 0.0]])
+def test_an_initial_estimate_that_is_not_3_finite_numbers_is_refused(c_hat0: list) -> None:
+    with pytest.raises(LawError, match='c_hat0 must be 3 finite numbers'):
+        NfsmsController(Gains.paper(), c_hat0=np.array(c_hat0))
+    law = NfsmsController(Gains.paper())
+    with pytest.raises(LawError, match='c_hat0 must be 3 finite numbers'):
+        law.reset(np.array(c_hat0))
