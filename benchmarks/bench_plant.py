@@ -28,7 +28,7 @@ DT = 1e-3  # s, the control step of the paper scenario
 # The paper's case 3 (section 4): q(0) rad, qdot(0) rad/s.
 Q0 = np.array([0.0, np.pi / 3, 0.0, np.pi / 4, np.pi / 4, 0.0, np.pi / 6])
 QDOT0 = np.array([0.1, 0.2, -0.1, 0.05, 0.0, 0.05, -0.1])
-Q_C = Q0 + 0.1  # rad, centre of the DESIGN.md desired trajectory
+Q_C = Q0 + 0.1  # rad, centre of the docs/design.md desired trajectory
 
 
 def per_call_us(fn: Callable[[], object], calls: int, repeats: int) -> float:
@@ -71,8 +71,8 @@ def _run(integrator: str, substeps: int, scenario: str, duration: float
         torque = BandLimitedNoise(std=2.0, cutoff_hz=0.5, seed=0)
         plant.reset(Q0 - 0.1, np.zeros(7))
     else:
-        # Computed-torque PD on the nominal model tracking the DESIGN.md trajectory from case 3,
-        # with the paper's uncertainty and disturbance: kN*m torques at the start.
+        # Computed-torque PD on the nominal model tracking the docs/design.md trajectory from
+        # case 3, with the paper's uncertainty and disturbance: kN*m torques at the start.
         nominal = NominalModel.from_urdf_string(urdf)
         disturbance = Sinusoid()
         plant.reset(Q0, QDOT0)

@@ -34,4 +34,4 @@ controller_node:
     publish_introspection: true
     recorder_window: 8
     # Without a scenario the reference is the sinusoid of the trajectory_* parameters
-    # (docs/parameters.md); their defaults are the DESIGN.md reference.
+    # (docs/parameters.md); their defaults are the docs/design.md reference.

@@ -109,7 +109,7 @@ def test_settling_times_approach_but_stay_below_the_bound_from_far_out() -> None
 
 
 def test_control_law_sanity_figures_are_reproduced() -> None:
-    # CONTROL_LAW.md section 1: about 3.99 s from y0 = 1e6 and 3.55 s from y0 = 1 (tol 1e-6).
+    # docs/control_law.md section 1: about 3.99 s from y0 = 1e6 and 3.55 s from y0 = 1 (tol 1e-6).
     assert settling_time(PROPOSED, 1e6, 1e-6) == pytest.approx(3.99, abs=0.01)
     assert settling_time(PROPOSED, 1.0, 1e-6) == pytest.approx(3.55, abs=0.005)
 

@@ -1,4 +1,4 @@
-"""The DESIGN.md metrics on hand-made signals with known answers."""
+"""The docs/design.md metrics on hand-made signals with known answers."""
 
 from __future__ import annotations
 

@@ -33,8 +33,8 @@ DT = 1e-3  # s
 Q0 = np.array([0.0, np.pi / 3, 0.0, np.pi / 4, np.pi / 4, 0.0, np.pi / 6])
 QDOT0 = np.array([0.1, 0.2, -0.1, 0.05, 0.0, 0.05, -0.1])
 
-# DESIGN.md "The reference robot": mass kg, (Ixx, Iyy, Izz) kg*m^2 about the CoM, a_i (joint ->
-# CoM) m, b_i (CoM -> next joint) m, Pinocchio joint type of the axis.
+# docs/design.md "The reference robot": mass kg, (Ixx, Iyy, Izz) kg*m^2 about the CoM, a_i
+# (joint -> CoM) m, b_i (CoM -> next joint) m, Pinocchio joint type of the axis.
 TABLE = {
     'root_joint': (1000.0, (72.0, 72.0, 72.0), (0.0, 0.0, 0.0), (0.6, 0.0, 0.0), None),
     'joint_1': (4.25, (0.05, 1.28, 1.28), (0.6, 0.0, 0.0), (0.6, 0.0, 0.0), 'JointModelRZ'),

@@ -1,4 +1,4 @@
-# The paper scenario, case 2 of section 4 (DESIGN.md "The paper scenario").
+# The paper scenario, case 2 of section 4 (docs/design.md "The paper scenario").
 # The paper gives no trajectory, disturbance or uncertainty: these are the project's.
 name: paper_case2
 description: >-

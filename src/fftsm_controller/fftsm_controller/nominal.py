@@ -26,7 +26,7 @@ class NominalModel:
     """The reduced free-floating model of eq. (1), ``H0(q) qddot + C0(q, qdot) qdot = tau``.
 
     With Pinocchio's mass matrix M and bias b (nonLinearEffects) split into base (b) and
-    manipulator (m) blocks (CONTROL_LAW.md section 5):
+    manipulator (m) blocks (docs/control_law.md section 5):
 
     .. math::
 

@@ -17,7 +17,7 @@ from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains, GainsEr
 from fftsm_msgs_py.contract import CONTROLLER_NODE, JOINT_NAMES
 from fftsm_msgs_py.params_yaml import generator_main, yaml_value
 
-#: q_c of DESIGN.md: [0, pi/3, 0, pi/4, pi/4, 0, pi/6] + 0.1 (rad).
+#: q_c of docs/design.md: [0, pi/3, 0, pi/4, pi/4, 0, pi/6] + 0.1 (rad).
 PAPER_CENTER = tuple(x + 0.1 for x in (0.0, math.pi / 3, 0.0, math.pi / 4, math.pi / 4, 0.0,
                                        math.pi / 6))
 
@@ -129,7 +129,7 @@ def controller_yaml() -> str:
         lines.append(f'    {param.name}: {yaml_value(param.default)}')
     lines.append('    # Without a scenario the reference is the sinusoid of the trajectory_* '
                  'parameters')
-    lines.append('    # (docs/parameters.md); their defaults are the DESIGN.md reference.')
+    lines.append('    # (docs/parameters.md); their defaults are the docs/design.md reference.')
     return '\n'.join(lines) + '\n'
 
 

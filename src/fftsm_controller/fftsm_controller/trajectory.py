@@ -49,7 +49,7 @@ def _vector(name: str, value: Any, n: int | None = None) -> Vector:
 
 @dataclass(frozen=True)
 class Sinusoid:
-    r"""Per joint :math:`q_d(t) = q_c + A \sin(\omega t + \varphi)` (the DESIGN.md reference)."""
+    r"""Per joint :math:`q_d(t) = q_c + A \sin(\omega t + \varphi)` (docs/design.md)."""
 
     center: Vector  #: q_c (rad)
     amplitude: Vector  #: A (rad)

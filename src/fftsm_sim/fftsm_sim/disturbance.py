@@ -1,7 +1,7 @@
 """Joint disturbance torques d(t), N*m: deterministic functions of the simulation time.
 
 Each model is called once per plant step, ``d = model(t)`` or ``model(t, out=buffer)``; with
-``out`` the call allocates nothing. The paper scenario (DESIGN.md) is ``Sinusoid()``:
+``out`` the call allocates nothing. The paper scenario (docs/design.md) is ``Sinusoid()``:
 
 .. math:: d_i(t) = 0.5 \\sin(t + i), \\quad i = 0, \\dots, 6.
 """

@@ -1,4 +1,6 @@
-"""The true plant: a free-floating space manipulator integrated with Pinocchio (CONTROL_LAW.md 5).
+"""The true plant: a free-floating space manipulator integrated with Pinocchio.
+
+The model is docs/control_law.md section 5.
 
 Full model: a free-flyer base (6 DoF, unactuated) and the arm joints, no gravity. With
 generalized velocity v = (v_b, qdot), Pinocchio's mass matrix M and bias b (nonLinearEffects):
@@ -308,7 +310,7 @@ class FreeFloatingPlant:
     def reduced_inertia(self) -> NDArray[np.float64]:
         """H(q) = M_mm - M_mb M_bb^-1 M_bm of the true plant at the current q, kg*m^2.
 
-        The zero-momentum joint-space inertia (CONTROL_LAW.md 5), shape (n, n), ordered as
+        The zero-momentum joint-space inertia (docs/control_law.md 5), shape (n, n), ordered as
         ``joint_names``; a new array.
         """
         M = self._mass_matrix(self._x)

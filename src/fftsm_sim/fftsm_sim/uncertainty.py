@@ -1,7 +1,7 @@
 """Parametric uncertainty of the true plant relative to the nominal robot description.
 
-The paper scenario (DESIGN.md): every link's mass and inertia 10 % heavier in the plant than in
-the controller's model, the base unchanged, i.e. ``Uncertainty.paper()``.
+The paper scenario (docs/design.md): every link's mass and inertia 10 % heavier in the plant than
+in the controller's model, the base unchanged, i.e. ``Uncertainty.paper()``.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Headless closed loop: the plant and the law in one process, no ROS transport.
 
-The loop is the DESIGN.md one: at ``t_k`` the controller reads the state, computes ``tau_k``,
+The loop is the docs/design.md one: at ``t_k`` the controller reads the state, computes ``tau_k``,
 and the plant holds ``tau_k`` (plus the disturbance at ``t_k``) over ``[t_k, t_k+1)``. It uses
 the same :class:`~fftsm_controller.core.ControllerCore` and :class:`~fftsm_sim.core.SimCore`
 as the ROS nodes, which is why a lockstep ROS run reproduces it to round-off.

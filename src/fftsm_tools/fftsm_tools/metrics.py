@@ -1,4 +1,4 @@
-"""The metrics of DESIGN.md, one definition for headless runs, bag reports and benchmarks.
+"""The metrics of docs/design.md, one definition for headless runs, bag reports and benchmarks.
 
 All functions take plain arrays: ``t`` (K,) in s and signals (K, n).
 """
@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-#: Settling tolerances of DESIGN.md: positions (rad) and velocities (rad/s).
+#: Settling tolerances of docs/design.md: positions (rad) and velocities (rad/s).
 POSITION_TOL = 1e-3
 VELOCITY_TOL = 1e-2
 
@@ -74,7 +74,7 @@ def compute_metrics(
     effort_limit: Array | None = None,
     missed_steps: int | None = None,
 ) -> dict[str, Any]:
-    """Every DESIGN.md metric of one run, as the ``metrics.json`` mapping.
+    """Every docs/design.md metric of one run, as the ``metrics.json`` mapping.
 
     Keys: ``settling_time_s: {position, velocity}`` (None if never settled),
     ``final_abs_error: {position, velocity}`` (max over joints at the last sample),

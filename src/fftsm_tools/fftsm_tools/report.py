@@ -1,4 +1,4 @@
-"""Reports of recorded runs: a rosbag2 bag back to the headless time series, the DESIGN.md
+"""Reports of recorded runs: a rosbag2 bag back to the headless time series, the docs/design.md
 metrics, the parameter changes, plots and an HTML page (``fftsm report``, docs/reports.md).
 
 Reading needs rosbags and numpy only (no rclpy, so no ROS environment). The series get the keys
@@ -77,7 +77,7 @@ Array = NDArray[np.float64]
 
 #: Bags with at least this many messages to read show a progress bar on stderr.
 PROGRESS_MIN_MESSAGES = 20_000
-#: The sim's counter of control steps without a command (DESIGN.md "missed control steps").
+#: The sim's counter of control steps without a command (docs/design.md "missed control steps").
 MISSED_COUNTER = 'missed_commands'
 
 #: Stamped JointState topics of the controller: ``~/`` name -> (series key, field) pairs.

@@ -13,7 +13,7 @@ def register(sub: Any) -> None:
     parser = sub.add_parser(
         'report', help='metrics, parameter changes and plots of recorded runs (rosbag2 bags)',
         description='Read rosbag2 bags (written by fftsm record, or any MCAP bag with the '
-        'stack topics), rebuild the time series of fftsm simulate, compute the DESIGN.md '
+        'stack topics), rebuild the time series of fftsm simulate, compute the docs/design.md '
         'metrics and write DIR/metrics.json (one mapping per bag name for several bags), '
         'DIR/report.json (message counts, coverage, parameter changes), the series (.npz), '
         'the plots (several bags overlaid, parameter changes marked on the time axis) and '

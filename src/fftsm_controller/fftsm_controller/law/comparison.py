@@ -7,7 +7,7 @@ Build them by name with :func:`make_comparison_law` (the scenario's ``controller
 
 Surface laws (the paper's reaching law (22) and adaptive law (23)-(24), other surfaces)
     Remark 2 compares the proposed fast fixed-time system with the classic fixed-time system and
-    those of Ni et al. and Cao et al. (CONTROL_LAW.md section 1). As sliding surfaces
+    those of Ni et al. and Cao et al. (docs/control_law.md section 1). As sliding surfaces
     ``s = e2 + phi(e1)`` they are applied element-wise to ``e1`` with the exponent map the paper
     itself uses to turn the system of eq. (3) into the NFSMS of eq. (7): a system exponent ``p``
     becomes the surface exponent ``2p - 1`` (eq. (3)'s ``1+sigma = beta``, ``lambda = 2 beta - 1``

@@ -1,4 +1,4 @@
-"""The NFSMS control law, eqs. (20)-(23), and the adaptive law, eq. (24) (CONTROL_LAW.md 3-4).
+"""The NFSMS control law, eqs. (20)-(23), and the adaptive law, eq. (24) (docs/control_law.md 3-4).
 
 The nominal model terms arrive as arrays: ``H0`` (n x n, kg*m^2) and ``C0qdot`` (n, N*m). Torques
 are in N*m, angles in rad, rates in rad/s, time in s.

@@ -18,7 +18,8 @@ its accuracy). Each system is a frozen dataclass with
 
 Parameters are validated once, at construction; an invalid one raises
 :class:`~fftsm_controller.law.errors.LawError` naming the parameter, its value and the rule.
-The reference text is ``CONTROL_LAW.md`` section 1; the paper's Theorem 1, eqs. (3)-(6), Remark 2.
+The reference text is ``docs/control_law.md`` section 1; the paper's Theorem 1, eqs. (3)-(6),
+Remark 2.
 
 Importing this module imports numpy and the standard library only (no rclpy, no pinocchio).
 """
@@ -66,7 +67,7 @@ class FixedTimeParameters(NamedTuple):
 
 
 # The paper's section 4 surface gains (ka, kb, alpha1, beta1, sm, sn, sr) read as Theorem 1's
-# (k1, k2, alpha, beta, s1, s2, s3), as CONTROL_LAW.md's sanity figure does.
+# (k1, k2, alpha, beta, s1, s2, s3), as docs/control_law.md's sanity figure does.
 PAPER_PARAMETERS = FixedTimeParameters(
     k1=0.8, k2=0.6, alpha=9.0 / 7.0, beta=15.0 / 17.0, s1=0.5, s2=0.5, s3=1.0
 )

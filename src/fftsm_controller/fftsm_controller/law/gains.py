@@ -67,7 +67,7 @@ class GainSpec:
 
 _MISPRINT_5 = ('the reaching-law exponent 4*beta2 - 3 must be positive, otherwise u_sw is '
                'unbounded as s -> 0 (the paper allows 1/2 < beta2 < 1: misprint 5 of '
-               'CONTROL_LAW.md)')
+               'docs/control_law.md)')
 
 #: The schema: every gain of the paper's section 4, with the paper's values as defaults.
 GAIN_SPECS: tuple[GainSpec, ...] = (

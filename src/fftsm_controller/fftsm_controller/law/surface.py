@@ -1,4 +1,4 @@
-"""The non-singular fast fixed-time sliding surface NFSMS, eqs. (7)-(19) (CONTROL_LAW.md sec. 2).
+"""The non-singular fast fixed-time sliding surface NFSMS, eqs. (7)-(19) (docs/control_law.md 2).
 
 Notation: ``sig^p(x) = |x|^p sign(x)`` element-wise, ``e1 = q - q_d`` (rad),
 ``e2 = qdot - qdot_d`` (rad/s). The surface ``s`` has the units of ``e2`` (rad/s).

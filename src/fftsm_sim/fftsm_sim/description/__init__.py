@@ -1,4 +1,4 @@
-"""The reference robot description shipped with fftsm_sim (DESIGN.md, "The reference robot").
+"""The reference robot description shipped with fftsm_sim (docs/design.md, "The reference robot").
 
 The URDF is package data here and is also installed to ``share/fftsm_sim/urdf/`` for
 ``robot_description`` consumers.
