@@ -39,7 +39,8 @@ def test_paper_gains_are_the_section_4_values() -> None:
     ('delta', 1.0, r'delta=1\.0 violates 0 < delta < 1'),
     ('k_a', -0.8, r'k_a=-0\.8 violates 0 < k_a'),
     ('gamma3', 0.0, r'gamma3=0\.0 violates 0 < gamma3'),
-    ('eps_n', float('nan'), r'eps_n=nan violates 0 < eps_n'),
+    ('eps_n', float('nan'), r'eps_n=nan: must be a finite number \(0 < eps_n\)'),
+    ('k_a', float('inf'), r'k_a=inf: must be a finite number \(0 < k_a\)'),
     ('eta', [0.8, 0.3], r'eta=\[0\.8, 0\.3\]: expected a list of 3 real numbers'),
     ('upsilon', [0.01, -0.01, 0.01], r'upsilon=\(0\.01, -0\.01, 0\.01\) violates 0 < each '
                                      r'element of upsilon'),

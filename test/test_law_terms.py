@@ -230,3 +230,41 @@ def test_the_exponents_switch_on_the_norm_of_e1_with_the_mid_values_at_one() -> 
     assert exponents(1.5, a1, b1) == pytest.approx((1 + 2 * a1, 1 + 2 * a1), rel=1e-15)
     assert exponents(0.5, a1, b1) == pytest.approx((2 * b1 - 1, 4 * b1 - 3), rel=1e-15)
     assert exponents(1.0, a1, b1) == pytest.approx((a1 + b1, a1 + 2 * b1 - 1), rel=1e-15)
+
+
+def test_the_signed_power_and_the_switch_coefficients_equal_their_formulas() -> None:
+    """The helpers the comparison surfaces build on: sig^p and the coefficients of the cubic
+    that replaces it inside delta, for the NFSMS exponents (eqs. (10)-(15)) and others."""
+    from fftsm_controller.law.surface import SwitchCoefficients, sig, switch_coefficients
+
+    rng = np.random.default_rng(11)
+    x = np.array([-2.5, -0.3, -1e-4, 0.0, 1e-4, 0.7, 3.0])
+    for p in (0.5, 15 / 17, 1.0, 1.7, 3.57):
+        _close(sig(x, p), [abs(v) ** p * sgn(v) for v in x], f'sig^{p}')
+    for _ in range(20):
+        beta1, delta = rng.uniform(0.76, 0.99), 10 ** rng.uniform(-4, -1)
+        b, d = beta1, delta
+        want = {'l': ((2 * b - 3) * (b - 2) * d ** (2 * b - 2),
+                      -(2 * b - 2) * (2 * b - 4) * d ** (2 * b - 3),
+                      (b - 1) * (2 * b - 3) * d ** (2 * b - 4)),
+                'g': ((4 * b - 5) * (2 * b - 3) * d ** (4 * b - 4),
+                      -(4 * b - 4) * (4 * b - 6) * d ** (4 * b - 5),
+                      (2 * b - 2) * (4 * b - 5) * d ** (4 * b - 6))}
+        _close(switch_coefficients(2 * b - 1, d), want['l'], 'l1..l3')
+        _close(switch_coefficients(4 * b - 3, d), want['g'], 'g1..g3')
+        c = SwitchCoefficients.from_gains(b, d)
+        _close((c.l1, c.l2, c.l3, c.g1, c.g2, c.g3), want['l'] + want['g'], 'from_gains')
+        # Any exponent: the cubic matches |e|^p in value, slope and curvature at delta.
+        p = rng.uniform(0.3, 4.0)
+        c1, c2, c3 = switch_coefficients(p, d)
+        _close([c1 * d + c2 * d * d + c3 * d ** 3, c1 + 2 * c2 * d + 3 * c3 * d * d,
+                2 * c2 + 6 * c3 * d], [d ** p, p * d ** (p - 1), p * (p - 1) * d ** (p - 2)],
+               f'the cubic of p={p}')
+
+
+@pytest.mark.parametrize('n_joints', [7.5, '7', None, 0, -3, True])
+def test_a_joint_count_that_is_not_a_positive_integer_is_refused(n_joints: Any) -> None:
+    from fftsm_controller.law.errors import LawError
+
+    with pytest.raises(LawError, match='n_joints must be'):
+        NfsmsController(Gains.paper(), n_joints=n_joints)

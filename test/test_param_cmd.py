@@ -99,7 +99,8 @@ def test_set_applies_a_valid_gain_and_reports_the_nodes_reason_for_a_refusal(
         controller: None) -> None:
     done = _param('set', 'controller_node', 'k_a', '2')
     assert (done.returncode, done.stdout) == (0, 'Set parameter successful\n'), done.stderr
-    assert _param('get', 'controller_node', 'k_a').stdout == 'Integer value is: 2\n'
+    # An integer for a double gain is taken, and the gain stays a double.
+    assert _param('get', 'controller_node', 'k_a').stdout == 'Double value is: 2.0\n'
     done = _param('set', 'controller_node', 'beta1', '0.7')
     assert done.returncode == 1
     assert done.stdout.startswith('Setting parameter failed: ')

@@ -59,7 +59,7 @@ def test_two_cpu_hogs_beside_a_recorded_lockstep_run_cost_no_message(tmp_path: P
 
 def test_a_recorder_slower_than_the_stack_holds_it_back_and_loses_nothing(
         tmp_path: Path) -> None:
-    duration = 2.0  # 2001 messages a topic: more than the recorder's queues (1000) hold
+    duration = 2.0
     steps = round(duration / 1e-3)
     # 150 us per message: 14 messages a step take the recorder 2 ms, several times the
     # stack's step, so it would fall thousands of messages behind.
@@ -69,7 +69,8 @@ def test_a_recorder_slower_than_the_stack_holds_it_back_and_loses_nothing(
     assert not _missing(_counts(bag), steps), (_missing(_counts(bag), steps), log)
     sim_log = (tmp_path / 'gated' / 'sim.log').read_text(encoding='utf-8')
     assert 'recorder_holds 0,' not in sim_log, sim_log  # it did have to wait
-    # The same without the gate (window 0 on both nodes): the recorder's queues overflow.
+    # The same without the gate (window 0 on both nodes): at the end of the run the recorder
+    # is still thousands of messages behind; what it has not taken when it stops is lost.
     ungated = ('-p', 'recorder_window:=0')
     bag, log = record_lockstep_run(tmp_path / 'ungated', duration, recorder_args=slow,
                                    node_args=ungated, timeout=120.0)

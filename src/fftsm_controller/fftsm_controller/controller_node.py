@@ -44,7 +44,7 @@ from fftsm_controller.params import (
     NODE_PARAMS,
     TRAJECTORY_PARAMS,
     NodeParam,
-    check_gain_value,
+    check_node_value,
     propose_gains,
     trajectory_spec,
 )
@@ -62,7 +62,7 @@ from fftsm_msgs_py.qos import (
     STREAM_QOS,
 )
 from fftsm_msgs_py.recorder_link import RECORDER_STATUS, RecorderGate, status_from_bytes
-from fftsm_msgs_py.runtime import run_node, tune_process
+from fftsm_msgs_py.runtime import keep_reals_real, run_node, tune_process, unknown_overrides
 from fftsm_msgs_py.scenario_files import read_scenario
 
 _THROTTLE_S = 1.0
@@ -88,6 +88,7 @@ class ControllerNode(Node):
                          'time_resets': 0, 'overruns': 0, 'recorder_holds': 0,
                          'recorder_stalls': 0}
         self._declaring = True
+        self._schema = set(SPECS_BY_NAME) | {p.name for p in NODE_PARAMS + TRAJECTORY_PARAMS}
         self._pending_gains: Gains | None = None
         self._pending_trajectory: TrajectoryArrays | None = None
         self._last_state_wall: float | None = None  # monotonic s of the latest joint state
@@ -97,7 +98,14 @@ class ControllerNode(Node):
         self._command_pub: Any = None
         # Registered before anything is declared, so YAML and -p values are validated too.
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        keep_reals_real(self, {s.name for s in GAIN_SPECS if s.length is None} | {
+            'state_timeout'}, {s.name for s in GAIN_SPECS if s.length is not None} | {
+            'c_hat0', *(p.name for p in TRAJECTORY_PARAMS)})
         config = self._declare_parameters()
+        unknown = unknown_overrides(self)
+        if unknown:
+            raise FftsmControllerError(f'unknown parameter(s) {unknown} (not declared by '
+                                       f'{contract.CONTROLLER_NODE}; see docs/parameters.md)')
         self._config = config
         self.joints: tuple[str, ...] = tuple(self.get_parameter('joints').value)
         if len(self.joints) != contract.N_JOINTS:
@@ -109,21 +117,13 @@ class ControllerNode(Node):
         except InterfaceError as err:
             raise FftsmControllerError(str(err)) from err
         self._publish_introspection = bool(self.get_parameter('publish_introspection').value)
+        # (Every declared value has passed check_node_value in _on_set_parameters.)
         self._state_timeout = float(self.get_parameter('state_timeout').value)
-        if not self._state_timeout > 0.0:
-            raise FftsmControllerError(f'state_timeout must be a number of seconds > 0, got '
-                                       f'{self._state_timeout!r}')
         self._introspection_every = int(self.get_parameter('introspection_every').value)
-        if self._introspection_every < 1:
-            raise FftsmControllerError('introspection_every must be an integer >= 1, got '
-                                       f'{self._introspection_every!r}')
 
         # Lockstep with a recorder: answer no new state while the recorder is behind on the
         # commands or the introspection (fftsm_msgs_py.recorder_link).
         window = int(self.get_parameter('recorder_window').value)
-        if not 0 <= window <= 9:
-            raise FftsmControllerError(f'recorder_window must be an integer from 0 to 9, got '
-                                       f'{window!r}')
         lockstep = bool(self.get_parameter('use_sim_time').value)
         self._recorder = RecorderGate(
             (contract.COMMANDS, *(self.resolve_topic_name(name)
@@ -232,26 +232,16 @@ class ControllerNode(Node):
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate a proposed change as a whole set; accepted gains apply at the next step."""
         changes = {p.name: p.value for p in params if p.name in SPECS_BY_NAME}
-        if self._declaring:
-            for name, value in changes.items():  # cross-field rules run once all are declared
-                reason = check_gain_value(name, value)
-                if reason:
-                    return SetParametersResult(successful=False, reason=reason)
-            return SetParametersResult(successful=True)
+        # Each value on its own (params.check_node_value, the rules fftsm run --set applies
+        # too); rcl's own parameters (use_sim_time, ...) are rclpy's business.
         for p in params:
-            if p.name == 'publish_introspection':
-                if p.type_ != Parameter.Type.BOOL:
-                    return self._reject_parameters(f'publish_introspection={p.value!r}: '
-                                                   'expected a bool')
-            if p.name == 'introspection_every':
-                if p.type_ != Parameter.Type.INTEGER or p.value < 1:
-                    return self._reject_parameters(f'introspection_every={p.value!r}: '
-                                                   'expected an integer >= 1')
-            if p.name == 'state_timeout':
-                if p.type_ not in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER) or \
-                        not p.value > 0:
-                    return self._reject_parameters(f'state_timeout={p.value!r}: expected a '
-                                                   'number of seconds > 0')
+            reason = check_node_value(p.name, p.value) if p.name in self._schema else None
+            if reason:
+                if self._declaring:
+                    return SetParametersResult(successful=False, reason=reason)
+                return self._reject_parameters(reason)
+        if self._declaring:  # cross-field rules run once all are declared
+            return SetParametersResult(successful=True)
         current = self._pending_gains or self.active_gains
         gains, reason = propose_gains(current, changes)
         if gains is None:

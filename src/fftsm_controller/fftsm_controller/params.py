@@ -102,6 +102,67 @@ def check_gain_value(name: str, value: Any) -> str | None:
     return None
 
 
+#: The node's integer parameters: (lowest, highest or None).
+_INTEGER_RANGES: dict[str, tuple[int, int | None]] = {
+    'thread_priority': (0, 99), 'introspection_every': (1, None), 'recorder_window': (0, 9)}
+
+
+def check_node_value(name: str, value: Any) -> str | None:
+    """Why ``value`` is not admissible for the controller's parameter ``name`` (a gain or a
+    node parameter) on its own, or None; unknown names are refused. The one rule set of the
+    node's declarations and changes and of ``fftsm run --set``."""
+    if name in SPECS_BY_NAME:
+        return check_gain_value(name, value)
+    known = {p.name: p for p in NODE_PARAMS + TRAJECTORY_PARAMS}
+    param = known.get(name)
+    if param is None:
+        return (f'unknown controller_node parameter {name!r}; known: '
+                f'{", ".join([*SPECS_BY_NAME, *known])}')
+    kind = param.kind
+    if kind == 'bool':
+        return None if isinstance(value, bool) else f'{name}={value!r}: expected true or false'
+    if kind == 'integer':
+        low, high = _INTEGER_RANGES[name]
+        if isinstance(value, bool) or not isinstance(value, int):
+            return f'{name}={value!r}: expected an integer'
+        if value < low or (high is not None and value > high):
+            span = f'>= {low}' if high is None else f'from {low} to {high}'
+            return f'{name}={value!r}: expected an integer {span}'
+        return None
+    if kind == 'double':
+        if isinstance(value, bool) or not isinstance(value, int | float) or \
+                not math.isfinite(value) or not value > 0:
+            return f'{name}={value!r}: expected a finite number > 0 (s)'
+        return None
+    if kind == 'double_array':
+        size = 3 if name == 'c_hat0' else len(JOINT_NAMES)
+        if isinstance(value, str) or not isinstance(value, list | tuple) or len(value) != size \
+                or not all(isinstance(x, int | float) and not isinstance(x, bool)
+                           and math.isfinite(x) for x in value):
+            return f'{name}={value!r}: expected {size} finite numbers'
+        return None
+    if kind == 'string_array':
+        if not isinstance(value, list | tuple) or not all(isinstance(x, str) for x in value):
+            return f'{name}={value!r}: expected a list of names'
+        return None
+    if name == 'law':
+        from fftsm_controller.law.comparison import COMPARISON_LAWS
+
+        laws = ['nfsms', *COMPARISON_LAWS]
+        return None if value in laws else \
+            f'law={value!r}: unknown control law; known: {", ".join(laws)}'
+    if name == 'cpu_affinity':
+        from fftsm_msgs_py.errors import InterfaceError
+        from fftsm_msgs_py.runtime import parse_cpu_list
+
+        try:
+            parse_cpu_list(value)
+        except InterfaceError as err:
+            return str(err)
+        return None
+    return None if isinstance(value, str) else f'{name}={value!r}: expected a string'
+
+
 def propose_gains(current: Gains, changes: Mapping[str, Any]) -> tuple[Gains | None, str]:
     """Validate ``changes`` (gain name -> value) against ``current`` as one whole set.
 

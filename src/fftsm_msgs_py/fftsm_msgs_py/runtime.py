@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -116,6 +116,34 @@ def tune_process(node: Any, cpu_affinity: int | str, thread_priority: int) -> No
                                f'SCHED_FIFO priority {thread_priority or "off"}')
 
 
+def unknown_overrides(node: Any) -> list[str]:
+    """The parameters given to ``node`` (``--params-file``, ``-p``) that it has not declared:
+    rclpy would silently ignore them, so a misspelt gain would look set. Call it after every
+    declaration."""
+    overrides = getattr(node, '_parameter_overrides', {})  # rclpy keeps them by name
+    return sorted(name for name in overrides if not node.has_parameter(name))
+
+
+def keep_reals_real(node: Any, reals: Collection[str], real_arrays: Collection[str] = ()
+                    ) -> None:
+    """An integer set for a real parameter of ``node`` (``fftsm param set ... k_a 2``,
+    ``ros2 param set``) is stored as the double it means, and an integer array as a double
+    array, so that the parameter keeps its type (rclpy's pre-set callback)."""
+    from rclpy.parameter import Parameter
+
+    def coerce(params: list[Any]) -> list[Any]:
+        out = []
+        for p in params:
+            if p.name in reals and p.type_ == Parameter.Type.INTEGER:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            elif p.name in real_arrays and p.type_ == Parameter.Type.INTEGER_ARRAY:
+                p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in p.value])
+            out.append(p)
+        return out
+
+    node.add_pre_set_parameters_callback(coerce)
+
+
 def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
              prog: str = 'node') -> int:
     """``rclpy.init``, build the node, spin until shutdown (or the node's ``done`` future
@@ -124,7 +152,7 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
     arrives while a callback publishes is a clean stop too (exit code 0)."""
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
-    from rclpy.exceptions import InvalidParameterValueException
+    from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.task import Future
@@ -151,7 +179,9 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
         code = int(done.result() or 0) if done.done() else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, InvalidParameterValueException) as err:
+    except (ValueError, ParameterException) as err:
+        # Our packages' errors, and rclpy's refusals of a start-up value (wrong type, value
+        # outside a rule, undeclared): one line, exit code 2.
         print(f'{prog}: {err}', file=sys.stderr)
         code = 2
     finally:

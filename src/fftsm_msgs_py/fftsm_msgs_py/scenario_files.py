@@ -42,6 +42,8 @@ def scenario_path(name_or_path: str | Path) -> Path:
     """A scenario file from a name (``paper_case1``) or a path to a YAML file."""
     path = Path(name_or_path)
     if path.suffix in ('.yaml', '.yml') or path.exists():
+        if path.is_dir():
+            raise InterfaceError(f'scenario {str(path)!r} is a directory, not a YAML file')
         if not path.is_file():
             raise InterfaceError(f'scenario file {str(path)!r} does not exist')
         return path
@@ -57,5 +59,8 @@ def read_scenario(name_or_path: str | Path) -> tuple[Path, Any]:
     path = scenario_path(name_or_path)
     try:
         return path, yaml.safe_load(path.read_text(encoding='utf-8'))
+    except UnicodeDecodeError as err:
+        raise InterfaceError(f'{path}: cannot read: not UTF-8 text (byte {err.start}: '
+                             f'{err.object[err.start:err.start + 1]!r})') from err
     except (OSError, yaml.YAMLError) as err:
         raise InterfaceError(f'{path}: cannot read: {err}') from err

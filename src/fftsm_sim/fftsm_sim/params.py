@@ -3,6 +3,7 @@ come from :data:`SIM_PARAMS` (``python -m fftsm_sim.params --write .`` regenerat
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -42,6 +43,54 @@ SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
                         'not allowed, a warning and normal scheduling. fftsm run sets 50 in '
                         'real time and with --no-record.', True),
 }
+
+
+#: Real parameters (s) that must be > 0.
+_POSITIVE = ('command_timeout', 'lockstep_timeout', 'start_delay')
+#: Integer parameters: (lowest, highest or None).
+_INTEGER_RANGES: dict[str, tuple[int, int | None]] = {
+    'lockstep_retries': (0, None), 'min_subscribers': (0, None), 'odom_every': (1, None),
+    'thread_priority': (0, 99), 'recorder_window': (0, 9)}
+
+
+def check_sim_value(name: str, value: Any) -> str | None:
+    """Why ``value`` is not admissible for the simulator parameter ``name``, or None. The one
+    rule set: the node's declarations and changes, and ``fftsm run --set``."""
+    if name not in SIM_PARAMS:
+        return f'unknown sim_node parameter {name!r}; known: {", ".join(SIM_PARAMS)}'
+    default = SIM_PARAMS[name][0]
+    if isinstance(default, bool):
+        return None if isinstance(value, bool) else f'{name}={value!r}: expected true or false'
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, int | float) or \
+                not math.isfinite(value):
+            return f'{name}={value!r}: expected a finite number (s)'
+        if name in _POSITIVE and not value > 0:
+            return f'{name}={value!r}: expected a number > 0 (s)'
+        if name == 'dt' and value < 0:
+            return f'dt={value!r}: expected a number >= 0 (s; 0: the scenario dt)'
+        return None
+    if isinstance(default, int):
+        low, high = _INTEGER_RANGES[name]
+        if isinstance(value, bool) or not isinstance(value, int):
+            return f'{name}={value!r}: expected an integer'
+        if value < low or (high is not None and value > high):
+            span = f'>= {low}' if high is None else f'from {low} to {high}'
+            return f'{name}={value!r}: expected an integer {span}'
+        return None
+    if name == 'mode':
+        return None if value in ('lockstep', 'realtime') else \
+            f"mode={value!r}: expected 'lockstep' or 'realtime'"
+    if name == 'cpu_affinity':
+        from fftsm_msgs_py.errors import InterfaceError
+        from fftsm_msgs_py.runtime import parse_cpu_list
+
+        try:
+            parse_cpu_list(value)
+        except InterfaceError as err:
+            return str(err)
+        return None
+    return None if isinstance(value, str) else f'{name}={value!r}: expected a string'
 
 
 def sim_yaml() -> str:

@@ -65,12 +65,12 @@ from fftsm_msgs_py.recorder_link import (
     status_from_bytes,
     unmatched_topics,
 )
-from fftsm_msgs_py.runtime import run_node, tune_process
+from fftsm_msgs_py.runtime import keep_reals_real, run_node, tune_process, unknown_overrides
 from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_sim.core import SimCore
 from fftsm_sim.description import load_urdf
 from fftsm_sim.errors import SimError
-from fftsm_sim.params import SIM_PARAMS
+from fftsm_sim.params import SIM_PARAMS, check_sim_value
 from fftsm_sim.plant_config import parse_plant_config
 
 _THROTTLE_S = 1.0
@@ -104,14 +104,17 @@ class SimNode(Node):
         super().__init__(contract.SIM_NODE, **kwargs)
         self._p: dict[str, Any] = {}
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        keep_reals_real(self, {n for n, (d, *_) in SIM_PARAMS.items() if isinstance(d, float)})
         for name, (default, description, read_only) in SIM_PARAMS.items():
             # Real-valued parameters take integers too (``-p duration:=2``).
             self.declare_parameter(name, default, ParameterDescriptor(
                 name=name, description=description, read_only=read_only,
                 dynamic_typing=isinstance(default, float) or name == 'cpu_affinity'))
+        unknown = unknown_overrides(self)
+        if unknown:
+            raise SimError(f'unknown parameter(s) {unknown} (not declared by '
+                           f'{contract.SIM_NODE}; see docs/sim_parameters.md)')
         p = {name: self.get_parameter(name).value for name in SIM_PARAMS}
-        if p['mode'] not in ('lockstep', 'realtime'):
-            raise SimError(f"mode must be 'lockstep' or 'realtime', got {p['mode']!r}")
         try:
             tune_process(self, p['cpu_affinity'], p['thread_priority'])
         except InterfaceError as err:
@@ -156,9 +159,6 @@ class SimNode(Node):
         self._stepping_wall: list[float] = []  # monotonic s of the first step [, of the end]
         # Lockstep with a recorder: hold the next state while the recorder is behind
         # (fftsm_msgs_py.recorder_link); the gate counts what this node publishes.
-        if not 0 <= p['recorder_window'] <= 9:
-            raise SimError(f"recorder_window must be an integer from 0 to 9, got "
-                           f"{p['recorder_window']!r}")
         self._recorder = RecorderGate((contract.JOINT_STATES, contract.CLOCK,
                                        contract.BASE_ODOM),
                                       p['recorder_window'] if self.lockstep else 0)
@@ -194,21 +194,10 @@ class SimNode(Node):
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
-            if param.name in ('command_timeout', 'lockstep_timeout', 'start_delay', 'dt',
-                              'duration'):
-                ok = param.type_ in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER) and (
-                    param.value > 0 or (param.name == 'dt' and param.value == 0)
-                    or param.name == 'duration')
-                if not ok:
-                    return SetParametersResult(successful=False,
-                                               reason=f'{param.name}={param.value!r}: expected '
-                                               'a number > 0 (s)')
-            if param.name in ('lockstep_retries', 'min_subscribers', 'odom_every'):
-                low = 1 if param.name == 'odom_every' else 0
-                if param.type_ != Parameter.Type.INTEGER or param.value < low:
-                    return SetParametersResult(successful=False,
-                                               reason=f'{param.name}={param.value!r}: expected '
-                                               f'an integer >= {low}')
+            reason = check_sim_value(param.name, param.value) if param.name in SIM_PARAMS \
+                else None  # use_sim_time and the other rcl parameters
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
         for param in params:
             self._p[param.name] = param.value
         return SetParametersResult(successful=True)

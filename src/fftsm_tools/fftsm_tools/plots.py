@@ -42,11 +42,16 @@ def _mark_events(ax: Any, events: Sequence[tuple[float, str]]) -> None:
                     rotation=90, va='top', ha='right', color='tab:red')
 
 
+#: Line styles that tell overlaid runs apart where their curves coincide (cases 1 and 3).
+_STYLES = ('-', '--', '-.', ':', (0, (5, 1, 1, 1)), (0, (1, 1)))
+
+
 def plot_joints(series: Series, key: str, ylabel: str, title: str, path: Path,
                 events: Sequence[tuple[float, str]] = (), t_max: float | None = None,
-                labels: Sequence[str] | None = None) -> Drawn:
+                labels: Sequence[str] | None = None, linthresh: float | None = None) -> Drawn:
     """One curve per joint (or per ``labels`` entry) of ``series[key]`` against time (paper
-    figures 1-3 style)."""
+    figures 1-3 style). ``linthresh``: a symlog axis, linear within +-linthresh (torques:
+    kN*m at the start beside tens of N*m after)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
     t = series['t']
@@ -56,6 +61,9 @@ def plot_joints(series: Series, key: str, ylabel: str, title: str, path: Path,
         label = labels[i] if labels is not None else (
             f'joint {i + 1}' if x.shape[1] == 7 else f'{i + 1}')
         _draw(ax, t, x[:, i], label, drawn, lw=1.0)
+    if linthresh is not None:
+        ax.set_yscale('symlog', linthresh=linthresh)
+        ylabel += f' (symlog, linear within +-{linthresh:g})'
     ax.set_xlabel('t (s)')
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -76,10 +84,13 @@ def plot_overlay_norm(runs: Mapping[str, Series], key: str, tol: float, ylabel: 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
     drawn: Drawn = {}
-    for label, series in runs.items():
+    for i, (label, series) in enumerate(runs.items()):
         x = np.abs(series[key])
         peak = np.where(np.isfinite(x).all(axis=1), np.max(x, axis=1), np.nan)
-        _draw(ax, series['t'], np.maximum(peak, 1e-12), label, drawn, log=True, lw=1.1)
+        # Wider first lines under narrower, differently dashed later ones: runs whose curves
+        # coincide (paper cases 1 and 3) both stay visible.
+        _draw(ax, series['t'], np.maximum(peak, 1e-12), label, drawn, log=True,
+              lw=max(3.2 - 0.7 * i, 1.0), ls=_STYLES[i % len(_STYLES)], alpha=0.85)
     ax.axhline(tol, color='k', ls='--', lw=0.8, label=f'tolerance {tol:g}')
     ax.set_xlabel('t (s)')
     ax.set_ylabel(ylabel)
@@ -113,6 +124,8 @@ def plot_base(runs: Mapping[str, Series], path: Path) -> Drawn:
     return drawn
 
 
+#: The torque panels' symlog threshold (N*m).
+TORQUE_LINTHRESH = 10.0
 #: The file beside the figures of :func:`plot_run` that holds the arrays they draw: keys
 #: ``<figure stem>|<line label>|t`` and ``...|y``.
 FIGURE_DATA = 'figure_data.npz'
@@ -128,15 +141,15 @@ def plot_run(runs: Mapping[str, Series], out: Path,
     written: list[Path] = []
     figures: dict[str, Drawn] = {}
     first_label, first = next(iter(runs.items()))
-    panels = [('e1', 'e1 = q - q_d (rad)', 'position_error.png', None),
-              ('e2', 'e2 = qdot - qdot_d (rad/s)', 'velocity_error.png', None),
-              ('tau', 'tau (N*m)', 'torque.png', None),
-              ('s', 's (rad/s)', 'sliding_variable.png', None),
-              ('c_hat', 'c_hat', 'adaptive_estimates.png', C_HAT_LABELS)]
-    for key, ylabel, name, labels in panels:
+    panels = [('e1', 'e1 = q - q_d (rad)', 'position_error.png', None, None),
+              ('e2', 'e2 = qdot - qdot_d (rad/s)', 'velocity_error.png', None, None),
+              ('tau', 'tau (N*m)', 'torque.png', None, TORQUE_LINTHRESH),
+              ('s', 's (rad/s)', 'sliding_variable.png', None, None),
+              ('c_hat', 'c_hat (-)', 'adaptive_estimates.png', C_HAT_LABELS, None)]
+    for key, ylabel, name, labels, linthresh in panels:
         if key in first:
             figures[name] = plot_joints(first, key, ylabel, f'{first_label}: {key}', out / name,
-                                        events, labels=labels)
+                                        events, labels=labels, linthresh=linthresh)
             written.append(out / name)
     if 'e1' in first:
         figures['position_error_norm.png'] = plot_overlay_norm(

@@ -81,12 +81,17 @@ def _run(args: argparse.Namespace) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from fftsm_msgs_py.contract import CONTROLLER_NODE
-    from fftsm_tools.bag import BagWriter
+    from fftsm_tools.bag import BagWriter, known_type
     from fftsm_tools.errors import ToolsError
     from fftsm_tools.recorder import Recorder, parse_topic
 
     try:
         requests = [parse_topic(t) for t in args.topics] or None
+        for request in requests or ():
+            if request.msgtype is not None and not known_type(request.msgtype):
+                raise ToolsError(f'{request.name}: type {request.msgtype!r} is not in the ROS 2 '
+                                 'Jazzy type store, so it cannot be recorded (check the name: '
+                                 'pkg/msg/Type)')
         if args.duration is not None and not args.duration > 0:
             raise ToolsError(f'--duration must be > 0 s, got {args.duration!r}')
         bag = BagWriter(args.out)

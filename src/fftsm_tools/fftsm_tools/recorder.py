@@ -22,9 +22,10 @@ The bag is flushed every ``flush_period_s`` on a steady-clock timer (so a paused
 never delays it). Closing the bag is the caller's job (``try/finally: bag.close()``).
 
 The recorder publishes its progress on ``/fftsm_recorder/status`` (messages written and
-publishers matched, per topic), at most every ``STATUS_MIN_PERIOD_S`` while messages arrive and
-every ``STATUS_PERIOD_S`` in any case: lockstep nodes wait on it, so that a recorded lockstep run
-loses nothing (:mod:`fftsm_msgs_py.recorder_link`, docs/recording.md).
+publishers matched, per topic) every ``STATUS_PERIOD_S``, and on simulation time (lockstep) also
+after a message when ``STATUS_MIN_PERIOD_S`` has passed since the last: lockstep nodes wait on
+it, so that a recorded lockstep run loses nothing (:mod:`fftsm_msgs_py.recorder_link`,
+docs/recording.md). On wall time nobody waits, and the recorder spends nothing per message.
 """
 
 from __future__ import annotations
@@ -55,11 +56,11 @@ from fftsm_msgs_py.recorder_link import RECORDER_STATUS, TopicProgress, status_b
 from fftsm_tools.bag import BagWriter, known_type, rosbags_qos
 from fftsm_tools.errors import ToolsError
 
-#: Reader history depth of every recording subscription: 1 s of a 1 kHz stream, so a recorder
-#: that falls behind for a moment (2 cores, pinned FIFO nodes) catches up without losing any
-#: message. Fast DDS allocates it as it fills: no memory is taken up front (RSS measured the
-#: same at 100 and 1000).
-RECORD_DEPTH = 1000
+#: Reader history depth of every recording subscription: 5 s of a 1 kHz stream, so a recorder
+#: that falls behind for a while in real time (2 cores, pinned FIFO nodes) catches up without
+#: losing any message. Fast DDS allocates it as it fills: no memory is taken up front (RSS
+#: measured the same at 100 and 1000). Lockstep needs only the recorder window (8).
+RECORD_DEPTH = 5000
 ROSOUT = '/rosout'
 #: Status publishing: at most this often while messages arrive, and this often at least (s).
 STATUS_MIN_PERIOD_S = 0.001
@@ -204,6 +205,7 @@ class Recorder(Node):
                                                  RECORDER_STATUS_QOS)
         self._status_name = self.get_fully_qualified_name()
         self._status_wall = 0.0
+        self._status_per_message = use_sim_time  # lockstep nodes wait for it
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period_s, self.discover, clock=steady)
         self.create_timer(flush_period_s, self._bag.flush, clock=steady)
@@ -322,6 +324,7 @@ class Recorder(Node):
             conn = self._bag.add_topic(topic, msgtype, offered)
         self._bag.write(conn, self.get_clock().now().nanoseconds, raw)
         self._received += 1
-        if time.monotonic() - self._status_wall >= STATUS_MIN_PERIOD_S:
+        if self._status_per_message and \
+                time.monotonic() - self._status_wall >= STATUS_MIN_PERIOD_S:
             self.publish_status()
 

@@ -35,10 +35,16 @@ def run(args: argparse.Namespace) -> int:
     from fftsm_tools.report import run_names, write_report
 
     try:
+        if args.out.exists() and not args.out.is_dir():
+            raise ToolsError(f'--out {str(args.out)!r} is a file, not a directory')
         reports = write_report(args.bags, args.out, args.controller_node or CONTROLLER_NODE,
                                plots=not args.no_plots, progress=not args.quiet)
     except ToolsError as err:
         print(f'fftsm report: {err}', file=sys.stderr)
+        return 2
+    except OSError as err:  # an unwritable or impossible --out
+        print(f'fftsm report: cannot write the report into {str(args.out)!r}: '
+              f'{err.strerror or err}', file=sys.stderr)
         return 2
     summary = {name: {'settling_time_s': r.metrics['settling_time_s'],
                       'samples': r.metrics['samples'],

@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from fftsm_msgs_py.contract import C_HAT_LABELS
     from fftsm_tools.headless import run_headless, write_run
     from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL
-    from fftsm_tools.plots import plot_joints, plot_overlay_norm
+    from fftsm_tools.plots import TORQUE_LINTHRESH, plot_joints, plot_overlay_norm
     from fftsm_tools.scenario import ScenarioError, load_scenario
 
     out: Path = args.out
@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     plot_joints(first, 'e2', 'e2 (rad/s)', 'Fig. 2: velocity tracking errors (case 1)',
                 out / 'fig2_velocity_errors.png', t_max=3.0)
     plot_joints(first, 'tau', 'tau (N*m)', 'Fig. 3: control input torques (case 1)',
-                out / 'fig3_torques.png')
+                out / 'fig3_torques.png', linthresh=TORQUE_LINTHRESH)
     plot_joints(first, 'c_hat', 'c_hat (-)', 'Fig. 4: adaptive estimates of c_m (case 1)',
                 out / 'fig4_adaptive_estimates.png', labels=C_HAT_LABELS)
     runs = {name: r.series for name, r in results.items()}

@@ -100,9 +100,9 @@ def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: floa
                     ) -> dict[str, dict[str, Any]]:
     """The parameter files' contents, validated before anything starts. ``tuning`` holds the
     (sim, controller) defaults of :func:`rt_tuning`; ``--set`` values win over them."""
-    from fftsm_controller.params import NODE_PARAMS, propose_gains
+    from fftsm_controller.params import NODE_PARAMS, check_node_value, propose_gains
     from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
-    from fftsm_sim.params import SIM_PARAMS
+    from fftsm_sim.params import SIM_PARAMS, check_sim_value
 
     controller_sets = dict(sets[CONTROLLER_NODE])
     known = {p.name for p in NODE_PARAMS} | set(scenario.controller.gains.as_dict())
@@ -128,6 +128,15 @@ def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: floa
         raise ToolsError(f'--set: unknown sim_node parameter(s) {unknown}')
     sim = {'mode': mode, 'scenario': scenario_name, 'duration': duration,
            'min_subscribers': 2 if record else 1, 'start_delay': 1.0, **tuning[0], **sim_sets}
+    # Every value against the nodes' own rules, so that nothing starts with a value a node
+    # would refuse (the gains' cross-field rules ran in propose_gains above).
+    for node, params, check in ((CONTROLLER_NODE, controller, check_node_value),
+                                (SIM_NODE, sim, check_sim_value)):
+        for name, value in params.items():
+            reason = None if name == 'use_sim_time' else check(name, value)
+            if reason:
+                given = '--set ' if name in sets[node] else ''
+                raise ToolsError(f'{given}{node}.{name}: {reason}')
     return {CONTROLLER_NODE: controller, SIM_NODE: sim}
 
 
@@ -147,13 +156,20 @@ def pick_domain_id(explicit: int | None) -> int:
     return int(env) if env.isdigit() else 1 + os.getpid() % 100
 
 
+#: Off a terminal: a progress line this often (wall s).
+PROGRESS_LINE_PERIOD_S = 5.0
+
+
 class Progress:
-    """Simulation progress from the simulator's /diagnostics (sim_time_s), as a tqdm bar."""
+    """Simulation progress from the simulator's /diagnostics (sim_time_s): a tqdm bar on a
+    terminal, a plain line every PROGRESS_LINE_PERIOD_S elsewhere (a pipe, a CI log)."""
 
     def __init__(self, duration: float, enabled: bool) -> None:
         self.duration = duration
         self.sim_time = 0.0
         self.enabled = enabled
+        self._lines = enabled and not sys.stderr.isatty()
+        self._next_line = time.monotonic() + PROGRESS_LINE_PERIOD_S
         self._bar: Any = None
         self._node: Any = None
         self._executor: Any = None
@@ -177,7 +193,7 @@ class Progress:
         self._node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, 10)
         self._executor = EventsExecutor()
         self._executor.add_node(self._node)
-        if self.enabled:
+        if self.enabled and not self._lines:
             from tqdm import tqdm
 
             self._bar = tqdm(total=self.duration, unit='sim s', desc='fftsm run',
@@ -194,6 +210,10 @@ class Progress:
         if self._bar is not None:
             self._bar.n = min(self.sim_time, self.duration)
             self._bar.refresh()
+        elif self._lines and time.monotonic() >= self._next_line:
+            self._next_line = time.monotonic() + PROGRESS_LINE_PERIOD_S
+            print(f'fftsm run: t = {min(self.sim_time, self.duration):.2f} of '
+                  f'{self.duration:g} sim s', file=sys.stderr, flush=True)
 
     def close(self) -> None:
         import rclpy

@@ -89,7 +89,14 @@ def load_scenario(name_or_path: str | Path, duration: float | None = None) -> Sc
     except InterfaceError as err:
         raise ScenarioError(str(err)) from err
     scenario = parse_scenario(doc, path)
-    return scenario if duration is None else scenario.with_duration(duration)
+    if duration is None:
+        return scenario
+    if isinstance(duration, bool) or not math.isfinite(duration) or duration <= 0:
+        raise ScenarioError(f'--duration must be a number of seconds > 0, got {duration!r}')
+    try:
+        return scenario.with_duration(duration)
+    except ScenarioError as err:  # e.g. not a whole number of steps: the option's fault
+        raise ScenarioError(f'--duration {duration!r}: {err}') from err
 
 
 __all__ = ['Scenario', 'ScenarioError', 'config_dir', 'list_scenarios', 'load_scenario',

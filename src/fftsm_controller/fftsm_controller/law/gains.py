@@ -201,6 +201,10 @@ def make_gains(values: Mapping[str, Any]) -> Gains:
         if value is None:
             continue
         elements = value if isinstance(value, tuple) else (value,)
+        if not all(math.isfinite(x) for x in elements):
+            what = 'a finite number' if spec.length is None else f'{spec.length} finite numbers'
+            problems.append(f'{spec.name}={value!r}: must be {what} ({spec.rule})')
+            continue
         if not all(spec.check(x) for x in elements):
             reason = f'{spec.name}={value!r} violates {spec.rule}'
             problems.append(reason + (f': {spec.why}' if spec.why else ''))

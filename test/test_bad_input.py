@@ -1,0 +1,119 @@
+"""First contact: a bad input is refused up front with exit code 2 and one line that names the
+input and the rule, no traceback, and nothing left behind that looks like a result
+(docs/faults.md lists every input tried)."""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from fftsm_tools.procenv import fftsm_argv, ros_env
+
+
+def _refused(argv: list[str], *expect: str, cwd: Path | None = None) -> str:
+    done = subprocess.run(argv, env=ros_env(), capture_output=True, text=True, timeout=120,
+                          cwd=cwd, stdin=subprocess.DEVNULL)
+    err = done.stderr.strip()
+    assert done.returncode == 2, (done.returncode, err)
+    assert 'Traceback' not in err and len(err.splitlines()) == 1, err
+    for text in expect:
+        assert text in err, err
+    return err
+
+
+@pytest.mark.parametrize(('args', 'expect'), [
+    (['--set', 'sim_node.command_timeout=-1'],
+     ['sim_node.command_timeout', 'command_timeout=-1', '> 0']),
+    (['--set', 'controller_node.law=nosuch'], ["law='nosuch'", 'known: nfsms']),
+    (['--set', 'controller_node.k_a=.inf'], ['k_a=inf', 'must be a finite number']),
+    (['--set', 'controller_node.k_a=.nan'], ['k_a=nan', 'must be a finite number']),
+    (['--set', 'sim_node.thread_priority=50.0'], ['thread_priority=50.0', 'an integer']),
+    (['--set', 'controller_node.introspection_every=0'], ['introspection_every=0', '>= 1']),
+    (['--set', 'sim_node.recorder_window=12'], ['recorder_window=12', 'from 0 to 9']),
+    (['--duration', '-1'], ['--duration', '> 0']),
+])
+def test_fftsm_run_refuses_what_a_node_would_refuse_before_anything_starts(
+        tmp_path: Path, args: list[str], expect: list[str]) -> None:
+    out = tmp_path / 'run'
+    _refused(fftsm_argv('run', '--quiet', '--out', str(out), *args), *expect)
+    assert not out.exists()
+
+
+def test_scenarios_that_are_not_files_or_not_text_are_one_line(tmp_path: Path) -> None:
+    bad = tmp_path / 'latin1.yaml'
+    bad.write_bytes(b'name: caf\xe9\n')
+    for command in ('simulate', 'run'):
+        _refused(fftsm_argv(command, '--scenario', str(bad), '--out', str(tmp_path / command)),
+                 str(bad), 'not UTF-8')
+        _refused(fftsm_argv(command, '--scenario', str(tmp_path), '--out',
+                            str(tmp_path / command)), 'is a directory')
+        assert not (tmp_path / command).exists()
+
+
+def test_report_into_a_file_or_an_impossible_place_is_one_line(tmp_path: Path) -> None:
+    from test_report import _Run
+
+    _Run().write(tmp_path / 'bag')
+    file = tmp_path / 'a_file'
+    file.write_text('x')
+    _refused(fftsm_argv('report', str(tmp_path / 'bag'), '--out', str(file), '--quiet'),
+             str(file), 'is a file')
+    _refused(fftsm_argv('report', str(tmp_path / 'bag'), '--out', str(file / 'sub'),
+                        '--quiet'), 'cannot write the report')
+
+
+def test_record_refuses_a_type_that_cannot_be_recorded(tmp_path: Path) -> None:
+    out = tmp_path / 'bag'
+    _refused(fftsm_argv('record', '--out', str(out), '/x:nosuch/msg/Foo'),
+             "'nosuch/msg/Foo'", 'type store')
+    assert not out.exists()
+
+
+@pytest.mark.ros
+def test_a_node_given_a_value_of_the_wrong_type_says_so_in_one_line(tmp_path: Path) -> None:
+    from fftsm_tools.processes import node_argv
+
+    params = tmp_path / 'controller.yaml'
+    params.write_text('controller_node:\n  ros__parameters:\n    k_zz: 1.0\n    k_a: 0.9\n')
+    law = tmp_path / 'law.yaml'
+    law.write_text('controller_node:\n  ros__parameters:\n    law: nosuch\n')
+    for package, node, args, expect in (
+            ('fftsm_sim', 'sim_node', ['-p', 'thread_priority:=50.0'], 'thread_priority'),
+            ('fftsm_sim', 'sim_node', ['-p', 'mode:=sideways'],
+             "expected 'lockstep' or 'realtime'"),
+            ('fftsm_sim', 'sim_node', ['-p', 'comand_timeout:=0.1'],
+             "unknown parameter(s) ['comand_timeout']"),
+            ('fftsm_controller', 'controller_node', ['-p', 'k_a:=.inf'],
+             'must be a finite number'),
+            ('fftsm_controller', 'controller_node', ['--params-file', str(params)],
+             "unknown parameter(s) ['k_zz']"),
+            ('fftsm_controller', 'controller_node', ['--params-file', str(law)],
+             "law='nosuch': unknown control law")):
+        err = _refused(node_argv(package, node, *args), expect)
+        assert err.startswith(f'{node}: '), err
+
+
+def test_progress_off_a_terminal_is_a_line_every_few_seconds(monkeypatch: Any) -> None:
+    from fftsm_tools import run_cmd
+
+    stream = io.StringIO()  # not a TTY
+    monkeypatch.setattr(sys, 'stderr', stream)
+    monkeypatch.setattr(run_cmd, 'PROGRESS_LINE_PERIOD_S', 0.0)
+    progress = run_cmd.Progress(8.0, enabled=True)
+
+    class Executor:
+        def spin_until_future_complete(self, _future: Any, timeout_sec: float) -> None:
+            progress.sim_time += 1.5
+
+    progress._executor = Executor()
+    for _ in range(3):
+        progress.poll(0.0)
+    lines = stream.getvalue().splitlines()
+    assert lines == ['fftsm run: t = 1.50 of 8 sim s', 'fftsm run: t = 3.00 of 8 sim s',
+                     'fftsm run: t = 4.50 of 8 sim s']
+    assert '\r' not in stream.getvalue()
