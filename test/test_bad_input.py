@@ -64,7 +64,7 @@ def test_report_into_a_file_or_an_impossible_place_is_one_line(tmp_path: Path) -
     _refused(fftsm_argv('report', str(tmp_path / 'bag'), '--out', str(file), '--quiet'),
              str(file), 'is a file')
     _refused(fftsm_argv('report', str(tmp_path / 'bag'), '--out', str(file / 'sub'),
-                        '--quiet'), 'cannot write the report')
+                        '--quiet'), 'cannot write the report', 'Not a directory')
 
 
 def test_record_refuses_a_type_that_cannot_be_recorded(tmp_path: Path) -> None:
@@ -117,3 +117,29 @@ def test_progress_off_a_terminal_is_a_line_every_few_seconds(monkeypatch: Any) -
     assert lines == ['fftsm run: t = 1.50 of 8 sim s', 'fftsm run: t = 3.00 of 8 sim s',
                      'fftsm run: t = 4.50 of 8 sim s']
     assert '\r' not in stream.getvalue()
+
+
+def test_an_output_directory_holds_one_invocation_of_one_command(tmp_path: Path) -> None:
+    import json
+
+    from fftsm_tools.outputs import MARKER
+
+    out = tmp_path / 'sim'
+    argv = fftsm_argv('simulate', '--scenario', 'paper_case1', '--duration', '0.05',
+                      '--no-plots', '--out', str(out))
+    assert subprocess.run(argv, env=ros_env(), capture_output=True, timeout=120).returncode == 0
+    assert json.loads((out / MARKER).read_text())['complete'] is True
+    (out / 'old_plot.png').write_bytes(b'stale')
+    assert subprocess.run(argv, env=ros_env(), capture_output=True, timeout=120).returncode == 0
+    assert not (out / 'old_plot.png').exists() and (out / 'metrics.json').is_file()
+    # Another command's directory, and one that something else wrote, are refused untouched.
+    from test_report import _Run
+
+    _Run().write(tmp_path / 'bag')
+    _refused(fftsm_argv('report', str(tmp_path / 'bag'), '--out', str(out), '--quiet'),
+             'holds the output of fftsm simulate')
+    foreign = tmp_path / 'mine'
+    foreign.mkdir()
+    (foreign / 'notes.txt').write_text('keep me')
+    _refused([*argv[:-1], str(foreign)], 'was not written by fftsm simulate', 'notes.txt')
+    assert [p.name for p in foreign.iterdir()] == ['notes.txt']

@@ -35,10 +35,14 @@ def build_parser() -> argparse.ArgumentParser:
         description='Adaptive fast fixed-time sliding-mode control of a free-floating space '
         'manipulator: simulations, the ROS 2 stack, recordings and reports.',
     )
-    sub = parser.add_subparsers(title='commands', metavar='COMMAND', required=True)
+    sub = parser.add_subparsers(title='commands', metavar='COMMAND', required=True, dest='command')
     for name in SUBCOMMANDS:
         importlib.import_module(name).register(sub)
     return parser
+
+
+#: Commands whose --out directory holds exactly one invocation's output (fftsm_tools.outputs).
+CLAIMS_OUT = frozenset({'simulate', 'reproduce', 'compare', 'fixed-time', 'report'})
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -51,7 +55,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     use_default_profile()
     parser = build_parser()
     args = parser.parse_args(argv)
+    command = getattr(args, 'command', None)
     try:
+        if command in CLAIMS_OUT and getattr(args, 'out', None) is not None:
+            from fftsm_tools import outputs
+            from fftsm_tools.errors import ToolsError
+
+            existed = args.out.exists()
+            try:
+                outputs.claim(args.out, command)
+            except (ToolsError, OSError) as err:
+                text = err if isinstance(err, ToolsError) else \
+                    f'cannot use --out {str(args.out)!r}: {err.strerror or err}'
+                print(f'fftsm {command}: {text}', file=sys.stderr)
+                return 2
+            code = 1
+            try:
+                code = int(args.func(args))
+            finally:
+                if code == 0:
+                    outputs.seal(args.out, command)
+                else:
+                    outputs.abandon(args.out, command, existed)
+            return code
         return int(args.func(args))
     except KeyboardInterrupt:
         print('fftsm: interrupted', file=sys.stderr)

@@ -90,7 +90,7 @@ def run_headless(scenario: Scenario, progress: bool = False,
         from tqdm import tqdm  # type: ignore[import-untyped]
 
         bar = tqdm(total=steps, desc=scenario.name, unit='step', unit_scale=True,
-                   mininterval=0.5, leave=False)
+                   mininterval=0.5, leave=False, disable=None)  # None: off a terminal
     for k in range(steps + 1):
         t = sim.time
         q, qdot = plant.q, plant.qdot

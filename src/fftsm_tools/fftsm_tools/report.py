@@ -328,7 +328,7 @@ def _open_messages(path: Path, topics: Mapping[str, str], progress: bool
             from tqdm import tqdm  # type: ignore[import-untyped]
 
             bar = tqdm(total=total, desc=path.name, unit='msg', unit_scale=True,
-                       mininterval=0.2, leave=False)
+                       mininterval=0.2, leave=False, disable=None)  # None: off a terminal
         try:
             for done, (conn, log_ns, raw) in enumerate(reader.messages(connections=wanted), 1):
                 try:
