@@ -36,6 +36,7 @@ def _refused(argv: list[str], *expect: str, cwd: Path | None = None) -> str:
     (['--set', 'controller_node.introspection_every=0'], ['introspection_every=0', '>= 1']),
     (['--set', 'sim_node.recorder_window=12'], ['recorder_window=12', 'from 0 to 9']),
     (['--duration', '-1'], ['--duration', '> 0']),
+    (['--set', 'controller_node.k_zz=1'], ["unknown controller_node parameter(s) ['k_zz']"]),
 ])
 def test_fftsm_run_refuses_what_a_node_would_refuse_before_anything_starts(
         tmp_path: Path, args: list[str], expect: list[str]) -> None:
