@@ -108,6 +108,8 @@ def test_set_applies_a_valid_gain_and_reports_the_nodes_reason_for_a_refusal(
     assert _param('get', 'controller_node', 'beta1').stdout.startswith('Double value is: 0.88')
     done = _param('set', 'controller_node', 'joints', '[a]')
     assert done.returncode == 1 and 'read-only' in done.stdout, done.stdout
+    done = _param('set', 'controller_node', 'k_zz', '1')
+    assert done.returncode == 1 and "has no parameter 'k_zz'" in done.stdout, done.stdout
 
 
 @pytest.mark.ros

@@ -238,6 +238,10 @@ def _get(call: Call, node: str, name: str, _value: Any) -> int:
 def _set(call: Call, node: str, name: str, value: Any) -> int:
     from rclpy.parameter import Parameter
 
+    if not _values(call, [name]):  # rclpy's own answer names nothing ("...(s): []")
+        print(f'Setting parameter failed: node {node} has no parameter {name!r} '
+              f'(fftsm param list {node} lists them)')
+        return 1
     parameter = Parameter(name, value=value)  # type: ignore[no-untyped-call]
     (result,) = call('set_parameters', [parameter]).results
     if result.successful:
