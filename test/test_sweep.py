@@ -310,6 +310,7 @@ def test_a_missing_run_file_is_recomputed_alone_and_retry_errors_reruns_the_fail
     (out / RUNS_DIR).mkdir(parents=True)
     for path in (in_process.out / RUNS_DIR).glob('*.json'):
         (out / RUNS_DIR / path.name).write_bytes(path.read_bytes())
+    (out / SPEC_YAML).write_bytes((in_process.out / SPEC_YAML).read_bytes())
     study = parse_study(STUDY)
     os.remove(out / RUNS_DIR / f'{study.runs[0].run_id}.json')
     (out / RUNS_DIR / f'{study.runs[1].run_id}.json').write_text('{"truncated', encoding='utf-8')
@@ -319,6 +320,19 @@ def test_a_missing_run_file_is_recomputed_alone_and_retry_errors_reruns_the_fail
         (in_process.out / RESULTS_CSV).read_text(encoding='utf-8')
     retried = run_study(study, out, progress=False, plots=False, retry_errors=True)
     assert retried.executed == 6
+
+
+def test_a_directory_of_another_study_or_of_no_study_is_refused(
+        in_process: StudyOutcome, tmp_path: Path) -> None:
+    other = parse_study(_spec(study='another_study'))
+    with pytest.raises(SweepError, match="holds the study 'test_study', not 'another_study'"):
+        run_study(other, in_process.out, progress=False, plots=False)
+    foreign = tmp_path / 'foreign'
+    foreign.mkdir()
+    (foreign / 'notes.txt').write_text('mine')
+    with pytest.raises(SweepError, match='is not empty and holds no study'):
+        run_study(parse_study(STUDY), foreign, progress=False, plots=False)
+    assert [p.name for p in foreign.iterdir()] == ['notes.txt']
 
 
 def test_the_resolved_spec_lists_every_value(in_process: StudyOutcome) -> None:

@@ -825,6 +825,27 @@ def _read_record(path: Path, expected_id: str) -> dict[str, Any] | None:
     return record
 
 
+def _check_study_dir(out: Path, name: str) -> None:
+    """``out`` is new, empty, or this study's own directory (a resume); else SweepError: a
+    directory that holds another study, or files no study wrote, would mix with the results.
+    """
+    if out.exists() and not out.is_dir():
+        raise SweepError(f'--out {str(out)!r} is a file, not a directory')
+    if not out.is_dir() or not any(out.iterdir()):
+        return
+    try:
+        existing = yaml.safe_load((out / SPEC_YAML).read_text(encoding='utf-8'))
+    except (OSError, yaml.YAMLError, UnicodeDecodeError):
+        existing = None
+    owner = existing.get('study') if isinstance(existing, dict) else None
+    if owner is None:
+        raise SweepError(f'--out {str(out)!r} is not empty and holds no study ({SPEC_YAML} '
+                         'is missing): choose a new or empty directory')
+    if owner != name:
+        raise SweepError(f'--out {str(out)!r} holds the study {owner!r}, not {name!r}: resume '
+                         'it with its own spec, or choose another directory')
+
+
 def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | None = None,
               progress: bool = True, retry_errors: bool = False, plots: bool = True
               ) -> StudyOutcome:
@@ -839,6 +860,7 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
         raise SweepError(f'--workers: expected an integer >= 1, got {workers!r}')
     start = time.perf_counter()
     runs_dir = out / RUNS_DIR
+    _check_study_dir(out, study.name)
     try:
         runs_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
