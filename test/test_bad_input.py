@@ -144,3 +144,35 @@ def test_an_output_directory_holds_one_invocation_of_one_command(tmp_path: Path)
     (foreign / 'notes.txt').write_text('keep me')
     _refused([*argv[:-1], str(foreign)], 'was not written by fftsm simulate', 'notes.txt')
     assert [p.name for p in foreign.iterdir()] == ['notes.txt']
+
+
+def test_torques_are_drawn_on_a_symlog_axis_and_overlaid_runs_apart(
+        tmp_path: Path, monkeypatch: Any) -> None:
+    """The 3 kN*m start must not flatten the rest of the torque panel, and runs whose curves
+    coincide (paper cases 1 and 3) must both be visible."""
+    import matplotlib.figure
+    import numpy as np
+
+    from fftsm_tools.plots import TORQUE_LINTHRESH, plot_run
+
+    figures: dict[str, Any] = {}
+
+    def keep(fig: Any, path: Any, **_kw: Any) -> None:
+        figures[Path(path).name] = fig
+
+    monkeypatch.setattr(matplotlib.figure.Figure, 'savefig', keep)
+    t = np.linspace(0.0, 1.0, 101)
+    series = {'t': t, 'e1': np.tile(np.exp(-5 * t)[:, None], 7),
+              'e2': np.tile(np.exp(-4 * t)[:, None], 7),
+              'tau': np.tile((3000 * np.exp(-200 * t) + 20 * np.sin(t))[:, None], 7),
+              'c_hat': np.tile(t[:, None], 3)}
+    plot_run({'case1': series, 'case3': dict(series)}, tmp_path)
+    torque = figures['torque.png'].axes[0]
+    assert torque.get_yscale() == 'symlog'
+    assert f'{TORQUE_LINTHRESH:g}' in torque.get_ylabel()
+    lines = figures['position_error_norm.png'].axes[0].get_lines()[:2]
+    assert lines[0].get_linestyle() != lines[1].get_linestyle()
+    assert lines[0].get_linewidth() > lines[1].get_linewidth()
+    legend = [t.get_text() for t in figures['adaptive_estimates.png'].axes[0].get_legend()
+              .get_texts()]
+    assert legend == ['c1_sq', 'c2_sq', 'c3_sq']
