@@ -11,8 +11,10 @@ from __future__ import annotations
 import argparse
 import functools
 import statistics
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -52,6 +54,24 @@ def bench_costs(calls: int, repeats: int) -> None:
         plant.reset(Q0, QDOT0)
         us = per_call_us(functools.partial(plant.step, tau, d_buf, DT), calls, repeats)
         print(f'plant.step ({integrator}, substeps=1):  {us:8.2f} us')
+    # MuJoCo's RK4 step on the same robot (no uncertainty on either side), interleaved with
+    # the plant's, as a ratio: the machine's speed drifts within a run.
+    import mujoco
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+    from mujoco_reference import mujoco_model
+
+    model = mujoco_model(urdf)
+    data = mujoco.MjData(model)
+    plant = FreeFloatingPlant(urdf)
+    plant.reset(Q0, QDOT0)
+    ratios = []
+    for _ in range(repeats):
+        mj = per_call_us(functools.partial(mujoco.mj_step, model, data), calls, 1)
+        ours = per_call_us(functools.partial(plant.step, tau, d_buf, DT), calls, 1)
+        ratios.append(ours / mj)
+    print(f'mujoco.mj_step (RK4, same robot):        {mj:8.2f} us; plant.step (rk4) / mj_step '
+          f'= {statistics.median(ratios):.2f} (median of {repeats}, interleaved)')
     nominal = NominalModel.from_urdf_string(urdf)
     us = per_call_us(lambda: nominal.terms(Q0, QDOT0), calls, repeats)
     print(f'NominalModel.terms:                     {us:8.2f} us')
