@@ -272,3 +272,34 @@ def test_an_initial_estimate_that_is_not_3_finite_numbers_is_refused(c_hat0: lis
     law = NfsmsController(Gains.paper())
     with pytest.raises(LawError, match='c_hat0 must be 3 finite numbers'):
         law.reset(np.array(c_hat0))
+
+
+def test_a_sequence_of_the_wrong_length_is_refused_as_an_array_is() -> None:
+    """The shape check also covers inputs that are not arrays (its slower path)."""
+    x = random_inputs(np.random.default_rng(12))
+    law = NfsmsController(Gains.paper())
+    with pytest.raises(LawError, match=r'qdot must have shape \(7,\), got \(6,\)'):
+        law.step(**{**x, 'qdot': x['qdot'][:6].tolist()}, dt=0.0)
+
+
+def test_one_joint_is_a_law_and_the_error_names_the_state() -> None:
+    law = NfsmsController(Gains.paper(), n_joints=1)
+    one = np.array([0.2])
+    out = law.step(one, one, np.zeros(1), np.zeros(1), np.zeros(1), np.eye(1), np.zeros(1),
+                   1e-3)
+    assert out.tau.shape == (1,) and np.isfinite(out.tau).all()
+    broken = NfsmsController(Gains.paper().replace({'eps_n': 1e-200}), n_joints=1)
+    q, q_d = np.array([0.75]), np.array([0.25])
+    with np.errstate(divide='ignore'), pytest.raises(LawError, match='cannot be evaluated'
+                                                     ) as err:
+        broken.step(q, one, q_d, np.zeros(1), np.zeros(1), np.eye(1), np.zeros(1), 1e-3)
+    assert f'got e1={q - q_d!r}' in str(err.value)
+
+
+def test_the_surface_keeps_its_gains_and_its_constants_read_only() -> None:
+    from fftsm_controller.law.surface import scalar_array
+
+    gains = Gains.paper()
+    assert NfsmsSurface(gains).gains is gains
+    constant = scalar_array(0.8)
+    assert float(constant) == 0.8 and not constant.flags.writeable
