@@ -94,6 +94,9 @@ def lockstep(duration: float, tmp: Path) -> None:
     print('  messages lost: ' + ', '.join(f'{h} hog(s) {lost[h]}' for h in got))
     print('  wall time: ' + ', '.join(f'{h} hog(s) {walls[h]:.1f} s ({walls[h] / walls[0]:.2f}'
                                       f'x the run without hogs)' for h in walls))
+    unrecorded = run(tmp / 'lockstep_norecord', '--duration', str(duration), '--no-record')
+    print(f'  the same run unrecorded (--no-record, FIFO nodes): {unrecorded:.1f} s; recorded '
+          f'without hogs / unrecorded = {walls[0] / unrecorded:.2f}')
 
 
 def percentile(values: list[float], pct: float) -> float:
