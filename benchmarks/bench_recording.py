@@ -48,21 +48,28 @@ def counts(bag: Path) -> dict[str, int]:
         return {name: info.msgcount for name, info in reader.topics.items()}
 
 
-def sim_counters(bag: Path) -> dict[str, str]:
-    """The simulator's last /diagnostics status in the bag."""
+def node_counters(bag: Path, node: str) -> tuple[dict[str, str], int]:
+    """The last /diagnostics status of ``node`` in the bag, and how many commands the bag
+    holds up to that status (the controller's ``commands`` counter is published with it)."""
     from rosbags.rosbag2 import Reader
 
     from fftsm_tools.bag import typestore
 
     store = typestore()
     last: dict[str, str] = {}
+    commands = commands_then = 0
     with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic == '/diagnostics']
+        conns = [c for c in reader.connections
+                 if c.topic in ('/diagnostics', '/effort_controller/commands')]
         for conn, _, raw in reader.messages(connections=conns):
+            if conn.topic != '/diagnostics':
+                commands += 1
+                continue
             for status in store.deserialize_cdr(raw, conn.msgtype).status:
-                if status.name.endswith('sim_node'):
+                if status.name.endswith(node):
                     last = {kv.key: kv.value for kv in status.values}
-    return last
+                    commands_then = commands
+    return last, commands_then
 
 
 def run(out: Path, *args: str) -> float:
@@ -133,15 +140,17 @@ def realtime(duration: float, calls: int, tmp: Path) -> None:
             proc.kill()
     bag = out / 'bag'
     c = counts(bag)
-    sim = sim_counters(bag)
+    sim, _ = node_counters(bag, 'sim_node')
+    controller, recorded_then = node_counters(bag, 'controller_node')
+    published_then = int(controller.get('commands', 0))
     steps = int(sim.get('steps', 0))
     missed = int(sim.get('missed_commands', 0))
     states = c.get('/joint_states', 0)
-    commands = c.get('/effort_controller/commands', 0)
     print(f'real time, paper_case1, {duration:g} s, recorded by fftsm run (default tuning):')
-    print(f'  states in the bag {states} of {steps + 1} ({100 * states / (steps + 1):.2f} %), '
-          f'commands {commands} of {steps + 1 - missed} answered '
-          f'({100 * commands / max(steps + 1 - missed, 1):.2f} %); targets >= 99.9 %')
+    print(f'  states in the bag {states} of {steps + 1} ({100 * states / (steps + 1):.2f} %); '
+          f'commands: {recorded_then} in the bag of the {published_then} the controller had '
+          f'sent by its last status ({100 * recorded_then / max(published_then, 1):.2f} %); '
+          'targets >= 99.9 %')
     print(f'  missed steps {missed} of {steps} ({100 * missed / max(steps, 1):.2f} %, target '
           '<= 0.5 %)')
     print(f'  fftsm param set round trip over {len(times)} calls: p50 '

@@ -303,3 +303,44 @@ def test_the_surface_keeps_its_gains_and_its_constants_read_only() -> None:
     assert NfsmsSurface(gains).gains is gains
     constant = scalar_array(0.8)
     assert float(constant) == 0.8 and not constant.flags.writeable
+
+
+@pytest.mark.parametrize(('name', 'shape'), [('q', (8,)), ('q', (7, 1)), ('qddot_d', (9,)),
+                                             ('H0', (8, 8)), ('H0', (7, 8))])
+def test_inputs_longer_or_of_another_rank_are_refused_too(name: str, shape: tuple) -> None:
+    x = random_inputs(np.random.default_rng(13))
+    law = NfsmsController(Gains.paper())
+    with pytest.raises(LawError, match=rf'{name} must have shape'):
+        law.step(**{**x, name: np.ones(shape)}, dt=0.0)
+
+
+def test_only_a_torque_that_is_not_finite_is_refused() -> None:
+    from fftsm_controller.law.control import check_torque
+
+    e = np.zeros(N)
+    with pytest.raises(LawError, match='non-finite torque'):
+        check_torque(np.array([0.0] * 6 + [np.inf]), e, e)
+    with pytest.raises(LawError, match='non-finite torque'):
+        check_torque(np.full(N, np.nan), e, e)
+    with np.errstate(over='ignore'):
+        check_torque(np.full(N, 1e200), e, e)  # finite, though its squares overflow
+
+
+def test_an_element_inside_delta_with_s_bar_zero_stays_on_the_power_branch() -> None:
+    """Eqs. (8)-(9): the polynomial replaces sig^p only where s_bar_i != 0."""
+    gains = Gains.paper()
+    surface = NfsmsSurface(gains)
+    e1 = np.full(N, 0.5 * gains.delta)
+    e1[3] = -0.3 * gains.delta
+    probe = surface.evaluate(e1, np.zeros(N))
+    # e2_2 chosen so that s_bar_2 is exactly 0 (the same float operations as the surface).
+    pc, pz = exponent_switch(float(np.linalg.norm(e1)), gains.alpha1, gains.beta1)
+    phi_bar = gains.k_a * (np.abs(e1) ** pc * np.sign(e1)) + gains.k_b * (
+        np.abs(e1) ** pz * np.sign(e1))
+    e2 = np.zeros(N)
+    e2[2] = -(probe.N * phi_bar)[2]
+    terms = surface.evaluate(e1, e2)
+    assert terms.s_bar[2] == 0.0
+    assert terms.switched.tolist() == [True, True, False, True, True, True, True]
+    assert terms.Sc[2] == abs(e1[2]) ** pc and terms.Sz[2] == abs(e1[2]) ** pz
+    assert terms.Sc[0] != abs(e1[0]) ** pc  # the polynomial elsewhere inside delta
