@@ -14,29 +14,33 @@ import os
 import sys
 from collections.abc import Sequence
 
-# Subcommand modules, in the order ``fftsm --help`` lists them.
-SUBCOMMANDS: tuple[str, ...] = (
-    'fftsm_tools.fixed_time_study',
-    'fftsm_tools.simulate_cmd',
-    'fftsm_tools.reproduce_cmd',
-    'fftsm_tools.compare_cmd',
-    'fftsm_tools.run_cmd',
-    'fftsm_tools.record_cmd',
-    'fftsm_tools.sweep_cmd',
-    'fftsm_tools.bag_cmd',
-    'fftsm_tools.report_cmd',
-    'fftsm_tools.param_cmd',
-)
+# Subcommand -> its module, in the order ``fftsm --help`` lists them.
+COMMANDS: dict[str, str] = {
+    'fixed-time': 'fftsm_tools.fixed_time_study',
+    'simulate': 'fftsm_tools.simulate_cmd',
+    'reproduce': 'fftsm_tools.reproduce_cmd',
+    'compare': 'fftsm_tools.compare_cmd',
+    'run': 'fftsm_tools.run_cmd',
+    'record': 'fftsm_tools.record_cmd',
+    'sweep': 'fftsm_tools.sweep_cmd',
+    'bag': 'fftsm_tools.bag_cmd',
+    'report': 'fftsm_tools.report_cmd',
+    'param': 'fftsm_tools.param_cmd',
+}
+SUBCOMMANDS: tuple[str, ...] = tuple(COMMANDS.values())
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The whole CLI, or with ``command`` only that subcommand's module (a retune with
+    ``fftsm param`` then does not import numpy and the other commands: a third of a second
+    on a loaded machine)."""
     parser = argparse.ArgumentParser(
         prog='fftsm',
         description='Adaptive fast fixed-time sliding-mode control of a free-floating space '
         'manipulator: simulations, the ROS 2 stack, recordings and reports.',
     )
     sub = parser.add_subparsers(title='commands', metavar='COMMAND', required=True, dest='command')
-    for name in SUBCOMMANDS:
+    for name in ([COMMANDS[command]] if command in COMMANDS else SUBCOMMANDS):
         importlib.import_module(name).register(sub)
     return parser
 
@@ -53,8 +57,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from fftsm_msgs_py.dds_profile import use_default_profile
 
     use_default_profile()
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(words[0] if words else None)
+    args = parser.parse_args(words)
     command = getattr(args, 'command', None)
     try:
         if command in CLAIMS_OUT and getattr(args, 'out', None) is not None:

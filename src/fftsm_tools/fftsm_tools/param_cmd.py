@@ -120,6 +120,10 @@ def register(sub: Any) -> None:
     common.add_argument('node', metavar='NODE', help='node name, with or without leading /')
     common.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT_S,
                         help=f'seconds to wait for the node (default {DEFAULT_TIMEOUT_S:g})')
+    common.add_argument('--dds', action='store_true',
+                        help='always join the DDS graph; by default a running fftsm run of '
+                        'this ROS_DOMAIN_ID makes the call for you (faster, and no discovery '
+                        'burst on its nodes; see docs/reports.md)')
     verbs = parser.add_subparsers(title='verbs', metavar='VERB', required=True)
     verb = verbs.add_parser('list', parents=[common], help='parameter names, sorted')
     verb.set_defaults(func=run, verb='list')
@@ -142,14 +146,81 @@ def run(args: argparse.Namespace) -> int:
         if not args.timeout > 0:
             raise ToolsError(f'--timeout must be > 0 s, got {args.timeout!r}')
         value = parse_value(args.value) if args.verb == 'set' else None
+        name = getattr(args, 'name', '')
+        if not args.dds:
+            loopback_defaults(os.environ)
+            from fftsm_tools.param_relay import request, socket_path
+
+            answer = request(socket_path(os.environ['ROS_DOMAIN_ID']), {
+                'verb': args.verb, 'node': node, 'name': name, 'value': value,
+                'timeout': args.timeout})
+            if answer is not None:  # a running fftsm run of this domain made the call
+                print(answer.get('stdout', ''), end='')
+                if answer.get('stderr'):
+                    print(answer['stderr'], file=sys.stderr)
+                return int(answer.get('code', 2))
         return _with_client(node, args.timeout, lambda call: _VERBS[args.verb](
-            call, node, getattr(args, 'name', ''), value))
+            call, node, name, value))
     except ToolsError as err:
         print(f'fftsm param: {err}', file=sys.stderr)
         return 2
 
 
 Call = Callable[[str, Any], Any]
+
+
+def relay_handler(local: Any, executor: Any) -> Callable[[dict[str, Any]], dict[str, Any]]:
+    """What ``fftsm run`` answers a relayed ``fftsm param`` request with: the same verbs,
+    through its own node ``local`` and ``executor`` (fftsm_tools.param_relay)."""
+    import contextlib
+    import io
+
+    from rclpy.parameter_client import AsyncParameterClient
+
+    clients: dict[str, Any] = {}
+
+    def handle(message: dict[str, Any]) -> dict[str, Any]:
+        out = io.StringIO()
+        try:
+            verb = str(message['verb'])
+            node = node_name(str(message['node']))
+            timeout = float(message.get('timeout', DEFAULT_TIMEOUT_S))
+            if verb not in _VERBS:
+                raise ToolsError(f'unknown verb {verb!r}')
+            client = clients.get(node)
+            if client is None:
+                client = clients[node] = AsyncParameterClient(local, node)
+            call = _caller(client, executor, node, time.monotonic() + timeout, timeout)
+            with contextlib.redirect_stdout(out):
+                code = _VERBS[verb](call, node, str(message.get('name', '')),
+                                    message.get('value'))
+        except (ToolsError, KeyError, TypeError, ValueError) as err:
+            return {'code': 2, 'stdout': out.getvalue(), 'stderr': f'fftsm param: {err}'}
+        return {'code': code, 'stdout': out.getvalue(), 'stderr': ''}
+
+    return handle
+
+
+def _caller(client: Any, executor: Any, node: str, deadline: float, timeout: float) -> Call:
+    """Wait for ``node``'s parameter services, then ``call(method, arg)`` on ``client``,
+    each answer awaited within what is left of ``timeout``."""
+    while not client.services_are_ready():
+        if time.monotonic() >= deadline:
+            raise ToolsError(f'node {node!r} did not answer within {timeout:g} s (is it '
+                             f'running, on ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID")}?)')
+        executor.spin_once(timeout_sec=SPIN_SLICE_S)
+
+    def call(method: str, argument: Any) -> Any:
+        future = getattr(client, method)(argument)
+        while not future.done():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise ToolsError(f'node {node!r} did not answer {method} within '
+                                 f'{timeout:g} s')
+            executor.spin_until_future_complete(future, timeout_sec=min(left, 0.1))
+        return future.result()
+
+    return call
 
 
 def _with_client(node: str, timeout: float, body: Callable[[Call], int]) -> int:
@@ -177,24 +248,7 @@ def _with_client(node: str, timeout: float, body: Callable[[Call], int]) -> int:
         executor = EventsExecutor(context=context)
         executor.add_node(local)
         client = AsyncParameterClient(local, node)
-        while not client.services_are_ready():
-            if time.monotonic() >= deadline:
-                raise ToolsError(f'node {node!r} did not answer within {timeout:g} s (is it '
-                                 'running, on ROS_DOMAIN_ID='
-                                 f'{os.environ["ROS_DOMAIN_ID"]}?)')
-            executor.spin_once(timeout_sec=SPIN_SLICE_S)
-
-        def call(method: str, argument: Any) -> Any:
-            future = getattr(client, method)(argument)
-            while not future.done():
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise ToolsError(f'node {node!r} did not answer {method} within '
-                                     f'{timeout:g} s')
-                executor.spin_until_future_complete(future, timeout_sec=min(left, 0.1))
-            return future.result()
-
-        return body(call)
+        return body(_caller(client, executor, node, deadline, timeout))
     except KeyboardInterrupt:
         return 130
     finally:

@@ -164,10 +164,13 @@ class Progress:
     """Simulation progress from the simulator's /diagnostics (sim_time_s): a tqdm bar on a
     terminal, a plain line every PROGRESS_LINE_PERIOD_S elsewhere (a pipe, a CI log)."""
 
-    def __init__(self, duration: float, enabled: bool) -> None:
+    def __init__(self, duration: float, enabled: bool, relay_domain: int | None = None
+                 ) -> None:
         self.duration = duration
         self.sim_time = 0.0
         self.enabled = enabled
+        self._relay_domain = relay_domain  # serve fftsm param calls of this domain
+        self._relay: Any = None
         self._lines = enabled and not sys.stderr.isatty()
         self._next_line = time.monotonic() + PROGRESS_LINE_PERIOD_S
         self._bar: Any = None
@@ -193,6 +196,16 @@ class Progress:
         self._node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, 10)
         self._executor = EventsExecutor()
         self._executor.add_node(self._node)
+        if self._relay_domain is not None:
+            from fftsm_tools.param_cmd import relay_handler
+            from fftsm_tools.param_relay import Relay, socket_path
+
+            try:
+                self._relay = Relay(socket_path(self._relay_domain),
+                                    relay_handler(self._node, self._executor))
+            except OSError as err:  # fftsm param then joins the graph itself
+                print(f'fftsm run: no parameter relay ({err}); fftsm param will use DDS',
+                      file=sys.stderr)
         if self.enabled and not self._lines:
             from tqdm import tqdm
 
@@ -206,7 +219,13 @@ class Progress:
         if self._executor is None:
             time.sleep(seconds)
             return
-        self._executor.spin_until_future_complete(Future(), timeout_sec=seconds)
+        if self._relay is None:
+            self._executor.spin_until_future_complete(Future(), timeout_sec=seconds)
+        else:  # slices, so that a relayed fftsm param call waits 20 ms at most
+            end = time.monotonic() + seconds
+            while (left := end - time.monotonic()) > 0:
+                self._executor.spin_until_future_complete(Future(), timeout_sec=min(left, 0.02))
+                self._relay.serve()
         if self._bar is not None:
             self._bar.n = min(self.sim_time, self.duration)
             self._bar.refresh()
@@ -220,6 +239,8 @@ class Progress:
 
         if self._bar is not None:
             self._bar.close()
+        if self._relay is not None:
+            self._relay.close()
         if self._executor is not None:
             self._executor.shutdown()
             self._node.destroy_node()
@@ -284,7 +305,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         interrupted = True
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    bar = Progress(duration, progress)
+    bar = Progress(duration, progress, relay_domain=domain)
     failed: list[str] = []
     try:
         if record:
