@@ -130,9 +130,11 @@ class ControllerNode(Node):
                                   for name in contract.INTROSPECTION)),
             window if lockstep else 0)
         self._held_state: tuple[bytes, float] | None = None
+        # Only a lockstep controller waits, so only it reads the recorder's status (200 Hz):
+        # in real time the callbacks would only interrupt the 1 kHz loop.
         self._status_sub = self.create_subscription(
             DiagnosticStatus, RECORDER_STATUS, self._on_recorder_status, RECORDER_STATUS_QOS,
-            raw=True)
+            raw=True) if self._recorder.window else None
 
         # The 1 kHz topics travel as CDR bytes (fftsm_msgs_py.cdr): no message objects per step.
         self._state_reader = JointStateReader(self.joints)
@@ -455,7 +457,7 @@ class ControllerNode(Node):
         """Warn (throttled) and count once when joint states stop for ``state_timeout``.
         Also: a state held for a recorder that has gone, or stalled, is answered now."""
         if self._held_state is not None:
-            if self._status_sub.get_publisher_count() == 0:
+            if self._status_sub is None or self._status_sub.get_publisher_count() == 0:
                 self._recorder.lost()
             self._answer_held_state()
         if self._last_state_wall is None:

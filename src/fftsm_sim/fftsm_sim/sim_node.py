@@ -270,6 +270,9 @@ class SimNode(Node):
             if now - self._ready_since < self._p['start_delay']:
                 return
             self._started = True
+            if not self._recorder.window:  # real time: the status served the start only
+                self.destroy_subscription(self._status_sub)
+                self._status_sub = None
             self._stepping_wall = [time.monotonic()]
             self.get_logger().info('consumers matched: stepping')
             self._command_ns = self._now_ns()  # the watchdog counts from the start
@@ -278,7 +281,7 @@ class SimNode(Node):
                 self._step_timer = self.create_timer(self.core.dt, self._advance)
             return
         if self._held:
-            if self._status_sub.get_publisher_count() == 0:
+            if self._status_sub is None or self._status_sub.get_publisher_count() == 0:
                 self._recorder.lost()  # the recorder is gone: nothing to wait for
             self._publish_next()
             return
@@ -301,7 +304,8 @@ class SimNode(Node):
         """No recorder, or one that has matched every publisher (that this node can see) of
         the topics it records: so it records them from their first message. Gives up, with a
         warning, after _RECORDER_START_TIMEOUT_S."""
-        if not self._p['recorder_window'] or self._status_sub.get_publisher_count() == 0:
+        if not self._p['recorder_window'] or self._status_sub is None or \
+                self._status_sub.get_publisher_count() == 0:
             return True
         now = time.monotonic()
         if self._recorder_wait_since is None:
