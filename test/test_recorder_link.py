@@ -130,3 +130,12 @@ def test_quiet_for_is_the_time_since_the_latest_status() -> None:
     assert gate.quiet_for(3.0) == 0.0
     gate.on_status({A: TopicProgress(0, 1)}, 1.0)
     assert gate.quiet_for(1.25) == pytest.approx(0.25)
+
+
+def test_status_bytes_feed_the_gate_and_malformed_ones_are_ignored_with_the_reason() -> None:
+    gate = RecorderGate((A,), window=2)
+    progress = gate.on_status_bytes(status_bytes('rec', {A: TopicProgress(4, 1)}), 1.0)
+    assert progress == {A: TopicProgress(4, 1)} and gate.engaged
+    reason = gate.on_status_bytes(b'\x00\x01\x00\x00\x00', 2.0)
+    assert isinstance(reason, str) and 'recorder status' in reason
+    assert gate.last_status_s == 1.0  # the malformed one changed nothing

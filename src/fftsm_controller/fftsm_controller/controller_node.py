@@ -61,7 +61,7 @@ from fftsm_msgs_py.qos import (
     ROBOT_DESCRIPTION_QOS,
     STREAM_QOS,
 )
-from fftsm_msgs_py.recorder_link import RECORDER_STATUS, RecorderGate, status_from_bytes
+from fftsm_msgs_py.recorder_link import RECORDER_STATUS, RecorderGate
 from fftsm_msgs_py.runtime import keep_reals_real, run_node, tune_process, unknown_overrides
 from fftsm_msgs_py.scenario_files import read_scenario
 
@@ -321,13 +321,11 @@ class ControllerNode(Node):
         return response
 
     def _on_recorder_status(self, data: bytes) -> None:
-        try:
-            progress = status_from_bytes(data)
-        except InterfaceError as err:
-            self.get_logger().warning(f'recorder status ignored: {err}',
+        progress = self._recorder.on_status_bytes(data, time.monotonic())
+        if isinstance(progress, str):
+            self.get_logger().warning(f'recorder status ignored: {progress}',
                                       throttle_duration_sec=_THROTTLE_S)
             return
-        self._recorder.on_status(progress, time.monotonic())
         if self._held_state is not None:
             self._answer_held_state()
 

@@ -15,7 +15,7 @@ from typing import Any
 
 from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains, GainsError
 from fftsm_msgs_py.contract import CONTROLLER_NODE, JOINT_NAMES
-from fftsm_msgs_py.params_yaml import generator_main, yaml_value
+from fftsm_msgs_py.params_yaml import cpu_list_rule, generator_main, integer_rule, yaml_value
 
 #: q_c of docs/design.md: [0, pi/3, 0, pi/4, pi/4, 0, pi/6] + 0.1 (rad).
 PAPER_CENTER = tuple(x + 0.1 for x in (0.0, math.pi / 3, 0.0, math.pi / 4, math.pi / 4, 0.0,
@@ -122,13 +122,7 @@ def check_node_value(name: str, value: Any) -> str | None:
     if kind == 'bool':
         return None if isinstance(value, bool) else f'{name}={value!r}: expected true or false'
     if kind == 'integer':
-        low, high = _INTEGER_RANGES[name]
-        if isinstance(value, bool) or not isinstance(value, int):
-            return f'{name}={value!r}: expected an integer'
-        if value < low or (high is not None and value > high):
-            span = f'>= {low}' if high is None else f'from {low} to {high}'
-            return f'{name}={value!r}: expected an integer {span}'
-        return None
+        return integer_rule(name, value, *_INTEGER_RANGES[name])
     if kind == 'double':
         if isinstance(value, bool) or not isinstance(value, int | float) or \
                 not math.isfinite(value) or not value > 0:
@@ -152,14 +146,7 @@ def check_node_value(name: str, value: Any) -> str | None:
         return None if value in laws else \
             f'law={value!r}: unknown control law; known: {", ".join(laws)}'
     if name == 'cpu_affinity':
-        from fftsm_msgs_py.errors import InterfaceError
-        from fftsm_msgs_py.runtime import parse_cpu_list
-
-        try:
-            parse_cpu_list(value)
-        except InterfaceError as err:
-            return str(err)
-        return None
+        return cpu_list_rule(value)
     return None if isinstance(value, str) else f'{name}={value!r}: expected a string'
 
 

@@ -122,6 +122,16 @@ class RecorderGate:
         self._recorded.update(recorded)
         self.last_status_s = now_s
 
+    def on_status_bytes(self, data: bytes, now_s: float) -> dict[str, TopicProgress] | str:
+        """:meth:`on_status` of a status message's CDR bytes: the progress, or why the
+        message was ignored (malformed)."""
+        try:
+            progress = status_from_bytes(data)
+        except InterfaceError as err:
+            return str(err)
+        self.on_status(progress, now_s)
+        return progress
+
     def lost(self) -> None:
         """The recorder is gone: nothing to wait for (a new one engages afresh)."""
         self.engaged = False

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from fftsm_msgs_py.contract import SIM_NODE
-from fftsm_msgs_py.params_yaml import generator_main, yaml_value
+from fftsm_msgs_py.params_yaml import cpu_list_rule, generator_main, integer_rule, yaml_value
 
 #: The simulator's parameter schema: name -> (default, description with units, read_only).
 SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
@@ -71,25 +71,12 @@ def check_sim_value(name: str, value: Any) -> str | None:
             return f'dt={value!r}: expected a number >= 0 (s; 0: the scenario dt)'
         return None
     if isinstance(default, int):
-        low, high = _INTEGER_RANGES[name]
-        if isinstance(value, bool) or not isinstance(value, int):
-            return f'{name}={value!r}: expected an integer'
-        if value < low or (high is not None and value > high):
-            span = f'>= {low}' if high is None else f'from {low} to {high}'
-            return f'{name}={value!r}: expected an integer {span}'
-        return None
+        return integer_rule(name, value, *_INTEGER_RANGES[name])
     if name == 'mode':
         return None if value in ('lockstep', 'realtime') else \
             f"mode={value!r}: expected 'lockstep' or 'realtime'"
     if name == 'cpu_affinity':
-        from fftsm_msgs_py.errors import InterfaceError
-        from fftsm_msgs_py.runtime import parse_cpu_list
-
-        try:
-            parse_cpu_list(value)
-        except InterfaceError as err:
-            return str(err)
-        return None
+        return cpu_list_rule(value)
     return None if isinstance(value, str) else f'{name}={value!r}: expected a string'
 
 

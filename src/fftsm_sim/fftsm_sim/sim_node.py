@@ -62,7 +62,6 @@ from fftsm_msgs_py.recorder_link import (
     RECORDER_STATUS,
     RecorderGate,
     TopicProgress,
-    status_from_bytes,
     unmatched_topics,
 )
 from fftsm_msgs_py.runtime import keep_reals_real, run_node, tune_process, unknown_overrides
@@ -225,14 +224,12 @@ class SimNode(Node):
             self._advance()
 
     def _on_recorder_status(self, data: bytes) -> None:
-        try:
-            progress = status_from_bytes(data)
-        except InterfaceError as err:
-            self.get_logger().warning(f'recorder status ignored: {err}',
+        progress = self._recorder.on_status_bytes(data, time.monotonic())
+        if isinstance(progress, str):
+            self.get_logger().warning(f'recorder status ignored: {progress}',
                                       throttle_duration_sec=_THROTTLE_S)
             return
         self._recorder_progress = progress
-        self._recorder.on_status(progress, time.monotonic())
         if self._held:
             self._publish_next()
 
