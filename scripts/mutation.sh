@@ -22,5 +22,6 @@ cosmic-ray init "$config" "$session"
 cr-filter-operators "$session" "$config"
 cosmic-ray baseline "$config" 2>&1 | tail -3
 cosmic-ray exec "$config" "$session"
-cr-report "$session" --show-pending | tee "$root/mutation-report.txt" | tail -5
-echo "full report (every mutant, survivors with their diff): $root/mutation-report.txt"
+cr-report "$session" --surviving-only --show-diff > "$root/mutation-survivors.txt"
+cr-report "$session" | tee "$root/mutation-report.txt" | tail -3
+echo "survivors with their diffs: $root/mutation-survivors.txt; every mutant: $root/mutation-report.txt"
