@@ -291,6 +291,21 @@ _ANY_CHANGES = st.tuples(_NAMES, st.one_of(_SCALARS, _VECTORS))
 _CHANGES = st.lists(st.one_of(_GAIN_CHANGES, _ANY_CHANGES), min_size=1, max_size=4)
 
 
+def _stored(p: Any) -> str:
+    """The repr of the value the node keeps for an accepted ``p``: an integer given for a
+    real parameter (a gain, state_timeout) is kept as the double it means."""
+    from fftsm_controller.law.gains import SPECS_BY_NAME
+
+    spec = SPECS_BY_NAME.get(p.name)
+    real = (spec is not None and spec.length is None) or p.name == 'state_timeout'
+    if real and isinstance(p.value, int) and not isinstance(p.value, bool):
+        return repr(float(p.value))
+    if spec is not None and spec.length is not None and isinstance(p.value, list | tuple) \
+            and all(isinstance(x, int) and not isinstance(x, bool) for x in p.value):
+        return repr([float(x) for x in p.value])
+    return repr(p.value)
+
+
 def _values(node: Any) -> dict[str, str]:
     """Every declared parameter's value (as repr, so NaN compares equal to itself)."""
     names = node.list_parameters([], 0).names
@@ -316,7 +331,7 @@ def test_random_parameter_changes_keep_a_valid_gains_set_in_use_and_refusals_cha
             result = node.set_parameters_atomically(params)
             event(f'atomic set {"accepted" if result.successful else "refused"}')
             if result.successful:
-                expected.update({p.name: repr(p.value) for p in params})
+                expected.update({p.name: _stored(p) for p in params})
             else:
                 assert result.reason
         else:
@@ -331,7 +346,7 @@ def test_random_parameter_changes_keep_a_valid_gains_set_in_use_and_refusals_cha
             (result,) = node.set_parameters([p])
             event(f'one parameter {"accepted" if result.successful else "refused"}')
             if result.successful:
-                expected[p.name] = repr(p.value)
+                expected[p.name] = _stored(p)
             else:
                 assert result.reason
     assert _values(node) == expected  # accepted values in place, refused ones unchanged

@@ -69,6 +69,11 @@ def test_a_recorder_slower_than_the_stack_holds_it_back_and_loses_nothing(
     assert not _missing(_counts(bag), steps), (_missing(_counts(bag), steps), log)
     sim_log = (tmp_path / 'gated' / 'sim.log').read_text(encoding='utf-8')
     assert 'recorder_holds 0,' not in sim_log, sim_log  # it did have to wait
+    # ... and so did the controller, without the simulator giving up a step meanwhile: the
+    # run is the headless one (a missed step once moved a retune's effect in test_report).
+    assert 'missed_commands 0,' in sim_log, sim_log
+    ctl_log = (tmp_path / 'gated' / 'controller.log').read_text(encoding='utf-8')
+    assert 'no command for this step' not in sim_log and 'Traceback' not in ctl_log
     # The same without the gate (window 0 on both nodes): at the end of the run the recorder
     # is still thousands of messages behind; what it has not taken when it stops is lost.
     ungated = ('-p', 'recorder_window:=0')

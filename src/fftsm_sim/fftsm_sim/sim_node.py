@@ -26,6 +26,7 @@ error naming the time and the torque, and the node exits with code 1.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -76,6 +77,11 @@ _THROTTLE_S = 1.0
 _STATS_WINDOW = 10000  # steps (10 s at 1 kHz)
 #: A recorder silent this long (wall s) is taken to be descheduled: the step is not given up.
 _RECORDER_QUIET_S = 0.1
+#: The simulator's own topics and the rcl ones: what the recorder writes of the others tells
+#: whether it is catching up with the controller.
+_OWN_TOPICS = frozenset({contract.JOINT_STATES, contract.CLOCK, contract.BASE_ODOM,
+                         contract.ROBOT_DESCRIPTION, DIAGNOSTICS, contract.PARAMETER_EVENTS,
+                         '/rosout'})
 #: How long (wall s) to wait at start for a recorder to match every publisher it records.
 _RECORDER_START_TIMEOUT_S = 10.0
 
@@ -163,6 +169,10 @@ class SimNode(Node):
                                       p['recorder_window'] if self.lockstep else 0)
         self._recorder_progress: dict[str, TopicProgress] | None = None
         self._held = False  # the next state waits for the recorder
+        # The recorder's count of the topics that are not the simulator's own, and when it
+        # last changed (wall s): while it does, the controller may be waiting for it.
+        self._others_recorded = 0
+        self._others_written_wall = -math.inf
         self._recorder_wait_since: float | None = None
 
         self._state_pub = self.create_publisher(JointState, contract.JOINT_STATES, STREAM_QOS)
@@ -230,6 +240,10 @@ class SimNode(Node):
                                       throttle_duration_sec=_THROTTLE_S)
             return
         self._recorder_progress = progress
+        others = sum(p.recorded for topic, p in progress.items() if topic not in _OWN_TOPICS)
+        if others != self._others_recorded:  # the recorder is writing the controller's topics
+            self._others_recorded = others
+            self._others_written_wall = time.monotonic()
         if self._held:
             self._publish_next()
 
@@ -291,6 +305,12 @@ class SimNode(Node):
                     self._stale_expected += 1
                 self.counters['state_resends'] += 1
                 self._publish_state(resend=True)
+            elif self._recorder.engaged and time.monotonic() - self._others_written_wall < \
+                    self._p['lockstep_timeout']:
+                # The recorder is still writing the controller's topics: the controller may
+                # be holding its answer until it catches up (its window). Wait with it; a
+                # missed step would make the run depend on the load.
+                self._sent_wall = time.monotonic()
             else:
                 self.counters['missed_commands'] += 1
                 self.get_logger().warning('no command for this step: holding the previous one',
