@@ -38,10 +38,30 @@ def _states(bag: Path) -> np.ndarray:
                          for c, _, raw in reader.messages(connections=conns)])
 
 
-def _missing(counts: dict[str, int], steps: int) -> dict[str, int]:
+def _distinct_stamps(bag: Path, topic: str) -> int:
+    """Distinct stamps of a stamped topic (a lockstep re-send repeats a state and /clock)."""
+    from rosbags.rosbag2 import Reader
+
+    from fftsm_tools.bag import typestore
+
+    store = typestore()
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        stamps = set()
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            stamp = msg.clock if topic == CLOCK else msg.header.stamp
+            stamps.add((stamp.sec, stamp.nanosec))
+    return len(stamps)
+
+
+def _missing(bag: Path, steps: int) -> dict[str, int]:
+    counts = _counts(bag)
+    for topic in (JOINT_STATES, CLOCK):
+        counts[topic] = _distinct_stamps(bag, topic)
     want = {topic: steps + 1 for topic in PER_STEP}
     want[BASE_ODOM] = steps // 10 + 1
-    return {t: n - counts.get(t, 0) for t, n in want.items() if counts.get(t, 0) != n}
+    return {t: n - counts.get(t, 0) for t, n in want.items() if counts.get(t, 0) < n}
 
 
 def test_two_cpu_hogs_beside_a_recorded_lockstep_run_cost_no_message(tmp_path: Path) -> None:
@@ -52,7 +72,7 @@ def test_two_cpu_hogs_beside_a_recorded_lockstep_run_cost_no_message(tmp_path: P
     with cpu_hogs(2):
         bag, log = record_lockstep_run(tmp_path, duration, timeout=120.0)
     steps = round(duration / 1e-3)
-    assert not _missing(_counts(bag), steps), (_missing(_counts(bag), steps), log)
+    assert not _missing(bag, steps), (_missing(bag, steps), log)
     headless = run_headless(load_scenario('paper_case1').with_duration(duration))
     assert np.abs(_states(bag) - headless.series['q']).max() <= 1e-9
 
@@ -66,7 +86,7 @@ def test_a_recorder_slower_than_the_stack_holds_it_back_and_loses_nothing(
     slow = ('--inject-delay-us', '150')
     bag, log = record_lockstep_run(tmp_path / 'gated', duration, recorder_args=slow,
                                    timeout=120.0)
-    assert not _missing(_counts(bag), steps), (_missing(_counts(bag), steps), log)
+    assert not _missing(bag, steps), (_missing(bag, steps), log)
     sim_log = (tmp_path / 'gated' / 'sim.log').read_text(encoding='utf-8')
     assert 'recorder_holds 0,' not in sim_log, sim_log  # it did have to wait
     # ... and so did the controller, without the simulator giving up a step meanwhile: the
@@ -79,5 +99,5 @@ def test_a_recorder_slower_than_the_stack_holds_it_back_and_loses_nothing(
     ungated = ('-p', 'recorder_window:=0')
     bag, log = record_lockstep_run(tmp_path / 'ungated', duration, recorder_args=slow,
                                    node_args=ungated, timeout=120.0)
-    lost = _missing(_counts(bag), steps)
+    lost = _missing(bag, steps)
     assert lost and sum(lost.values()) > 100, (lost, log)

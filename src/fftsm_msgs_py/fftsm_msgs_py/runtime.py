@@ -187,5 +187,10 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            rclpy.try_shutdown()
+        except RCLError:
+            # rclpy's signal handler shut the context down between try_shutdown's check and
+            # its call ('rcl_shutdown already called'): the stop we were asked for.
+            pass
     return code

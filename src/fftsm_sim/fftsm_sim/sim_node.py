@@ -299,18 +299,18 @@ class SimNode(Node):
         if self.lockstep and self._awaiting and \
                 self._recorder.quiet_for(time.monotonic()) <= _RECORDER_QUIET_S and \
                 time.monotonic() - self._sent_wall > self._p['lockstep_timeout']:
-            if self._resends < self._p['lockstep_retries'] or not self._answered:
+            if self._recorder.engaged and time.monotonic() - self._others_written_wall < \
+                    self._p['lockstep_timeout']:
+                # The recorder is still writing the controller's topics: the controller may
+                # be holding its answer until it catches up (its window). Wait with it: a
+                # missed step would make the run depend on the load, a re-send is noise.
+                self._sent_wall = time.monotonic()
+            elif self._resends < self._p['lockstep_retries'] or not self._answered:
                 self._resends += 1
                 if not self._watchdog_active:
                     self._stale_expected += 1
                 self.counters['state_resends'] += 1
                 self._publish_state(resend=True)
-            elif self._recorder.engaged and time.monotonic() - self._others_written_wall < \
-                    self._p['lockstep_timeout']:
-                # The recorder is still writing the controller's topics: the controller may
-                # be holding its answer until it catches up (its window). Wait with it; a
-                # missed step would make the run depend on the load.
-                self._sent_wall = time.monotonic()
             else:
                 self.counters['missed_commands'] += 1
                 self.get_logger().warning('no command for this step: holding the previous one',
