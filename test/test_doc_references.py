@@ -8,7 +8,7 @@ import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TEXT = {'.py', '.md', '.yaml', '.yml', '.toml', '.sh', '.cfg', '.xml', '.txt', ''}
+TEXT = {'.py', '.md', '.yaml', '.yml', '.toml', '.sh', '.cfg', '.xml', '.txt', '.urdf', ''}
 LINK = re.compile(r'\[[^\]]*\]\(([^)#\s]+)(?:#[^)]*)?\)')
 DOC = re.compile(r'(?<![\w./-])([\w./-]*[A-Za-z_]\w*\.md)\b')
 OUTSIDE = re.compile(r'\.\./shared|(?<![\w.])shared/(?:seed|DESIGN|CONTROL|STYLE)')

@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!--
-  fftsm_arm: the reference 7-DOF arm on a free-floating base (DESIGN.md, "The reference robot").
+  fftsm_arm: the reference 7-DOF arm on a free-floating base (docs/design.md, "The reference robot").
 
   Source table (masses kg, principal inertias kg*m^2 about the body CoM, offsets m, all frames
   parallel to the base frame at q = 0, vectors in the parent link's frame):
