@@ -103,7 +103,11 @@ def test_a_stalled_recorder_is_given_up_after_the_timeout_and_a_lost_one_at_once
     gate.on_status({A: TopicProgress(0, 1)}, 0.0)
     gate.published(A)
     assert gate.blocked(1.0) and gate.blocked(6.0)  # closed since 1.0 s: not yet 5 s
+    assert gate.stall_warning() is None
     assert not gate.blocked(6.01) and gate.stalls == 1 and gate.given_up
+    warning = gate.stall_warning()
+    assert warning is not None and 'not caught up for 5 s' in warning
+    assert gate.stall_warning() is None  # once per give-up
     gate.on_status({A: TopicProgress(0, 1)}, 7.0)  # a given-up recorder is not waited for
     _publish(gate, A, 5)
     assert not gate.blocked(7.0)

@@ -46,6 +46,7 @@ from fftsm_controller.params import (
     NodeParam,
     check_node_value,
     propose_gains,
+    real_parameters,
     trajectory_spec,
 )
 from fftsm_controller.trajectory import PiecewiseQuintic, TrajectoryError
@@ -98,9 +99,7 @@ class ControllerNode(Node):
         self._command_pub: Any = None
         # Registered before anything is declared, so YAML and -p values are validated too.
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        keep_reals_real(self, {s.name for s in GAIN_SPECS if s.length is None} | {
-            'state_timeout'}, {s.name for s in GAIN_SPECS if s.length is not None} | {
-            'c_hat0', *(p.name for p in TRAJECTORY_PARAMS)})
+        keep_reals_real(self, *real_parameters())
         config = self._declare_parameters()
         unknown = unknown_overrides(self)
         if unknown:
@@ -125,10 +124,10 @@ class ControllerNode(Node):
         # commands or the introspection (fftsm_msgs_py.recorder_link).
         window = int(self.get_parameter('recorder_window').value)
         lockstep = bool(self.get_parameter('use_sim_time').value)
-        self._recorder = RecorderGate(
-            (contract.COMMANDS, *(self.resolve_topic_name(name)
-                                  for name in contract.INTROSPECTION)),
-            window if lockstep else 0)
+        self._intro_topics = {name: self.resolve_topic_name(name)
+                              for name in contract.INTROSPECTION}
+        self._recorder = RecorderGate((contract.COMMANDS, *self._intro_topics.values()),
+                                      window if lockstep else 0)
         self._held_state: tuple[bytes, float] | None = None
         # Only a lockstep controller waits, so only it reads the recorder's status (200 Hz):
         # in real time the callbacks would only interrupt the 1 kHz loop.
@@ -149,8 +148,6 @@ class ControllerNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.5, self._publish_diagnostics, clock=steady)
         self.create_timer(_WATCHDOG_PERIOD_S, self._watch_states, clock=steady)
-        self._intro_topics = {name: self.resolve_topic_name(name)
-                              for name in contract.INTROSPECTION}
         self._intro = {name: self.create_publisher(
             Float64MultiArray if name in (contract.C_HAT, contract.TIMING) else JointState,
             name, INTROSPECTION_QOS) for name in contract.INTROSPECTION}
@@ -332,11 +329,9 @@ class ControllerNode(Node):
     def _answer_held_state(self) -> None:
         if self._recorder.blocked(time.monotonic()):
             return
-        if self._recorder.stalls != self.counters['recorder_stalls']:
+        if warning := self._recorder.stall_warning():
             self.counters['recorder_stalls'] = self._recorder.stalls
-            self.get_logger().warning(
-                f'the recorder has not caught up for {self._recorder.stall_timeout_s:.0f} s: '
-                'no longer waiting for it (the bag may miss messages from here on)')
+            self.get_logger().warning(warning)
         assert self._held_state is not None
         data, received = self._held_state
         self._held_state = None

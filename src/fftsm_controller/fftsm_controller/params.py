@@ -102,6 +102,17 @@ def check_gain_value(name: str, value: Any) -> str | None:
     return None
 
 
+def real_parameters() -> tuple[frozenset[str], frozenset[str]]:
+    """The names of the real scalar and the real array parameters (gains and node), whose
+    integer values the node stores as doubles (``runtime.keep_reals_real``)."""
+    params = NODE_PARAMS + TRAJECTORY_PARAMS
+    scalars = {s.name for s in GAIN_SPECS if s.length is None} | {
+        p.name for p in params if p.kind == 'double'}
+    arrays = {s.name for s in GAIN_SPECS if s.length is not None} | {
+        p.name for p in params if p.kind == 'double_array'}
+    return frozenset(scalars), frozenset(arrays)
+
+
 #: The node's integer parameters: (lowest, highest or None).
 _INTEGER_RANGES: dict[str, tuple[int, int | None]] = {
     'thread_priority': (0, 99), 'introspection_every': (1, None), 'recorder_window': (0, 9)}

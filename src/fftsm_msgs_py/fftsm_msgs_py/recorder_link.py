@@ -104,6 +104,7 @@ class RecorderGate:
         self.engaged = False
         self.given_up = False
         self.stalls = 0
+        self._stalls_told = 0
         self.last_status_s: float | None = None
         self._closed_since: float | None = None
 
@@ -145,7 +146,8 @@ class RecorderGate:
     def blocked(self, now_s: float) -> bool:
         if not self.engaged:
             return False
-        if not any(lag >= self.window for lag in self.lag().values()):
+        counts, behind, window = self.counts, self._behind, self.window
+        if not any(counts[t] - behind[t] - n >= window for t, n in self._recorded.items()):
             self._closed_since = None
             return False
         if self._closed_since is None:
@@ -156,6 +158,14 @@ class RecorderGate:
             self.lost()
             return False
         return True
+
+    def stall_warning(self) -> str | None:
+        """Once after each give-up (:meth:`blocked`), the warning for the node's log."""
+        if self.stalls == self._stalls_told:
+            return None
+        self._stalls_told = self.stalls
+        return (f'the recorder has not caught up for {self.stall_timeout_s:.0f} s: no longer '
+                'waiting for it (the bag may miss messages from here on)')
 
     def quiet_for(self, now_s: float) -> float:
         """Seconds since the latest status of an engaged recorder (0 when not engaged)."""

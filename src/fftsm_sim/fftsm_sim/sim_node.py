@@ -382,12 +382,9 @@ class SimNode(Node):
                 self._awaiting = False
                 self.counters['recorder_holds'] += 1
             return
-        if self._recorder.stalls != self.counters['recorder_stalls']:
+        if warning := self._recorder.stall_warning():
             self.counters['recorder_stalls'] = self._recorder.stalls
-            self.get_logger().warning(
-                'the recorder has not caught up for '
-                f'{self._recorder.stall_timeout_s:.0f} s: no longer waiting for it (the bag '
-                'may miss messages from here on)')
+            self.get_logger().warning(warning)
         self._held = False
         try:
             self._publish_state()
