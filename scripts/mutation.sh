@@ -2,12 +2,14 @@
 # Mutation testing of the law core with cosmic-ray (docs/testing.md): every mutant of
 # config/mutation/law.toml's modules against the law's own tests; prints the score and the
 # survivors. It mutates a throw-away copy of HEAD (a git worktree), never this checkout.
-# Takes about an hour on 2 cores. Usage: bash scripts/mutation.sh [CONFIG.toml]
+# Takes 40-60 minutes a config on 2 cores. Usage: bash scripts/mutation.sh [CONFIG.toml]
+# (config/mutation/law.toml by default; law_rest.toml and watchdogs.toml are the others).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/venv.sh"
 source "$root/scripts/ros_env.sh"
 config="$(realpath "${1:-$root/config/mutation/law.toml}")"
+name="$(basename "$config" .toml)"  # the reports are named after the config
 work="$(mktemp -d)"
 trap 'git -C "$root" worktree remove --force "$work/tree" >/dev/null 2>&1 || true; rm -rf "$work"' EXIT
 git -C "$root" worktree add --detach "$work/tree" HEAD >/dev/null
@@ -22,6 +24,6 @@ cosmic-ray init "$config" "$session"
 cr-filter-operators "$session" "$config"
 cosmic-ray baseline "$config" 2>&1 | tail -3
 cosmic-ray exec "$config" "$session"
-cr-report "$session" --surviving-only --show-diff > "$root/mutation-survivors.txt"
-cr-report "$session" | tee "$root/mutation-report.txt" | tail -3
-echo "survivors with their diffs: $root/mutation-survivors.txt; every mutant: $root/mutation-report.txt"
+cr-report "$session" --surviving-only --show-diff > "$root/mutation-$name-survivors.txt"
+cr-report "$session" | tee "$root/mutation-$name-report.txt" | tail -3
+echo "survivors with their diffs: $root/mutation-$name-survivors.txt; every mutant: $root/mutation-$name-report.txt"
