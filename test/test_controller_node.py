@@ -203,7 +203,7 @@ def test_the_state_watchdog_trips_within_one_check_period_of_the_timeout(
     timeout = float(harness.node.get_parameter('state_timeout').value)
     assert timeout == 0.5
     harness.state(1.0, Q)
-    sent = harness.node._last_state_wall
+    sent = harness.node._state_watchdog.last_feed
     assert sent is not None
     while harness.node.counters['state_timeouts'] == 0:
         assert time.monotonic() - sent < 5.0, 'the watchdog never tripped'

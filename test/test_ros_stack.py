@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -174,9 +175,12 @@ class DiagnosticsProbe:
         probe.spinner.call(lambda: probe.node.create_subscription(
             DiagnosticArray, '/diagnostics', self._on_message, 10))
 
+        self.on_report: Callable[[], None] = lambda: None  # called after each message
+
     def _on_message(self, msg: object) -> None:
         for status in msg.status:  # type: ignore[attr-defined]
             self.latest[status.name] = {kv.key: kv.value for kv in status.values}
+        self.on_report()
 
     def counter(self, node: str, key: str) -> int:
         return int(self.latest.get(f'/{node}', {}).get(key, -1))
@@ -288,10 +292,8 @@ def test_bad_joint_states_produce_no_command_and_are_counted(tmp_path: Path) -> 
 
 
 def test_a_realtime_run_publishes_at_about_1_khz_and_closes_the_loop(tmp_path: Path) -> None:
-    import time
 
     import yaml
-    from sensor_msgs.msg import JointState
 
     from fftsm_controller.trajectory import parse_trajectory
     from fftsm_tools.scenario import load_scenario
@@ -306,12 +308,18 @@ def test_a_realtime_run_publishes_at_about_1_khz_and_closes_the_loop(tmp_path: P
                                                       'qdot': [0.0] * 7}}
     scenario_file = tmp_path / 'near_start.yaml'
     scenario_file.write_text(yaml.safe_dump(doc))
-    arrivals: list[float] = []
+    rates: list[float] = []  # the simulator's own steps per wall second, at each report
+
     with ros_context() as context:
         probe = Probe(context)
-        probe.spinner.call(lambda: probe.node.create_subscription(
-            JointState, contract.JOINT_STATES, lambda _m: arrivals.append(time.monotonic()),
-            5000))
+        diagnostics = DiagnosticsProbe(probe)
+
+        def on_report() -> None:
+            sim_report = diagnostics.latest.get(f'/{contract.SIM_NODE}', {})
+            if 'wall_time_s' in sim_report and float(sim_report['wall_time_s']) > 0.5:
+                rates.append(int(sim_report['steps']) / float(sim_report['wall_time_s']))
+
+        diagnostics.on_report = on_report
         ctl = start_controller(tmp_path, '-p', f'scenario:={scenario_file}',
                                '-p', 'publish_introspection:=false')
         sim = start_sim(tmp_path, '-p', 'mode:=realtime', '-p', 'duration:=3',
@@ -326,9 +334,9 @@ def test_a_realtime_run_publishes_at_about_1_khz_and_closes_the_loop(tmp_path: P
     stamps = np.array([s[0] for s in probe.states]) / 1e9
     assert stamps.size >= 2900, sim.tail()
     assert stamps[-1] - stamps[0] == pytest.approx(3.0, abs=0.01)
-    wall = np.array(arrivals)
-    rate = (wall.size - 1) / (wall[-1] - wall[0])
-    assert abs(rate - 1000.0) <= 50.0, f'{rate:.0f} Hz over the run, not 1 kHz'
+    # The simulator's own count over its own wall time (this test's subscriber may lag).
+    assert rates, 'no /diagnostics report from the simulator during the run'
+    assert abs(rates[-1] - 1000.0) <= 50.0, f'{rates[-1]:.0f} Hz over the run, not 1 kHz'
     trajectory = parse_trajectory(base.controller.trajectory_spec, 7)
     q = np.array([s[1] for s in probe.states])
     q_d = np.array([trajectory.sample(t).q_d for t in stamps])

@@ -19,6 +19,7 @@ pip install).
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -65,6 +66,7 @@ from fftsm_msgs_py.qos import (
 from fftsm_msgs_py.recorder_link import RECORDER_STATUS, RecorderGate
 from fftsm_msgs_py.runtime import keep_reals_real, run_node, tune_process, unknown_overrides
 from fftsm_msgs_py.scenario_files import read_scenario
+from fftsm_msgs_py.watchdog import Watchdog
 
 _THROTTLE_S = 1.0
 #: A command computed slower than this (s) counts as an overrun of the 1 kHz step.
@@ -92,8 +94,8 @@ class ControllerNode(Node):
         self._schema = set(SPECS_BY_NAME) | {p.name for p in NODE_PARAMS + TRAJECTORY_PARAMS}
         self._pending_gains: Gains | None = None
         self._pending_trajectory: TrajectoryArrays | None = None
-        self._last_state_wall: float | None = None  # monotonic s of the latest joint state
-        self._states_stopped = False  # the watchdog saw no state for state_timeout
+        # The state watchdog (fftsm_msgs_py.watchdog), on monotonic s; its timeout is set below.
+        self._state_watchdog = Watchdog(math.inf, expired_unfed=False)
         self._resumed_after_gap = False  # the first state after such a gap is not used yet
         self._core: ControllerCore | None = None
         self._command_pub: Any = None
@@ -117,7 +119,7 @@ class ControllerNode(Node):
             raise FftsmControllerError(str(err)) from err
         self._publish_introspection = bool(self.get_parameter('publish_introspection').value)
         # (Every declared value has passed check_node_value in _on_set_parameters.)
-        self._state_timeout = float(self.get_parameter('state_timeout').value)
+        self._state_watchdog.timeout = float(self.get_parameter('state_timeout').value)
         self._introspection_every = int(self.get_parameter('introspection_every').value)
 
         # Lockstep with a recorder: answer no new state while the recorder is behind on the
@@ -251,7 +253,7 @@ class ControllerNode(Node):
             if p.name == 'introspection_every':
                 self._introspection_every = int(p.value)
             if p.name == 'state_timeout':
-                self._state_timeout = float(p.value)
+                self._state_watchdog.timeout = float(p.value)
         if changes:
             self._pending_gains = gains
             self.get_logger().info('accepted gains ' + ', '.join(
@@ -348,14 +350,10 @@ class ControllerNode(Node):
         self._take_state(data, received)
 
     def _take_state(self, data: bytes, received: float) -> None:
-        now = time.monotonic()
-        if self._states_stopped:
-            self._states_stopped = False
+        gap = self._state_watchdog.feed(time.monotonic())
+        if gap is not None:
             self._resumed_after_gap = True
-            assert self._last_state_wall is not None
-            self.get_logger().info(f'joint states resumed after {now - self._last_state_wall:.2f}'
-                                   ' s without any')
-        self._last_state_wall = now
+            self.get_logger().info(f'joint states resumed after {gap:.2f} s without any')
         if self._core is None:
             self.counters['not_ready'] += 1
             self.get_logger().warning('joint state before the nominal model: no command',
@@ -453,22 +451,20 @@ class ControllerNode(Node):
             if self._status_sub is None or self._status_sub.get_publisher_count() == 0:
                 self._recorder.lost()
             self._answer_held_state()
-        if self._last_state_wall is None:
-            return  # nothing has arrived yet: nothing has stopped
-        silent = time.monotonic() - self._last_state_wall
-        if silent <= self._state_timeout:
+        watchdog = self._state_watchdog
+        now = time.monotonic()
+        if not watchdog.check(now):  # (nothing has arrived yet: nothing has stopped)
             return
-        if not self._states_stopped:
-            self._states_stopped = True
-            self.counters['state_timeouts'] += 1
-        self.get_logger().warning(f'no joint state for {silent:.1f} s: no command is sent '
-                                  'until states resume', throttle_duration_sec=_THROTTLE_S)
+        self.counters['state_timeouts'] = watchdog.trips
+        self.get_logger().warning(f'no joint state for {watchdog.silence(now):.1f} s: no '
+                                  'command is sent until states resume',
+                                  throttle_duration_sec=_THROTTLE_S)
 
     def _publish_diagnostics(self) -> None:
         if self._core is None:
             warn = 'waiting for the nominal model'
-        elif self._states_stopped and self._last_state_wall is not None:
-            warn = f'no joint state for {time.monotonic() - self._last_state_wall:.1f} s'
+        elif self._state_watchdog.tripped:
+            warn = f'no joint state for {self._state_watchdog.silence(time.monotonic()):.1f} s'
         else:
             warn = ''
         self._diag_pub.publish(counters_message(self.get_fully_qualified_name(),

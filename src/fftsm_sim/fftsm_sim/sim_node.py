@@ -8,17 +8,15 @@ of ``/effort_controller/commands``. Modes (parameter ``mode``):
   arrived is a counted miss and the previous command is held.
 - ``lockstep``: publish state k and /clock, wait for the command answering it (re-sending the
   state after ``lockstep_timeout`` of wall time, at most ``lockstep_retries`` times, then a
-  counted miss), then step. Results do not depend on machine load: the first state (t = 0)
-  is re-sent until it is answered, however long discovery takes, so no step is missed for
-  want of a matched controller. A late answer to a re-sent state repeats bit for bit the
-  answer already used (the controller sees the same state again, with dt = 0); one such repeat
-  per re-sent state is dropped (``stale_commands``), any other command is an answer. While the
-  watchdog holds zero torque the controller is taken to be gone and no repeat is expected.
+  counted miss), then step. Results do not depend on machine load.
 
 Watchdog (both modes): once ``command_timeout`` of the node's clock (sim time in lockstep) has
 passed since the latest valid command, the plant gets zero torque, with a throttled warning and
 a counter. The clock is integer nanoseconds, so in lockstep a command is held for exactly
 ``round(command_timeout / dt)`` steps whatever the rounding of ``k * dt``.
+
+Those rules live in the ROS-free :class:`fftsm_sim.stepping.StepProtocol` (unit-tested at fixed
+times); this node moves the bytes and calls it with the times it reads.
 
 A plant state that is no longer finite (the closed loop diverged) stops the simulation with an
 error naming the time and the torque, and the node exits with code 1.
@@ -32,7 +30,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -72,9 +69,9 @@ from fftsm_sim.description import load_urdf
 from fftsm_sim.errors import SimError
 from fftsm_sim.params import SIM_PARAMS, check_sim_value
 from fftsm_sim.plant_config import parse_plant_config
+from fftsm_sim.stepping import Action, StepProtocol
 
 _THROTTLE_S = 1.0
-_STATS_WINDOW = 10000  # steps (10 s at 1 kHz)
 #: A recorder silent this long (wall s) is taken to be descheduled: the step is not given up.
 _RECORDER_QUIET_S = 0.1
 #: The simulator's own topics and the rcl ones: what the recorder writes of the others tells
@@ -85,24 +82,6 @@ _OWN_TOPICS = frozenset({contract.JOINT_STATES, contract.CLOCK, contract.BASE_OD
 #: How long (wall s) to wait at start for a recorder to match every publisher it records.
 _RECORDER_START_TIMEOUT_S = 10.0
 
-
-class RingBuffer:
-    """The last ``size`` samples of a scalar (allocated once)."""
-
-    def __init__(self, size: int) -> None:
-        self._data = np.zeros(size)
-        self._count = 0
-
-    def append(self, value: float) -> None:
-        self._data[self._count % self._data.size] = value
-        self._count += 1
-
-    def percentile(self, pct: float, absolute: bool = False) -> float | None:
-        n = min(self._count, self._data.size)
-        if n == 0:
-            return None
-        window = self._data[:n]
-        return float(np.percentile(np.abs(window) if absolute else window, pct))
 
 class SimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
@@ -138,25 +117,11 @@ class SimNode(Node):
         self.end_step = round(duration / dt) if duration > 0 else None
         self._p = p
         self.done = Future()
-        self.counters = {'steps': 0, 'missed_commands': 0, 'rejected_commands': 0,
-                         'watchdog_trips': 0, 'state_resends': 0, 'stale_commands': 0,
-                         'recorder_holds': 0, 'recorder_stalls': 0}
-        n = len(self.core.plant.joint_names)
-        self._tau = np.zeros(n)  # latest valid command (N*m)
-        self._applied = np.zeros(n)  # torque applied over the last step (N*m)
-        self._command_ns: int | None = None  # node-clock time of the latest valid command
-        self._fresh = False  # a command arrived since the last state was published
-        self._awaiting = False
-        self._sent_wall = 0.0
-        # Timing statistics over a window of steps (wall s): state-to-command latency and, in
-        # realtime mode, the step timer's deviation from dt.
-        self.latency = RingBuffer(_STATS_WINDOW)
-        self.jitter = RingBuffer(_STATS_WINDOW)
-        self._last_tick: float | None = None
-        self._resends = 0
-        self._stale_expected = 0
-        self._answered = False  # a command has been used since the start (or a reset)
-        self._watchdog_active = False
+        self.protocol = StepProtocol(
+            len(self.core.plant.joint_names), self.lockstep,
+            round(p['command_timeout'] * 1e9), p['lockstep_timeout'], p['lockstep_retries'])
+        self._counters = {'steps': 0, 'rejected_commands': 0, 'recorder_holds': 0,
+                          'recorder_stalls': 0}
         self._failure = ''  # why the simulation stopped early (diverged), '' while it runs
         self._started = False
         self._ready_since: float | None = None
@@ -201,6 +166,11 @@ class SimNode(Node):
 
     # --- parameters and callbacks: check and store -------------------------------------------
 
+    @property
+    def counters(self) -> dict[str, int]:
+        """The node's counters and the stepping protocol's, as /diagnostics reports them."""
+        return {**self._counters, **self.protocol.counters}
+
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
             reason = check_sim_value(param.name, param.value) if param.name in SIM_PARAMS \
@@ -209,28 +179,24 @@ class SimNode(Node):
                 return SetParametersResult(successful=False, reason=reason)
         for param in params:
             self._p[param.name] = param.value
+        protocol = getattr(self, 'protocol', None)  # None while the node declares them
+        if protocol is not None:
+            protocol.command_timeout_ns = round(self._p['command_timeout'] * 1e9)
+            protocol.lockstep_timeout = self._p['lockstep_timeout']
+            protocol.lockstep_retries = self._p['lockstep_retries']
         return SetParametersResult(successful=True)
 
     def _on_command(self, data: bytes) -> None:
+        protocol = self.protocol
         try:
-            tau = float64_array_from_bytes(data, self._tau.size)
+            tau = float64_array_from_bytes(data, protocol.tau.size)
         except InterfaceError as err:
-            self.counters['rejected_commands'] += 1
+            self._counters['rejected_commands'] += 1
             self.get_logger().warning(f'command rejected, not applied '
-                                      f'({self.counters["rejected_commands"]} so far): {err}',
+                                      f'({self._counters["rejected_commands"]} so far): {err}',
                                       throttle_duration_sec=_THROTTLE_S)
             return
-        if self._stale_expected > 0 and np.array_equal(tau, self._tau):
-            self._stale_expected -= 1  # a late answer to a re-sent state: already used
-            self.counters['stale_commands'] += 1
-            return
-        self._tau = tau
-        self._answered = True
-        self._command_ns = self._now_ns()
-        if not self._fresh:
-            self.latency.append(time.monotonic() - self._sent_wall)
-        self._fresh = True
-        if self.lockstep and self._awaiting:
+        if protocol.on_command(tau, self._now_ns(), time.monotonic()) is Action.ADVANCE:
             self._advance()
 
     def _on_recorder_status(self, data: bytes) -> None:
@@ -250,10 +216,7 @@ class SimNode(Node):
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
         self.core.reset()
-        self._tau[:] = 0.0
-        self._applied[:] = 0.0
-        self._command_ns = None
-        self._answered = False
+        self.protocol.reset()
         if self._started:
             self._publish_state()
         response.success, response.message = True, 'plant back to the initial state at t = 0'
@@ -286,7 +249,7 @@ class SimNode(Node):
                 self._status_sub = None
             self._stepping_wall = [time.monotonic()]
             self.get_logger().info('consumers matched: stepping')
-            self._command_ns = self._now_ns()  # the watchdog counts from the start
+            self.protocol.start(self._now_ns())  # the watchdog counts from the start
             self._publish_state()
             if not self.lockstep:
                 self._step_timer = self.create_timer(self.core.dt, self._advance)
@@ -296,26 +259,21 @@ class SimNode(Node):
                 self._recorder.lost()  # the recorder is gone: nothing to wait for
             self._publish_next()
             return
-        if self.lockstep and self._awaiting and \
-                self._recorder.quiet_for(time.monotonic()) <= _RECORDER_QUIET_S and \
-                time.monotonic() - self._sent_wall > self._p['lockstep_timeout']:
-            if self._recorder.engaged and time.monotonic() - self._others_written_wall < \
-                    self._p['lockstep_timeout']:
-                # The recorder is still writing the controller's topics: the controller may
-                # be holding its answer until it catches up (its window). Wait with it: a
-                # missed step would make the run depend on the load, a re-send is noise.
-                self._sent_wall = time.monotonic()
-            elif self._resends < self._p['lockstep_retries'] or not self._answered:
-                self._resends += 1
-                if not self._watchdog_active:
-                    self._stale_expected += 1
-                self.counters['state_resends'] += 1
-                self._publish_state(resend=True)
-            else:
-                self.counters['missed_commands'] += 1
-                self.get_logger().warning('no command for this step: holding the previous one',
-                                          throttle_duration_sec=_THROTTLE_S)
-                self._advance()
+        if not self.lockstep:
+            return
+        now = time.monotonic()
+        action = self.protocol.lockstep_tick(
+            now, recorder_quiet=self._recorder.quiet_for(now) > _RECORDER_QUIET_S,
+            # The recorder still writing the controller's topics: the controller may be
+            # holding its answer until it catches up (its window).
+            recorder_writing=self._recorder.engaged
+            and now - self._others_written_wall < self._p['lockstep_timeout'])
+        if action is Action.RESEND:
+            self._publish_state(resend=True)
+        elif action is Action.ADVANCE:
+            self.get_logger().warning('no command for this step: holding the previous one',
+                                      throttle_duration_sec=_THROTTLE_S)
+            self._advance()
 
     def _recorder_ready(self) -> bool:
         """No recorder, or one that has matched every publisher (that this node can see) of
@@ -349,28 +307,15 @@ class SimNode(Node):
         if self.end_step is not None and self.core.step_index >= self.end_step:
             self._finish()
             return
+        protocol = self.protocol
         if not self.lockstep:
-            tick = time.monotonic()
-            if self._last_tick is not None:
-                self.jitter.append(tick - self._last_tick - self.core.dt)
-            self._last_tick = tick
-            if not self._fresh:
-                self.counters['missed_commands'] += 1
-        stale = self._command_ns is None or \
-            self._now_ns() - self._command_ns >= round(self._p['command_timeout'] * 1e9)
-        if stale:
-            if not self._watchdog_active:
-                self.counters['watchdog_trips'] += 1
-            self._watchdog_active = True
-            self._stale_expected = 0  # no controller: the next answer is a fresh one
-            self._applied[:] = 0.0
+            protocol.realtime_tick(time.monotonic(), self.core.dt)
+        applied = protocol.torque_for_step(self._now_ns())
+        if protocol.zero_torque:
             self.get_logger().warning('no valid command within command_timeout: zero torque',
                                       throttle_duration_sec=_THROTTLE_S)
-        else:
-            self._watchdog_active = False
-            self._applied[:] = self._tau
-        self.core.step(self._applied)
-        self.counters['steps'] += 1
+        self.core.step(applied)
+        self._counters['steps'] += 1
         self._publish_next()
 
     def _publish_next(self) -> None:
@@ -379,11 +324,11 @@ class SimNode(Node):
         if self._recorder.blocked(time.monotonic()):
             if not self._held:
                 self._held = True
-                self._awaiting = False
-                self.counters['recorder_holds'] += 1
+                self.protocol.hold()
+                self._counters['recorder_holds'] += 1
             return
         if warning := self._recorder.stall_warning():
-            self.counters['recorder_stalls'] = self._recorder.stalls
+            self._counters['recorder_stalls'] = self._recorder.stalls
             self.get_logger().warning(warning)
         self._held = False
         try:
@@ -400,26 +345,23 @@ class SimNode(Node):
             self._clock_pub.publish(clock_bytes(t_ns))
             self._recorder.published(contract.CLOCK)
         self._state_pub.publish(self._state_writer.encode(t_ns, plant.q, plant.qdot,
-                                                          self._applied))
+                                                          self.protocol.applied))
         self._recorder.published(contract.JOINT_STATES)
         if not resend:
-            self._fresh = False
-            self._resends = 0
             if core.step_index % self._p['odom_every'] == 0:
                 x = plant.configuration
                 v = plant.base_twist
                 self._odom_pub.publish(self._odom_writer.encode(t_ns, x[:3], x[3:7], v[:3],
                                                                 v[3:6]))
                 self._recorder.published(contract.BASE_ODOM)
-        self._awaiting = True
-        self._sent_wall = time.monotonic()
+        self.protocol.published(time.monotonic(), resend)
 
     def _diverged(self, err: InterfaceError) -> None:
         self._stop_stepping()
         self._failure = f'diverged at t = {self.core.time:.3f} s'
         self.get_logger().error(
             f'the simulation diverged: the plant state at t = {self.core.time:.3f} s is not '
-            f'finite ({err}) after the torque {self._applied.tolist()!r} N*m; stopping')
+            f'finite ({err}) after the torque {self.protocol.applied.tolist()!r} N*m; stopping')
         self._publish_diagnostics()
         if not self.done.done():
             self.done.set_result(1)
@@ -427,7 +369,7 @@ class SimNode(Node):
     def _stop_stepping(self) -> None:
         if self._step_timer is not None:
             self._step_timer.cancel()
-        self._awaiting = False
+        self.protocol.hold()
 
     def _finish(self) -> None:
         self._stop_stepping()
@@ -448,13 +390,14 @@ class SimNode(Node):
         if self._stepping_wall:  # wall time since stepping began (until the end, once reached)
             end = self._stepping_wall[-1] if len(self._stepping_wall) > 1 else time.monotonic()
             counters['wall_time_s'] = f'{end - self._stepping_wall[0]:.6f}'
-        for name, ring in (('latency', self.latency), ('jitter', self.jitter)):
+        protocol = self.protocol
+        for name, ring in (('latency', protocol.latency), ('jitter', protocol.jitter)):
             for pct in (50, 99):
                 value = ring.percentile(pct, absolute=name == 'jitter')
                 counters[f'{name}_p{pct}_us'] = 'nan' if value is None else f'{value * 1e6:.1f}'
         self._diag_pub.publish(counters_message(
             self.get_fully_qualified_name(), 'fftsm_sim', counters,
-            self._failure or ('watchdog: zero torque' if self._watchdog_active else ''),
+            self._failure or ('watchdog: zero torque' if self.protocol.zero_torque else ''),
             self.get_clock().now().to_msg()))
 
 
