@@ -263,3 +263,13 @@ def test_computed_torque_pd_matches_the_scalar_reference(seed: int) -> None:
     assert_close(out.tau, [a + b for a, b in zip(u_eq, u_sw, strict=True)], 'tau')  # type: ignore[attr-defined]
     assert_close(out.e1, e1, 'e1')  # type: ignore[attr-defined]
     assert_close(out.e2, e2, 'e2')  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize('record', [LinearBoundaryLayerGains(), ComputedTorquePdGains()])
+def test_baseline_gains_are_immutable_records(record: object) -> None:
+    """Like Gains: a law's gains change only by assigning a new, validated record."""
+    import dataclasses
+
+    name = dataclasses.fields(record)[0].name  # type: ignore[arg-type]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        setattr(record, name, 1.0)

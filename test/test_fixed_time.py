@@ -18,6 +18,7 @@ from fftsm_controller.law.fixed_time import (
     PAPER_PARAMETERS,
     CaoSystem,
     ClassicFixedTimeSystem,
+    DecayingSystem,
     FixedTimeSystem,
     NiSystem,
     ProposedSystem,
@@ -333,3 +334,131 @@ def test_fixed_time_command_rejects_invalid_parameters(
     assert main(['fixed-time', '--out', str(tmp_path), '--beta', '1/3', '--points', '2']) == 2
     assert 'beta = 0.3333333333333333 violates 1/2 < beta < 1' in capsys.readouterr().err
     assert not (tmp_path / 'fixed_time.json').exists()
+
+
+# --- every parameter rule at its boundary (the rules of docs/control_law.md and Remark 2) ------
+
+#: name -> (lowest excluded, highest excluded or None) of each system's parameters, in order.
+RULES: dict[type, dict[str, tuple[float, float | None]]] = {
+    ProposedSystem: {'k1': (0.0, None), 'k2': (0.0, None), 'alpha': (1.0, None),
+                     'beta': (0.5, 1.0), 's1': (0.0, None), 's2': (0.0, None),
+                     's3': (0.0, None)},
+    NiSystem: {'k1': (0.0, None), 'k2': (0.0, None), 'alpha': (1.0, None),
+               'beta': (0.0, 1.0)},
+    CaoSystem: {'k1': (0.0, None), 'k2': (0.0, None), 'alpha': (0.0, None),
+                'beta': (0.0, 1.0)},
+    ClassicFixedTimeSystem: {'k1': (0.0, None), 'k2': (0.0, None), 'alpha': (1.0, None),
+                             'beta': (0.0, 1.0)},
+}
+_CASES = [(cls, name, lo, hi) for cls, rules in RULES.items()
+          for name, (lo, hi) in rules.items()]
+
+
+def _valid(cls: type) -> dict[str, float]:
+    values = {'k1': K1, 'k2': K2, 'alpha': ALPHA, 'beta': BETA, 's1': S1, 's2': S2, 's3': S3}
+    return {name: values[name] for name in RULES[cls]}
+
+
+@pytest.mark.parametrize(('cls', 'name', 'lo', 'hi'), _CASES,
+                         ids=[f'{c.__name__}.{n}' for c, n, _, _ in _CASES])
+def test_each_parameter_is_refused_at_and_beyond_its_bounds_and_taken_inside(
+        cls: type, name: str, lo: float, hi: float | None) -> None:
+    outside = [lo, lo - 0.25, lo - 2.0] + ([] if hi is None else [hi, hi + 0.25, hi + 2.0])
+    for value in outside:
+        with pytest.raises(LawError, match=f'{name} = '):
+            cls(**{**_valid(cls), name: value})
+    inside = [lo + 0.01, lo + 3.0] if hi is None else [lo + 0.01, 0.5 * (lo + hi), hi - 0.01]
+    for value in inside:
+        assert cls(**{**_valid(cls), name: value}).bound() > 0.0
+
+
+def test_the_cao_bound_is_its_formula_for_a_beta_below_one_half() -> None:
+    k1, k2, alpha, beta = 0.7, 0.9, 1.6, 0.3
+    expected = math.log(1 + k1 / k2) / (k1 * (1 - beta)) + 1 / (k1 * alpha)
+    assert CaoSystem(k1, k2, alpha, beta).bound() == pytest.approx(expected, rel=1e-14)
+
+
+@pytest.mark.parametrize(('kwargs', 'ok'), [
+    ({'t_max': 0.0}, False), ({'t_max': -0.5}, False), ({'tol': -0.5}, False),
+    ({'rtol': 1e-14}, True), ({'rtol': 1e-3}, True), ({'rtol': 0.9e-14}, False),
+    ({'rtol': 1.1e-3}, False)])
+def test_settling_time_arguments_at_their_bounds(kwargs: dict[str, float], ok: bool) -> None:
+    if ok:
+        assert settling_time(CLASSIC, 2.0, **kwargs) > 0.0
+    else:
+        name = next(iter(kwargs))
+        with pytest.raises(LawError, match=f'{name} = .* violates .*{name}'):
+            settling_time(CLASSIC, 2.0, **kwargs)
+
+
+def test_a_settling_time_equal_to_t_max_is_returned() -> None:
+    t = settling_time(PROPOSED, 3.0)
+    assert settling_time(PROPOSED, 3.0, t_max=t) == t
+    with pytest.raises(LawError, match='within t_max'):
+        settling_time(PROPOSED, 3.0, t_max=0.999 * t)
+
+
+class _Recording:
+    """A system that records every magnitude its rate is asked for, call by call."""
+
+    def __init__(self, system: FixedTimeSystem, scale: float = 1.0) -> None:
+        self.system, self.scale = system, scale
+        self.calls: list[NDArray[np.float64]] = []
+
+    def rate(self, r: FloatArray) -> FloatArray:
+        self.calls.append(np.array(r, dtype=np.float64))
+        return np.asarray(self.system.rate(r)) / self.scale
+
+
+@pytest.mark.parametrize(('y0', 'tol'), [(3.0, 1e-6), (1e4, 1e-6), (3.0, 0.5)])
+def test_no_quadrature_panel_straddles_the_switching_radius(y0: float, tol: float) -> None:
+    recording = _Recording(NI)
+    settling_time(recording, y0, tol)
+    assert recording.calls
+    for r in recording.calls:  # one call a panel
+        assert (r <= 1.0).all() or (r >= 1.0).all(), (r.min(), r.max())
+
+
+def test_the_quadrature_tolerance_is_relative_to_the_settling_time() -> None:
+    """A system c times slower settles in c times the time, with the same panels."""
+    fast, slow = _Recording(PROPOSED), _Recording(PROPOSED, scale=1e5)
+    t_fast = settling_time(fast, 50.0, rtol=1e-6)
+    t_slow = settling_time(slow, 50.0, rtol=1e-6, t_max=1e9)
+    assert t_slow == pytest.approx(1e5 * t_fast, rel=1e-12)
+    assert len(slow.calls) == len(fast.calls)
+
+
+def test_the_panel_budget_is_the_number_of_panels_integrated(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import fftsm_controller.law.fixed_time as fixed_time
+
+    monkeypatch.setattr(fixed_time, '_MAX_PANELS', 2)
+    recording = _Recording(PROPOSED)
+    with pytest.raises(LawError, match='within 2 panels'):
+        settling_time(recording, 3.0, rtol=1e-14)  # two panels, |y| < 1 and > 1: not enough
+    assert len(recording.calls) == 2
+
+
+class _NegativeSomewhere:
+    """An invalid rate: negative for 0.2 < |y| < 0.3, positive elsewhere."""
+
+    def rate(self, r: FloatArray) -> FloatArray:
+        r = np.asarray(r, dtype=np.float64)
+        return np.where((r > 0.2) & (r < 0.3), -1.0, 1.0)
+
+
+@pytest.mark.parametrize('system', [RateWithAZero(), _NegativeSomewhere()])
+def test_an_invalid_rate_is_reported_where_it_is_not_positive(system: DecayingSystem) -> None:
+    with pytest.raises(LawError, match='finite and > 0') as err:
+        settling_time(system, 0.6, tol=0.1, rtol=1e-3)
+    where = float(str(err.value).rsplit('= ', 1)[1])
+    assert float(np.asarray(system.rate(np.array([where])))[0]) <= 0.0
+
+
+@pytest.mark.parametrize('system', [PROPOSED, NI, CAO, CLASSIC])
+def test_systems_are_immutable_so_their_checked_parameters_stay_checked(
+        system: FixedTimeSystem) -> None:
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        system.k1 = -1.0  # type: ignore[misc]

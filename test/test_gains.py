@@ -103,3 +103,60 @@ def test_gains_yaml_errors_name_the_file(tmp_path: Path) -> None:
         load_gains_yaml(missing)
     for err, path in ((invalid, bad), (no_node, bad), (unreadable, missing)):
         assert str(path) in str(err.value), str(err.value)
+
+
+#: The admissible ranges of docs/control_law.md (lowest, highest excluded; None: unbounded),
+#: written here independently of the schema.
+DOCUMENTED_RANGES: dict[str, tuple[float, float | None]] = {
+    'k_a': (0.0, None), 'k_b': (0.0, None), 's_m': (0.0, None), 's_n': (0.0, None),
+    's_r': (0.0, None), 'delta': (0.0, 1.0), 'alpha1': (1.0, None), 'beta1': (0.75, 1.0),
+    'alpha2': (1.0, None), 'beta2': (0.75, 1.0), 'gamma1': (0.0, None), 'gamma2': (0.0, None),
+    'gamma3': (0.0, None), 'ss_m': (0.0, None), 'ss_n': (0.0, None), 'ss_r': (0.0, None),
+    'eta': (0.0, None), 'eps_n': (0.0, None), 'upsilon': (0.0, None)}
+
+
+def test_the_ranges_cover_every_gain() -> None:
+    assert set(DOCUMENTED_RANGES) == set(GAIN_NAMES)
+
+
+@pytest.mark.parametrize('name', sorted(DOCUMENTED_RANGES))
+def test_each_gain_is_refused_at_and_beyond_its_bounds_and_taken_inside(name: str) -> None:
+    lo, hi = DOCUMENTED_RANGES[name]
+    spec = next(s for s in GAIN_SPECS if s.name == name)
+
+    def value(x: float) -> float | tuple[float, ...]:
+        return x if spec.length is None else (1.0,) * (spec.length - 1) + (x,)
+
+    outside = [lo, lo - 0.25, lo - 5.0] + ([] if hi is None else [hi, hi + 0.25, hi + 5.0])
+    for x in outside:
+        with pytest.raises(GainsError, match=f'{name}='):
+            make_gains({name: value(x)})
+    inside = [lo + 0.01, lo + 4.0] if hi is None else [lo + 0.01, 0.5 * (lo + hi), hi - 0.01]
+    for x in inside:
+        make_gains({name: value(x)})
+
+
+def test_a_closed_bound_admits_its_end_point() -> None:
+    from fftsm_controller.law.gains import GainSpec
+
+    closed = GainSpec('x', 0.5, 'test', lower=0.0, upper=1.0, lower_closed=True,
+                      upper_closed=True)
+    assert closed.check(0.0) and closed.check(1.0) and closed.check(0.5)
+    assert not closed.check(-1e-9) and not closed.check(1.0 + 1e-9)
+    assert closed.rule == '0 <= x <= 1'
+    open_ = GainSpec('x', 0.5, 'test', lower=0.0, upper=1.0)
+    assert not open_.check(0.0) and not open_.check(1.0) and open_.rule == '0 < x < 1'
+
+
+def test_the_switch_coefficients_rule_checks_the_g3_exponent_too() -> None:
+    """delta^(2 beta1 - 4) (l3) is finite here and delta^(4 beta1 - 6) (g3) is not."""
+    with pytest.raises(GainsError, match=r'delta=1e-110 with beta1=0\.775'):
+        make_gains({'delta': 1e-110, 'beta1': 0.775})
+
+
+def test_a_gains_record_is_immutable() -> None:
+    """Validated once: a change goes through make_gains/replace, never around them."""
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        Gains.paper().k_a = -1.0  # type: ignore[misc]

@@ -385,7 +385,7 @@ def _dt_dz(system: DecayingSystem, z: FloatArray) -> FloatArray:
     if f.shape != r.shape or not np.all(np.isfinite(f)) or not np.all(f > 0.0):
         bad = r[~(np.isfinite(f) & (f > 0.0))] if f.shape == r.shape else r
         raise LawError(
-            f'the rate must be finite and > 0 for |y| > 0; it is not at |y| = {bad[0]!r}'
+            f'the rate must be finite and > 0 for |y| > 0; it is not at |y| = {float(bad[0])!r}'
         )
     return r / f
 
