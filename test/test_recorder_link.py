@@ -143,3 +143,58 @@ def test_status_bytes_feed_the_gate_and_malformed_ones_are_ignored_with_the_reas
     reason = gate.on_status_bytes(b'\x00\x01\x00\x00\x00', 2.0)
     assert isinstance(reason, str) and 'recorder status' in reason
     assert gate.last_status_s == 1.0  # the malformed one changed nothing
+
+
+def test_more_than_window_behind_is_still_blocked() -> None:
+    gate = RecorderGate((A,), window=3)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)
+    _publish(gate, A, 5)
+    assert gate.lag() == {A: 5} and gate.blocked(0.1)
+
+
+def test_a_recorder_exactly_window_behind_at_its_first_status_is_waited_for() -> None:
+    """Only a recorder *more* than window behind is gated from where it stands."""
+    gate = RecorderGate((A,), window=3)
+    _publish(gate, A, 3)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)
+    assert gate.lag() == {A: 3} and gate.blocked(0.1)
+
+
+def test_a_topic_first_reported_later_is_counted_from_zero() -> None:
+    gate = RecorderGate((A, B), window=5)
+    _publish(gate, B, 2)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)  # B not recorded yet
+    gate.on_status({A: TopicProgress(0, 1), B: TopicProgress(1, 1)}, 0.1)
+    assert gate.lag() == {A: 0, B: 1}
+
+
+def test_a_closed_gate_holds_until_the_stall_timeout_not_before() -> None:
+    gate = RecorderGate((A,), window=1, stall_timeout_s=5.0)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)
+    gate.published(A)
+    assert gate.blocked(10.0)  # closes now
+    assert gate.blocked(11.0) and gate.blocked(15.0)  # 5 s closed: not beyond
+    assert not gate.given_up
+    assert not gate.blocked(15.5) and gate.given_up and gate.stalls == 1
+
+
+def test_quiet_for_counts_from_the_latest_status_and_is_zero_once_lost() -> None:
+    gate = RecorderGate((A,), window=2)
+    gate.on_status({A: TopicProgress(0, 1)}, 100.0)
+    assert gate.quiet_for(250.0) == 150.0
+    gate.lost()
+    assert gate.quiet_for(300.0) == 0.0
+
+
+def test_a_recorder_that_matched_more_publishers_than_seen_is_not_unmatched() -> None:
+    progress = {A: TopicProgress(0, 3), B: TopicProgress(0, 1)}
+    assert unmatched_topics(progress, lambda topic: 2) == [B]
+
+
+def test_a_recorder_less_than_window_behind_at_its_first_status_keeps_its_lag() -> None:
+    gate = RecorderGate((A,), window=3)
+    _publish(gate, A, 2)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)
+    assert gate.lag() == {A: 2} and not gate.blocked(0.1)
+    gate.published(A)
+    assert gate.blocked(0.2)

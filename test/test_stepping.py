@@ -34,7 +34,7 @@ def test_the_watchdog_expires_exactly_timeout_after_the_latest_feed() -> None:
     dog = Watchdog(10, expired_unfed=False)
     dog.feed(100)
     assert [dog.expired(t) for t in (100, 109, 110, 111)] == [False, False, True, True]
-    assert dog.silence(107) == 7
+    assert dog.silence(107) == 7 and dog.silence(250) == 150
     dog.feed(105)  # a later feed moves the deadline
     assert not dog.expired(114) and dog.expired(115)
     assert dog.trips == 0 and not dog.tripped  # expired() has no side effect
@@ -257,3 +257,52 @@ def test_the_ring_buffer_keeps_the_last_samples() -> None:
     assert ring.percentile(100) == 2.0 and ring.percentile(0) == -3.0
     assert ring.percentile(100, absolute=True) == 3.0
     assert ring.percentile(50) == -1.0
+    for x in (7.0, 8.0, 9.0, 10.0):  # round again, and again
+        ring.append(x)
+    assert (ring.percentile(0), ring.percentile(100)) == (8.0, 10.0)
+
+
+def test_before_start_the_watchdog_holds_zero_torque_and_says_so() -> None:
+    protocol = lockstep()
+    np.testing.assert_array_equal(protocol.torque_for_step(0), 0.0)
+    assert protocol.zero_torque and protocol.counters['watchdog_trips'] == 1
+
+
+def test_a_realtime_step_before_any_command_is_a_miss() -> None:
+    protocol = StepProtocol(2, lockstep=False, command_timeout_ns=10 * MS,
+                            lockstep_timeout=0.05, lockstep_retries=3)
+    protocol.start(0)
+    protocol.published(0.0, resend=False)
+    protocol.realtime_tick(0.001, 0.001)
+    assert protocol.counters['missed_commands'] == 1
+
+
+def test_a_command_before_any_state_is_not_a_latency() -> None:
+    protocol = lockstep()
+    protocol.on_command(np.array([1.0, 1.0, 1.0]), 0, 5.0)
+    assert protocol.latency.percentile(50) is None
+    assert protocol.lockstep_tick(100.0, False, False) is Action.WAIT  # nothing was sent
+
+
+def test_fewer_retries_set_while_a_state_waits_take_effect_at_once() -> None:
+    protocol = started(lockstep(retries=3))
+    protocol.published(1.0, resend=False)
+    for wall in (1.06, 1.12):
+        assert protocol.lockstep_tick(wall, False, False) is Action.RESEND
+        protocol.published(wall, resend=True)
+    protocol.lockstep_retries = 1  # a parameter change: two re-sends already made
+    assert protocol.lockstep_tick(1.18, False, False) is Action.ADVANCE
+
+
+def test_after_a_trip_the_next_resent_state_expects_exactly_one_repeat() -> None:
+    protocol = started(lockstep(retries=3))
+    protocol.torque_for_step(20 * MS)  # a trip: nothing expected any more
+    protocol.on_command(np.array([4.0, 4.0, 4.0]), 20 * MS, 1.0)  # the controller is back
+    protocol.torque_for_step(20 * MS)
+    protocol.published(1.0, resend=False)
+    assert protocol.lockstep_tick(1.06, False, False) is Action.RESEND
+    protocol.published(1.06, resend=True)
+    assert protocol.on_command(np.array([5.0, 5.0, 5.0]), 21 * MS, 1.07) is Action.ADVANCE
+    protocol.published(1.08, resend=False)
+    assert protocol.on_command(np.array([5.0, 5.0, 5.0]), 21 * MS, 1.09) is Action.WAIT
+    assert protocol.counters['stale_commands'] == 1

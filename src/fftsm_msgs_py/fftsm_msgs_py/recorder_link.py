@@ -55,9 +55,7 @@ def status_bytes(name: str, progress: Mapping[str, TopicProgress]) -> bytes:
 def status_from_bytes(data: bytes) -> dict[str, TopicProgress]:
     """The progress per topic of a status message (InterfaceError if malformed)."""
     c = _Cursor(data, 'recorder status')
-    if c.pos + 1 > len(data):
-        raise c.truncated()
-    c.pos += 1  # level
+    c.pos += 1  # level (a message that ends here fails the next read's bounds check)
     for _ in range(3):  # name, message, hardware_id
         c.skip_string()
     out: dict[str, TopicProgress] = {}

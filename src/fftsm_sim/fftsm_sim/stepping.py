@@ -96,7 +96,7 @@ class StepProtocol:
         self.jitter = RingBuffer(STATS_WINDOW)
         self.awaiting = False  #: a published state awaits its answer
         self._fresh = False  # a command arrived since the last state was published
-        self._sent_wall = 0.0
+        self._sent_wall: float | None = None  # None: no state published yet
         self._resends = 0  # re-sends of the current state
         self._stale_expected = 0  # late repeats still to drop
         self._answered = False  # a command has been used since the start (or a reset)
@@ -139,7 +139,7 @@ class StepProtocol:
         self.tau = tau
         self._answered = True
         self.watchdog.feed(now_ns)
-        if not self._fresh:
+        if not self._fresh and self._sent_wall is not None:  # the first answer to a state
             self.latency.append(wall - self._sent_wall)
         self._fresh = True
         return Action.ADVANCE if self.lockstep and self.awaiting else Action.WAIT
@@ -190,7 +190,7 @@ class StepProtocol:
         the previous command) or WAIT.
         """
         if not self.lockstep or not self.awaiting or recorder_quiet or \
-                wall - self._sent_wall <= self.lockstep_timeout:
+                self._sent_wall is None or wall - self._sent_wall <= self.lockstep_timeout:
             return Action.WAIT
         if recorder_writing:
             # A missed step would make the run depend on the load, a re-send is noise.
