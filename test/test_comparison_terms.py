@@ -273,3 +273,23 @@ def test_baseline_gains_are_immutable_records(record: object) -> None:
     name = dataclasses.fields(record)[0].name  # type: ignore[arg-type]
     with pytest.raises(dataclasses.FrozenInstanceError):
         setattr(record, name, 1.0)
+
+
+def test_the_baselines_default_gains_are_the_documented_ones() -> None:
+    """docs/comparison.md: lam = 8 1/s, K = 5 rad/s^2, phi = 0.02 rad/s; kp = 100, kd = 20."""
+    assert LinearBoundaryLayerGains() == LinearBoundaryLayerGains(lam=8.0, K=5.0, phi=0.02)
+    assert ComputedTorquePdGains() == ComputedTorquePdGains(kp=100.0, kd=20.0)
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_a_largest_error_of_exactly_one_radian_takes_the_mid_exponent(seed: int) -> None:
+    rng = random.Random(200 + seed)
+    terms = [(rng.uniform(0.2, 2.0), rng.uniform(1.2, 2.5), rng.uniform(0.3, 0.95)),
+             (rng.uniform(0.2, 2.0), rng.uniform(1.0, 2.5), 1.0)]
+    e1 = [1.0, -1.0] + [rng.choice([-1, 1]) * rng.uniform(0.01, 0.99) for _ in range(3)]
+    e2 = [rng.uniform(-1.0, 1.0) for _ in range(5)]
+    surface = PowerSumSurface(tuple(PowerTerm(*t) for t in terms), 0.005, 'test')
+    got = surface.evaluate(np.array(e1), np.array(e2))
+    ref = power_sum_reference(terms, 0.005, e1, e2)
+    for key in ('s', 's_bar', 'phi_dot'):
+        assert_close(getattr(got, key), ref[key], key)

@@ -462,3 +462,31 @@ def test_systems_are_immutable_so_their_checked_parameters_stay_checked(
 
     with pytest.raises(dataclasses.FrozenInstanceError):
         system.k1 = -1.0  # type: ignore[misc]
+
+
+def test_the_cao_rate_is_its_formula_on_both_sides_of_one() -> None:
+    k1, k2, alpha, beta = 0.7, 0.9, 1.6, 0.3
+    cao = CaoSystem(k1, k2, alpha, beta)
+    for r in (0.4, 3.0):
+        a = 1 + alpha if r > 1 else 1.0
+        assert float(cao.rate(np.array([r]))[0]) == pytest.approx(
+            k1 * r ** a + k2 * r ** beta, rel=1e-14)
+
+
+def test_settling_times_add_up_along_the_way_above_one() -> None:
+    """T(5 -> 2) = T(5 -> 1.5) - T(2 -> 1.5): levels above 1 need no split at |y| = 1."""
+    whole = settling_time(NI, 5.0, tol=1.5)
+    assert settling_time(NI, 5.0, tol=2.0) == pytest.approx(
+        whole - settling_time(NI, 2.0, tol=1.5), rel=1e-10)
+
+
+class _ScalarRate:
+    """An invalid rate: one number whatever the magnitudes asked for."""
+
+    def rate(self, r: FloatArray) -> FloatArray:
+        return np.asarray(1.0)
+
+
+def test_a_rate_of_the_wrong_shape_is_refused() -> None:
+    with pytest.raises(LawError, match='finite and > 0'):
+        settling_time(_ScalarRate(), 2.0)
