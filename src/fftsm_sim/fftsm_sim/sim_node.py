@@ -79,6 +79,9 @@ _RECORDER_QUIET_S = 0.1
 _OWN_TOPICS = frozenset({contract.JOINT_STATES, contract.CLOCK, contract.BASE_ODOM,
                          contract.ROBOT_DESCRIPTION, DIAGNOSTICS, contract.PARAMETER_EVENTS,
                          '/rosout'})
+#: The order of the counters in /diagnostics and the final log line.
+_COUNTER_ORDER = ('steps', 'missed_commands', 'rejected_commands', 'watchdog_trips',
+                  'state_resends', 'stale_commands', 'recorder_holds', 'recorder_stalls')
 #: How long (wall s) to wait at start for a recorder to match every publisher it records.
 _RECORDER_START_TIMEOUT_S = 10.0
 
@@ -169,7 +172,8 @@ class SimNode(Node):
     @property
     def counters(self) -> dict[str, int]:
         """The node's counters and the stepping protocol's, as /diagnostics reports them."""
-        return {**self._counters, **self.protocol.counters}
+        merged = {**self._counters, **self.protocol.counters}
+        return {name: merged[name] for name in _COUNTER_ORDER}
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
