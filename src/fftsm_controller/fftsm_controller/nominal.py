@@ -8,6 +8,7 @@ which receives the terms as arrays.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -15,11 +16,87 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from fftsm_controller.errors import ModelError
+from fftsm_controller.law.jit import kernel
 from fftsm_msgs_py.contract import JOINT_NAMES
 from fftsm_msgs_py.finite import all_finite
 
 _NB = 6  # base twist size (free-flyer root)
 _NQB = 7  # free-flyer configuration size [x y z qx qy qz qw]
+
+
+@kernel
+def _reduce_inertia(M: NDArray[np.float64], perm: NDArray[np.intp], qdot: NDArray[np.float64],
+                    X: NDArray[np.float64], v: NDArray[np.float64], H0: NDArray[np.float64]
+                    ) -> None:
+    """The zero-momentum reduction of CRBA's ``M`` (upper triangle filled): ``X = M_bb^-1 M_bm``
+    (by Cholesky: M_bb is the base's spatial inertia, symmetric positive definite), the base
+    twist ``v_b = -X qdot`` into ``v`` with ``v_m = qdot``, and ``H0 = M_mm - M_mb X`` made exactly
+    symmetric. ``perm[k]``: the model-order arm index of joint k (H0 and qdot in joint order)."""
+    nb = 6
+    n = perm.shape[0]
+    # Cholesky factor L of M_bb (M_bb = L L^T), from the upper triangle M[j, i], j <= i.
+    L = np.zeros((nb, nb))
+    for i in range(nb):
+        for j in range(i + 1):
+            acc = M[j, i]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                if acc <= 0.0:
+                    acc = np.nan  # not positive definite: non-finite terms the law refuses
+                L[i, i] = math.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+    # X = M_bb^-1 M_bm, column by column (forward, then back substitution).
+    for c in range(n):
+        col = nb + c
+        y = np.empty(nb)
+        for i in range(nb):
+            acc = M[i, col]
+            for k in range(i):
+                acc -= L[i, k] * y[k]
+            y[i] = acc / L[i, i]
+        for i in range(nb - 1, -1, -1):
+            acc = y[i]
+            for k in range(i + 1, nb):
+                acc -= L[k, i] * X[k, c]
+            X[i, c] = acc / L[i, i]
+    # v = [-X qdot_m; qdot_m], qdot_m the velocities in model order.
+    for c in range(n):
+        v[nb + c] = 0.0
+    for k in range(n):
+        v[nb + perm[k]] = qdot[k]
+    for i in range(nb):
+        acc = 0.0
+        for c in range(n):
+            acc += X[i, c] * v[nb + c]
+        v[i] = -acc
+    # W = M_mm - M_bm^T X (model order), H0 = (W + W^T) / 2 in joint order.
+    W = np.empty((n, n))
+    for r in range(n):
+        for c in range(n):
+            lo, hi = (r, c) if r <= c else (c, r)
+            acc = 0.0
+            for k in range(nb):
+                acc += M[k, nb + r] * X[k, c]
+            W[r, c] = M[nb + lo, nb + hi] - acc
+    for a in range(n):
+        for b in range(n):
+            ra, rb = perm[a], perm[b]
+            H0[a, b] = 0.5 * (W[ra, rb] + W[rb, ra])
+
+
+@kernel
+def _reduce_bias(b: NDArray[np.float64], X: NDArray[np.float64], perm: NDArray[np.intp],
+                 C0qdot: NDArray[np.float64]) -> None:
+    """``C0 qdot = b_m - X^T b_b`` (joint order) from the bias ``b`` at the zero-momentum twist."""
+    nb = 6
+    for k in range(perm.shape[0]):
+        c = perm[k]
+        acc = 0.0
+        for i in range(nb):
+            acc += X[i, c] * b[i]
+        C0qdot[k] = b[nb + c] - acc
 
 
 class NominalModel:
@@ -76,19 +153,13 @@ class NominalModel:
         iv = [model.joints[model.getJointId(name)].idx_v for name in names]
         self._iq = np.asarray(iq, dtype=np.intp)
         self._perm = np.asarray(iv, dtype=np.intp) - _NB  # model-order arm index of names[k]
-        self._identity_order = bool(np.array_equal(self._perm, np.arange(n)))
-        self._perm_ix = np.ix_(self._perm, self._perm)
         # Preallocated buffers.
         self._x = pin.neutral(model)  # base pose identity, [0 0 0 0 0 0 1]
         self._v = np.zeros(model.nv)
-        self._qdot_m = np.zeros(n)  # qdot in model order
-        self._lower = np.tril_indices(model.nv, -1)
         self._MbbinvMbm = np.zeros((_NB, n))
-        self._work = np.zeros((n, n))
-        self._H_m = np.zeros((n, n))  # model order
-        self._C_m = np.zeros(n)
         self._H0 = np.zeros((n, n))  # joint_names order (returned)
         self._C0qdot = np.zeros(n)
+        self.terms(np.zeros(n), np.zeros(n))  # compile the kernels now, not at the first state
 
     @classmethod
     def from_urdf_string(cls, urdf: str, joint_names: Sequence[str] = JOINT_NAMES
@@ -139,33 +210,13 @@ class NominalModel:
         qdot_arr = self._vector(qdot, 'qdot')
         model, data, x, v = self._model, self._data, self._x, self._v
         x[self._iq] = q_arr
-        M = pin.crba(model, data, x)
-        M[self._lower] = M.T[self._lower]  # CRBA's contract fills the upper triangle only
-        M_bb = M[:_NB, :_NB]
-        M_bm = M[:_NB, _NB:]
-        M_mm = M[_NB:, _NB:]
-        # M_bb^-1 M_bm (6 x n): the base's response to the joints under zero momentum.
-        self._MbbinvMbm[:] = np.linalg.solve(M_bb, M_bm)
-        qdot_m = self._qdot_m
-        qdot_m[self._perm] = qdot_arr
-        v[_NB:] = qdot_m
-        np.matmul(self._MbbinvMbm, qdot_m, out=v[:_NB])
-        v[:_NB] *= -1.0  # v_b = -M_bb^-1 M_bm qdot
+        M = pin.crba(model, data, x)  # (its contract fills the upper triangle only)
+        # M_bb^-1 M_bm (6 x n): the base's response to the joints under zero momentum; the
+        # base twist v_b = -M_bb^-1 M_bm qdot; H0 = M_mm - M_mb M_bb^-1 M_bm.
+        _reduce_inertia(M, self._perm, qdot_arr, self._MbbinvMbm, v, self._H0)
         b = pin.nonLinearEffects(model, data, x, v)
-        # H = M_mm - M_mb (M_bb^-1 M_bm), made exactly symmetric.
-        np.matmul(M_bm.T, self._MbbinvMbm, out=self._work)
-        np.subtract(M_mm, self._work, out=self._work)
-        np.add(self._work, self._work.T, out=self._H_m)
-        self._H_m *= 0.5
         # C0 qdot = b_m - (M_bb^-1 M_bm)^T b_b  (M_bb symmetric).
-        np.matmul(self._MbbinvMbm.T, b[:_NB], out=self._C_m)
-        np.subtract(b[_NB:], self._C_m, out=self._C_m)
-        if self._identity_order:
-            self._H0[:] = self._H_m
-            self._C0qdot[:] = self._C_m
-        else:
-            self._H0[:] = self._H_m[self._perm_ix]
-            self._C0qdot[:] = self._C_m[self._perm]
+        _reduce_bias(b, self._MbbinvMbm, self._perm, self._C0qdot)
         return self._H0, self._C0qdot
 
     def _vector(self, value: ArrayLike, name: str) -> NDArray[np.float64]:

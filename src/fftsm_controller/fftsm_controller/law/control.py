@@ -22,7 +22,8 @@ from numpy.typing import NDArray
 
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
-from fftsm_controller.law.surface import NfsmsSurface, exponent_switch, n_factor, scalar_array
+from fftsm_controller.law.jit import kernel, power
+from fftsm_controller.law.surface import NfsmsSurface, exponent_switch
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
@@ -84,6 +85,127 @@ def regressor(q: Vector, qdot: Vector) -> Vector:
     return np.array([1.0, qq, vv * vv])
 
 
+# The constants of _reaching_adaptive_kernel, in this order (set with the gains).
+_PS_LARGE, _PW_LARGE, _PS_SMALL, _PW_SMALL, _PS_UNIT, _PW_UNIT, _SS_M, _SS_N, _SS_R, _GAMMA1, \
+    _GAMMA2, _GAMMA3, _TWO_EPS2, _TARGET_DEN = range(14)  # _TARGET_DEN: 3 entries
+_N_CONSTANTS = _TARGET_DEN + 3
+_TWO_OVER_PI = 2.0 / math.pi
+#: Rows of the kernel's vector output block (LawOutput's fields).
+_TAU, _U_EQ, _U_SW, _U_AD = range(4)
+
+
+@kernel
+def _reaching_adaptive_kernel(q: Vector, qdot: Vector, qddot_d: Vector, H0: Matrix,
+                              C0qdot: Vector, e1: Vector, e2: Vector, s: Vector,
+                              phi_dot: Vector, c_hat: Vector, decay: Vector, adaptive: bool,
+                              c: Vector, out: Matrix, c_new: Vector, Theta: Vector) -> float:
+    """Eqs. (20)-(24) for a surface value ``s`` and rate ``phi_dot``: fills ``out`` (rows
+    _TAU, _U_EQ, _U_SW, _U_AD), ``c_new`` (the advanced estimates) and ``Theta``. ``decay`` is
+    ``1 - exp(-eta upsilon dt)``; ``c`` holds the constants (_PS_LARGE ... _TARGET_DEN).
+    Returns the sum of the squares of every input vector and matrix (finite when they are)."""
+    n = s.shape[0]
+    s_norm2 = 0.0
+    e1_norm2 = 0.0
+    qq = 0.0
+    vv = 0.0
+    rest = 0.0  # the other inputs' squares, for the finiteness check
+    for i in range(n):
+        s_norm2 += s[i] * s[i]
+        e1_norm2 += e1[i] * e1[i]
+        qq += q[i] * q[i]
+        vv += qdot[i] * qdot[i]
+        rest += e2[i] * e2[i] + qddot_d[i] * qddot_d[i] + C0qdot[i] * C0qdot[i]
+        for j in range(n):
+            rest += H0[i, j] * H0[i, j]
+    # The exponents (ps, pw) of eq. (22), switched on ||e1|| as printed (misprint 6).
+    norm_e1 = math.sqrt(e1_norm2)
+    if norm_e1 > 1.0:
+        ps, pw = c[_PS_LARGE], c[_PW_LARGE]
+    elif norm_e1 < 1.0:
+        ps, pw = c[_PS_SMALL], c[_PW_SMALL]
+    else:
+        ps, pw = c[_PS_UNIT], c[_PW_UNIT]
+    # N_s(s), the fast factor of eq. (22) (n_factor).
+    s_norm = math.sqrt(s_norm2)
+    Ns = 1.0 + _TWO_OVER_PI * c[_SS_M] * math.atan(c[_SS_N] * power(s_norm, c[_SS_R]))
+    # The regressor of eq. (23) (misprint 4): [1, ||q||^2, ||qdot||^4].
+    Theta[0], Theta[1], Theta[2] = 1.0, qq, vv * vv
+    # Eq. (24) integrated over dt with Theta and ||s|| held (the exact solution, _adapted),
+    # and the gain of eq. (23), c_hat^T Theta / (2 eps_N^2).
+    ad_gain = 0.0
+    for m in range(3):
+        if adaptive:
+            c_new[m] = c_hat[m] + (Theta[m] * s_norm2 / c[_TARGET_DEN + m] - c_hat[m]) \
+                * decay[m]
+            ad_gain += c_new[m] * Theta[m]
+        else:
+            c_new[m] = c_hat[m]
+    if adaptive:
+        ad_gain /= c[_TWO_EPS2]
+    # The vectors H0 multiplies: qddot_d - phi_dot (eq. (21)), the reaching law of eq. (22)
+    # and the adaptive direction of eq. (23).
+    w = np.empty((3, n))
+    gamma1, gamma2, gamma3 = c[_GAMMA1], c[_GAMMA2], c[_GAMMA3]
+    for j in range(n):
+        sj = s[j]
+        a = abs(sj)
+        sign = 1.0 if sj > 0.0 else -1.0 if sj < 0.0 else 0.0
+        w[0, j] = qddot_d[j] - phi_dot[j]
+        w[1, j] = Ns * (gamma1 * (a ** ps * sign) + gamma2 * (a ** pw * sign) + gamma3 * sj)
+        w[2, j] = ad_gain * sj
+    for i in range(n):
+        acc_eq = 0.0
+        acc_sw = 0.0
+        acc_ad = 0.0
+        for j in range(n):
+            h = H0[i, j]
+            acc_eq += h * w[0, j]
+            acc_sw += h * w[1, j]
+            acc_ad += h * w[2, j]
+        u_eq = C0qdot[i] + acc_eq  # eq. (21)
+        u_sw = -acc_sw  # eq. (22)
+        u_ad = -acc_ad if adaptive else 0.0  # eq. (23)
+        out[_U_EQ, i] = u_eq
+        out[_U_SW, i] = u_sw
+        out[_U_AD, i] = u_ad
+        out[_TAU, i] = u_eq + u_sw + u_ad  # eq. (20)
+    return e1_norm2 + qq + vv + rest
+
+
+def check_step_shapes(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector,
+                      qddot_d: Vector, H0: Matrix, C0qdot: Vector, dt: float) -> None:
+    """The shape and ``dt`` checks of every law's ``step``.
+
+    Raises:
+        LawError: naming the first offending input (shape, then ``dt``).
+    """
+    vector = (n,)
+    try:  # (arrays: one comparison each; anything else takes the loop below)
+        fine = (q.shape == vector and qdot.shape == vector and q_d.shape == vector
+                and qdot_d.shape == vector and qddot_d.shape == vector
+                and C0qdot.shape == vector and H0.shape == (n, n))
+    except AttributeError:
+        fine = False
+    if not fine:
+        for name, x in (('q', q), ('qdot', qdot), ('q_d', q_d), ('qdot_d', qdot_d),
+                        ('qddot_d', qddot_d), ('C0qdot', C0qdot)):
+            if np.shape(x) != vector:
+                raise LawError(f'{name} must have shape ({n},), got {np.shape(x)}')
+        if np.shape(H0) != (n, n):
+            raise LawError(f'H0 must have shape ({n}, {n}), got {np.shape(H0)}')
+    if not math.isfinite(dt) or dt < 0.0:
+        raise LawError(f'dt must be finite and >= 0 s, got {dt!r}')
+
+
+def check_step_finite(q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
+                      H0: Matrix, C0qdot: Vector) -> None:
+    """Raise :class:`LawError` naming the first input of ``step`` that is not finite."""
+    for name, x in (('q', q), ('qdot', qdot), ('q_d', q_d), ('qdot_d', qdot_d),
+                    ('qddot_d', qddot_d), ('C0qdot', C0qdot), ('H0', H0)):
+        if not np.isfinite(x).all():
+            raise LawError(f'{name} must be finite, got {np.asarray(x)!r}')
+
+
 def check_step_inputs(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector,
                       qddot_d: Vector, H0: Matrix, C0qdot: Vector, dt: float) -> None:
     """The boundary checks of every law's ``step``: shapes, ``dt``, finiteness.
@@ -91,31 +213,8 @@ def check_step_inputs(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vect
     Raises:
         LawError: naming the first offending input (shape, then ``dt``, then finiteness).
     """
-    vectors = (('q', q), ('qdot', qdot), ('q_d', q_d), ('qdot_d', qdot_d),
-               ('qddot_d', qddot_d), ('C0qdot', C0qdot))
-    # One sum of squares is finite when every entry is (it can overflow only for entries
-    # beyond 1e154, which the exact check below then lets through); the exact per-input
-    # check runs only when it is not. (ndarray methods: half the cost of np.shape/np.dot.)
-    total = 0.0
-    for name, x in vectors:
-        if type(x) is np.ndarray:
-            if x.shape != (n,):
-                raise LawError(f'{name} must have shape ({n},), got {x.shape}')
-            total += x.dot(x)
-        else:
-            if np.shape(x) != (n,):
-                raise LawError(f'{name} must have shape ({n},), got {np.shape(x)}')
-            total += np.dot(x, x)
-    if np.shape(H0) != (n, n):
-        raise LawError(f'H0 must have shape ({n}, {n}), got {np.shape(H0)}')
-    if not math.isfinite(dt) or dt < 0.0:
-        raise LawError(f'dt must be finite and >= 0 s, got {dt!r}')
-    flat = np.asarray(H0).reshape(-1)
-    if math.isfinite(total + flat.dot(flat)):
-        return
-    for name, x in (*vectors, ('H0', H0)):
-        if not np.isfinite(x).all():
-            raise LawError(f'{name} must be finite, got {np.asarray(x)!r}')
+    check_step_shapes(n, q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt)
+    check_step_finite(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot)
 
 
 def check_torque(tau: Vector, e1: Vector, e2: Vector) -> None:
@@ -156,6 +255,20 @@ class AdaptiveSlidingModeController:
         self._c_hat0 = self._checked_c_hat(c_hat0)
         self._c_hat = self._c_hat0.copy()
         self.gains = gains
+        self._compile()
+
+    def _compile(self) -> None:
+        """Run the kernels once on zeros, so that they are compiled (or loaded from numba's
+        cache: about 0.2 s) now, not at the first state. Nothing of the law changes."""
+        z = np.zeros(self.n)
+        try:
+            surf = self._surface.evaluate(z, z)
+            _reaching_adaptive_kernel(z, z, z, np.eye(self.n), z, z, z, surf.s, surf.phi_dot,
+                                      self._c_hat.copy(), np.zeros(3), self.adaptive,
+                                      self._constants, np.empty((4, self.n)), np.empty(3),
+                                      np.empty(3))
+        except ArithmeticError:  # gains the law cannot evaluate: step says so, with the state
+            pass
 
     @property
     def gains(self) -> Gains:
@@ -169,12 +282,15 @@ class AdaptiveSlidingModeController:
         g = gains
         surface = self._surface_factory(g)
         # Derived constants of eqs. (22)-(24) (each the same expression the equations give).
-        self._p_reach = (exponent_switch(2.0, g.alpha2, g.beta2),  # ||e1|| > 1
-                         exponent_switch(0.5, g.alpha2, g.beta2),  # ||e1|| < 1
-                         exponent_switch(1.0, g.alpha2, g.beta2))  # ||e1|| == 1
-        self._gamma = tuple(scalar_array(x) for x in (g.gamma1, g.gamma2, g.gamma3))
-        self._two_eps2 = 2.0 * g.eps_n ** 2
-        self._target_den = 2.0 * g.eps_n ** 2 * np.asarray(g.upsilon)
+        k = np.empty(_N_CONSTANTS)
+        k[_PS_LARGE], k[_PW_LARGE] = exponent_switch(2.0, g.alpha2, g.beta2)  # ||e1|| > 1
+        k[_PS_SMALL], k[_PW_SMALL] = exponent_switch(0.5, g.alpha2, g.beta2)  # ||e1|| < 1
+        k[_PS_UNIT], k[_PW_UNIT] = exponent_switch(1.0, g.alpha2, g.beta2)  # ||e1|| == 1
+        k[_SS_M], k[_SS_N], k[_SS_R] = g.ss_m, g.ss_n, g.ss_r
+        k[_GAMMA1], k[_GAMMA2], k[_GAMMA3] = g.gamma1, g.gamma2, g.gamma3
+        k[_TWO_EPS2] = 2.0 * g.eps_n ** 2
+        k[_TARGET_DEN:] = 2.0 * g.eps_n ** 2 * np.asarray(g.upsilon)
+        self._constants = k
         self._neg_rate = -np.asarray(g.eta) * np.asarray(g.upsilon)
         self._decay_dt = math.nan  # dt of the cached decay factor 1 - exp(-eta upsilon dt)
         self._decay = np.zeros(3)
@@ -201,15 +317,16 @@ class AdaptiveSlidingModeController:
             raise LawError(f'c_hat0 must be 3 finite numbers, got {c_hat0!r}')
         return value
 
-    def _adapted(self, Theta: Vector, s_norm2: float, dt: float) -> Vector:
-        r"""Integrate the adaptive law eq. (24) over ``dt`` with ``Theta`` and ``||s||^2`` held.
+    def _decay_factor(self, dt: float) -> Vector:
+        r"""``1 - exp(-eta_i upsilon_i dt)``: the factor of the adaptive law eq. (24) over ``dt``.
 
         .. math::
             \dot{\hat c}_m = \eta\left(\frac{\Theta \|s\|^2}{2\varepsilon_N^2}
                              - \upsilon \hat c_m\right)
 
-        For held inputs this is a linear ODE per component (rate ``r = eta_i upsilon_i``) with
-        the exact solution used here (zero-order hold, exact for any ``dt >= 0``):
+        For ``Theta`` and ``||s||`` held over the step this is a linear ODE per component (rate
+        ``r = eta_i upsilon_i``) with the exact solution the kernel applies (zero-order hold,
+        exact for any ``dt >= 0``):
 
         .. math::
             \hat c(t+dt) = \hat c(t) + \left(\frac{\Theta_i \|s\|^2}
@@ -219,9 +336,7 @@ class AdaptiveSlidingModeController:
         if dt != self._decay_dt:
             self._decay = -np.expm1(self._neg_rate * dt)
             self._decay_dt = dt
-        c_hat = self._c_hat
-        result: Vector = c_hat + (Theta * s_norm2 / self._target_den - c_hat) * self._decay
-        return result
+        return self._decay
 
     def step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
              H0: Matrix, C0qdot: Vector, dt: float) -> LawOutput:
@@ -248,7 +363,7 @@ class AdaptiveSlidingModeController:
         Raises:
             LawError: wrong shapes, non-finite inputs, ``dt < 0``; the state is untouched.
         """
-        check_step_inputs(self.n, q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt)
+        check_step_shapes(self.n, q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt)
         try:
             return self._step(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt)
         except ArithmeticError as err:  # extreme but admissible gains (e.g. eps_n^2 == 0)
@@ -257,37 +372,29 @@ class AdaptiveSlidingModeController:
 
     def _step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
               H0: Matrix, C0qdot: Vector, dt: float) -> LawOutput:
-        """The body of :meth:`step` after its checks; the adaptive state changes last."""
-        g = self._gains
+        """The body of :meth:`step` after its shape checks; the adaptive state changes last.
+
+        The finiteness of the inputs comes from the kernel's sum of their squares (a
+        non-finite input makes it non-finite); only then are they checked one by one, for the
+        message (a sum that overflowed on finite inputs beyond 1e154 passes that check)."""
         e1 = q - q_d
         e2 = qdot - qdot_d
         surf = self._surface.evaluate(e1, e2)
-        s = surf.s
-        s_norm2 = float(s.dot(s))
-        norm_e1 = math.sqrt(float(e1.dot(e1)))
-        large, small, unit = self._p_reach
-        ps, pw = large if norm_e1 > 1.0 else small if norm_e1 < 1.0 else unit
-        Ns = n_factor(math.sqrt(s_norm2), g.ss_m, g.ss_n, g.ss_r)
-        gamma1, gamma2, gamma3 = self._gamma
-        abs_s = np.abs(s)
-        sign_s = np.sign(s)
-        reach = Ns * (gamma1 * (abs_s ** ps * sign_s) + gamma2 * (abs_s ** pw * sign_s)
-                      + gamma3 * s)
-
-        Theta = regressor(q, qdot)
-        u_eq = C0qdot + H0.dot(qddot_d - surf.phi_dot)
-        u_sw = -H0.dot(reach)
-        if self.adaptive:
-            c_hat = self._adapted(Theta, s_norm2, dt)
-            ad_gain = float(c_hat.dot(Theta)) / self._two_eps2
-            u_ad = -H0.dot(ad_gain * s)
-        else:
-            c_hat = self._c_hat
-            u_ad = np.zeros(self.n)
-        tau = u_eq + u_sw + u_ad
+        decay = self._decay_factor(dt) if self.adaptive else self._decay
+        n = self.n
+        out = np.empty((4, n))
+        c_hat = np.empty(3)
+        Theta = np.empty(3)
+        inputs_norm2 = _reaching_adaptive_kernel(
+            q, qdot, qddot_d, H0, C0qdot, e1, e2, surf.s, surf.phi_dot, self._c_hat, decay,
+            self.adaptive, self._constants, out, c_hat, Theta)
+        if not math.isfinite(inputs_norm2):
+            check_step_finite(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot)
+        tau = out[_TAU]
         check_torque(tau, e1, e2)
         self._c_hat = c_hat
-        return LawOutput(tau, u_eq, u_sw, u_ad, e1, e2, s, surf.s_bar, c_hat.copy(), Theta)
+        return LawOutput(tau, out[_U_EQ], out[_U_SW], out[_U_AD], e1, e2, surf.s, surf.s_bar,
+                         c_hat.copy(), Theta)
 
 
 class NfsmsController(AdaptiveSlidingModeController):

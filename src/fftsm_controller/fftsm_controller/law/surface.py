@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fftsm_controller.law.gains import Gains
+from fftsm_controller.law.jit import kernel, power
 
 Vector = NDArray[np.float64]
 
@@ -157,6 +158,75 @@ def scalar_array(x: float) -> Vector:
     return result
 
 
+# The constants of _nfsms_kernel, in this order (NfsmsSurface computes them once per gains set).
+_K_A, _K_B, _DELTA, _PC_LARGE, _PZ_LARGE, _PC_SMALL, _PZ_SMALL, _PC_UNIT, _PZ_UNIT, _S_M, _S_N, \
+    _S_R, _N_DOT_GAIN, _SR_MINUS_1, _SN2, _TWO_SR, _L1, _L2, _L3, _G1, _G2, _G3, _L2X2, _L3X3, \
+    _G2X2, _G3X3 = range(26)
+_N_CONSTANTS = 26
+#: Rows of the kernel's output block.
+_S, _S_BAR, _SC, _SZ, _SC_DOT, _SZ_DOT, _PHI_DOT = range(7)
+
+
+@kernel
+def _nfsms_kernel(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDArray[np.bool_]
+                  ) -> tuple[float, float]:
+    """Eqs. (7)-(19) element by element: fills ``out`` (rows _S ... _PHI_DOT) and
+    ``switched``, returns ``(N, N_dot)``. ``c`` holds the constants (_K_A ... _G3X3)."""
+    n = e1.shape[0]
+    norm2 = 0.0
+    e1e2 = 0.0
+    for i in range(n):
+        norm2 += e1[i] * e1[i]
+        e1e2 += e1[i] * e2[i]
+    norm = math.sqrt(norm2)
+    # The exponents (pc, pz) of eqs. (8)-(9): they switch on ||e1|| (exponent_switch).
+    if norm > 1.0:
+        pc, pz = c[_PC_LARGE], c[_PZ_LARGE]
+    elif norm < 1.0:
+        pc, pz = c[_PC_SMALL], c[_PZ_SMALL]
+    else:
+        pc, pz = c[_PC_UNIT], c[_PZ_UNIT]
+    # N(e1) of eq. (7) (n_factor) and its time derivative along e1_dot = e2.
+    N = 1.0 + _TWO_OVER_PI * c[_S_M] * math.atan(c[_S_N] * power(norm, c[_S_R]))
+    if norm > 0.0:
+        N_dot = (c[_N_DOT_GAIN] * power(norm, c[_SR_MINUS_1]) * e1e2 / norm
+                 / (1.0 + c[_SN2] * power(norm, c[_TWO_SR])))
+    else:
+        N_dot = 0.0
+    k_a, k_b, delta = c[_K_A], c[_K_B], c[_DELTA]
+    for i in range(n):
+        x, v = e1[i], e2[i]
+        a = abs(x)
+        sign = 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0
+        sig_c = a ** pc * sign  # sig^pc(e1_i)
+        sig_z = a ** pz * sign  # sig^pz(e1_i)
+        s_bar = v + N * (k_a * sig_c + k_b * sig_z)  # eq. (16)
+        on_switch = s_bar != 0.0 and a < delta  # the polynomial branch of eqs. (8)-(9)
+        if on_switch:
+            Sc = (c[_L1] + (c[_L2] + c[_L3] * a) * a) * x  # eqs. (8), (10)-(12)
+            Sz = (c[_G1] + (c[_G2] + c[_G3] * a) * a) * x  # eqs. (9), (13)-(15)
+            Sc_dot = (c[_L1] + (c[_L2X2] + c[_L3X3] * a) * a) * v  # eq. (18)
+            Sz_dot = (c[_G1] + (c[_G2X2] + c[_G3X3] * a) * a) * v  # eq. (19)
+        else:
+            Sc, Sz = sig_c, sig_z
+            if a > 0.0:
+                Sc_dot = pc * a ** (pc - 1.0) * v
+                Sz_dot = pz * a ** (pz - 1.0) * v
+            else:  # e1_i = 0 on this branch implies e2_i = 0 (edge rule of evaluate)
+                Sc_dot = 0.0
+                Sz_dot = 0.0
+        phi = k_a * Sc + k_b * Sz
+        out[_S, i] = v + N * phi  # eq. (7)
+        out[_S_BAR, i] = s_bar
+        out[_SC, i] = Sc
+        out[_SZ, i] = Sz
+        out[_SC_DOT, i] = Sc_dot
+        out[_SZ_DOT, i] = Sz_dot
+        out[_PHI_DOT, i] = N * (k_a * Sc_dot + k_b * Sz_dot) + N_dot * phi
+        switched[i] = on_switch
+    return N, N_dot
+
+
 class NfsmsSurface:
     """The NFSMS surface for one gains set (derived constants are computed once).
 
@@ -167,22 +237,20 @@ class NfsmsSurface:
         g = gains
         self._gains = g
         self.coefficients = c = SwitchCoefficients.from_gains(g.beta1, g.delta)
+        k = np.empty(_N_CONSTANTS)
+        k[_K_A], k[_K_B], k[_DELTA] = g.k_a, g.k_b, g.delta
         # The exponents (pc, pz) of eqs. (8)-(9) for ||e1|| > 1, < 1 and == 1.
-        self._p_large = exponent_switch(2.0, g.alpha1, g.beta1)
-        self._p_small = exponent_switch(0.5, g.alpha1, g.beta1)
-        self._p_unit = exponent_switch(1.0, g.alpha1, g.beta1)
-        # The constant factors of N_dot (its gain (2/pi) s_m s_n s_r and exponents).
-        self._n_dot_gain = _TWO_OVER_PI * g.s_m * g.s_n * g.s_r
-        self._sr_minus_1 = g.s_r - 1.0
-        self._sn2 = g.s_n ** 2
-        self._two_sr = 2.0 * g.s_r
-        # Gains and switch coefficients as 0-d arrays (see scalar_array), and the slope
-        # coefficients (c1, 2 c2, 3 c3) of switch_polynomial_slope.
-        self._k_a, self._k_b = scalar_array(g.k_a), scalar_array(g.k_b)
-        self._poly_l = tuple(scalar_array(x) for x in (c.l1, c.l2, c.l3))
-        self._poly_g = tuple(scalar_array(x) for x in (c.g1, c.g2, c.g3))
-        self._slope_l = tuple(scalar_array(x) for x in (c.l1, 2.0 * c.l2, 3.0 * c.l3))
-        self._slope_g = tuple(scalar_array(x) for x in (c.g1, 2.0 * c.g2, 3.0 * c.g3))
+        k[_PC_LARGE], k[_PZ_LARGE] = exponent_switch(2.0, g.alpha1, g.beta1)
+        k[_PC_SMALL], k[_PZ_SMALL] = exponent_switch(0.5, g.alpha1, g.beta1)
+        k[_PC_UNIT], k[_PZ_UNIT] = exponent_switch(1.0, g.alpha1, g.beta1)
+        # N(e1) and the constant factors of N_dot (its gain (2/pi) s_m s_n s_r and exponents).
+        k[_S_M], k[_S_N], k[_S_R] = g.s_m, g.s_n, g.s_r
+        k[_N_DOT_GAIN] = _TWO_OVER_PI * g.s_m * g.s_n * g.s_r
+        k[_SR_MINUS_1], k[_SN2], k[_TWO_SR] = g.s_r - 1.0, g.s_n ** 2, 2.0 * g.s_r
+        # The switch coefficients, and the slope coefficients (2 l2, 3 l3, 2 g2, 3 g3).
+        k[_L1], k[_L2], k[_L3], k[_G1], k[_G2], k[_G3] = c
+        k[_L2X2], k[_L3X3], k[_G2X2], k[_G3X3] = 2.0 * c.l2, 3.0 * c.l3, 2.0 * c.g2, 3.0 * c.g3
+        self._constants = k
 
     @property
     def gains(self) -> Gains:
@@ -190,7 +258,7 @@ class NfsmsSurface:
         return self._gains
 
     def evaluate(self, e1: Vector, e2: Vector) -> SurfaceTerms:
-        r"""The surface and its time derivative at ``(e1, e2)``.
+        r"""The surface and its time derivative at ``(e1, e2)`` (float64 vectors, one length).
 
         .. math::
             s = e_2 + N(e_1)(k_a S_c + k_b S_z)  \qquad \text{eq. (7)}
@@ -207,63 +275,11 @@ class NfsmsSurface:
         ``Sc_dot_i = Sz_dot_i = 0`` (the power's derivative is singular there, its product
         with ``e2_i = 0`` is taken as 0).
 
-        The two common cases (no element switched, every element switched) skip the
-        element-wise selection; every path computes the same numbers as the general one.
+        The arrays returned are fresh: views of one block allocated for this call.
         """
-        g = self._gains
-        k_a, k_b = self._k_a, self._k_b
-        norm = math.sqrt(float(e1.dot(e1)))
-        pc, pz = (self._p_large if norm > 1.0 else self._p_small if norm < 1.0
-                  else self._p_unit)
-        N = n_factor(norm, g.s_m, g.s_n, g.s_r)
-        if norm > 0.0:  # (an OverflowError of ||e1||^(2 s_r) is the caller's LawError)
-            N_dot = (self._n_dot_gain * norm ** self._sr_minus_1 * float(e1.dot(e2)) / norm
-                     / (1.0 + self._sn2 * norm ** self._two_sr))
-        else:
-            N_dot = 0.0
-
-        abs_e = np.abs(e1)
-        sign_e = np.sign(e1)
-        sig_c = abs_e ** pc * sign_e  # sig^pc(e1)
-        sig_z = abs_e ** pz * sign_e  # sig^pz(e1)
-        phi_bar = k_a * sig_c + k_b * sig_z
-        s_bar = e2 + N * phi_bar
-        abs_list = abs_e.tolist()
-        min_abs = min(abs_list)
-        switched: NDArray[np.bool_]
-        if min_abs >= g.delta:  # nothing switched (and no e1_i == 0): the power branch
-            switched = np.zeros(e1.shape, dtype=np.bool_)
-            Sc, Sz, phi, s = sig_c, sig_z, phi_bar, s_bar.copy()
-            Sc_dot = pc * abs_e ** (pc - 1.0) * e2
-            Sz_dot = pz * abs_e ** (pz - 1.0) * e2
-        else:
-            every = max(abs_list) < g.delta and 0.0 not in s_bar.tolist()
-            switched = (np.ones(e1.shape, dtype=np.bool_) if every
-                        else (s_bar != 0.0) & (abs_e < g.delta))
-            (l1, l2, l3), (g1, g2, g3) = self._poly_l, self._poly_g
-            poly_c = (l1 + (l2 + l3 * abs_e) * abs_e) * e1
-            poly_z = (g1 + (g2 + g3 * abs_e) * abs_e) * e1
-            (l1, l2x2, l3x3), (g1, g2x2, g3x3) = self._slope_l, self._slope_g
-            poly_slope_c = l1 + (l2x2 + l3x3 * abs_e) * abs_e
-            poly_slope_z = g1 + (g2x2 + g3x3 * abs_e) * abs_e
-            if every:  # every element on the polynomial branch
-                Sc, Sz = poly_c, poly_z
-                Sc_dot = poly_slope_c * e2
-                Sz_dot = poly_slope_z * e2
-            else:
-                Sc = np.where(switched, poly_c, sig_c)
-                Sz = np.where(switched, poly_z, sig_z)
-                if min_abs > 0.0:
-                    power_slope_c = pc * abs_e ** (pc - 1.0)
-                    power_slope_z = pz * abs_e ** (pz - 1.0)
-                else:
-                    nonzero = abs_e > 0.0
-                    safe = np.where(nonzero, abs_e, 1.0)
-                    power_slope_c = np.where(nonzero, pc * safe ** (pc - 1.0), 0.0)
-                    power_slope_z = np.where(nonzero, pz * safe ** (pz - 1.0), 0.0)
-                Sc_dot = np.where(switched, poly_slope_c, power_slope_c) * e2
-                Sz_dot = np.where(switched, poly_slope_z, power_slope_z) * e2
-            phi = k_a * Sc + k_b * Sz
-            s = e2 + N * phi
-        phi_dot = N * (k_a * Sc_dot + k_b * Sz_dot) + N_dot * phi
-        return SurfaceTerms(s, s_bar, Sc, Sz, Sc_dot, Sz_dot, N, N_dot, switched, phi_dot)
+        n = e1.shape[0]
+        out = np.empty((7, n))
+        switched = np.empty(n, dtype=np.bool_)
+        N, N_dot = _nfsms_kernel(e1, e2, self._constants, out, switched)
+        return SurfaceTerms(out[_S], out[_S_BAR], out[_SC], out[_SZ], out[_SC_DOT],
+                            out[_SZ_DOT], N, N_dot, switched, out[_PHI_DOT])

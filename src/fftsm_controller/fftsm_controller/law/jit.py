@@ -1,0 +1,42 @@
+"""numba's ``njit`` for the law's per-element kernels, typed for mypy (docs/performance.md).
+
+The law works on vectors of 7 elements. A numpy expression costs about 1 us of call overhead
+whatever its size, and the law has some sixty of them, so the kernels are compiled loops over
+the elements instead. Each kernel is written equation by equation; the classes around them
+keep the checks, the errors and the records.
+
+A compiled power never raises, where Python's ``float ** float`` raises ``OverflowError``: the
+scalar powers of the law (``||e1||^s_r`` and the like) go through :func:`power`, which raises
+as Python does, so that a state too far out for the gains is a ``LawError`` as before.
+
+``cache=True``: the machine code is kept in ``__pycache__`` beside the module, so that a process
+loads it instead of compiling it (a fraction of a second, against about a second). Where that
+directory is not writable numba compiles in memory and says so once. Division keeps Python's
+error model: a division by zero raises ``ZeroDivisionError``, which the law turns into a
+``LawError``, as it did before the kernels.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TypeVar, cast
+
+import numba
+
+_F = TypeVar('_F', bound=Callable[..., object])
+
+
+def kernel(function: _F) -> _F:
+    """``numba.njit(cache=True)`` of ``function``, with its signature kept for type checking."""
+    return cast(_F, numba.njit(cache=True)(function))
+
+
+@kernel
+def power(x: float, y: float) -> float:
+    """``x ** y`` that raises ``OverflowError`` where Python's float power does (a finite
+    ``x`` and a result too large for a float), inside the kernels."""
+    result: float = x ** y
+    if math.isinf(result) and math.isfinite(x) and math.isfinite(y) and x != 0.0:
+        raise OverflowError("(34, 'Numerical result out of range')")
+    return result
