@@ -26,6 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 
+from diagnostics_watch import steal_seconds
 from hogs import cpu_hogs
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -118,6 +119,7 @@ def realtime(duration: float, calls: int, tmp: Path) -> None:
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     times: list[float] = []
     failures: list[str] = []
+    steal_before = steal_seconds()
     try:
         log = out / 'logs' / 'sim.log'
         deadline = time.monotonic() + 60.0
@@ -138,6 +140,7 @@ def realtime(duration: float, calls: int, tmp: Path) -> None:
     finally:
         if proc.poll() is None:
             proc.kill()
+    steal = steal_seconds() - steal_before
     bag = out / 'bag'
     c = counts(bag)
     sim, _ = node_counters(bag, 'sim_node')
@@ -152,10 +155,13 @@ def realtime(duration: float, calls: int, tmp: Path) -> None:
           f'sent by its last status ({100 * recorded_then / max(published_then, 1):.2f} %); '
           'targets >= 99.9 %')
     print(f'  missed steps {missed} of {steps} ({100 * missed / max(steps, 1):.2f} %, target '
-          '<= 0.5 %)')
-    print(f'  fftsm param set round trip over {len(times)} calls: p50 '
-          f'{percentile(times, 50):.2f} s, p99 {percentile(times, 99):.2f} s, max '
-          f'{max(times):.2f} s (target: each <= 1 s); failed {len(failures)}')
+          f'<= 0.5 %); CPU time stolen by the host meanwhile: {1e3 * steal:.0f} ms')
+    if times:
+        print(f'  fftsm param set round trip over {len(times)} calls: p50 '
+              f'{percentile(times, 50):.2f} s, p99 {percentile(times, 99):.2f} s, max '
+              f'{max(times):.2f} s (target: each <= 1 s); failed {len(failures)}')
+    elif failures:
+        print(f'  fftsm param set: every one of {len(failures)} calls failed')
     for failure in failures[:3]:
         print(f'    {failure}')
 

@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from diagnostics_watch import DiagnosticsWatch
+from diagnostics_watch import DiagnosticsWatch, steal_seconds
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
@@ -123,14 +123,16 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         try:
             if args.realtime > 0:
+                steal = steal_seconds()
                 wall, cpu = run_pair('realtime', args.realtime, introspection, Path(tmp),
                                      watcher, cpus, args.priority)
+                steal = steal_seconds() - steal
                 c = watcher.counters('sim_node')
                 steps = int(c.get('steps', 0))
                 missed = int(c.get('missed_commands', 0))
                 print(f'real time, {args.realtime:g} s: {steps} steps in {wall:.2f} s wall; '
                       f'missed {missed} ({100.0 * missed / max(steps, 1):.2f} %, target <= '
-                      f'0.5 %)')
+                      f'0.5 %); CPU time stolen by the host meanwhile: {1e3 * steal:.0f} ms')
                 print(f'  state-to-command latency p50 {c.get("latency_p50_us")} us, p99 '
                       f'{c.get("latency_p99_us")} us (target <= 600); timer jitter p99 '
                       f'{c.get("jitter_p99_us")} us (last 10 s)')

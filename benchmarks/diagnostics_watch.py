@@ -7,7 +7,17 @@ delivery per state and take CPU from the nodes being measured.
 
 from __future__ import annotations
 
+import os
 import time
+from pathlib import Path
+
+
+def steal_seconds() -> float:
+    """CPU time the hypervisor gave to other guests so far, summed over this VM's CPUs (s): the
+    ``steal`` column of /proc/stat. A real-time step cannot be met while its CPU is stolen, so
+    the benchmarks print this over each real-time run beside the missed steps."""
+    fields = Path('/proc/stat').read_text().split('\n', 1)[0].split()
+    return int(fields[8]) / os.sysconf('SC_CLK_TCK') if len(fields) > 8 else 0.0
 
 
 class DiagnosticsWatch:

@@ -19,6 +19,10 @@ cd "$work/tree"
 # The copy's packages before the editable installs of this checkout.
 export PYTHONPATH="$PWD/src/fftsm_msgs_py:$PWD/src/fftsm_controller:$PWD/src/fftsm_sim:$PWD/src/fftsm_tools"
 export PATH="$root/.venv/bin:$PATH"
+# The law's kernels run as the plain Python they are written in: numba would compile every
+# mutant afresh (its cache keys on the file), a few seconds each; the source, and so what a
+# mutant changes, is the same (docs/testing.md).
+export NUMBA_DISABLE_JIT=1
 session="$work/session.sqlite"
 cosmic-ray init "$config" "$session"
 cr-filter-operators "$session" "$config"

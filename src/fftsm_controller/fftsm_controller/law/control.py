@@ -132,6 +132,10 @@ def _reaching_adaptive_kernel(q: Vector, qdot: Vector, qddot_d: Vector, H0: Matr
     Theta[0], Theta[1], Theta[2] = 1.0, qq, vv * vv
     # Eq. (24) integrated over dt with Theta and ||s|| held (the exact solution, _adapted),
     # and the gain of eq. (23), c_hat^T Theta / (2 eps_N^2).
+    # (A gain that underflowed to a zero denominator is an error, compiled or not.)
+    if adaptive and (c[_TWO_EPS2] == 0.0 or c[_TARGET_DEN] == 0.0 or c[_TARGET_DEN + 1] == 0.0
+                     or c[_TARGET_DEN + 2] == 0.0):
+        raise ZeroDivisionError('float division by zero')
     ad_gain = 0.0
     for m in range(3):
         if adaptive:
