@@ -41,7 +41,8 @@ Model-based baselines (no reaching/adaptive law; their own gains)
     * ``computed_torque_pd``: :class:`ComputedTorquePdController`, computed torque with PD.
 
 The proposed law without its adaptive term is ``NfsmsController(gains, adaptive=False)``.
-Torques in N*m, angles in rad, rates in rad/s, time in s. Pure numpy.
+Torques in N*m, angles in rad, rates in rad/s, time in s. The surfaces here are numpy; the
+reaching and adaptive laws are the compiled kernel of :mod:`~fftsm_controller.law.control`.
 """
 
 from __future__ import annotations
