@@ -26,8 +26,6 @@ import statistics
 import time
 from typing import Any
 
-import numpy as np
-
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 
@@ -44,13 +42,13 @@ def real_time_factor(scenario: Any) -> tuple[float, float]:
 def split_step_cost(scenario: Any, steps: int) -> tuple[dict[str, float], tuple[Any, ...]]:
     """Microseconds per step of each part of the headless loop (the run_headless body), and the
     law's inputs at the last step."""
-    from fftsm_tools.headless import SERIES, build_cores, record_sample
+    from fftsm_tools.headless import allocate_series, build_cores, record_sample
 
     controller, sim = build_cores(scenario)
     plant, nominal, law, trajectory = sim.plant, controller.nominal, controller.law, \
         controller.trajectory
     steps = min(steps, scenario.steps)
-    series = {name: np.zeros((steps + 1, *shape)) for name, (shape, _) in SERIES.items()}
+    series = allocate_series(steps + 1, scenario.robot.n)
     clock = time.perf_counter
     spent = {'plant step': 0.0, 'nominal terms': 0.0, 'law step': 0.0, 'rest of loop': 0.0}
     t_prev = None

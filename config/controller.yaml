@@ -22,7 +22,7 @@ controller_node:
     eta: [0.8, 0.3, 2.0]
     eps_n: 0.1
     upsilon: [0.01, 0.01, 0.01]
-    joints: ['joint_1', 'joint_2', 'joint_3', 'joint_4', 'joint_5', 'joint_6', 'joint_7']
+    joints: []
     urdf_path: ''
     scenario: ''
     law: 'nfsms'

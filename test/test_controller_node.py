@@ -138,7 +138,8 @@ def test_an_integer_is_accepted_for_a_real_gain_and_used_from_the_next_step(
 def test_structural_parameters_are_read_only(harness: Harness) -> None:
     (result,) = harness.node.set_parameters([Parameter('joints', value=['a'] * 7)])
     assert not result.successful
-    assert list(harness.node.get_parameter('joints').value) == list(contract.JOINT_NAMES)
+    assert list(harness.node.get_parameter('joints').value) == []  # (the default: from the robot)
+    assert harness.node.joints == contract.JOINT_NAMES
 
 
 def test_a_joint_trajectory_is_followed_from_the_current_reference(harness: Harness) -> None:

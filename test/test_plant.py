@@ -415,8 +415,8 @@ def test_uncertainty_rejects_bad_values_at_construction(nominal_model: pin.Model
         Payload(mass=1.0, inertia=(1.0, 1.0))  # type: ignore[arg-type]
     with pytest.raises(SimError, match=r"Uncertainty.apply: joints \['joint_8'\] are not in"):
         Uncertainty().apply(nominal_model, [*JOINT_NAMES[:6], 'joint_8'])
-    with pytest.raises(SimError, match='Uncertainty.apply: expected 7 joint names'):
-        Uncertainty().apply(nominal_model, JOINT_NAMES[:6])
+    with pytest.raises(SimError, match='Uncertainty.mass_scale: 7 scales for the 6 joints'):
+        Uncertainty(mass_scale=(1.1,) * 7).apply(nominal_model, JOINT_NAMES[:6])
 
 
 # -- disturbance -------------------------------------------------------------------------------
@@ -523,7 +523,10 @@ def test_a_disturbance_rejects_a_non_finite_time_and_a_wrong_buffer() -> None:
                                        r'\(7,\), got float64 \(6,\)'):
         Sinusoid()(0.0, np.zeros(6))
     with pytest.raises(SimError, match=r'Constant.values: expected a list of 7'):
-        Constant((1.0, 2.0))
+        Constant((1.0, 2.0), n=7)
+    assert Constant((1.0, 2.0)).n == 2  # its own length by default
+    with pytest.raises(SimError, match=r'Sum.terms\[1\]: 6 joints, the sum has 7'):
+        Sum((Sinusoid(), Sinusoid(n=6)))
     with pytest.raises(SimError, match=r'Sum.terms\[0\]: expected a Disturbance, got 1.0'):
         Sum((1.0,))  # type: ignore[arg-type]
 

@@ -84,7 +84,7 @@ def in_process(tmp_path_factory: pytest.TempPathFactory) -> StudyOutcome:
     (_spec(vary={}), r'vary: expected a non-empty mapping'),
     (_vary(**{'plant.uncertainty.bogus': [1.0, 2.0]}),
      r"vary.plant.uncertainty.bogus: plant.uncertainty.bogus=1.0: not a valid scenario: "
-     r"plant.uncertainty.bogus: unknown key 'bogus'"),
+     r".*paper_case1.yaml: plant.uncertainty.bogus: unknown key 'bogus'"),
     (_vary(**{'controller.gains.k_a': [0.8, -1.0]}),
      r'vary.controller.gains.k_a: controller.gains.k_a=-1.0: not a valid scenario: .*'
      r'k_a=-1.0 violates 0 < k_a'),

@@ -108,10 +108,10 @@ class ControllerNode(Node):
             raise FftsmControllerError(f'unknown parameter(s) {unknown} (not declared by '
                                        f'{contract.CONTROLLER_NODE}; see docs/parameters.md)')
         self._config = config
-        self.joints: tuple[str, ...] = tuple(self.get_parameter('joints').value)
-        if len(self.joints) != contract.N_JOINTS:
-            raise FftsmControllerError(f'joints must name {contract.N_JOINTS} joints, got '
-                                       f'{list(self.joints)!r}')
+        # The controlled joints: the parameter, else the scenario's robot.joints, else (None
+        # until then) every movable joint of the robot description, in its tree order.
+        self.joints: tuple[str, ...] | None = \
+            tuple(self.get_parameter('joints').value) or self._scenario_joints
         try:
             tune_process(self, self.get_parameter('cpu_affinity').value,
                          self.get_parameter('thread_priority').value)
@@ -138,7 +138,8 @@ class ControllerNode(Node):
             raw=True) if self._recorder.window else None
 
         # The 1 kHz topics travel as CDR bytes (fftsm_msgs_py.cdr): no message objects per step.
-        self._state_reader = JointStateReader(self.joints)
+        # Their readers and writers are made with the nominal model (_build_core).
+        self._state_reader: JointStateReader | None = None
         self._state_sub = self.create_subscription(JointState, contract.JOINT_STATES,
                                                    self._on_joint_state, LATEST_STATE_QOS,
                                                    raw=True)
@@ -153,23 +154,8 @@ class ControllerNode(Node):
         self._intro = {name: self.create_publisher(
             Float64MultiArray if name in (contract.C_HAT, contract.TIMING) else JointState,
             name, INTROSPECTION_QOS) for name in contract.INTROSPECTION}
-        n = len(self.joints)
-        self._command_writer = Float64ArrayWriter(n)
-        c = contract
-        self._intro_writers: dict[str, JointStateWriter | Float64ArrayWriter] = {
-            c.REFERENCE: JointStateWriter(self.joints),
-            c.E1: JointStateWriter(self.joints, ('position',)),
-            c.E2: JointStateWriter(self.joints, ('velocity',)),
-            c.S: JointStateWriter(self.joints, ('velocity',)),
-            c.U_EQ: JointStateWriter(self.joints, ('effort',)),
-            c.U_SW: JointStateWriter(self.joints, ('effort',)),
-            c.U_AD: JointStateWriter(self.joints, ('effort',)),
-            c.C_HAT: Float64ArrayWriter(3, 'c_hat'),
-            c.TIMING: Float64ArrayWriter(4, 'timing'),
-        }
-        if set(self._intro_writers) != set(contract.INTROSPECTION):
-            raise FftsmControllerError('introspection writers do not match the contract: '
-                                       f'{sorted(self._intro_writers)!r}')
+        self._command_writer: Float64ArrayWriter | None = None
+        self._intro_writers: dict[str, JointStateWriter | Float64ArrayWriter] = {}
 
         urdf_path = str(self.get_parameter('urdf_path').value)
         if urdf_path:
@@ -192,10 +178,16 @@ class ControllerNode(Node):
             'scenario', NODE_PARAMS[2].description, True))
         scenario = str(self.get_parameter('scenario').value)
         base = Gains.paper()
+        self._scenario_joints: tuple[str, ...] | None = None
         if scenario:
             try:
                 path, doc = read_scenario(scenario)
-                config = parse_controller_config(doc['controller'], base)
+                self._scenario_joints = _robot_joints(doc)
+                # Without the joints (the description gives them), the vectors' length is
+                # checked once the nominal model is built.
+                config = parse_controller_config(
+                    doc['controller'], base,
+                    n=None if self._scenario_joints is None else len(self._scenario_joints))
             except (InterfaceError, FftsmControllerError, KeyError, TypeError) as err:
                 raise FftsmControllerError(f'scenario {scenario!r}: {err}') from err
             self.get_logger().info(f'scenario {path}')
@@ -215,7 +207,8 @@ class ControllerNode(Node):
             self.declare_parameter(p.name, node_defaults.get(p.name, p.default),
                                    _descriptor(p.name, p.description, p.read_only,
                                                dynamic_typing=p.name in ('cpu_affinity',
-                                                                         'state_timeout')))
+                                                                         'state_timeout',
+                                                                         'joints')))
         self._declaring = False
         values = {spec.name: self.get_parameter(spec.name).value for spec in GAIN_SPECS}
         try:
@@ -285,8 +278,15 @@ class ControllerNode(Node):
         from fftsm_controller.nominal import NominalModel
 
         nominal = NominalModel.from_urdf_string(urdf, self.joints)
-        n = len(self.joints)
-        core = ControllerCore(nominal, self._config.make_law(n), self._config.trajectory(n))
+        joints = nominal.joint_names
+        n = len(joints)
+        try:
+            core = ControllerCore(nominal, self._config.make_law(n), self._config.trajectory(n))
+        except (LawError, TrajectoryError) as err:
+            raise FftsmControllerError(f'the scenario does not fit the {n} joints {list(joints)}'
+                                       f' of the robot description: {err}') from err
+        self.joints = joints
+        self._make_codecs(joints)
         if self._pending_gains is not None:
             core.law.gains = self._pending_gains
             self._pending_gains = None
@@ -297,7 +297,30 @@ class ControllerNode(Node):
         self.get_logger().info(f'nominal model from {source}; law {self._config.law}; '
                                f'commanding {contract.COMMANDS}')
 
+    def _make_codecs(self, joints: tuple[str, ...]) -> None:
+        """The byte readers and writers of the joint topics, for the controlled joints."""
+        c = contract
+        self._state_reader = JointStateReader(joints)
+        self._command_writer = Float64ArrayWriter(len(joints))
+        self._intro_writers = {
+            c.REFERENCE: JointStateWriter(joints),
+            c.E1: JointStateWriter(joints, ('position',)),
+            c.E2: JointStateWriter(joints, ('velocity',)),
+            c.S: JointStateWriter(joints, ('velocity',)),
+            c.U_EQ: JointStateWriter(joints, ('effort',)),
+            c.U_SW: JointStateWriter(joints, ('effort',)),
+            c.U_AD: JointStateWriter(joints, ('effort',)),
+            c.C_HAT: Float64ArrayWriter(3, 'c_hat'),
+            c.TIMING: Float64ArrayWriter(4, 'timing'),
+        }
+        if set(self._intro_writers) != set(contract.INTROSPECTION):
+            raise FftsmControllerError('introspection writers do not match the contract: '
+                                       f'{sorted(self._intro_writers)!r}')
+
     def _on_trajectory(self, msg: JointTrajectory) -> None:
+        if self.joints is None:
+            self._reject_trajectory('no robot description yet: the joints are not known')
+            return
         try:
             points = joint_trajectory_to_arrays(msg, self.joints)
         except InterfaceError as err:
@@ -495,6 +518,22 @@ class ControllerNode(Node):
             assert isinstance(vector_writer, Float64ArrayWriter)
             pub[name].publish(vector_writer.encode(values))
             self._recorder.published(self._intro_topics[name])
+
+
+def _robot_joints(doc: Any) -> tuple[str, ...] | None:
+    """A scenario's controlled joints as far as it names them: ``robot.joints``, the shipped
+    arm's without a robot section, None when the robot section leaves them to the URDF."""
+    robot = doc.get('robot') if isinstance(doc, dict) else None
+    if robot is None:
+        return contract.JOINT_NAMES
+    joints = robot.get('joints') if isinstance(robot, dict) else None
+    if joints is None:
+        return None
+    if isinstance(joints, str) or not isinstance(joints, list) or \
+            not all(isinstance(j, str) for j in joints):
+        raise FftsmControllerError(f'robot.joints: expected a list of joint names, got '
+                                   f'{joints!r}')
+    return tuple(joints)
 
 
 def main(args: list[str] | None = None) -> int:

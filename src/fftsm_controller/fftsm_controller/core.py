@@ -102,9 +102,10 @@ class ControllerConfig:
 
 
 def parse_controller_config(mapping: Mapping[str, Any], base_gains: Gains,
-                            path: str = 'controller') -> ControllerConfig:
+                            path: str = 'controller', n: int | None = 7) -> ControllerConfig:
     """Parse ``{gains: {...}, trajectory: {...}, c_hat0: [..], law: nfsms}`` (gains override
-    ``base_gains``). Errors name the key path."""
+    ``base_gains``) for ``n`` joints (None: not known yet, the per-joint vectors are checked
+    when the law is built). Errors name the key path."""
     if not isinstance(mapping, Mapping):
         raise FftsmControllerError(f'{path}: expected a mapping, got {mapping!r}')
     allowed = {'gains', 'trajectory', 'c_hat0', 'law', 'law_options'}
@@ -130,9 +131,10 @@ def parse_controller_config(mapping: Mapping[str, Any], base_gains: Gains,
     options = mapping.get('law_options') or {}
     config = ControllerConfig(gains, mapping['trajectory'], (c[0], c[1], c[2]),
                               str(mapping.get('law', 'nfsms')), options)
-    config.trajectory(7)  # validate now, with the key path
+    if n is not None:
+        config.trajectory(n)  # validate now, with the key path
     try:
-        config.make_law(7)
+        config.make_law(1 if n is None else n)  # (the name and the options)
     except LawError as err:
         raise FftsmControllerError(f'{path}.law: {err}') from err
     return config

@@ -117,14 +117,16 @@ class NominalModel:
     Build it with :meth:`from_urdf_string`. Not thread-safe: one instance per caller.
     """
 
-    def __init__(self, model: pin.Model, joint_names: Sequence[str] = JOINT_NAMES) -> None:
-        """Wrap a free-flyer-rooted Pinocchio ``model`` whose arm joints are ``joint_names``.
+    def __init__(self, model: pin.Model, joint_names: Sequence[str] | None = JOINT_NAMES
+                 ) -> None:
+        """Wrap a free-flyer-rooted Pinocchio ``model`` whose arm joints are ``joint_names``
+        (None: every joint of the model below the root, in its tree order).
 
         Raises:
             ModelError: if the root is not a free flyer, or the moving joints are not exactly
                 ``joint_names`` (each one-DoF).
         """
-        names = tuple(joint_names)
+        names = tuple(model.names)[2:] if joint_names is None else tuple(joint_names)
         if model.njoints < 2 or model.joints[1].shortname() != 'JointModelFreeFlyer':
             root = model.joints[1].shortname() if model.njoints > 1 else None
             raise ModelError(f'the model root must be a free-flyer joint, got {root!r}')
@@ -162,7 +164,7 @@ class NominalModel:
         self.terms(np.zeros(n), np.zeros(n))  # compile the kernels now, not at the first state
 
     @classmethod
-    def from_urdf_string(cls, urdf: str, joint_names: Sequence[str] = JOINT_NAMES
+    def from_urdf_string(cls, urdf: str, joint_names: Sequence[str] | None = JOINT_NAMES
                          ) -> NominalModel:
         """Build the nominal model from URDF text (free-flyer root added, zero gravity).
 

@@ -35,8 +35,10 @@ class NodeParam:
 
 #: The node's own parameters (the trajectory ones exist only when ``scenario`` is empty).
 NODE_PARAMS: tuple[NodeParam, ...] = (
-    NodeParam('joints', list(JOINT_NAMES), 'string_array',
-              'Joint names: the order of every vector the controller reads and writes.'),
+    NodeParam('joints', [], 'string_array',
+              'Joint names: the order of every vector the controller reads and writes; empty: '
+              "the scenario's robot.joints, else every movable joint of the robot "
+              'description in its tree order.'),
     NodeParam('urdf_path', '', 'string',
               'Nominal model URDF file; empty: take it from the /robot_description topic.'),
     NodeParam('scenario', '', 'string',

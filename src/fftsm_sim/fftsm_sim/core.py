@@ -6,9 +6,12 @@ nanoseconds, so every process that stamps or reads the state agrees on ``t_k`` e
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
+from fftsm_msgs_py.contract import JOINT_NAMES
 from fftsm_sim.errors import SimError
 from fftsm_sim.plant import FreeFloatingPlant
 from fftsm_sim.plant_config import PlantConfig
@@ -17,7 +20,8 @@ from fftsm_sim.plant_config import PlantConfig
 class SimCore:
     """The true plant, its disturbance and the step clock (s, N*m)."""
 
-    def __init__(self, urdf: str, config: PlantConfig, dt: float) -> None:
+    def __init__(self, urdf: str, config: PlantConfig, dt: float,
+                 joint_names: Sequence[str] = JOINT_NAMES) -> None:
         dt_ns = round(dt * 1e9)
         if not dt > 0.0 or dt_ns <= 0 or abs(dt_ns * 1e-9 - dt) > 1e-15:
             raise SimError(f'dt must be a positive whole number of nanoseconds, got {dt!r} s')
@@ -25,7 +29,10 @@ class SimCore:
         self.dt = dt
         self.dt_ns = dt_ns
         self.plant = FreeFloatingPlant(urdf, config.uncertainty, integrator=config.integrator,
-                                       substeps=config.substeps)
+                                       substeps=config.substeps, joint_names=joint_names)
+        if config.q0.shape != (len(self.plant.joint_names),):
+            raise SimError(f'the plant section gives {config.q0.size} joint angles for the '
+                           f'{len(self.plant.joint_names)} joints {list(joint_names)!r}')
         self.step_index = 0
         self.last_disturbance: NDArray[np.float64] = np.zeros(len(self.plant.joint_names))
         self.reset()

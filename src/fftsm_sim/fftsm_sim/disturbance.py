@@ -30,16 +30,18 @@ _TYPE_KEYS: dict[str, tuple[str, ...]] = {
 
 
 class Disturbance(ABC):
-    """A joint disturbance torque model d(t) (N*m, one entry per joint)."""
+    """A joint disturbance torque model d(t) (N*m, one entry per joint: ``n`` of them)."""
+
+    n: int
 
     @abstractmethod
     def _evaluate(self, t: float, out: NDArray[np.float64]) -> None:
-        """Write d(t) into ``out`` (shape (7,)); ``t`` is finite."""
+        """Write d(t) into ``out`` (shape (n,)); ``t`` is finite."""
 
     def __call__(self, t: float, out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
-        """Return d(t), N*m, shape (7,), for the simulation time ``t`` (s).
+        """Return d(t), N*m, shape (n,), for the simulation time ``t`` (s).
 
-        With ``out`` (a float64 array of shape (7,)) the result is written there and returned.
+        With ``out`` (a float64 array of shape (n,)) the result is written there and returned.
 
         Raises:
             SimError: if ``t`` is not finite or ``out`` has the wrong shape.
@@ -47,10 +49,10 @@ class Disturbance(ABC):
         if not math.isfinite(t):
             raise SimError(f'disturbance time t must be finite, got {t!r}')
         if out is None:
-            out = np.empty(N_JOINTS, dtype=np.float64)
-        elif out.shape != (N_JOINTS,) or out.dtype != np.float64:
+            out = np.empty(self.n, dtype=np.float64)
+        elif out.shape != (self.n,) or out.dtype != np.float64:
             raise SimError(
-                f'disturbance out must be a float64 array of shape ({N_JOINTS},), '
+                f'disturbance out must be a float64 array of shape ({self.n},), '
                 f'got {out.dtype} {out.shape!r}'
             )
         self._evaluate(float(t), out)
@@ -61,13 +63,15 @@ class Disturbance(ABC):
 class Zero(Disturbance):
     """No disturbance: d(t) = 0."""
 
+    n: int = N_JOINTS
+
     def _evaluate(self, t: float, out: NDArray[np.float64]) -> None:
         out.fill(0.0)
 
 
 @dataclass(frozen=True)
 class Sinusoid(Disturbance):
-    """d_i(t) = amplitude * sin(omega * t + phase_step * i), i = 0..6.
+    """d_i(t) = amplitude * sin(omega * t + phase_step * i), i = 0..n-1.
 
     Attributes:
         amplitude: N*m (>= 0).
@@ -78,6 +82,7 @@ class Sinusoid(Disturbance):
     amplitude: float = 0.5
     omega: float = 1.0
     phase_step: float = 1.0
+    n: int = N_JOINTS
     _phases: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -85,7 +90,8 @@ class Sinusoid(Disturbance):
                            as_float(self.amplitude, 'Sinusoid.amplitude', minimum=0.0))
         object.__setattr__(self, 'omega', as_float(self.omega, 'Sinusoid.omega'))
         object.__setattr__(self, 'phase_step', as_float(self.phase_step, 'Sinusoid.phase_step'))
-        object.__setattr__(self, '_phases', self.phase_step * np.arange(N_JOINTS, dtype=float))
+        object.__setattr__(self, 'n', as_int(self.n, 'Sinusoid.n', minimum=1))
+        object.__setattr__(self, '_phases', self.phase_step * np.arange(self.n, dtype=float))
 
     def _evaluate(self, t: float, out: NDArray[np.float64]) -> None:
         np.add(self._phases, self.omega * t, out=out)
@@ -95,13 +101,16 @@ class Sinusoid(Disturbance):
 
 @dataclass(frozen=True)
 class Constant(Disturbance):
-    """d(t) = values (N*m), a constant vector of 7 entries."""
+    """d(t) = values (N*m), a constant vector of n entries (``n`` defaults to its length)."""
 
     values: tuple[float, ...]
+    n: int = -1
     _values: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        vector = as_vector(self.values, 'Constant.values', N_JOINTS)
+        if self.n == -1:
+            object.__setattr__(self, 'n', len(tuple(self.values)))
+        vector = as_vector(self.values, 'Constant.values', self.n)
         object.__setattr__(self, 'values', tuple(float(v) for v in vector))
         object.__setattr__(self, '_values', vector)
 
@@ -131,6 +140,7 @@ class BandLimitedNoise(Disturbance):
     cutoff_hz: float
     seed: int = 0
     n_components: int = 32
+    n: int = N_JOINTS
     _omegas: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _phases: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _work: NDArray[np.float64] = field(init=False, repr=False, compare=False)
@@ -143,7 +153,8 @@ class BandLimitedNoise(Disturbance):
         object.__setattr__(self, 'n_components', as_int(
             self.n_components, 'BandLimitedNoise.n_components', minimum=1))
         rng = np.random.default_rng(self.seed)
-        shape = (N_JOINTS, self.n_components)
+        object.__setattr__(self, 'n', as_int(self.n, 'BandLimitedNoise.n', minimum=1))
+        shape = (self.n, self.n_components)
         omegas = 2.0 * np.pi * rng.uniform(0.0, self.cutoff_hz, size=shape)  # rad/s
         phases = rng.uniform(0.0, 2.0 * np.pi, size=shape)  # rad
         object.__setattr__(self, '_omegas', omegas)
@@ -151,7 +162,7 @@ class BandLimitedNoise(Disturbance):
         object.__setattr__(self, '_work', np.empty(shape))
 
     def _evaluate(self, t: float, out: NDArray[np.float64]) -> None:
-        # Not re-entrant: the (7, n_components) work buffer is shared by all calls.
+        # Not re-entrant: the (n, n_components) work buffer is shared by all calls.
         work = self._work
         np.multiply(self._omegas, t, out=work)
         work += self._phases
@@ -165,6 +176,7 @@ class Sum(Disturbance):
     """d(t) = sum of the terms' d(t)."""
 
     terms: tuple[Disturbance, ...]
+    n: int = N_JOINTS
     _work: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -172,8 +184,10 @@ class Sum(Disturbance):
         for i, term in enumerate(terms):
             if not isinstance(term, Disturbance):
                 raise SimError(f'Sum.terms[{i}]: expected a Disturbance, got {term!r}')
+            if term.n != self.n:
+                raise SimError(f'Sum.terms[{i}]: {term.n} joints, the sum has {self.n}')
         object.__setattr__(self, 'terms', terms)
-        object.__setattr__(self, '_work', np.empty(N_JOINTS))
+        object.__setattr__(self, '_work', np.empty(self.n))
 
     def _evaluate(self, t: float, out: NDArray[np.float64]) -> None:
         out.fill(0.0)
@@ -183,14 +197,14 @@ class Sum(Disturbance):
 
 
 def parse_disturbance(mapping: Mapping[str, object] | None,
-                      path: str = 'disturbance') -> Disturbance:
+                      path: str = 'disturbance', n: int = N_JOINTS) -> Disturbance:
     """Build a :class:`Disturbance` from a configuration mapping (e.g. a YAML section).
 
     ``None`` means no disturbance (:class:`Zero`). Forms (omitted keys take the defaults)::
 
         {type: none}
         {type: sinusoid, amplitude: 0.5, omega: 1.0, phase_step: 1.0}
-        {type: constant, values: [7 numbers]}
+        {type: constant, values: [n numbers]}
         {type: noise, std: 0.5, cutoff_hz: 5.0, seed: 0, n_components: 32}
         {type: sum, terms: [mapping, ...]}
 
@@ -199,7 +213,7 @@ def parse_disturbance(mapping: Mapping[str, object] | None,
             path under ``path``.
     """
     if mapping is None:
-        return Zero()
+        return Zero(n)
     section = as_mapping(mapping, path)
     kind = section.get('type')
     if kind not in _TYPE_KEYS:
@@ -208,18 +222,19 @@ def parse_disturbance(mapping: Mapping[str, object] | None,
         )
     check_keys(section, _TYPE_KEYS[kind], path)
     if kind == 'none':
-        return Zero()
+        return Zero(n)
     if kind == 'sinusoid':
         return Sinusoid(
             amplitude=as_float(section.get('amplitude', 0.5), f'{path}.amplitude', minimum=0.0),
             omega=as_float(section.get('omega', 1.0), f'{path}.omega'),
             phase_step=as_float(section.get('phase_step', 1.0), f'{path}.phase_step'),
+            n=n,
         )
     if kind == 'constant':
         if 'values' not in section:
-            raise SimError(f'{path}.values: required key missing ({N_JOINTS} torques, N*m)')
-        values = as_vector(section['values'], f'{path}.values', N_JOINTS)
-        return Constant(values=tuple(float(v) for v in values))
+            raise SimError(f'{path}.values: required key missing ({n} torques, N*m)')
+        values = as_vector(section['values'], f'{path}.values', n)
+        return Constant(values=tuple(float(v) for v in values), n=n)
     if kind == 'noise':
         for key in ('std', 'cutoff_hz'):
             if key not in section:
@@ -231,11 +246,12 @@ def parse_disturbance(mapping: Mapping[str, object] | None,
             seed=as_int(section.get('seed', 0), f'{path}.seed', minimum=0),
             n_components=as_int(section.get('n_components', 32), f'{path}.n_components',
                                 minimum=1),
+            n=n,
         )
     terms = section.get('terms')
     if isinstance(terms, (str, bytes)) or not isinstance(terms, Sequence):
         raise SimError(f'{path}.terms: expected a list of disturbance mappings, got {terms!r}')
     return Sum(terms=tuple(
-        parse_disturbance(as_mapping(term, f'{path}.terms[{i}]'), f'{path}.terms[{i}]')
+        parse_disturbance(as_mapping(term, f'{path}.terms[{i}]'), f'{path}.terms[{i}]', n)
         for i, term in enumerate(terms)
-    ))
+    ), n=n)

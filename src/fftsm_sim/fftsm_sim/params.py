@@ -17,7 +17,8 @@ SIM_PARAMS: dict[str, tuple[Any, str, bool]] = {
     'scenario': ('paper_case1', 'Scenario name (config/scenarios) or YAML path: its plant '
                  'section gives the initial state, uncertainty and disturbance; its dt and '
                  'duration are the defaults of those parameters.', True),
-    'urdf_path': ('', 'Robot URDF; empty: the shipped reference robot.', True),
+    'urdf_path': ('', "Robot URDF, every movable joint controlled; empty: the scenario's "
+                  'robot section, else the shipped reference robot.', True),
     'dt': (0.0, 'Fixed step (s); 0: the scenario dt.', True),
     'duration': (-1.0, 'Run length (s) of simulation time; < 0: the scenario duration; 0: '
                  'until stopped.', True),

@@ -37,12 +37,13 @@ class PlantConfig:
     substeps: int = 1
 
 
-def parse_plant_config(mapping: Mapping[str, object], path: str = 'plant') -> PlantConfig:
-    """Parse a scenario's ``plant`` section; errors name the key path.
+def parse_plant_config(mapping: Mapping[str, object], path: str = 'plant',
+                       n: int = N_JOINTS) -> PlantConfig:
+    """Parse a scenario's ``plant`` section for ``n`` joints; errors name the key path.
 
     Form::
 
-        initial_state: {q: [7 rad], qdot: [7 rad/s], base_twist: null or [6]}
+        initial_state: {q: [n rad], qdot: [n rad/s], base_twist: null or [6]}
         uncertainty: {mass_scale: 1.1, inertia_scale: 1.1}   # see parse_uncertainty
         disturbance: {type: sinusoid, amplitude: 0.5}        # see parse_disturbance
         integrator: rk4                                      # or semi_implicit_euler
@@ -55,10 +56,9 @@ def parse_plant_config(mapping: Mapping[str, object], path: str = 'plant') -> Pl
     state = as_mapping(section['initial_state'], f'{path}.initial_state')
     check_keys(state, _STATE_KEYS, f'{path}.initial_state')
     if 'q' not in state:
-        raise SimError(f'{path}.initial_state.q: required key missing ({N_JOINTS} angles, rad)')
-    q0 = as_vector(state['q'], f'{path}.initial_state.q', N_JOINTS)
-    qdot0 = as_vector(state.get('qdot', [0.0] * N_JOINTS), f'{path}.initial_state.qdot',
-                      N_JOINTS)
+        raise SimError(f'{path}.initial_state.q: required key missing ({n} angles, rad)')
+    q0 = as_vector(state['q'], f'{path}.initial_state.q', n)
+    qdot0 = as_vector(state.get('qdot', [0.0] * n), f'{path}.initial_state.qdot', n)
     twist = state.get('base_twist')
     base_twist0 = None if twist is None else as_vector(twist, f'{path}.initial_state.base_twist',
                                                        6)
@@ -70,9 +70,9 @@ def parse_plant_config(mapping: Mapping[str, object], path: str = 'plant') -> Pl
         q0=q0, qdot0=qdot0, base_twist0=base_twist0,
         # Both parsers check that their section is a mapping (or None) themselves.
         uncertainty=parse_uncertainty(cast(_Section, section.get('uncertainty')),
-                                      f'{path}.uncertainty'),
+                                      f'{path}.uncertainty', n),
         disturbance=parse_disturbance(cast(_Section, section.get('disturbance')),
-                                      f'{path}.disturbance'),
+                                      f'{path}.disturbance', n),
         integrator=str(integrator),
         substeps=as_int(section.get('substeps', 1), f'{path}.substeps', minimum=1),
     )

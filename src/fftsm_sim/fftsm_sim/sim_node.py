@@ -27,7 +27,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -65,10 +64,10 @@ from fftsm_msgs_py.recorder_link import (
 from fftsm_msgs_py.runtime import keep_reals_real, run_node, tune_process, unknown_overrides
 from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_sim.core import SimCore
-from fftsm_sim.description import load_urdf
 from fftsm_sim.errors import SimError
 from fftsm_sim.params import SIM_PARAMS, check_sim_value
 from fftsm_sim.plant_config import parse_plant_config
+from fftsm_sim.robot import Robot, compose, parse_robot, resolve_urdf
 from fftsm_sim.stepping import Action, StepProtocol
 
 _THROTTLE_S = 1.0
@@ -108,14 +107,23 @@ class SimNode(Node):
             raise SimError(str(err)) from err
         try:
             path, doc = read_scenario(p['scenario'])
-            config = parse_plant_config(doc['plant'])
+            if p['urdf_path'] and doc.get('robot') is not None:
+                raise SimError('the scenario names its robot (robot.urdf): leave urdf_path '
+                               f"empty, got {p['urdf_path']!r}")
+            robot = parse_robot(doc.get('robot'), path.parent)
+            if p['urdf_path']:  # the URDF as it is, every movable joint controlled
+                file = resolve_urdf(p['urdf_path'], None, 'urdf_path')
+                urdf, joints = compose(file.read_text(encoding='utf-8'), {}, None, None,
+                                       f'urdf_path ({file.name})')
+                robot = Robot(urdf, joints, str(file))
+            config = parse_plant_config(doc['plant'], n=robot.n)
             dt = float(p['dt'] or doc['dt'])
             duration = float(doc['duration'] if p['duration'] < 0 else p['duration'])
-        except (InterfaceError, KeyError, TypeError) as err:
+        except (InterfaceError, SimError, KeyError, TypeError) as err:
             raise SimError(f"scenario {p['scenario']!r}: {err}") from err
-        urdf = Path(p['urdf_path']).read_text(encoding='utf-8') if p['urdf_path'] \
-            else load_urdf()
-        self.core = SimCore(urdf, config, dt)
+        urdf = robot.urdf
+        self.robot = robot
+        self.core = SimCore(urdf, config, dt, robot.joints)
         self.lockstep = p['mode'] == 'lockstep'
         self.end_step = round(duration / dt) if duration > 0 else None
         self._p = p

@@ -70,9 +70,9 @@ class Uncertainty:
 
     def __post_init__(self) -> None:
         for name in ('mass_scale', 'inertia_scale'):
-            object.__setattr__(
-                self, name, as_scale(getattr(self, name), f'Uncertainty.{name}', N_JOINTS)
-            )
+            value = getattr(self, name)  # (a tuple's length is checked against the joints)
+            length = len(value) if isinstance(value, tuple | list) and value else N_JOINTS
+            object.__setattr__(self, name, as_scale(value, f'Uncertainty.{name}', length))
         for name in ('base_mass_scale', 'base_inertia_scale'):
             object.__setattr__(
                 self, name,
@@ -101,13 +101,15 @@ class Uncertainty:
         missing = [name for name in joint_names if not model.existJointName(name)]
         if missing:
             raise SimError(f'Uncertainty.apply: joints {missing!r} are not in the model')
-        if len(joint_names) != N_JOINTS:
-            raise SimError(
-                f'Uncertainty.apply: expected {N_JOINTS} joint names, got {list(joint_names)!r}'
-            )
+        n = len(joint_names)
+        for name in ('mass_scale', 'inertia_scale'):
+            value = getattr(self, name)
+            if isinstance(value, tuple) and len(value) != n:
+                raise SimError(f'Uncertainty.{name}: {len(value)} scales for the {n} joints '
+                               f'{list(joint_names)!r}')
         out = pin.Model(model)
-        mass_scale = _per_link(self.mass_scale)
-        inertia_scale = _per_link(self.inertia_scale)
+        mass_scale = _per_link(self.mass_scale, n)
+        inertia_scale = _per_link(self.inertia_scale, n)
         for i, name in enumerate(joint_names):
             joint_id = out.getJointId(name)
             out.inertias[joint_id] = _scaled(out.inertias[joint_id], mass_scale[i],
@@ -122,14 +124,14 @@ class Uncertainty:
 
 
 def parse_uncertainty(mapping: Mapping[str, object] | None,
-                      path: str = 'uncertainty') -> Uncertainty:
+                      path: str = 'uncertainty', n: int = N_JOINTS) -> Uncertainty:
     """Build an :class:`Uncertainty` from a configuration mapping (e.g. a YAML section).
 
     ``None`` or an empty mapping means no uncertainty (the plant equals the nominal model).
     Form::
 
-        mass_scale: 1.1            # or a list of 7
-        inertia_scale: 1.1         # or a list of 7
+        mass_scale: 1.1            # or a list of n (one per controlled joint's link)
+        inertia_scale: 1.1         # or a list of n
         base_mass_scale: 1.0
         base_inertia_scale: 1.0
         payload: {mass: 5.0, inertia: [0.1, 0.1, 0.1], offset: [0.6, 0.0, 0.0]}
@@ -144,7 +146,7 @@ def parse_uncertainty(mapping: Mapping[str, object] | None,
     kwargs: dict[str, object] = {}
     for name in ('mass_scale', 'inertia_scale'):
         if name in section:
-            kwargs[name] = as_scale(section[name], f'{path}.{name}', N_JOINTS)
+            kwargs[name] = as_scale(section[name], f'{path}.{name}', n)
     for name in ('base_mass_scale', 'base_inertia_scale'):
         if name in section:
             kwargs[name] = as_float(section[name], f'{path}.{name}', strictly_positive=True)
@@ -192,8 +194,8 @@ def _triple(value: object, path: str, minimum: float | None) -> tuple[float, flo
     return (x, y, z)
 
 
-def _per_link(scale: float | tuple[float, ...]) -> tuple[float, ...]:
-    return scale if isinstance(scale, tuple) else (scale,) * N_JOINTS
+def _per_link(scale: float | tuple[float, ...], n: int) -> tuple[float, ...]:
+    return scale if isinstance(scale, tuple) else (scale,) * n
 
 
 def _scaled(inertia: pin.Inertia, mass_scale: float, inertia_scale: float) -> pin.Inertia:

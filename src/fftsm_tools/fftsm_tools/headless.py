@@ -20,17 +20,27 @@ from numpy.typing import NDArray
 from fftsm_tools.metrics import compute_metrics
 from fftsm_tools.scenario import Scenario
 
-#: The arrays of ``timeseries.npz``, with their shapes per sample and units.
+#: Stands for the number of joints n in the shapes of :data:`SERIES`.
+N = -1
+
+#: The arrays of ``timeseries.npz``, with their shapes per sample (``N``: one per joint) and
+#: units.
 SERIES: dict[str, tuple[tuple[int, ...], str]] = {
     't': ((), 's'),
-    'q': ((7,), 'rad'), 'qdot': ((7,), 'rad/s'),
-    'q_d': ((7,), 'rad'), 'qdot_d': ((7,), 'rad/s'), 'qddot_d': ((7,), 'rad/s^2'),
-    'e1': ((7,), 'rad'), 'e2': ((7,), 'rad/s'),
-    'tau': ((7,), 'N*m'), 'u_eq': ((7,), 'N*m'), 'u_sw': ((7,), 'N*m'), 'u_ad': ((7,), 'N*m'),
-    's': ((7,), 'rad/s'), 'c_hat': ((3,), '-'), 'disturbance': ((7,), 'N*m'),
+    'q': ((N,), 'rad'), 'qdot': ((N,), 'rad/s'),
+    'q_d': ((N,), 'rad'), 'qdot_d': ((N,), 'rad/s'), 'qddot_d': ((N,), 'rad/s^2'),
+    'e1': ((N,), 'rad'), 'e2': ((N,), 'rad/s'),
+    'tau': ((N,), 'N*m'), 'u_eq': ((N,), 'N*m'), 'u_sw': ((N,), 'N*m'), 'u_ad': ((N,), 'N*m'),
+    's': ((N,), 'rad/s'), 'c_hat': ((3,), '-'), 'disturbance': ((N,), 'N*m'),
     'base_position': ((3,), 'm'), 'base_quaternion': ((4,), 'x, y, z, w'),
     'base_twist': ((6,), 'm/s, rad/s (base frame)'),
 }
+
+
+def allocate_series(samples: int, n: int) -> dict[str, NDArray[np.float64]]:
+    """Zeroed :data:`SERIES` arrays for ``samples`` samples of an ``n``-joint robot."""
+    return {name: np.zeros((samples, *(n if d == N else d for d in shape)))
+            for name, (shape, _) in SERIES.items()}
 
 
 @dataclass
@@ -45,13 +55,13 @@ def build_cores(scenario: Scenario, urdf: str | None = None) -> tuple[Any, Any]:
     from fftsm_controller.core import ControllerCore
     from fftsm_controller.nominal import NominalModel
     from fftsm_sim.core import SimCore
-    from fftsm_sim.description import load_urdf
 
-    urdf = load_urdf() if urdf is None else urdf
-    n = 7
-    controller = ControllerCore(NominalModel.from_urdf_string(urdf),
+    robot = scenario.robot
+    urdf = robot.urdf if urdf is None else urdf
+    n = robot.n
+    controller = ControllerCore(NominalModel.from_urdf_string(urdf, robot.joints),
                                 scenario.controller.make_law(n), scenario.controller.trajectory(n))
-    sim = SimCore(urdf, scenario.plant, scenario.dt)
+    sim = SimCore(urdf, scenario.plant, scenario.dt, robot.joints)
     return controller, sim
 
 
@@ -83,7 +93,7 @@ def run_headless(scenario: Scenario, progress: bool = False,
     controller, sim = build_cores(scenario)
     schedule = dict(gain_schedule or {})
     steps = scenario.steps
-    series = {name: np.zeros((steps + 1, *shape)) for name, (shape, _) in SERIES.items()}
+    series = allocate_series(steps + 1, scenario.robot.n)
     plant = sim.plant
     bar = None
     if progress:

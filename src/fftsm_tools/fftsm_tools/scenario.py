@@ -17,9 +17,11 @@ from fftsm_controller.core import ControllerConfig, parse_controller_config
 from fftsm_controller.law.gains import Gains, load_gains_yaml
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.scenario_files import config_dir, list_scenarios, read_scenario
+from fftsm_sim.errors import SimError
 from fftsm_sim.plant_config import PlantConfig, parse_plant_config
+from fftsm_sim.robot import Robot, parse_robot
 
-_TOP_KEYS = ('name', 'description', 'duration', 'dt', 'controller', 'plant')
+_TOP_KEYS = ('name', 'description', 'duration', 'dt', 'robot', 'controller', 'plant')
 
 
 class ScenarioError(ValueError):
@@ -36,6 +38,7 @@ class Scenario:
     plant: PlantConfig
     source: Path | None
     document: Mapping[str, Any]
+    robot: Robot  #: the robot description and the controlled joints (the shipped arm by default)
 
     @property
     def steps(self) -> int:
@@ -73,12 +76,19 @@ def parse_scenario(doc: Any, source: Path | None = None,
     if base_gains is None:
         base_gains = load_gains_yaml(config_dir() / 'controller.yaml')
     try:
-        controller = parse_controller_config(doc['controller'], base_gains)
-        plant = parse_plant_config(doc['plant'])
-    except ValueError as err:
+        robot = parse_robot(doc.get('robot'), None if source is None else source.parent)
+    except SimError as err:
         raise ScenarioError(f'{where}{err}') from err
+    n = robot.n
+    try:
+        controller = parse_controller_config(doc['controller'], base_gains, n=n)
+        plant = parse_plant_config(doc['plant'], n=n)
+    except ValueError as err:
+        hint = '' if 'robot' not in doc else \
+            f' (the robot has n = {n} joints: {", ".join(robot.joints)}, from robot.urdf)'
+        raise ScenarioError(f'{where}{err}{hint}') from err
     return Scenario(str(doc['name']), str(doc.get('description', '')), duration, dt,
-                    controller, plant, source, dict(doc))
+                    controller, plant, source, dict(doc), robot)
 
 
 def load_scenario(name_or_path: str | Path, duration: float | None = None) -> Scenario:

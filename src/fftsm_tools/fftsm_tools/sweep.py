@@ -75,7 +75,7 @@ _Q0_PATH: tuple[str | int, ...] = ('plant', 'initial_state', 'q')
 _GRID_FORMS = ('grid', 'linspace', 'logspace')
 _RANDOM_FORMS = ('uniform', 'loguniform', 'normal')
 _COMBINE = ('product', 'zip')
-_N_JOINTS = 7
+_N_JOINTS = 7  # (only to name the metrics: their names do not depend on it)
 #: Format of the run files and of the hashed inputs; bump it to invalidate every stored run.
 RUN_FORMAT = 1
 MAX_RUNS = 100_000
@@ -408,8 +408,8 @@ def _values(spec: Any, where: str, rng: np.random.Generator, default_samples: in
     return [float(v) for v in draws]
 
 
-def _initial_error_factor(spec: Any, where: str, seed: int, default_samples: int | None
-                          ) -> tuple[Factor, str]:
+def _initial_error_factor(spec: Any, where: str, seed: int, default_samples: int | None,
+                          n: int = 7) -> tuple[Factor, str]:
     """Levels ``magnitude x direction``; returns the factor and its ``about`` anchor."""
     if not isinstance(spec, Mapping):
         raise SweepError(f'{where}: expected a mapping with keys {list(_INITIAL_ERROR_KEYS)}, '
@@ -435,15 +435,15 @@ def _initial_error_factor(spec: Any, where: str, seed: int, default_samples: int
                          f'samples={spec["samples"]!r} with direction={direction!r}')
     if direction == 'random':
         samples = _count(spec.get('samples', default_samples or 1), f'{where}.samples')
-        u = rng.standard_normal((samples, _N_JOINTS))
+        u = rng.standard_normal((samples, n))
         labels = [f'random[{j}]' for j in range(samples)]
     elif direction == 'each_joint':
-        u = np.eye(_N_JOINTS)
-        labels = [f'joint_{j + 1}' for j in range(_N_JOINTS)]
+        u = np.eye(n)
+        labels = [f'joint_{j + 1}' for j in range(n)]
     else:
         rows = direction if isinstance(direction, list) and direction and \
             all(isinstance(r, list) for r in direction) else [direction]
-        u = np.array([_numbers(r, _N_JOINTS, f'{where}.direction') for r in rows])
+        u = np.array([_numbers(r, n, f'{where}.direction') for r in rows])
         labels = [f'given[{j}]' for j in range(len(rows))]
     norms = np.linalg.norm(u, axis=1)
     if not np.all(norms > 0.0):
@@ -542,6 +542,13 @@ def _parse_study(doc: Any, source: Path | None, base_gains: Gains) -> Study:
     if not isinstance(description, str):
         raise SweepError(f'description: expected text, got {description!r}')
     base_path, base_doc = _base_document(doc['base'], source)
+    try:  # the base scenario's robot: its joint count sizes the initial-error directions
+        from fftsm_sim.errors import SimError
+        from fftsm_sim.robot import parse_robot
+
+        n = parse_robot(base_doc.get('robot'), None if base_path is None else base_path.parent).n
+    except SimError as err:
+        raise SweepError(f'base: {err}') from err
     duration = None
     if doc.get('duration') is not None:
         duration = _number(doc['duration'], 'duration')
@@ -572,7 +579,8 @@ def _parse_study(doc: Any, source: Path | None, base_gains: Gains) -> Study:
     for key, spec in vary.items():
         key = str(key)
         if key == INITIAL_ERROR:
-            factor, about = _initial_error_factor(spec, f'vary.{key}', seed, default_samples)
+            factor, about = _initial_error_factor(spec, f'vary.{key}', seed, default_samples,
+                                                  n)
         else:
             factor = _key_path_factor(key, spec, seed, default_samples)
         factors.append(factor)
@@ -598,7 +606,7 @@ def _parse_study(doc: Any, source: Path | None, base_gains: Gains) -> Study:
         base['duration'] = duration
     for key, value in fixed.items():
         _set_path(base, parse_key_path(key, f'set.{key}'), value, f'set.{key}')
-    builder = _RunBuilder(base, base_gains, about, factors)
+    builder = _RunBuilder(base, base_gains, about, factors, base_path)
     builder.check('set', ())
     runs = [builder.build(i, combo) for i, combo in enumerate(combos)]
     seen: dict[str, int] = {}
@@ -630,8 +638,9 @@ class _RunBuilder:
     """Builds (and validates) the scenario document of each run from the base and the levels."""
 
     def __init__(self, base: dict[str, Any], base_gains: Gains, about: str,
-                 factors: Sequence[Factor]) -> None:
+                 factors: Sequence[Factor], source: Path | None) -> None:
         self.base = base
+        self.source = source  # the base scenario's file: its robot.urdf is relative to it
         self.base_gains = base_gains
         self.about = about
         self.names = {id(level): f.name for f in factors for level in f.levels}
@@ -640,7 +649,7 @@ class _RunBuilder:
         from fftsm_tools.scenario import ScenarioError, parse_scenario
 
         try:
-            return parse_scenario(doc, None, self.base_gains)
+            return parse_scenario(doc, self.source, self.base_gains)
         except ScenarioError as err:
             raise _InvalidRunError(str(err)) from err
 
@@ -657,7 +666,7 @@ class _RunBuilder:
         scenario = self._parse(doc)
         if offset is not None:
             anchor = scenario.plant.q0 if self.about == 'q0' else \
-                scenario.controller.trajectory(_N_JOINTS).sample(0.0).q_d
+                scenario.controller.trajectory(scenario.robot.n).sample(0.0).q_d
             q0 = [float(x) for x in np.asarray(anchor) + np.asarray(offset)]
             _set_path(doc, _Q0_PATH, q0, f'vary.{INITIAL_ERROR}')
             scenario = self._parse(doc)
@@ -680,7 +689,7 @@ class _RunBuilder:
             inputs = {k: v for level in levels for k, v in level.columns}
             raise SweepError(f'vary: run {index} ({inputs}) is not a valid scenario: {err}'
                              ) from err
-        q_d0 = scenario.controller.trajectory(_N_JOINTS).sample(0.0).q_d
+        q_d0 = scenario.controller.trajectory(scenario.robot.n).sample(0.0).q_d
         e1_0 = float(np.linalg.norm(scenario.plant.q0 - q_d0))
         sliding, reaching = theorem1_bounds(scenario.controller.gains)
         inputs = {k: v for level in levels for k, v in level.columns}
@@ -874,7 +883,7 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
         if record is not None and not (retry_errors and record['status'] == 'error'):
             records[run.run_id] = record
     by_id = {run.run_id: run for run in study.runs}
-    source = None if study.source is None else str(study.source)
+    source = str(study.base_path)  # (the base scenario's robot.urdf is relative to it)
     tasks = [RunTask(run.run_id, run.document, source, study.base_gains)
              for run in study.runs if run.run_id not in records]
     reused = len(study.runs) - len(tasks)

@@ -1,0 +1,352 @@
+"""A scenario's robot: your own URDF, the joints the law controls, locked joints, the spacecraft.
+
+``robot:`` in a scenario (docs/robots.md)::
+
+    robot:
+      urdf: my_arm.urdf            # relative to the scenario file; or package://fftsm_sim/...
+      joints: [j1, j2, ...]        # controlled joints; default: every movable one, tree order
+      locked: {finger_l: 0.01}     # joint -> value (rad or m), held fixed in plant and model
+      base:                        # the spacecraft the arm's root link is mounted on
+        mass: 500.0                # kg
+        inertia: [80, 80, 60]      # kg m^2 about its centre of mass: principal values or 3x3
+        mount: {xyz: [0.5, 0, 0], rpy: [0, 0, 0]}   # the arm root's pose in the base frame
+
+:func:`compose` turns that into one URDF text, the *robot description* that the plant (with its
+uncertainty), the nominal model and ``/robot_description`` all use: locked joints become fixed
+joints at their value, continuous joints revolute ones (joint limits mean nothing to a floating
+robot and are never applied), and a ``base`` adds a root link ``spacecraft`` with a fixed joint
+``spacecraft_mount`` to the arm's root. Without a ``robot`` section nothing changes: the shipped
+arm's URDF, unmodified, on its own base link.
+
+The loader's checks, each an error naming the joint or link: one root link; joint types
+revolute, continuous, prismatic or fixed (floating and planar joints and mimic joints are
+refused); every link a movable joint moves, and the root when no base is given, has an
+``<inertial>`` with a mass > 0.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fftsm_sim.errors import SimError
+
+_ROBOT_KEYS = ('urdf', 'joints', 'locked', 'base')
+_BASE_KEYS = ('mass', 'inertia', 'mount')
+_MOUNT_KEYS = ('xyz', 'rpy')
+_MOVABLE = ('revolute', 'continuous', 'prismatic')
+_PACKAGE = 'package://fftsm_sim/'
+#: The names :func:`compose` gives the spacecraft body and its mount.
+BASE_LINK = 'spacecraft'
+BASE_MOUNT = 'spacecraft_mount'
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A robot description and the joints the law controls (in the order of every vector)."""
+
+    urdf: str  #: the composed URDF text
+    joints: tuple[str, ...]
+    source: str  #: where the URDF came from, for messages
+
+    @property
+    def n(self) -> int:
+        """The number of controlled joints."""
+        return len(self.joints)
+
+
+def shipped_robot() -> Robot:
+    """The reference 7-DOF arm, its URDF unmodified."""
+    from fftsm_msgs_py.contract import JOINT_NAMES
+    from fftsm_sim.description import URDF_PATH
+
+    return Robot(URDF_PATH.read_text(encoding='utf-8'), JOINT_NAMES, str(URDF_PATH))
+
+
+def parse_robot(section: object, directory: Path | None, path: str = 'robot') -> Robot:
+    """The robot of a scenario's ``robot`` section (``None``: the shipped arm).
+
+    Args:
+        section: the mapping of the module docstring.
+        directory: the scenario file's directory, for a relative ``urdf`` path.
+        path: the key path, for messages.
+
+    Raises:
+        SimError: naming the key, and the joint or link at fault.
+    """
+    if section is None:
+        return shipped_robot()
+    if not isinstance(section, Mapping):
+        raise SimError(f'{path}: expected a mapping, got {section!r}')
+    unknown = sorted(set(section) - set(_ROBOT_KEYS))
+    if unknown:
+        raise SimError(f'{path}: unknown key(s) {unknown}; expected {list(_ROBOT_KEYS)}')
+    if 'urdf' not in section:
+        raise SimError(f'{path}.urdf: required key missing (a URDF path)')
+    file = resolve_urdf(section['urdf'], directory, f'{path}.urdf')
+    try:
+        text = file.read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as err:
+        raise SimError(f'{path}.urdf: cannot read {str(file)!r} ({err})') from err
+    locked = _locked(section.get('locked'), f'{path}.locked')
+    base = None if section.get('base') is None else parse_base(section['base'], f'{path}.base')
+    joints = section.get('joints')
+    if joints is not None and (isinstance(joints, str) or not isinstance(joints, Sequence)
+                               or not all(isinstance(j, str) for j in joints)):
+        raise SimError(f'{path}.joints: expected a list of joint names, got {joints!r}')
+    urdf, names = compose(text, locked, base, None if joints is None else tuple(joints),
+                          f'{path} ({file.name})')
+    return Robot(urdf, names, str(file))
+
+
+def resolve_urdf(value: object, directory: Path | None, path: str) -> Path:
+    """``value`` as a file: ``package://fftsm_sim/...`` (the shipped package's data),
+    absolute, or relative to ``directory``."""
+    if not isinstance(value, str) or not value:
+        raise SimError(f'{path}: expected a URDF path, got {value!r}')
+    if value.startswith(_PACKAGE):
+        file = Path(__file__).resolve().parent / value[len(_PACKAGE):]
+    else:
+        file = Path(value).expanduser()
+        if not file.is_absolute() and directory is not None:
+            file = directory / file
+    if not file.is_file():
+        raise SimError(f'{path}: no URDF file at {str(file)!r}')
+    return file
+
+
+@dataclass(frozen=True)
+class Base:
+    """The spacecraft: its mass (kg), inertia about its CoM (kg m^2, 3x3) and the arm root's
+    pose in its frame (m, rad)."""
+
+    mass: float
+    inertia: NDArray[np.float64]
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+
+
+def parse_base(section: object, path: str) -> Base:
+    if not isinstance(section, Mapping):
+        raise SimError(f'{path}: expected a mapping, got {section!r}')
+    unknown = sorted(set(section) - set(_BASE_KEYS))
+    if unknown:
+        raise SimError(f'{path}: unknown key(s) {unknown}; expected {list(_BASE_KEYS)}')
+    for key in ('mass', 'inertia'):
+        if key not in section:
+            raise SimError(f'{path}.{key}: required key missing')
+    mass = section['mass']
+    if isinstance(mass, bool) or not isinstance(mass, int | float) or \
+            not (math.isfinite(mass) and mass > 0):
+        raise SimError(f'{path}.mass: expected a mass > 0 kg, got {mass!r}')
+    try:
+        inertia = np.array(section['inertia'], dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise SimError(f'{path}.inertia: expected 3 principal values or a 3x3 matrix, got '
+                       f'{section["inertia"]!r}') from err
+    if inertia.shape == (3,):
+        inertia = np.diag(inertia)
+    if inertia.shape != (3, 3) or not np.isfinite(inertia).all() or \
+            not np.allclose(inertia, inertia.T, rtol=0, atol=1e-12 * np.abs(inertia).max()) or \
+            np.linalg.eigvalsh(inertia).min() <= 0:
+        raise SimError(f'{path}.inertia: expected 3 positive principal values or a symmetric '
+                       f'positive definite 3x3 matrix (kg m^2), got {section["inertia"]!r}')
+    mount = section.get('mount') or {}
+    if not isinstance(mount, Mapping) or set(mount) - set(_MOUNT_KEYS):
+        raise SimError(f'{path}.mount: expected {{xyz: [3 m], rpy: [3 rad]}}, got {mount!r}')
+    xyz = _triple(mount.get('xyz', (0.0, 0.0, 0.0)), f'{path}.mount.xyz')
+    rpy = _triple(mount.get('rpy', (0.0, 0.0, 0.0)), f'{path}.mount.rpy')
+    return Base(float(mass), inertia, xyz, rpy)
+
+
+def _triple(value: object, path: str) -> tuple[float, float, float]:
+    try:
+        x = [float(v) for v in value]  # type: ignore[attr-defined]
+    except (TypeError, ValueError) as err:
+        raise SimError(f'{path}: expected 3 numbers, got {value!r}') from err
+    if len(x) != 3 or not all(math.isfinite(v) for v in x) or isinstance(value, str):
+        raise SimError(f'{path}: expected 3 finite numbers, got {value!r}')
+    return (x[0], x[1], x[2])
+
+
+def _locked(value: object, path: str) -> dict[str, float]:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise SimError(f'{path}: expected a mapping joint -> value, got {value!r}')
+    out = {}
+    for name, x in value.items():
+        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+            raise SimError(f'{path}.{name}: expected a finite number (rad or m), got {x!r}')
+        out[str(name)] = float(x)
+    return out
+
+
+# --- composing the description ----------------------------------------------------------------
+
+
+def _floats(text: str | None, default: tuple[float, ...]) -> NDArray[np.float64]:
+    return np.array([float(v) for v in text.split()] if text else default, dtype=np.float64)
+
+
+def _rotation(rpy: NDArray[np.float64]) -> NDArray[np.float64]:
+    """URDF's fixed-axis roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), \
+        math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def _rpy(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The inverse of :func:`_rotation` (pitch in [-pi/2, pi/2])."""
+    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    if abs(abs(pitch) - math.pi / 2) < 1e-12:  # gimbal lock: roll folded into yaw
+        return np.array([0.0, pitch, math.atan2(-R[0, 1], R[1, 1])])
+    return np.array([math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])])
+
+
+def _axis_rotation(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
+    k = axis / np.linalg.norm(axis)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    R: NDArray[np.float64] = np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * K @ K
+    return R
+
+
+def _text(values: NDArray[np.float64] | Sequence[float]) -> str:
+    return ' '.join(repr(float(v)) for v in values)
+
+
+def _lock(joint: ET.Element, kind: str, value: float) -> None:
+    """Make ``joint`` fixed at ``value``: its origin followed by its motion at that value."""
+    origin = joint.find('origin')
+    xyz = _floats(None if origin is None else origin.get('xyz'), (0.0, 0.0, 0.0))
+    rpy = _floats(None if origin is None else origin.get('rpy'), (0.0, 0.0, 0.0))
+    axis_el = joint.find('axis')
+    axis = _floats(None if axis_el is None else axis_el.get('xyz'), (1.0, 0.0, 0.0))
+    R = _rotation(rpy)
+    if kind == 'prismatic':
+        xyz = xyz + R @ (axis / np.linalg.norm(axis) * value)
+    else:
+        R = R @ _axis_rotation(axis, value)
+    for tag in ('origin', 'axis', 'limit', 'dynamics', 'safety_controller', 'calibration'):
+        for el in joint.findall(tag):
+            joint.remove(el)
+    joint.set('type', 'fixed')
+    ET.SubElement(joint, 'origin', xyz=_text(xyz), rpy=_text(_rpy(R)))
+
+
+def _has_mass(link: ET.Element) -> bool:
+    inertial = link.find('inertial')
+    mass = None if inertial is None else inertial.find('mass')
+    try:
+        return mass is not None and float(mass.get('value', 'nan')) > 0.0
+    except ValueError:
+        return False
+
+
+def compose(text: str, locked: Mapping[str, float], base: Base | None,
+            joints: tuple[str, ...] | None, where: str) -> tuple[str, tuple[str, ...]]:
+    """The robot description and its controlled joints (see the module docstring).
+
+    Raises:
+        SimError: naming the joint or link at fault.
+    """
+    try:
+        root_el = ET.fromstring(text)
+    except ET.ParseError as err:
+        raise SimError(f'{where}: the URDF is not XML ({err})') from err
+    if root_el.tag != 'robot':
+        raise SimError(f'{where}: expected a <robot> element, got <{root_el.tag}>')
+    links = {link.get('name', ''): link for link in root_el.findall('link')}
+    all_joints = root_el.findall('joint')
+    children: dict[str, ET.Element] = {}
+    for joint in all_joints:
+        name = joint.get('name', '')
+        kind = joint.get('type', '')
+        if joint.find('mimic') is not None:
+            raise SimError(f'{where}: joint {name!r} is a mimic joint; the plant has none '
+                           '(lock it, or give it its own actuator)')
+        if kind not in (*_MOVABLE, 'fixed'):
+            raise SimError(f'{where}: joint {name!r} is {kind!r}; the plant supports revolute, '
+                           'continuous, prismatic and fixed joints (the only floating joint is '
+                           'the base)')
+        parent, child = joint.find('parent'), joint.find('child')
+        if parent is None or child is None:
+            raise SimError(f'{where}: joint {name!r} lacks its <parent> or <child>')
+        children[child.get('link', '')] = joint
+    roots = [name for name in links if name not in children]
+    if len(roots) != 1:
+        raise SimError(f'{where}: expected one root link (a link no joint moves), got {roots}')
+    by_name = {joint.get('name', ''): joint for joint in all_joints}
+    for name, value in locked.items():
+        target = by_name.get(name)
+        if target is None or target.get('type') not in _MOVABLE:
+            names = [j.get('name') for j in all_joints if j.get('type') in _MOVABLE]
+            raise SimError(f'{where}: locked joint {name!r} is not a movable joint of the URDF '
+                           f'(those are {names})')
+        _lock(target, str(target.get('type')), value)
+    for joint in all_joints:
+        if joint.get('type') == 'continuous':  # an unbounded revolute joint: limits are ignored
+            joint.set('type', 'revolute')
+            if joint.find('limit') is None:
+                ET.SubElement(joint, 'limit', lower=repr(-1e10), upper=repr(1e10),
+                              effort=repr(1e10), velocity=repr(1e10))
+    for joint in all_joints:
+        child_el = joint.find('child')
+        assert child_el is not None
+        moved = child_el.get('link', '')
+        if joint.get('type') != 'fixed' and not _has_mass(links.get(moved, ET.Element('x'))):
+            raise SimError(f'{where}: link {moved!r}, moved by joint {joint.get("name")!r}, has '
+                           'no <inertial> with a mass > 0 (every moving body needs one)')
+    if base is None and not _has_mass(links[roots[0]]):
+        raise SimError(f'{where}: the root link {roots[0]!r} has no <inertial> with a mass > 0; '
+                       'it is the floating base: give it one, or describe the spacecraft in '
+                       'robot.base')
+    if base is not None:
+        if BASE_LINK in links:
+            raise SimError(f'{where}: the URDF already has a link {BASE_LINK!r}, the name of '
+                           'the base robot.base adds')
+        base_el = ET.Element('link', name=BASE_LINK)
+        inertial = ET.SubElement(base_el, 'inertial')
+        ET.SubElement(inertial, 'origin', xyz='0 0 0', rpy='0 0 0')
+        ET.SubElement(inertial, 'mass', value=repr(base.mass))
+        i = base.inertia
+        ET.SubElement(inertial, 'inertia', attrib={
+            key: repr(float(i[r, c])) for key, (r, c) in (
+                ('ixx', (0, 0)), ('ixy', (0, 1)), ('ixz', (0, 2)), ('iyy', (1, 1)),
+                ('iyz', (1, 2)), ('izz', (2, 2)))})
+        root_el.insert(0, base_el)
+        mount = ET.SubElement(root_el, 'joint', name=BASE_MOUNT, type='fixed')
+        ET.SubElement(mount, 'origin', xyz=_text(base.xyz), rpy=_text(base.rpy))
+        ET.SubElement(mount, 'parent', link=BASE_LINK)
+        ET.SubElement(mount, 'child', link=roots[0])
+    urdf = ET.tostring(root_el, encoding='unicode')
+    movable = _model_joints(urdf, where)
+    if joints is None:
+        joints = movable
+    elif sorted(joints) != sorted(movable) or len(set(joints)) != len(joints):
+        raise SimError(f'{where}: joints must name each movable joint once, got {list(joints)} '
+                       f'for the {len(movable)} movable (and not locked) joints {list(movable)}')
+    if not joints:
+        raise SimError(f'{where}: no movable joint is left to control')
+    return urdf, tuple(joints)
+
+
+def _model_joints(urdf: str, where: str) -> tuple[str, ...]:
+    """The movable joints of the composed description in Pinocchio's tree order (the order of
+    its model, which the plant and the nominal model follow)."""
+    import pinocchio as pin
+
+    try:
+        model = pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
+    except (ValueError, RuntimeError) as err:
+        raise SimError(f'{where}: Pinocchio cannot build the robot ({err})') from err
+    return tuple(model.names)[2:]
