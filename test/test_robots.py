@@ -237,3 +237,15 @@ def test_a_lockstep_run_of_each_arm_equals_its_headless_run(name: str, tmp_path:
     assert np.abs(q - headless.series['q']).max() <= 1e-9
     report = json.loads((out / 'report' / 'metrics.json').read_text())
     assert report['settling_time_s'] == headless.metrics['settling_time_s']
+
+
+def test_a_study_of_another_arm_varies_each_of_its_joints(tmp_path: Path) -> None:
+    from fftsm_tools.sweep import parse_study
+
+    spec = {'study': 'arm6_joints', 'base': str(ROBOTS / 'arm6.yaml'), 'duration': 0.01,
+            'vary': {'initial_error': {'magnitude': [0.05], 'direction': 'each_joint'}}}
+    study = parse_study(spec, tmp_path / 'study.yaml')
+    assert len(study.runs) == 6  # one run a joint of the 6-DOF arm
+    q0 = np.array(scenario_doc('arm6')['plant']['initial_state']['q'])
+    first = np.array(study.runs[0].document['plant']['initial_state']['q'])
+    np.testing.assert_allclose(first - q0, [0.05, 0, 0, 0, 0, 0], atol=1e-15)
