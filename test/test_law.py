@@ -43,15 +43,15 @@ def random_inputs(rng: np.random.Generator, scale: float = 0.3):
 def test_switch_polynomials_match_the_signed_power_in_value_slope_and_curvature_at_delta(
         beta1: float, delta: float) -> None:
     c = SwitchCoefficients.from_gains(beta1, delta)
-    d = np.array([delta])
+    d = delta
     h = delta * 1e-4
     for p, (c1, c2, c3) in ((2 * beta1 - 1, (c.l1, c.l2, c.l3)),
                             (4 * beta1 - 3, (c.g1, c.g2, c.g3))):
-        value = switch_polynomial(d, c1, c2, c3)[0]
-        slope = switch_polynomial_slope(d, c1, c2, c3)[0]
+        value = switch_polynomial(d, c1, c2, c3)
+        slope = switch_polynomial_slope(d, c1, c2, c3)
         # Curvature of the polynomial: central difference of its slope (exact for a quadratic).
-        curvature = (switch_polynomial_slope(d + h, c1, c2, c3)[0]
-                     - switch_polynomial_slope(d - h, c1, c2, c3)[0]) / (2 * h)
+        curvature = (switch_polynomial_slope(d + h, c1, c2, c3)
+                     - switch_polynomial_slope(d - h, c1, c2, c3)) / (2 * h)
         # The power's slope and curvature, from finite differences of |e|^p itself.
         up, mid, down = (delta + h) ** p, delta ** p, (delta - h) ** p
         power_slope = (up - down) / (2 * h)
@@ -60,15 +60,14 @@ def test_switch_polynomials_match_the_signed_power_in_value_slope_and_curvature_
         assert slope == pytest.approx(power_slope, rel=1e-7)
         assert curvature == pytest.approx(power_curv, rel=1e-5)
         # The cubic's slope function is the derivative of the cubic (finite difference).
-        fd = (switch_polynomial(d + h, c1, c2, c3)[0] - switch_polynomial(d - h, c1, c2, c3)[0])
+        fd = switch_polynomial(d + h, c1, c2, c3) - switch_polynomial(d - h, c1, c2, c3)
         assert slope == pytest.approx(fd / (2 * h), rel=1e-6)  # O(c3 h^2) truncation
 
 
 def test_switch_polynomial_is_odd() -> None:
     c = SwitchCoefficients.from_gains(15 / 17, 1e-3)
-    e = np.linspace(-1e-3, 1e-3, 11)
-    np.testing.assert_allclose(switch_polynomial(-e, c.l1, c.l2, c.l3),
-                               -switch_polynomial(e, c.l1, c.l2, c.l3), rtol=0, atol=1e-18)
+    for e in np.linspace(-1e-3, 1e-3, 11):
+        assert switch_polynomial(-e, c.l1, c.l2, c.l3) == -switch_polynomial(e, c.l1, c.l2, c.l3)
 
 
 def _trajectory(t: float, a: np.ndarray, w: np.ndarray, b: np.ndarray):
@@ -344,3 +343,36 @@ def test_an_element_inside_delta_with_s_bar_zero_stays_on_the_power_branch() -> 
     assert terms.switched.tolist() == [True, True, False, True, True, True, True]
     assert terms.Sc[2] == abs(e1[2]) ** pc and terms.Sz[2] == abs(e1[2]) ** pz
     assert terms.Sc[0] != abs(e1[0]) ** pc  # the polynomial elsewhere inside delta
+
+
+@pytest.mark.parametrize('name', ['q', 'qdot', 'q_d', 'qdot_d', 'qddot_d', 'H0', 'C0qdot'])
+@pytest.mark.parametrize('bad', [math.inf, -math.inf, math.nan])
+@pytest.mark.parametrize('where', [0, -1])
+def test_one_non_finite_entry_of_any_input_is_refused_by_name(name: str, bad: float,
+                                                              where: int) -> None:
+    """Whatever the other inputs' sizes (here all below 1, so that no product or power of
+    the finite ones could hide it), a single inf or nan is named, not computed with."""
+    rng = np.random.default_rng(9)
+    law = NfsmsController(Gains.paper())
+    x = {k: rng.uniform(-0.5, 0.5, N) for k in ('q', 'qdot', 'q_d', 'qdot_d', 'qddot_d',
+                                                 'C0qdot')}
+    x['H0'] = np.eye(N) * 0.5
+    x[name] = x[name].copy()
+    x[name].reshape(-1)[where] = bad
+    before = law.c_hat
+    with pytest.raises(LawError, match=f'^{name} must be finite'):
+        law.step(**x, dt=0.01)
+    np.testing.assert_array_equal(law.c_hat, before)
+
+
+@pytest.mark.parametrize('m', [0, 1, 2])
+def test_an_adaptive_denominator_that_underflows_to_zero_is_a_law_error(m: int) -> None:
+    """2 eps_N^2 upsilon_m of eq. (24) is 0 for an admissible upsilon_m = 5e-324."""
+    upsilon = [0.01, 0.01, 0.01]
+    upsilon[m] = 5e-324
+    law = NfsmsController(Gains.paper().replace({'upsilon': upsilon}), N)
+    z = np.zeros(N)
+    with pytest.raises(LawError, match='cannot be evaluated with these gains'):
+        law.step(np.full(N, 0.1), z, z, z, z, np.eye(N), z, 1e-3)
+    NfsmsController(Gains.paper().replace({'upsilon': upsilon}), N, adaptive=False).step(
+        np.full(N, 0.1), z, z, z, z, np.eye(N), z, 1e-3)  # without the adaptive term: fine

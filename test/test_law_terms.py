@@ -233,14 +233,15 @@ def test_the_exponents_switch_on_the_norm_of_e1_with_the_mid_values_at_one() -> 
 
 
 def test_the_signed_power_and_the_switch_coefficients_equal_their_formulas() -> None:
-    """The helpers the comparison surfaces build on: sig^p and the coefficients of the cubic
-    that replaces it inside delta, for the NFSMS exponents (eqs. (10)-(15)) and others."""
+    """The helpers the kernels and the comparison surfaces build on: sig^p and the coefficients
+    of the cubic that replaces it inside delta, for the NFSMS exponents (eqs. (10)-(15)) and
+    others."""
     from fftsm_controller.law.surface import SwitchCoefficients, sig, switch_coefficients
 
     rng = np.random.default_rng(11)
     x = np.array([-2.5, -0.3, -1e-4, 0.0, 1e-4, 0.7, 3.0])
     for p in (0.5, 15 / 17, 1.0, 1.7, 3.57):
-        _close(sig(x, p), [abs(v) ** p * sgn(v) for v in x], f'sig^{p}')
+        _close(np.array([sig(v, p) for v in x]), [abs(v) ** p * sgn(v) for v in x], f'sig^{p}')
     for _ in range(20):
         beta1, delta = rng.uniform(0.76, 0.99), 10 ** rng.uniform(-4, -1)
         b, d = beta1, delta

@@ -22,8 +22,8 @@ from numpy.typing import NDArray
 
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
-from fftsm_controller.law.jit import kernel, power
-from fftsm_controller.law.surface import NfsmsSurface, exponent_switch
+from fftsm_controller.law.jit import kernel
+from fftsm_controller.law.surface import NfsmsSurface, exponent_switch, n_factor, sig
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
@@ -89,7 +89,6 @@ def regressor(q: Vector, qdot: Vector) -> Vector:
 _PS_LARGE, _PW_LARGE, _PS_SMALL, _PW_SMALL, _PS_UNIT, _PW_UNIT, _SS_M, _SS_N, _SS_R, _GAMMA1, \
     _GAMMA2, _GAMMA3, _TWO_EPS2, _TARGET_DEN = range(14)  # _TARGET_DEN: 3 entries
 _N_CONSTANTS = _TARGET_DEN + 3
-_TWO_OVER_PI = 2.0 / math.pi
 #: Rows of the kernel's vector output block (LawOutput's fields).
 _TAU, _U_EQ, _U_SW, _U_AD = range(4)
 
@@ -126,8 +125,7 @@ def _reaching_adaptive_kernel(q: Vector, qdot: Vector, qddot_d: Vector, H0: Matr
     else:
         ps, pw = c[_PS_UNIT], c[_PW_UNIT]
     # N_s(s), the fast factor of eq. (22) (n_factor).
-    s_norm = math.sqrt(s_norm2)
-    Ns = 1.0 + _TWO_OVER_PI * c[_SS_M] * math.atan(c[_SS_N] * power(s_norm, c[_SS_R]))
+    Ns = n_factor(math.sqrt(s_norm2), c[_SS_M], c[_SS_N], c[_SS_R])
     # The regressor of eq. (23) (misprint 4): [1, ||q||^2, ||qdot||^4].
     Theta[0], Theta[1], Theta[2] = 1.0, qq, vv * vv
     # Eq. (24) integrated over dt with Theta and ||s|| held (the exact solution, _adapted),
@@ -152,10 +150,8 @@ def _reaching_adaptive_kernel(q: Vector, qdot: Vector, qddot_d: Vector, H0: Matr
     gamma1, gamma2, gamma3 = c[_GAMMA1], c[_GAMMA2], c[_GAMMA3]
     for j in range(n):
         sj = s[j]
-        a = abs(sj)
-        sign = 1.0 if sj > 0.0 else -1.0 if sj < 0.0 else 0.0
         w[0, j] = qddot_d[j] - phi_dot[j]
-        w[1, j] = Ns * (gamma1 * (a ** ps * sign) + gamma2 * (a ** pw * sign) + gamma3 * sj)
+        w[1, j] = Ns * (gamma1 * sig(sj, ps) + gamma2 * sig(sj, pw) + gamma3 * sj)
         w[2, j] = ad_gain * sj
     for i in range(n):
         acc_eq = 0.0

@@ -20,12 +20,15 @@ Vector = NDArray[np.float64]
 _TWO_OVER_PI = 2.0 / math.pi
 
 
-def sig(x: Vector, p: float) -> Vector:
-    r"""Signed power :math:`\mathrm{sig}^p(x) = |x|^p \operatorname{sign}(x)` elementwise."""
-    result: Vector = np.abs(x) ** p * np.sign(x)
+@kernel
+def sig(x: float, p: float) -> float:
+    r"""Signed power :math:`\mathrm{sig}^p(x) = |x|^p \operatorname{sign}(x)` of a number."""
+    sign = 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0
+    result: float = abs(x) ** p * sign
     return result
 
 
+@kernel
 def n_factor(norm: float, m: float, n: float, r: float) -> float:
     r"""The fast factor of eq. (3) / eq. (7) / eq. (22).
 
@@ -34,7 +37,7 @@ def n_factor(norm: float, m: float, n: float, r: float) -> float:
     A power too large for a float raises ``OverflowError``: the law's ``step`` turns it into a
     ``LawError`` (a state that far out gives no meaningful torque, docs/control_law.md).
     """
-    return 1.0 + _TWO_OVER_PI * m * math.atan(n * norm ** r)
+    return 1.0 + _TWO_OVER_PI * m * math.atan(n * power(norm, r))
 
 
 def exponent_switch(norm_e1: float, alpha: float, beta: float) -> tuple[float, float]:
@@ -114,21 +117,25 @@ def switch_coefficients(p: float, delta: float) -> tuple[float, float, float]:
             (p - 1.0) * (p - 2.0) / 2.0 * delta ** (p - 3.0))
 
 
-def switch_polynomial(e: Vector, c1: float, c2: float, c3: float) -> Vector:
-    r"""The odd cubic of eqs. (8)-(9) (misprint 1: ``e^3``, not ``e^-3``).
+@kernel
+def switch_polynomial(e: float, c1: float, c2: float, c3: float) -> float:
+    r"""The odd cubic of eqs. (8)-(9) (misprint 1: ``e^3``, not ``e^-3``), at a number ``e``.
 
     .. math:: P(e) = c_1 e + c_2 e^2 \operatorname{sign}(e) + c_3 e^3
     """
-    result: Vector = (c1 + (c2 + c3 * np.abs(e)) * np.abs(e)) * e
+    a = abs(e)
+    result: float = (c1 + (c2 + c3 * a) * a) * e
     return result
 
 
-def switch_polynomial_slope(e: Vector, c1: float, c2: float, c3: float) -> Vector:
+@kernel
+def switch_polynomial_slope(e: float, c1: float, c2: float, c3: float) -> float:
     r"""``dP/de`` of :func:`switch_polynomial`, the factor of ``e2`` in eqs. (18)-(19).
 
     .. math:: P'(e) = c_1 + 2 c_2 |e| + 3 c_3 e^2
     """
-    result: Vector = c1 + (2.0 * c2 + 3.0 * c3 * np.abs(e)) * np.abs(e)
+    a = abs(e)
+    result: float = c1 + (2.0 * c2 + 3.0 * c3 * a) * a
     return result
 
 
@@ -160,9 +167,8 @@ def scalar_array(x: float) -> Vector:
 
 # The constants of _nfsms_kernel, in this order (NfsmsSurface computes them once per gains set).
 _K_A, _K_B, _DELTA, _PC_LARGE, _PZ_LARGE, _PC_SMALL, _PZ_SMALL, _PC_UNIT, _PZ_UNIT, _S_M, _S_N, \
-    _S_R, _N_DOT_GAIN, _SR_MINUS_1, _SN2, _TWO_SR, _L1, _L2, _L3, _G1, _G2, _G3, _L2X2, _L3X3, \
-    _G2X2, _G3X3 = range(26)
-_N_CONSTANTS = 26
+    _S_R, _N_DOT_GAIN, _SR_MINUS_1, _SN2, _TWO_SR, _L1, _L2, _L3, _G1, _G2, _G3 = range(22)
+_N_CONSTANTS = 22
 #: Rows of the kernel's output block.
 _S, _S_BAR, _SC, _SZ, _SC_DOT, _SZ_DOT, _PHI_DOT = range(7)
 
@@ -171,7 +177,7 @@ _S, _S_BAR, _SC, _SZ, _SC_DOT, _SZ_DOT, _PHI_DOT = range(7)
 def _nfsms_kernel(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDArray[np.bool_]
                   ) -> tuple[float, float]:
     """Eqs. (7)-(19) element by element: fills ``out`` (rows _S ... _PHI_DOT) and
-    ``switched``, returns ``(N, N_dot)``. ``c`` holds the constants (_K_A ... _G3X3)."""
+    ``switched``, returns ``(N, N_dot)``. ``c`` holds the constants (_K_A ... _G3)."""
     n = e1.shape[0]
     norm2 = 0.0
     e1e2 = 0.0
@@ -186,8 +192,8 @@ def _nfsms_kernel(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDAr
         pc, pz = c[_PC_SMALL], c[_PZ_SMALL]
     else:
         pc, pz = c[_PC_UNIT], c[_PZ_UNIT]
-    # N(e1) of eq. (7) (n_factor) and its time derivative along e1_dot = e2.
-    N = 1.0 + _TWO_OVER_PI * c[_S_M] * math.atan(c[_S_N] * power(norm, c[_S_R]))
+    # N(e1) of eq. (7) and its time derivative along e1_dot = e2.
+    N = n_factor(norm, c[_S_M], c[_S_N], c[_S_R])
     if norm > 0.0:
         N_dot = (c[_N_DOT_GAIN] * power(norm, c[_SR_MINUS_1]) * e1e2 / norm
                  / (1.0 + c[_SN2] * power(norm, c[_TWO_SR])))
@@ -197,16 +203,15 @@ def _nfsms_kernel(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDAr
     for i in range(n):
         x, v = e1[i], e2[i]
         a = abs(x)
-        sign = 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0
-        sig_c = a ** pc * sign  # sig^pc(e1_i)
-        sig_z = a ** pz * sign  # sig^pz(e1_i)
+        sig_c = sig(x, pc)
+        sig_z = sig(x, pz)
         s_bar = v + N * (k_a * sig_c + k_b * sig_z)  # eq. (16)
         on_switch = s_bar != 0.0 and a < delta  # the polynomial branch of eqs. (8)-(9)
         if on_switch:
-            Sc = (c[_L1] + (c[_L2] + c[_L3] * a) * a) * x  # eqs. (8), (10)-(12)
-            Sz = (c[_G1] + (c[_G2] + c[_G3] * a) * a) * x  # eqs. (9), (13)-(15)
-            Sc_dot = (c[_L1] + (c[_L2X2] + c[_L3X3] * a) * a) * v  # eq. (18)
-            Sz_dot = (c[_G1] + (c[_G2X2] + c[_G3X3] * a) * a) * v  # eq. (19)
+            Sc = switch_polynomial(x, c[_L1], c[_L2], c[_L3])  # eqs. (8), (10)-(12)
+            Sz = switch_polynomial(x, c[_G1], c[_G2], c[_G3])  # eqs. (9), (13)-(15)
+            Sc_dot = switch_polynomial_slope(x, c[_L1], c[_L2], c[_L3]) * v  # eq. (18)
+            Sz_dot = switch_polynomial_slope(x, c[_G1], c[_G2], c[_G3]) * v  # eq. (19)
         else:
             Sc, Sz = sig_c, sig_z
             if a > 0.0:
@@ -247,9 +252,8 @@ class NfsmsSurface:
         k[_S_M], k[_S_N], k[_S_R] = g.s_m, g.s_n, g.s_r
         k[_N_DOT_GAIN] = _TWO_OVER_PI * g.s_m * g.s_n * g.s_r
         k[_SR_MINUS_1], k[_SN2], k[_TWO_SR] = g.s_r - 1.0, g.s_n ** 2, 2.0 * g.s_r
-        # The switch coefficients, and the slope coefficients (2 l2, 3 l3, 2 g2, 3 g3).
+        # The switch coefficients of eqs. (10)-(15).
         k[_L1], k[_L2], k[_L3], k[_G1], k[_G2], k[_G3] = c
-        k[_L2X2], k[_L3X3], k[_G2X2], k[_G3X3] = 2.0 * c.l2, 3.0 * c.l3, 2.0 * c.g2, 3.0 * c.g3
         self._constants = k
 
     @property
