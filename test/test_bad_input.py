@@ -176,3 +176,18 @@ def test_torques_are_drawn_on_a_symlog_axis_and_overlaid_runs_apart(
     legend = [t.get_text() for t in figures['adaptive_estimates.png'].axes[0].get_legend()
               .get_texts()]
     assert legend == ['c1_sq', 'c2_sq', 'c3_sq']
+
+
+@pytest.mark.parametrize('command', ['simulate', 'run'])
+def test_a_robot_the_loader_refuses_is_one_line_before_anything_starts(
+        command: str, tmp_path: Path) -> None:
+    urdf = Path(__file__).resolve().parent / 'data' / 'robots' / 'arm6.urdf'
+    scenario = tmp_path / 'bad_robot.yaml'
+    scenario.write_text(
+        'name: bad_robot\nduration: 0.1\ndt: 0.001\n'
+        f'robot: {{urdf: {urdf}, locked: {{nope: 0.1}}}}\n'
+        'controller: {trajectory: {type: sinusoid, center: [0, 0, 0, 0, 0, 0], '
+        'amplitude: 0.1, omega: 1}}\n'
+        'plant: {initial_state: {q: [0, 0, 0, 0, 0, 0]}}\n')
+    _refused(fftsm_argv(command, '--scenario', str(scenario), '--out', str(tmp_path / 'o')),
+             "locked joint 'nope' is not a movable joint", "'arm6_joint_1'")
