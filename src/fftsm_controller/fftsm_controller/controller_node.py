@@ -302,17 +302,17 @@ class ControllerNode(Node):
         c = contract
         self._state_reader = JointStateReader(joints)
         self._command_writer = Float64ArrayWriter(len(joints))
+        # The contract says which field of each per-joint topic carries which vector.
         self._intro_writers = {
-            c.REFERENCE: JointStateWriter(joints),
-            c.E1: JointStateWriter(joints, ('position',)),
-            c.E2: JointStateWriter(joints, ('velocity',)),
-            c.S: JointStateWriter(joints, ('velocity',)),
-            c.U_EQ: JointStateWriter(joints, ('effort',)),
-            c.U_SW: JointStateWriter(joints, ('effort',)),
-            c.U_AD: JointStateWriter(joints, ('effort',)),
-            c.C_HAT: Float64ArrayWriter(3, 'c_hat'),
-            c.TIMING: Float64ArrayWriter(4, 'timing'),
-        }
+            name: JointStateWriter(joints, tuple(field for _, field in series))
+            for name, series in c.JOINT_VECTOR_TOPICS.items()}
+        self._intro_writers[c.C_HAT] = Float64ArrayWriter(3, 'c_hat')
+        self._intro_writers[c.TIMING] = Float64ArrayWriter(4, 'timing')
+        #: For each per-joint topic, the series in its (position, velocity, effort) slots.
+        self._intro_slots = {
+            name: tuple(dict((field, key) for key, field in series).get(f)
+                        for f in ('position', 'velocity', 'effort'))
+            for name, series in c.JOINT_VECTOR_TOPICS.items()}
         if set(self._intro_writers) != set(contract.INTROSPECTION):
             raise FftsmControllerError('introspection writers do not match the contract: '
                                        f'{sorted(self._intro_writers)!r}')
@@ -499,16 +499,13 @@ class ControllerNode(Node):
         """The reference with every command (so e1 and e2 are known at every answered state);
         the other introspection topics only when ``every_topic`` (introspection_every)."""
         w, pub, c = self._intro_writers, self._intro, contract
-        joint_states: tuple[tuple[str, tuple[Any, Any, Any]], ...] = (
-            (c.REFERENCE, (ref.q_d, ref.qdot_d, ref.qddot_d)),)
-        if every_topic:
-            joint_states += ((c.E1, (out.e1, None, None)), (c.E2, (None, out.e2, None)),
-                             (c.S, (None, out.s, None)), (c.U_EQ, (None, None, out.u_eq)),
-                             (c.U_SW, (None, None, out.u_sw)),
-                             (c.U_AD, (None, None, out.u_ad)))
-        for name, (pos, vel, eff) in joint_states:
+        for name, slots in self._intro_slots.items():
+            if name != c.REFERENCE and not every_topic:
+                continue
+            source = ref if name == c.REFERENCE else out  # the Reference or the LawOutput
             writer = w[name]
             assert isinstance(writer, JointStateWriter)
+            pos, vel, eff = (None if key is None else getattr(source, key) for key in slots)
             pub[name].publish(writer.encode(stamp_ns, pos, vel, eff))
             self._recorder.published(self._intro_topics[name])
         if not every_topic:

@@ -154,6 +154,9 @@ class TopicSpec(NamedTuple):
     qos: str  # a key of QOS
     summary: str
     fields: tuple[Field, ...]
+    #: A per-joint JointState of the controller: (series name, JointState field) of each
+    #: vector it carries (the series are those of fftsm_tools.headless and the reports).
+    series: tuple[tuple[str, str], ...] = ()
 
 
 def _joint_vector(symbol: str, slot: str, meaning: str, unit: str) -> tuple[Field, ...]:
@@ -243,21 +246,25 @@ FIELDS: Mapping[str, TopicSpec] = {
                 Field('velocity[i]', 'qdot_d_i, desired rate', 'rad/s'),
                 Field('effort[i]', 'qddot_d_i, desired acceleration (not an effort)', 'rad/s^2'),
             ),
+            series=(('q_d', 'position'), ('qdot_d', 'velocity'), ('qddot_d', 'effort')),
         ),
         TopicSpec(
             E1, 'sensor_msgs/msg/JointState', CONTROLLER_NODE, 'introspection',
             'Position tracking error.',
             _joint_vector('e1', 'position', 'q_i - q_d_i', 'rad'),
+            series=(('e1', 'position'),),
         ),
         TopicSpec(
             E2, 'sensor_msgs/msg/JointState', CONTROLLER_NODE, 'introspection',
             'Velocity tracking error.',
             _joint_vector('e2', 'velocity', 'qdot_i - qdot_d_i', 'rad/s'),
+            series=(('e2', 'velocity'),),
         ),
         TopicSpec(
             S, 'sensor_msgs/msg/JointState', CONTROLLER_NODE, 'introspection',
             'The NFSMS sliding variable.',
             _joint_vector('s', 'velocity', 'e2_i + N(e1) (ka Sc_i + kb Sz_i), eq. 7', 'rad/s'),
+            series=(('s', 'velocity'),),
         ),
         TopicSpec(
             C_HAT, 'std_msgs/msg/Float64MultiArray', CONTROLLER_NODE, 'introspection',
@@ -275,16 +282,19 @@ FIELDS: Mapping[str, TopicSpec] = {
             U_EQ, 'sensor_msgs/msg/JointState', CONTROLLER_NODE, 'introspection',
             'Equivalent-control part of the torque.',
             _joint_vector('u_eq', 'effort', 'equivalent control, eq. 21', 'N*m'),
+            series=(('u_eq', 'effort'),),
         ),
         TopicSpec(
             U_SW, 'sensor_msgs/msg/JointState', CONTROLLER_NODE, 'introspection',
             'Switching (reaching-law) part of the torque.',
             _joint_vector('u_sw', 'effort', 'switching control, eq. 22', 'N*m'),
+            series=(('u_sw', 'effort'),),
         ),
         TopicSpec(
             U_AD, 'sensor_msgs/msg/JointState', CONTROLLER_NODE, 'introspection',
             'Adaptive part of the torque; tau = u_eq + u_sw + u_ad (eq. 20), before saturation.',
             _joint_vector('u_ad', 'effort', 'adaptive control, eq. 23', 'N*m'),
+            series=(('u_ad', 'effort'),),
         ),
         TopicSpec(
             TIMING, 'std_msgs/msg/Float64MultiArray', CONTROLLER_NODE, 'introspection',
@@ -301,6 +311,11 @@ FIELDS: Mapping[str, TopicSpec] = {
         ),
     )
 }
+
+
+#: The controller's per-joint JointState topics: ``~/`` name -> (series, field) pairs.
+JOINT_VECTOR_TOPICS: Mapping[str, tuple[tuple[str, str], ...]] = {
+    name: spec.series for name, spec in FIELDS.items() if spec.series}
 
 
 class ServiceSpec(NamedTuple):

@@ -57,16 +57,13 @@ from fftsm_msgs_py.contract import (
     E2,
     JOINT_NAMES,
     JOINT_STATES,
+    JOINT_VECTOR_TOPICS,
     PARAMETER_EVENTS,
     REFERENCE,
     ROBOT_DESCRIPTION,
     SIM_NODE,
     TIMING,
     TIMING_LABELS,
-    U_AD,
-    U_EQ,
-    U_SW,
-    S,
     expand_private,
 )
 from fftsm_tools.coverage import Completeness, RunFacts, assess, blank_metrics
@@ -81,15 +78,7 @@ PROGRESS_MIN_MESSAGES = 20_000
 MISSED_COUNTER = 'missed_commands'
 
 #: Stamped JointState topics of the controller: ``~/`` name -> (series key, field) pairs.
-JOINT_TOPICS: Mapping[str, tuple[tuple[str, str], ...]] = {
-    REFERENCE: (('q_d', 'position'), ('qdot_d', 'velocity'), ('qddot_d', 'effort')),
-    E1: (('e1', 'position'),),
-    E2: (('e2', 'velocity'),),
-    S: (('s', 'velocity'),),
-    U_EQ: (('u_eq', 'effort'),),
-    U_SW: (('u_sw', 'effort'),),
-    U_AD: (('u_ad', 'effort'),),
-}
+JOINT_TOPICS: Mapping[str, tuple[tuple[str, str], ...]] = JOINT_VECTOR_TOPICS
 
 #: rcl_interfaces/ParameterValue.type -> the field holding the value.
 _PARAMETER_FIELDS = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value',
