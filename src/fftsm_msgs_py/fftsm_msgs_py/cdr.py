@@ -28,15 +28,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from fftsm_msgs_py.codecs import (
-    JointArrays,
-    Vector,
-    _check_finite,
-    _index_map,
-    _quaternion,
-    _vector,
-    split_ns,
-)
+from fftsm_msgs_py.checks import check_finite, index_map, unit_quaternion, vector
+from fftsm_msgs_py.codecs import JointArrays, Vector, split_ns
 from fftsm_msgs_py.contract import BASE_FRAME, WORLD_FRAME
 from fftsm_msgs_py.errors import InterfaceError
 
@@ -127,7 +120,7 @@ class JointStateWriter:
                 if x is None:
                     raise InterfaceError(f'joint state {field} is missing: this writer fills '
                                          f'{self.fields!r}')
-                self._views[field][:] = _vector(x, n, f'joint state {field}')
+                self._views[field][:] = vector(x, n, f'joint state {field}')
             elif x is not None:
                 raise InterfaceError(f'joint state {field} given, but this writer sends it '
                                      f'empty (fills {self.fields!r})')
@@ -159,7 +152,7 @@ class Float64ArrayWriter:
         self._data = np.frombuffer(memoryview(t.buf)[a:b], dtype=np.float64)
 
     def encode(self, x: ArrayLike) -> bytes:
-        self._data[:] = _vector(x, self.n, 'Float64MultiArray data')
+        self._data[:] = vector(x, self.n, 'Float64MultiArray data')
         return bytes(self._buf)
 
 
@@ -185,10 +178,10 @@ class OdometryWriter:
     def encode(self, t_ns: int, position: ArrayLike, orientation_xyzw: ArrayLike,
                linear: ArrayLike, angular: ArrayLike) -> bytes:
         """Base pose (m, unit quaternion x y z w) and twist (m/s, rad/s, base frame)."""
-        self._position[:] = _vector(position, 3, 'base position')
-        self._orientation[:] = _quaternion(orientation_xyzw, 'base orientation')
-        self._linear[:] = _vector(linear, 3, 'base linear velocity')
-        self._angular[:] = _vector(angular, 3, 'base angular velocity')
+        self._position[:] = vector(position, 3, 'base position')
+        self._orientation[:] = unit_quaternion(orientation_xyzw, 'base orientation')
+        self._linear[:] = vector(linear, 3, 'base linear velocity')
+        self._angular[:] = vector(angular, 3, 'base angular velocity')
         self._buf[_HEAD:_HEAD + _STAMP.size] = _stamp_bytes(t_ns)
         return bytes(self._buf)
 
@@ -291,7 +284,7 @@ class JointStateReader:
         c.pos = _HEAD + _STAMP.size
         c.skip_string()  # header.frame_id
         names = tuple(c.string() for _ in range(c.u32()))
-        idx = _index_map(names, self.joint_names)
+        idx = index_map(names, self.joint_names)
         names_end = c.pos
         counts: list[tuple[int, bytes]] = []
         arrays: list[tuple[int, int]] = []
@@ -330,7 +323,7 @@ class JointStateReader:
             first = (offset - _HEAD) // 8
             raw = words[first:first + n]
             v = raw.copy() if self._identity else raw[self._idx]
-            _check_finite(v, f'joint state {field}', self.joint_names)
+            check_finite(v, f'joint state {field}', self.joint_names)
             out.append(v)
         q, qdot, effort = out
         assert q is not None and qdot is not None
@@ -348,4 +341,4 @@ def float64_array_from_bytes(data: bytes, n: int) -> Vector:
     offset = c.u32()
     if offset != 0:
         raise InterfaceError(f'Float64MultiArray data_offset must be 0, got {offset!r}')
-    return _vector(c.doubles(), n, 'Float64MultiArray data').copy()
+    return vector(c.doubles(), n, 'Float64MultiArray data').copy()

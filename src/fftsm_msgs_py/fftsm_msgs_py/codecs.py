@@ -15,7 +15,6 @@ from __future__ import annotations
 import array
 import math
 from collections.abc import Sequence
-from functools import lru_cache
 from typing import NamedTuple, Protocol, TypeAlias
 
 import numpy as np
@@ -26,16 +25,19 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory
 
+from fftsm_msgs_py.checks import (
+    check_finite,
+    index_map,
+    unit_quaternion,
+    vector,
+)
 from fftsm_msgs_py.contract import BASE_FRAME, WORLD_FRAME
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_msgs_py.finite import all_finite
 
 Vector = NDArray[np.float64]
 
 _NS_PER_S = 1_000_000_000
 _SEC_MAX = 2**31 - 1  # builtin_interfaces/Time.sec is int32
-#: Tolerance on | ||quaternion|| - 1 | for base orientations.
-QUATERNION_NORM_TOL = 1e-6
 
 
 class _HasNanoseconds(Protocol):
@@ -143,30 +145,6 @@ def _stamp_ns(stamp: StampLike) -> int:
 # --- vectors ----------------------------------------------------------------------------------
 
 
-def _vector(x: ArrayLike, n: int | None, what: str) -> Vector:
-    """A finite float64 vector of length ``n`` (any length if None), else InterfaceError."""
-    try:
-        v = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise InterfaceError(f'{what} is not a numeric vector: {x!r}') from err
-    if v.ndim != 1:
-        raise InterfaceError(f'{what} must be a vector, got shape {v.shape!r}')
-    if n is not None and v.shape[0] != n:
-        raise InterfaceError(f'{what} has {v.shape[0]} values, expected {n}')
-    _check_finite(v, what, None)
-    return v
-
-
-def _check_finite(v: Vector, what: str, names: Sequence[str] | None) -> None:
-    if all_finite(v):  # the hot path: one BLAS call, no index search
-        return
-    bad = np.flatnonzero(~np.isfinite(v))
-    if bad.size:
-        i = int(bad[0])
-        where = f'{names[i]!r}' if names is not None else f'index {i}'
-        raise InterfaceError(f'{what} is not finite at {where}: {float(v[i])!r}')
-
-
 _EMPTY: array.array[float] = array.array('d')
 
 
@@ -180,22 +158,7 @@ def _to_array(v: Vector) -> array.array[float]:
 # --- JointState -------------------------------------------------------------------------------
 
 
-@lru_cache(maxsize=64)
-def _index_map(msg_names: tuple[str, ...], joint_names: tuple[str, ...]) -> NDArray[np.intp]:
-    """Indices into the message arrays, in ``joint_names`` order (validated once per layout)."""
-    if len(set(msg_names)) != len(msg_names):
-        dup = sorted({n for n in msg_names if msg_names.count(n) > 1})
-        raise InterfaceError(f'joint state names repeat: {dup!r}')
-    unknown = [n for n in msg_names if n not in joint_names]
-    if unknown:
-        raise InterfaceError(
-            f'joint state has unknown joints {unknown!r}; expected {joint_names!r}'
-        )
-    missing = [n for n in joint_names if n not in msg_names]
-    if missing:
-        raise InterfaceError(f'joint state lacks joints {missing!r}')
-    where = {n: i for i, n in enumerate(msg_names)}
-    return np.array([where[n] for n in joint_names], dtype=np.intp)
+
 
 
 def joint_state_to_arrays(msg: JointState, joint_names: Sequence[str]) -> JointArrays:
@@ -206,7 +169,7 @@ def joint_state_to_arrays(msg: JointState, joint_names: Sequence[str]) -> JointA
     finite effort per name.
     """
     names = tuple(joint_names)
-    idx = _index_map(tuple(msg.name), names)
+    idx = index_map(tuple(msg.name), names)
     n = len(names)
     arrays: list[Vector | None] = []
     for field in ('position', 'velocity', 'effort'):
@@ -217,7 +180,7 @@ def joint_state_to_arrays(msg: JointState, joint_names: Sequence[str]) -> JointA
         if len(raw) != n:
             raise InterfaceError(f'joint state {field} has {len(raw)} values for {n} names')
         v = np.asarray(raw, dtype=np.float64)[idx]
-        _check_finite(v, f'joint state {field}', names)
+        check_finite(v, f'joint state {field}', names)
         arrays.append(v)
     q, qdot, effort = arrays
     assert q is not None and qdot is not None
@@ -247,7 +210,7 @@ def arrays_to_joint_state(
             if len(getattr(out, field)):  # a reused message keeps its empty fields as they are
                 setattr(out, field, _EMPTY)
             continue
-        setattr(out, field, _to_array(_vector(x, n, f'joint state {field}')))
+        setattr(out, field, _to_array(vector(x, n, f'joint state {field}')))
     return out
 
 
@@ -303,7 +266,7 @@ def float64_array_to_numpy(msg: Float64MultiArray, n: int) -> Vector:
     offset = msg.layout.data_offset
     if offset != 0:
         raise InterfaceError(f'Float64MultiArray data_offset must be 0, got {offset!r}')
-    return _vector(np.asarray(msg.data, dtype=np.float64), n, 'Float64MultiArray data').copy()
+    return vector(np.asarray(msg.data, dtype=np.float64), n, 'Float64MultiArray data').copy()
 
 
 def numpy_to_float64_array(
@@ -315,7 +278,7 @@ def numpy_to_float64_array(
     the layout gets a single dimension ``label`` of size and stride ``len(x)``. ``msg`` is filled
     in place when given (its layout is kept unless ``label`` is given).
     """
-    v = _vector(x, None, 'Float64MultiArray data')
+    v = vector(x, None, 'Float64MultiArray data')
     out = Float64MultiArray() if msg is None else msg
     if label is not None:
         dim = MultiArrayDimension(label=label, size=v.shape[0], stride=v.shape[0])
@@ -326,14 +289,6 @@ def numpy_to_float64_array(
 
 
 # --- Odometry ---------------------------------------------------------------------------------
-
-
-def _quaternion(x: ArrayLike, what: str) -> Vector:
-    v = _vector(x, 4, what)
-    norm = float(np.linalg.norm(v))
-    if abs(norm - 1.0) > QUATERNION_NORM_TOL:
-        raise InterfaceError(f'{what} must be a unit quaternion (x, y, z, w), norm is {norm!r}')
-    return v
 
 
 def arrays_to_odometry(
@@ -353,10 +308,10 @@ def arrays_to_odometry(
     base frame (Pinocchio's LOCAL free-flyer velocity ``v[0:3]``, ``v[3:6]``), which is the
     nav_msgs convention for ``twist`` (child frame). Covariances are left zero.
     """
-    p = _vector(position, 3, 'base position')
-    quat = _quaternion(orientation_xyzw, 'base orientation')
-    v = _vector(linear, 3, 'base linear velocity')
-    w = _vector(angular, 3, 'base angular velocity')
+    p = vector(position, 3, 'base position')
+    quat = unit_quaternion(orientation_xyzw, 'base orientation')
+    v = vector(linear, 3, 'base linear velocity')
+    w = vector(angular, 3, 'base angular velocity')
     out = Odometry() if msg is None else msg
     ns_to_stamp(_stamp_ns(stamp), out.header.stamp)
     out.header.frame_id = frame_id
@@ -380,8 +335,8 @@ def odometry_to_arrays(msg: Odometry) -> BaseArrays:
     ang = msg.twist.twist.angular
     return BaseArrays(
         stamp_to_time(msg.header.stamp),
-        _vector([pos.x, pos.y, pos.z], 3, 'base position'),
-        _quaternion([ori.x, ori.y, ori.z, ori.w], 'base orientation'),
-        _vector([lin.x, lin.y, lin.z], 3, 'base linear velocity'),
-        _vector([ang.x, ang.y, ang.z], 3, 'base angular velocity'),
+        vector([pos.x, pos.y, pos.z], 3, 'base position'),
+        unit_quaternion([ori.x, ori.y, ori.z, ori.w], 'base orientation'),
+        vector([lin.x, lin.y, lin.z], 3, 'base linear velocity'),
+        vector([ang.x, ang.y, ang.z], 3, 'base angular velocity'),
     )
