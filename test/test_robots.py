@@ -249,3 +249,17 @@ def test_a_study_of_another_arm_varies_each_of_its_joints(tmp_path: Path) -> Non
     q0 = np.array(scenario_doc('arm6')['plant']['initial_state']['q'])
     first = np.array(study.runs[0].document['plant']['initial_state']['q'])
     np.testing.assert_allclose(first - q0, [0.05, 0, 0, 0, 0, 0], atol=1e-15)
+
+
+def test_a_state_of_other_joints_is_refused_with_the_names() -> None:
+    """The controller's reader is built for the robot's joints: the shipped arm's state names
+    the joints it does not know and those it expected."""
+    from fftsm_msgs_py.cdr import JointStateReader, JointStateWriter
+    from fftsm_msgs_py.contract import JOINT_NAMES
+    from fftsm_msgs_py.errors import InterfaceError
+
+    robot = load_scenario(ROBOTS / 'arm6.yaml').robot
+    state = JointStateWriter(JOINT_NAMES).encode(0, np.zeros(7), np.zeros(7), np.zeros(7))
+    with pytest.raises(InterfaceError, match=r"unknown joints \['joint_1', .*expected "
+                                             r"\('arm6_joint_1', "):
+        JointStateReader(robot.joints).decode(state)
