@@ -6,6 +6,7 @@ All functions take plain arrays: ``t`` (K,) in s and signals (K, n).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -117,3 +118,15 @@ def compute_metrics(
         'duration_s': float(t[-1] - t[0]),
         'samples': int(t.size),
     }
+
+
+def flatten_metrics(metrics: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """``{'settling_time_s': {'position': ..}}`` -> ``{'settling_time_s.position': ..}``."""
+    flat: dict[str, Any] = {}
+    for key, value in metrics.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, Mapping):
+            flat.update(flatten_metrics(value, f'{name}.'))
+        else:
+            flat[name] = value
+    return flat

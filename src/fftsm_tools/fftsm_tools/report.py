@@ -68,7 +68,7 @@ from fftsm_msgs_py.contract import (
 )
 from fftsm_tools.coverage import Completeness, RunFacts, assess, blank_metrics
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.metrics import compute_metrics
+from fftsm_tools.metrics import compute_metrics, flatten_metrics
 
 Array = NDArray[np.float64]
 
@@ -563,16 +563,6 @@ def _details(report: BagReport) -> dict[str, Any]:
     }
 
 
-def _flatten(metrics: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in metrics.items():
-        if isinstance(value, Mapping):
-            out.update(_flatten(value, f'{prefix}{key}.'))
-        else:
-            out[f'{prefix}{key}'] = value
-    return out
-
-
 def _cell(value: Any) -> str:
     if value is None:
         return 'n/a'
@@ -587,7 +577,7 @@ def index_html(reports: Mapping[str, BagReport], images: Sequence[str]) -> str:
     head = ''.join(f'<th>{html.escape(n)}</th>' for n in names)
     docs = {n: metrics_document(r) for n, r in reports.items()}
     blank = {n: d.get('not_computable') or {} for n, d in docs.items()}
-    flat = {n: _flatten({k: v for k, v in d.items() if k != 'not_computable'})
+    flat = {n: flatten_metrics({k: v for k, v in d.items() if k != 'not_computable'})
             for n, d in docs.items()}
     keys = list(dict.fromkeys(k for f in flat.values() for k in f if k != 'bag'))
 

@@ -54,6 +54,7 @@ import numpy as np
 import yaml
 
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.metrics import flatten_metrics
 
 if TYPE_CHECKING:
     from fftsm_controller.law.gains import Gains
@@ -294,18 +295,6 @@ def _rng(seed: int, name: str) -> np.random.Generator:
     """The generator of one factor: seeded by the study seed and the factor's name, so adding
     or reordering factors leaves the other factors' draws unchanged."""
     return np.random.default_rng([seed, zlib.crc32(name.encode('utf-8'))])
-
-
-def flatten_metrics(metrics: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
-    """``{'settling_time_s': {'position': ..}}`` -> ``{'settling_time_s.position': ..}``."""
-    flat: dict[str, Any] = {}
-    for key, value in metrics.items():
-        name = f'{prefix}{key}'
-        if isinstance(value, Mapping):
-            flat.update(flatten_metrics(value, f'{name}.'))
-        else:
-            flat[name] = value
-    return flat
 
 
 def metric_names() -> tuple[str, ...]:
