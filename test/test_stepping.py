@@ -154,7 +154,8 @@ def test_a_state_is_resent_after_the_lockstep_timeout_then_its_step_is_given_up(
     protocol.published(1.13, resend=True)
     assert protocol.lockstep_tick(1.2, False, False) is Action.ADVANCE  # retries used up
     assert protocol.counters == {'missed_commands': 1, 'watchdog_trips': 0,
-                                 'state_resends': 2, 'stale_commands': 0}
+                                 'state_resends': 2, 'stale_commands': 0,
+                                 'skipped_periods': 0}
     protocol.published(1.2, resend=False)  # the next state: its own retries
     assert protocol.lockstep_tick(1.27, False, False) is Action.RESEND
 
@@ -306,3 +307,13 @@ def test_after_a_trip_the_next_resent_state_expects_exactly_one_repeat() -> None
     protocol.published(1.08, resend=False)
     assert protocol.on_command(np.array([5.0, 5.0, 5.0]), 21 * MS, 1.09) is Action.WAIT
     assert protocol.counters['stale_commands'] == 1
+
+
+def test_a_late_real_time_tick_counts_the_periods_the_timer_skipped() -> None:
+    protocol = StepProtocol(2, lockstep=False, command_timeout_ns=10 * MS,
+                            lockstep_timeout=0.05, lockstep_retries=3)
+    protocol.realtime_tick(1.000, 0.001)
+    protocol.realtime_tick(1.0014, 0.001)  # late, but no period skipped
+    protocol.realtime_tick(1.0041, 0.001)  # 2.7 periods: the timer skipped two
+    protocol.realtime_tick(1.0050, 0.001)
+    assert protocol.counters['skipped_periods'] == 2

@@ -80,7 +80,8 @@ _OWN_TOPICS = frozenset({contract.JOINT_STATES, contract.CLOCK, contract.BASE_OD
                          '/rosout'})
 #: The order of the counters in /diagnostics and the final log line.
 _COUNTER_ORDER = ('steps', 'missed_commands', 'rejected_commands', 'watchdog_trips',
-                  'state_resends', 'stale_commands', 'recorder_holds', 'recorder_stalls')
+                  'state_resends', 'stale_commands', 'recorder_holds', 'recorder_stalls',
+                  'skipped_periods')
 #: How long (wall s) to wait at start for a recorder to match every publisher it records.
 _RECORDER_START_TIMEOUT_S = 10.0
 

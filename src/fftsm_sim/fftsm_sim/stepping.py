@@ -89,7 +89,7 @@ class StepProtocol:
         self.tau = np.zeros(n)  #: the latest valid command (N*m)
         self.applied = np.zeros(n)  #: the torque applied over the last step (N*m)
         self.counters = {'missed_commands': 0, 'watchdog_trips': 0, 'state_resends': 0,
-                         'stale_commands': 0}
+                         'stale_commands': 0, 'skipped_periods': 0}
         #: State-to-command latency (wall s) and, in real time, the step timer's deviation
         #: from dt (wall s), over the last STATS_WINDOW steps.
         self.latency = RingBuffer(STATS_WINDOW)
@@ -146,9 +146,13 @@ class StepProtocol:
 
     def realtime_tick(self, wall: float, dt: float) -> None:
         """The real-time timer fired at ``wall`` (period ``dt`` s): count a step without a
-        fresh command as missed and keep the timer's deviation."""
+        fresh command as missed, keep the timer's deviation, and count the periods the timer
+        skipped (it fires once for a late period, so simulation time falls behind wall time
+        by one step for each: ``skipped_periods``)."""
         if self._last_tick is not None:
-            self.jitter.append(wall - self._last_tick - dt)
+            interval = wall - self._last_tick
+            self.jitter.append(interval - dt)
+            self.counters['skipped_periods'] += max(0, round(interval / dt) - 1)
         self._last_tick = wall
         if not self._fresh:
             self.counters['missed_commands'] += 1
