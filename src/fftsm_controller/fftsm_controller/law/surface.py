@@ -81,16 +81,16 @@ class SwitchCoefficients(NamedTuple):
             g_1 = (4\beta_1-5)(2\beta_1-3)\delta^{4\beta_1-4},\;
             g_2 = -(4\beta_1-4)(4\beta_1-6)\delta^{4\beta_1-5},\;
             g_3 = (2\beta_1-2)(4\beta_1-5)\delta^{4\beta_1-6}
+
+        These are :func:`switch_coefficients` at ``p = 2 beta1 - 1`` (the ``l``) and at
+        ``p = 4 beta1 - 3`` (the ``g``), and are computed so. For ``3/4 < beta1 < 1`` the two
+        forms round alike, number for number (every difference of the exponents is exact
+        there, and the halving is a power of two); ``test_law_terms.py`` holds them to the
+        formulas above.
         """
-        b, d = beta1, delta
-        return cls(
-            l1=(2 * b - 3) * (b - 2) * d ** (2 * b - 2),
-            l2=-(2 * b - 2) * (2 * b - 4) * d ** (2 * b - 3),
-            l3=(b - 1) * (2 * b - 3) * d ** (2 * b - 4),
-            g1=(4 * b - 5) * (2 * b - 3) * d ** (4 * b - 4),
-            g2=-(4 * b - 4) * (4 * b - 6) * d ** (4 * b - 5),
-            g3=(2 * b - 2) * (4 * b - 5) * d ** (4 * b - 6),
-        )
+        l1, l2, l3 = switch_coefficients(2.0 * beta1 - 1.0, delta)
+        g1, g2, g3 = switch_coefficients(4.0 * beta1 - 3.0, delta)
+        return cls(l1=l1, l2=l2, l3=l3, g1=g1, g2=g2, g3=g3)
 
 
 def switch_coefficients(p: float, delta: float) -> tuple[float, float, float]:
