@@ -16,7 +16,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from fftsm_controller.errors import ModelError
-from fftsm_controller.law.jit import kernel
+from fftsm_msgs_py.jit import kernel
 from fftsm_msgs_py.contract import JOINT_NAMES
 from fftsm_msgs_py.finite import all_finite
 

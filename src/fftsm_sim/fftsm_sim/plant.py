@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from fftsm_msgs_py.contract import JOINT_NAMES
 from fftsm_msgs_py.finite import all_finite
+from fftsm_msgs_py.jit import kernel
 from fftsm_sim.errors import SimError
 from fftsm_sim.uncertainty import Uncertainty
 
@@ -70,6 +71,37 @@ def build_free_floating_model(urdf: str, joint_names: Sequence[str] = JOINT_NAME
         if joint.nq != 1 or joint.nv != 1:
             raise SimError(f'joint {name!r} must have one DoF, got {joint.shortname()!r}')
     return model
+
+
+@kernel
+def _stage(k_prev: NDArray[np.float64], a_prev: NDArray[np.float64], v: NDArray[np.float64],
+           c: float, dx: NDArray[np.float64], vel: NDArray[np.float64]) -> None:
+    """One RK4 stage's inputs: the tangent step ``dx = c k_prev`` and ``vel = v + c a_prev``."""
+    for j in range(v.shape[0]):
+        dx[j] = k_prev[j] * c
+        vel[j] = a_prev[j] * c + v[j]
+
+
+@kernel
+def _matvec(J: NDArray[np.float64], x: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+    """``out = J x`` (the stage's configuration rate in the tangent space at the start point)."""
+    n = x.shape[0]
+    for i in range(J.shape[0]):
+        acc = 0.0
+        for j in range(n):
+            acc += J[i, j] * x[j]
+        out[i] = acc
+
+
+@kernel
+def _combine(ks: NDArray[np.float64], acc: NDArray[np.float64], h: float,
+             dx: NDArray[np.float64], v: NDArray[np.float64]) -> None:
+    """The RK4 sums: ``dx = h/6 (k1 + 2 k2 + 2 k3 + k4)`` and ``v += h/6 (a1 + 2 a2 + 2 a3 +
+    a4)``, each term in the order of the numpy expression it replaces."""
+    sixth = h / 6.0
+    for j in range(v.shape[0]):
+        dx[j] = ((((ks[1, j] + ks[2, j]) * 2.0) + ks[0, j]) + ks[3, j]) * sixth
+        v[j] += ((((acc[1, j] + acc[2, j]) * 2.0) + acc[0, j]) + acc[3, j]) * sixth
 
 
 def _index(indices: Sequence[int]) -> slice | NDArray[np.intp]:
@@ -126,7 +158,6 @@ class FreeFloatingPlant:
         self._acc = np.zeros((4, nv))  # stage accelerations
         self._vel = np.zeros((4, nv))  # stage velocities
         self._ks = np.zeros((4, nv))  # stage configuration rates in the tangent space at x
-        self._xs = np.zeros(model.nq)
         self.reset(np.zeros(self._n), np.zeros(self._n))
 
     # -- state ---------------------------------------------------------------------------------
@@ -248,32 +279,20 @@ class FreeFloatingPlant:
         stages are integrated from x with ``pin.integrate`` and the method keeps order 4 on the
         base's SE(3) as well as on the joints.
         """
-        model, data, x = self._model, self._data, self._x
-        acc, vel, ks, xs = self._acc, self._vel, self._ks, self._xs
+        model, data, x, v, dx = self._model, self._data, self._x, self._v, self._dx
+        acc, vel, ks = self._acc, self._vel, self._ks
         tau = self._tau_full
-        vel[0] = self._v
-        ks[0] = self._v
-        acc[0] = pin.aba(model, data, x, vel[0], tau)
+        vel[0] = v
+        ks[0] = v
+        acc[0] = pin.aba(model, data, x, v, tau)
         for i, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
-            np.multiply(ks[i - 1], c, out=self._dx)
-            xs[:] = pin.integrate(model, x, self._dx)
-            np.multiply(acc[i - 1], c, out=vel[i])
-            vel[i] += self._v
-            np.matmul(pin.dDifference(model, x, xs, pin.ARG1), vel[i], out=ks[i])
+            _stage(ks[i - 1], acc[i - 1], v, c, dx, vel[i])  # the (small) vector work compiled
+            xs = pin.integrate(model, x, dx)
+            _matvec(pin.dDifference(model, x, xs, pin.ARG1), vel[i], ks[i])
             acc[i] = pin.aba(model, data, xs, vel[i], tau)
         # x+ = x (+) h/6 (k1 + 2 k2 + 2 k3 + k4);  v+ = v + h/6 (a1 + 2 a2 + 2 a3 + a4)
-        ks[1] += ks[2]
-        ks[1] *= 2.0
-        ks[1] += ks[0]
-        ks[1] += ks[3]
-        np.multiply(ks[1], h / 6.0, out=self._dx)
-        x[:] = pin.integrate(model, x, self._dx)
-        acc[1] += acc[2]
-        acc[1] *= 2.0
-        acc[1] += acc[0]
-        acc[1] += acc[3]
-        acc[1] *= h / 6.0
-        self._v += acc[1]
+        _combine(ks, acc, h, dx, v)
+        x[:] = pin.integrate(model, x, dx)
 
     def joint_acceleration(self, tau: ArrayLike, d: ArrayLike) -> NDArray[np.float64]:
         """Joint accelerations qddot (rad/s^2) at the current state under ``tau + d`` (N*m).

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
-from fftsm_controller.law.jit import kernel
+from fftsm_msgs_py.jit import kernel
 from fftsm_controller.law.surface import NfsmsSurface, exponent_switch, n_factor, sig
 
 Vector = NDArray[np.float64]

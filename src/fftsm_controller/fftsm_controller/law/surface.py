@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fftsm_controller.law.gains import Gains
-from fftsm_controller.law.jit import kernel, power
+from fftsm_msgs_py.jit import kernel, power
 
 Vector = NDArray[np.float64]
 

@@ -1,4 +1,6 @@
-"""numba's ``njit`` for the law's per-element kernels, typed for mypy (docs/performance.md).
+"""numba's ``njit`` for the per-element kernels of the law, the nominal model and the plant,
+typed for mypy (docs/performance.md). Here, in the package both nodes import, so that the
+controller and the simulator share one definition.
 
 The law works on vectors of 7 elements. A numpy expression costs about 1 us of call overhead
 whatever its size, and the law has some sixty of them, so the kernels are compiled loops over
