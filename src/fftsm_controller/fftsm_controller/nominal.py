@@ -16,9 +16,9 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from fftsm_controller.errors import ModelError
-from fftsm_msgs_py.jit import kernel
 from fftsm_msgs_py.contract import JOINT_NAMES
 from fftsm_msgs_py.finite import all_finite
+from fftsm_msgs_py.jit import kernel
 
 _NB = 6  # base twist size (free-flyer root)
 _NQB = 7  # free-flyer configuration size [x y z qx qy qz qw]

@@ -22,8 +22,8 @@ from numpy.typing import NDArray
 
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
-from fftsm_msgs_py.jit import kernel
 from fftsm_controller.law.surface import NfsmsSurface, exponent_switch, n_factor, sig
+from fftsm_msgs_py.jit import kernel
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
