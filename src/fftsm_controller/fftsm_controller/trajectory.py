@@ -1,6 +1,7 @@
 """Reference trajectories q_d(t), qdot_d(t), qddot_d(t) (rad, rad/s, rad/s^2).
 
-Every trajectory is a pure function of time with ``sample(t) -> Reference``. Pure numpy.
+Every trajectory is a pure function of time with ``sample(t) -> Reference``. Numpy, and a
+compiled kernel for the sinusoid the scenarios use.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from fftsm_controller.errors import FftsmControllerError
+from fftsm_msgs_py.jit import kernel
 
 Vector = NDArray[np.float64]
 
@@ -61,11 +63,21 @@ class Sinusoid:
         return int(self.center.size)
 
     def sample(self, t: float) -> Reference:
-        arg = self.omega * t + self.phase
-        sin, cos = np.sin(arg), np.cos(arg)
-        return Reference(self.center + self.amplitude * sin,
-                         self.amplitude * self.omega * cos,
-                         -self.amplitude * self.omega ** 2 * sin)
+        out = np.empty((3, self.center.size))  # fresh arrays: views of one block
+        _sinusoid(self.center, self.amplitude, self.omega, self.phase, t, out)
+        return Reference(out[0], out[1], out[2])
+
+
+@kernel
+def _sinusoid(center: Vector, amplitude: Vector, omega: Vector, phase: Vector, t: float,
+              out: NDArray[np.float64]) -> None:
+    """q_d, qdot_d, qddot_d of :class:`Sinusoid` at ``t``, element by element, into ``out``."""
+    for i in range(center.shape[0]):
+        arg = omega[i] * t + phase[i]
+        sin, cos = math.sin(arg), math.cos(arg)
+        out[0, i] = center[i] + amplitude[i] * sin
+        out[1, i] = amplitude[i] * omega[i] * cos
+        out[2, i] = -amplitude[i] * omega[i] ** 2 * sin
 
 
 def quintic_coefficients(p0: Vector, v0: Vector, a0: Vector, p1: Vector, v1: Vector,

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fftsm_msgs_py.contract import N_JOINTS
+from fftsm_msgs_py.jit import kernel
 from fftsm_sim._parsing import as_float, as_int, as_mapping, as_vector, check_keys
 from fftsm_sim.errors import SimError
 
@@ -27,6 +28,14 @@ _TYPE_KEYS: dict[str, tuple[str, ...]] = {
     'noise': ('type', 'std', 'cutoff_hz', 'seed', 'n_components'),
     'sum': ('type', 'terms'),
 }
+
+
+@kernel
+def _sinusoid(phases: NDArray[np.float64], omega_t: float, amplitude: float,
+              out: NDArray[np.float64]) -> None:
+    """``out_i = amplitude sin(omega t + phase_i)`` (:class:`Sinusoid`), compiled."""
+    for i in range(out.shape[0]):
+        out[i] = math.sin(phases[i] + omega_t) * amplitude
 
 
 class Disturbance(ABC):
@@ -94,9 +103,7 @@ class Sinusoid(Disturbance):
         object.__setattr__(self, '_phases', self.phase_step * np.arange(self.n, dtype=float))
 
     def _evaluate(self, t: float, out: NDArray[np.float64]) -> None:
-        np.add(self._phases, self.omega * t, out=out)
-        np.sin(out, out=out)
-        out *= self.amplitude
+        _sinusoid(self._phases, self.omega * t, self.amplitude, out)
 
 
 @dataclass(frozen=True)
