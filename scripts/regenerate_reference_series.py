@@ -1,5 +1,5 @@
-"""Regenerate test/data/paper_case1_1s.npz, the stored time series that
-test/test_paper_results.py holds the headless run of paper_case1 (first 1 s) against.
+"""Regenerate test/data/paper_case{1,2,3,4}_1s.npz, the stored time series that
+test/test_paper_results.py holds the headless runs of the four paper cases (first 1 s) against.
 
     .venv/bin/python scripts/regenerate_reference_series.py
 
@@ -16,14 +16,16 @@ import numpy as np
 from fftsm_tools.headless import run_headless
 from fftsm_tools.scenario import load_scenario
 
-OUT = Path(__file__).resolve().parents[1] / 'test' / 'data' / 'paper_case1_1s.npz'
+DATA = Path(__file__).resolve().parents[1] / 'test' / 'data'
 KEYS = ('t', 'q', 'qdot', 'tau', 'c_hat')
 
 
 def main() -> int:
-    result = run_headless(load_scenario('paper_case1').with_duration(1.0))
-    np.savez_compressed(OUT, **{k: result.series[k] for k in KEYS})
-    print(f'wrote {OUT} ({OUT.stat().st_size} bytes)')
+    for case in (1, 2, 3, 4):
+        out = DATA / f'paper_case{case}_1s.npz'
+        result = run_headless(load_scenario(f'paper_case{case}').with_duration(1.0))
+        np.savez_compressed(out, **{k: result.series[k] for k in KEYS})
+        print(f'wrote {out} ({out.stat().st_size} bytes)')
     return 0
 
 

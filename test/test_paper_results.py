@@ -55,9 +55,12 @@ def test_each_paper_case_gives_the_figures_the_docs_print(case: int) -> None:
     assert max(got[:2]) < 1.0  # the paper's claim: settled within 1 s
 
 
-def test_paper_case1_repeats_its_stored_time_series() -> None:
-    stored = np.load(REFERENCE)
-    result = run_headless(load_scenario('paper_case1').with_duration(1.0))
+@pytest.mark.parametrize('case', [1, 2, 3, 4])
+def test_each_paper_case_repeats_its_stored_time_series(case: int) -> None:
+    """The numpy law and plant of 2026-12-16 wrote these; the compiled kernels must stay
+    within round-off of them (docs/performance.md)."""
+    stored = np.load(REFERENCE.with_name(f'paper_case{case}_1s.npz'))
+    result = run_headless(load_scenario(f'paper_case{case}').with_duration(1.0))
     s = result.series
     np.testing.assert_array_equal(s['t'], stored['t'])
     np.testing.assert_allclose(s['q'], stored['q'], rtol=0, atol=1e-12)
