@@ -376,3 +376,30 @@ def test_an_adaptive_denominator_that_underflows_to_zero_is_a_law_error(m: int) 
         law.step(np.full(N, 0.1), z, z, z, z, np.eye(N), z, 1e-3)
     NfsmsController(Gains.paper().replace({'upsilon': upsilon}), N, adaptive=False).step(
         np.full(N, 0.1), z, z, z, z, np.eye(N), z, 1e-3)  # without the adaptive term: fine
+
+
+def test_the_regressor_is_one_the_squared_norm_of_q_and_the_fourth_power_of_qdot() -> None:
+    from fftsm_controller.law.control import regressor
+
+    q, qdot = np.array([0.3, -1.2, 2.0]), np.array([0.5, 0.25, -1.5])
+    np.testing.assert_allclose(regressor(q, qdot),
+                               [1.0, 0.09 + 1.44 + 4.0, (0.25 + 0.0625 + 2.25) ** 2],
+                               rtol=1e-15)
+
+
+def test_without_adaptation_u_ad_is_zero_and_the_estimates_stay() -> None:
+    rng = np.random.default_rng(12)
+    law = NfsmsController(Gains.paper(), c_hat0=np.array([0.5, 0.2, 0.1]), adaptive=False)
+    x = random_inputs(rng)
+    out = law.step(**x, dt=0.01)
+    np.testing.assert_array_equal(out.u_ad, np.zeros(N))
+    np.testing.assert_array_equal(out.tau, out.u_eq + out.u_sw)
+    np.testing.assert_array_equal(out.c_hat, [0.5, 0.2, 0.1])
+    np.testing.assert_array_equal(law.c_hat, [0.5, 0.2, 0.1])
+
+
+def test_the_estimates_are_three_numbers_from_the_start() -> None:
+    law = NfsmsController(Gains.paper())
+    np.testing.assert_array_equal(law.c_hat, np.zeros(3))
+    law.reset()
+    assert law.c_hat.shape == (3,)
