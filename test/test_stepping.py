@@ -317,3 +317,5 @@ def test_a_late_real_time_tick_counts_the_periods_the_timer_skipped() -> None:
     protocol.realtime_tick(1.0041, 0.001)  # 2.7 periods: the timer skipped two
     protocol.realtime_tick(1.0050, 0.001)
     assert protocol.counters['skipped_periods'] == 2
+    protocol.realtime_tick(1.0053, 0.001)  # early after a late one: nothing skipped, no less
+    assert protocol.counters['skipped_periods'] == 2
