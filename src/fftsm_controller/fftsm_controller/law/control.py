@@ -22,7 +22,13 @@ from numpy.typing import NDArray
 
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
-from fftsm_controller.law.surface import NfsmsSurface, exponent_switch, n_factor, sig
+from fftsm_controller.law.surface import (
+    NfsmsSurface,
+    exponent_switch,
+    n_factor,
+    sig,
+    switched_exponents,
+)
 from fftsm_msgs_py.jit import kernel
 
 Vector = NDArray[np.float64]
@@ -117,13 +123,8 @@ def _reaching_adaptive_kernel(q: Vector, qdot: Vector, qddot_d: Vector, H0: Matr
         for j in range(n):
             rest += H0[i, j] * H0[i, j]
     # The exponents (ps, pw) of eq. (22), switched on ||e1|| as printed (misprint 6).
-    norm_e1 = math.sqrt(e1_norm2)
-    if norm_e1 > 1.0:
-        ps, pw = c[_PS_LARGE], c[_PW_LARGE]
-    elif norm_e1 < 1.0:
-        ps, pw = c[_PS_SMALL], c[_PW_SMALL]
-    else:
-        ps, pw = c[_PS_UNIT], c[_PW_UNIT]
+    ps, pw = switched_exponents(math.sqrt(e1_norm2), (c[_PS_LARGE], c[_PW_LARGE]),
+                                (c[_PS_SMALL], c[_PW_SMALL]), (c[_PS_UNIT], c[_PW_UNIT]))
     # N_s(s), the fast factor of eq. (22) (n_factor).
     Ns = n_factor(math.sqrt(s_norm2), c[_SS_M], c[_SS_N], c[_SS_R])
     # The regressor of eq. (23) (misprint 4): [1, ||q||^2, ||qdot||^4].

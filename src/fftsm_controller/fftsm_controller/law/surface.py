@@ -59,6 +59,18 @@ def exponent_switch(norm_e1: float, alpha: float, beta: float) -> tuple[float, f
     return 1.0 + 2.0 * sigma, 2.0 * lam - 1.0
 
 
+@kernel
+def switched_exponents(norm_e1: float, large: tuple[float, float], small: tuple[float, float],
+                       unit: tuple[float, float]) -> tuple[float, float]:
+    """The exponent pair for ``||e1||``: ``large`` above 1, ``small`` below, ``unit`` at 1
+    (the three values :func:`exponent_switch` gives, precomputed; eqs. (8)-(9) and (22))."""
+    if norm_e1 > 1.0:
+        return large
+    if norm_e1 < 1.0:
+        return small
+    return unit
+
+
 class SwitchCoefficients(NamedTuple):
     """The switch polynomial coefficients of eqs. (10)-(15)."""
 
@@ -186,12 +198,8 @@ def _nfsms_kernel(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDAr
         e1e2 += e1[i] * e2[i]
     norm = math.sqrt(norm2)
     # The exponents (pc, pz) of eqs. (8)-(9): they switch on ||e1|| (exponent_switch).
-    if norm > 1.0:
-        pc, pz = c[_PC_LARGE], c[_PZ_LARGE]
-    elif norm < 1.0:
-        pc, pz = c[_PC_SMALL], c[_PZ_SMALL]
-    else:
-        pc, pz = c[_PC_UNIT], c[_PZ_UNIT]
+    pc, pz = switched_exponents(norm, (c[_PC_LARGE], c[_PZ_LARGE]), (c[_PC_SMALL], c[_PZ_SMALL]),
+                                (c[_PC_UNIT], c[_PZ_UNIT]))
     # N(e1) of eq. (7) and its time derivative along e1_dot = e2.
     N = n_factor(norm, c[_S_M], c[_S_N], c[_S_R])
     if norm > 0.0:
