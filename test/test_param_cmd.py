@@ -118,7 +118,8 @@ def test_dump_prints_a_ros_params_yaml(controller: None) -> None:
     assert done.returncode == 0, done.stderr
     params = yaml.safe_load(done.stdout)['/controller_node']['ros__parameters']
     assert params['k_a'] in (0.8, 2)  # 2 once the set test has run
-    assert params['eta'] == [0.8, 0.3, 2.0] and params['joints'][0] == 'joint_1'
+    assert params['eta'] == [0.8, 0.3, 2.0] and params['law'] == 'nfsms'
+    assert not params['joints']  # empty: the joints come from the robot
 
 
 @pytest.mark.ros

@@ -111,7 +111,7 @@ class ControllerNode(Node):
         # The controlled joints: the parameter, else the scenario's robot.joints, else (None
         # until then) every movable joint of the robot description, in its tree order.
         self.joints: tuple[str, ...] | None = \
-            tuple(self.get_parameter('joints').value) or self._scenario_joints
+            tuple(self.get_parameter('joints').value or ()) or self._scenario_joints
         try:
             tune_process(self, self.get_parameter('cpu_affinity').value,
                          self.get_parameter('thread_priority').value)

@@ -149,6 +149,8 @@ def check_node_value(name: str, value: Any) -> str | None:
             return f'{name}={value!r}: expected {size} finite numbers'
         return None
     if kind == 'string_array':
+        if value is None:  # an empty list in a params file: ROS cannot type it, and says None
+            return None
         if not isinstance(value, list | tuple) or not all(isinstance(x, str) for x in value):
             return f'{name}={value!r}: expected a list of names'
         return None
