@@ -121,7 +121,8 @@ def test_the_base_inertia_takes_three_principal_values_or_a_matrix() -> None:
     np.testing.assert_array_equal(principal.inertia, np.diag([80.0, 90.0, 70.0]))
     matrix = parse_base({'mass': 500.0, 'inertia': [[80, 2, 0], [2, 90, 0], [0, 0, 70]]}, 'b')
     assert matrix.inertia[0, 1] == 2.0
-    for bad, match in (({'mass': 0.0, 'inertia': [1, 1, 1]}, 'mass > 0'),
+    for bad, match in (({'mass': 0.0, 'inertia': [1, 1, 1]},
+                        r'mass: expected a number > 0, got 0\.0'),
                        ({'mass': 5.0, 'inertia': [1, -1, 1]}, 'positive'),
                        ({'mass': 5.0, 'inertia': [[1, 2, 0], [0, 1, 0], [0, 0, 1]]}, 'symmetric'),
                        ({'mass': 5.0}, 'inertia: required'),
@@ -207,7 +208,7 @@ def test_what_the_plant_cannot_hold_is_refused_by_name(text: str, locked: dict, 
 def test_a_missing_urdf_and_an_unknown_key_are_refused_with_the_key() -> None:
     with pytest.raises(SimError, match=r'robot.urdf: no URDF file at .*nowhere.urdf'):
         parse_robot({'urdf': 'nowhere.urdf'}, ROBOTS)
-    with pytest.raises(SimError, match=r"robot: unknown key\(s\) \['arms'\]"):
+    with pytest.raises(SimError, match=r"robot.arms: unknown key 'arms'; expected one of \["):
         parse_robot({'urdf': 'arm6.urdf', 'arms': 2}, ROBOTS)
     with pytest.raises(SimError, match='robot.urdf: required key missing'):
         parse_robot({}, ROBOTS)

@@ -26,15 +26,16 @@ refused); every link a movable joint moves, and the root when no base is given, 
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
+from fftsm_sim._parsing import as_float, as_mapping, as_vector, check_keys
 from fftsm_sim.errors import SimError
 
 _ROBOT_KEYS = ('urdf', 'joints', 'locked', 'base')
@@ -82,11 +83,8 @@ def parse_robot(section: object, directory: Path | None, path: str = 'robot') ->
     """
     if section is None:
         return shipped_robot()
-    if not isinstance(section, Mapping):
-        raise SimError(f'{path}: expected a mapping, got {section!r}')
-    unknown = sorted(set(section) - set(_ROBOT_KEYS))
-    if unknown:
-        raise SimError(f'{path}: unknown key(s) {unknown}; expected {list(_ROBOT_KEYS)}')
+    section = as_mapping(section, path)
+    check_keys(section, _ROBOT_KEYS, path)
     if 'urdf' not in section:
         raise SimError(f'{path}.urdf: required key missing (a URDF path)')
     file = resolve_urdf(section['urdf'], directory, f'{path}.urdf')
@@ -133,18 +131,12 @@ class Base:
 
 
 def parse_base(section: object, path: str) -> Base:
-    if not isinstance(section, Mapping):
-        raise SimError(f'{path}: expected a mapping, got {section!r}')
-    unknown = sorted(set(section) - set(_BASE_KEYS))
-    if unknown:
-        raise SimError(f'{path}: unknown key(s) {unknown}; expected {list(_BASE_KEYS)}')
+    section = as_mapping(section, path)
+    check_keys(section, _BASE_KEYS, path)
     for key in ('mass', 'inertia'):
         if key not in section:
             raise SimError(f'{path}.{key}: required key missing')
-    mass = section['mass']
-    if isinstance(mass, bool) or not isinstance(mass, int | float) or \
-            not (math.isfinite(mass) and mass > 0):
-        raise SimError(f'{path}.mass: expected a mass > 0 kg, got {mass!r}')
+    mass = as_float(section['mass'], f'{path}.mass', strictly_positive=True)  # kg
     try:
         inertia = np.array(section['inertia'], dtype=np.float64)
     except (TypeError, ValueError) as err:
@@ -157,35 +149,24 @@ def parse_base(section: object, path: str) -> Base:
             np.linalg.eigvalsh(inertia).min() <= 0:
         raise SimError(f'{path}.inertia: expected 3 positive principal values or a symmetric '
                        f'positive definite 3x3 matrix (kg m^2), got {section["inertia"]!r}')
-    mount = section.get('mount') or {}
-    if not isinstance(mount, Mapping) or set(mount) - set(_MOUNT_KEYS):
-        raise SimError(f'{path}.mount: expected {{xyz: [3 m], rpy: [3 rad]}}, got {mount!r}')
-    xyz = _triple(mount.get('xyz', (0.0, 0.0, 0.0)), f'{path}.mount.xyz')
-    rpy = _triple(mount.get('rpy', (0.0, 0.0, 0.0)), f'{path}.mount.rpy')
-    return Base(float(mass), inertia, xyz, rpy)
+    mount = as_mapping(section.get('mount') or {}, f'{path}.mount')
+    check_keys(mount, _MOUNT_KEYS, f'{path}.mount')
+    xyz = _triple(mount.get('xyz', (0.0, 0.0, 0.0)), f'{path}.mount.xyz')  # m
+    rpy = _triple(mount.get('rpy', (0.0, 0.0, 0.0)), f'{path}.mount.rpy')  # rad
+    return Base(mass, inertia, xyz, rpy)
 
 
 def _triple(value: object, path: str) -> tuple[float, float, float]:
-    try:
-        x = [float(v) for v in value]  # type: ignore[attr-defined]
-    except (TypeError, ValueError) as err:
-        raise SimError(f'{path}: expected 3 numbers, got {value!r}') from err
-    if len(x) != 3 or not all(math.isfinite(v) for v in x) or isinstance(value, str):
-        raise SimError(f'{path}: expected 3 finite numbers, got {value!r}')
-    return (x[0], x[1], x[2])
+    x, y, z = (float(v) for v in as_vector(value, path, 3))
+    return (x, y, z)
 
 
 def _locked(value: object, path: str) -> dict[str, float]:
+    """``{joint: value}`` (rad or m), each value a finite number."""
     if value is None:
         return {}
-    if not isinstance(value, Mapping):
-        raise SimError(f'{path}: expected a mapping joint -> value, got {value!r}')
-    out = {}
-    for name, x in value.items():
-        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
-            raise SimError(f'{path}.{name}: expected a finite number (rad or m), got {x!r}')
-        out[str(name)] = float(x)
-    return out
+    return {name: as_float(x, f'{path}.{name}')
+            for name, x in as_mapping(value, path).items()}
 
 
 # --- composing the description ----------------------------------------------------------------
@@ -193,31 +174,6 @@ def _locked(value: object, path: str) -> dict[str, float]:
 
 def _floats(text: str | None, default: tuple[float, ...]) -> NDArray[np.float64]:
     return np.array([float(v) for v in text.split()] if text else default, dtype=np.float64)
-
-
-def _rotation(rpy: NDArray[np.float64]) -> NDArray[np.float64]:
-    """URDF's fixed-axis roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), \
-        math.cos(y), math.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
-
-
-def _rpy(R: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The inverse of :func:`_rotation` (pitch in [-pi/2, pi/2])."""
-    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
-    if abs(abs(pitch) - math.pi / 2) < 1e-12:  # gimbal lock: roll folded into yaw
-        return np.array([0.0, pitch, math.atan2(-R[0, 1], R[1, 1])])
-    return np.array([math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])])
-
-
-def _axis_rotation(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
-    k = axis / np.linalg.norm(axis)
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    R: NDArray[np.float64] = np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * K @ K
-    return R
 
 
 def _text(values: NDArray[np.float64] | Sequence[float]) -> str:
@@ -231,16 +187,17 @@ def _lock(joint: ET.Element, kind: str, value: float) -> None:
     rpy = _floats(None if origin is None else origin.get('rpy'), (0.0, 0.0, 0.0))
     axis_el = joint.find('axis')
     axis = _floats(None if axis_el is None else axis_el.get('xyz'), (1.0, 0.0, 0.0))
-    R = _rotation(rpy)
+    R = pin.rpy.rpyToMatrix(rpy)  # URDF's fixed-axis roll-pitch-yaw
+    unit = axis / np.linalg.norm(axis)
     if kind == 'prismatic':
-        xyz = xyz + R @ (axis / np.linalg.norm(axis) * value)
+        xyz = xyz + R @ (unit * value)
     else:
-        R = R @ _axis_rotation(axis, value)
+        R = R @ pin.exp3(unit * value)  # the rotation about the axis by the value
     for tag in ('origin', 'axis', 'limit', 'dynamics', 'safety_controller', 'calibration'):
         for el in joint.findall(tag):
             joint.remove(el)
     joint.set('type', 'fixed')
-    ET.SubElement(joint, 'origin', xyz=_text(xyz), rpy=_text(_rpy(R)))
+    ET.SubElement(joint, 'origin', xyz=_text(xyz), rpy=_text(pin.rpy.matrixToRpy(R)))
 
 
 def _has_mass(link: ET.Element) -> bool:
@@ -343,8 +300,6 @@ def compose(text: str, locked: Mapping[str, float], base: Base | None,
 def _model_joints(urdf: str, where: str) -> tuple[str, ...]:
     """The movable joints of the composed description in Pinocchio's tree order (the order of
     its model, which the plant and the nominal model follow)."""
-    import pinocchio as pin
-
     try:
         model = pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
     except (ValueError, RuntimeError) as err:
