@@ -24,7 +24,7 @@ from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
 from fftsm_controller.law.surface import (
     NfsmsSurface,
-    exponent_switch,
+    exponent_table,
     n_factor,
     sig,
     switched_exponents,
@@ -284,9 +284,8 @@ class AdaptiveSlidingModeController:
         surface = self._surface_factory(g)
         # Derived constants of eqs. (22)-(24) (each the same expression the equations give).
         k = np.empty(_N_CONSTANTS)
-        k[_PS_LARGE], k[_PW_LARGE] = exponent_switch(2.0, g.alpha2, g.beta2)  # ||e1|| > 1
-        k[_PS_SMALL], k[_PW_SMALL] = exponent_switch(0.5, g.alpha2, g.beta2)  # ||e1|| < 1
-        k[_PS_UNIT], k[_PW_UNIT] = exponent_switch(1.0, g.alpha2, g.beta2)  # ||e1|| == 1
+        # The exponents (ps, pw) of eq. (22) for ||e1|| > 1, < 1 and == 1.
+        k[_PS_LARGE:_PW_UNIT + 1] = exponent_table(g.alpha2, g.beta2)
         k[_SS_M], k[_SS_N], k[_SS_R] = g.ss_m, g.ss_n, g.ss_r
         k[_GAMMA1], k[_GAMMA2], k[_GAMMA3] = g.gamma1, g.gamma2, g.gamma3
         k[_TWO_EPS2] = 2.0 * g.eps_n ** 2

@@ -59,6 +59,14 @@ def exponent_switch(norm_e1: float, alpha: float, beta: float) -> tuple[float, f
     return 1.0 + 2.0 * sigma, 2.0 * lam - 1.0
 
 
+def exponent_table(alpha: float, beta: float) -> tuple[float, float, float, float, float, float]:
+    """The pairs :func:`exponent_switch` gives above, below and at ``||e1|| = 1``, flat, in the
+    order :func:`switched_exponents` takes them (the kernels' constants)."""
+    (a1, b1), (a2, b2), (a3, b3) = (exponent_switch(probe, alpha, beta)
+                                    for probe in (2.0, 0.5, 1.0))
+    return a1, b1, a2, b2, a3, b3
+
+
 @kernel
 def switched_exponents(norm_e1: float, large: tuple[float, float], small: tuple[float, float],
                        unit: tuple[float, float]) -> tuple[float, float]:
@@ -253,9 +261,7 @@ class NfsmsSurface:
         k = np.empty(_N_CONSTANTS)
         k[_K_A], k[_K_B], k[_DELTA] = g.k_a, g.k_b, g.delta
         # The exponents (pc, pz) of eqs. (8)-(9) for ||e1|| > 1, < 1 and == 1.
-        k[_PC_LARGE], k[_PZ_LARGE] = exponent_switch(2.0, g.alpha1, g.beta1)
-        k[_PC_SMALL], k[_PZ_SMALL] = exponent_switch(0.5, g.alpha1, g.beta1)
-        k[_PC_UNIT], k[_PZ_UNIT] = exponent_switch(1.0, g.alpha1, g.beta1)
+        k[_PC_LARGE:_PZ_UNIT + 1] = exponent_table(g.alpha1, g.beta1)
         # N(e1) and the constant factors of N_dot (its gain (2/pi) s_m s_n s_r and exponents).
         k[_S_M], k[_S_N], k[_S_R] = g.s_m, g.s_n, g.s_r
         k[_N_DOT_GAIN] = _TWO_OVER_PI * g.s_m * g.s_n * g.s_r
