@@ -280,7 +280,7 @@ class SimNode(Node):
             # The recorder still writing the controller's topics: the controller may be
             # holding its answer until it catches up (its window).
             recorder_writing=self._recorder.engaged
-            and now - self._others_written_wall < self._p['lockstep_timeout'])
+            and now - self._others_written_wall < self.protocol.lockstep_timeout)
         if action is Action.RESEND:
             self._publish_state(resend=True)
         elif action is Action.ADVANCE:
