@@ -263,6 +263,25 @@ def test_the_ring_buffer_keeps_the_last_samples() -> None:
     assert (ring.percentile(0), ring.percentile(100)) == (8.0, 10.0)
 
 
+
+@pytest.mark.parametrize('size, samples', [(10000, 25000), (10000, 37), (5, 5), (4, 3), (1, 6)])
+@pytest.mark.parametrize('absolute', [False, True])
+def test_the_ring_buffer_percentiles_are_numpys(size: int, samples: int, absolute: bool) -> None:
+    """The sort-and-interpolate percentiles equal np.percentile's default (linear) method
+    over the window, and leave the window itself as it was."""
+    values = np.random.default_rng(samples).standard_normal(samples)
+    ring = RingBuffer(size)
+    for x in values:
+        ring.append(float(x))
+    window = values[-size:]
+    window = np.abs(window) if absolute else window
+    pcts = (0.0, 0.1, 1.0, 25.0, 50.0, 99.0, 99.9, 100.0)
+    got = ring.percentiles(pcts, absolute=absolute)
+    assert got is not None
+    np.testing.assert_allclose(got, np.percentile(window, pcts), rtol=1e-12, atol=0.0)
+    assert ring.percentiles(pcts, absolute=absolute) == got  # (the data were not sorted)
+    assert ring.percentile(99.0, absolute=absolute) == got[pcts.index(99.0)]
+
 def test_before_start_the_watchdog_holds_zero_torque_and_says_so() -> None:
     protocol = lockstep()
     np.testing.assert_array_equal(protocol.torque_for_step(0), 0.0)

@@ -64,7 +64,8 @@ from fftsm_msgs_py.qos import (
     STREAM_QOS,
 )
 from fftsm_msgs_py.recorder_link import RECORDER_STATUS, RecorderGate
-from fftsm_msgs_py.runtime import keep_reals_real, run_node, tune_process, unknown_overrides
+from fftsm_msgs_py.runtime import (freeze_heap, keep_reals_real, run_node, tune_process,
+                                   unknown_overrides)
 from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_msgs_py.watchdog import Watchdog
 
@@ -296,6 +297,7 @@ class ControllerNode(Node):
                                                   STREAM_QOS)
         self.get_logger().info(f'nominal model from {source}; law {self._config.law}; '
                                f'commanding {contract.COMMANDS}')
+        freeze_heap()  # set up: no full collection of these objects while answering
 
     def _make_codecs(self, joints: tuple[str, ...]) -> None:
         """The byte readers and writers of the joint topics, for the controlled joints."""

@@ -7,6 +7,7 @@ signals, so the executor is always spun in short slices; SIGINT/SIGTERM end the 
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from collections.abc import Callable, Collection, Sequence
@@ -98,6 +99,16 @@ def set_thread_priority(priority: int) -> str:
                     'running at normal priority (allow it with CAP_SYS_NICE or an rtprio '
                     'limit, see docs/performance.md)')
     return ''
+
+
+def freeze_heap() -> None:
+    """Collect once, then move every object alive into the collector's permanent generation
+    (``gc.freeze``), at the end of a node's set-up. Python's full collections scan every
+    tracked object: the imports, the Pinocchio model and rclpy leave enough of them that one
+    took 28-46 ms in the middle of a real-time run, 30 or more missed periods. After the
+    freeze a full collection scans only what the run itself keeps (docs/performance.md)."""
+    gc.collect()
+    gc.freeze()
 
 
 def tune_process(node: Any, cpu_affinity: int | str, thread_priority: int) -> None:

@@ -61,7 +61,8 @@ from fftsm_msgs_py.recorder_link import (
     TopicProgress,
     unmatched_topics,
 )
-from fftsm_msgs_py.runtime import keep_reals_real, run_node, tune_process, unknown_overrides
+from fftsm_msgs_py.runtime import (freeze_heap, keep_reals_real, run_node, tune_process,
+                                   unknown_overrides)
 from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_sim.core import SimCore
 from fftsm_sim.errors import SimError
@@ -260,6 +261,7 @@ class SimNode(Node):
             if not self._recorder.window:  # real time: the status served the start only
                 self.destroy_subscription(self._status_sub)
                 self._status_sub = None
+            freeze_heap()  # no full collection of the set-up's objects while stepping
             self._stepping_wall = [time.monotonic()]
             self.get_logger().info('consumers matched: stepping')
             self.protocol.start(self._now_ns())  # the watchdog counts from the start
@@ -405,8 +407,8 @@ class SimNode(Node):
             counters['wall_time_s'] = f'{end - self._stepping_wall[0]:.6f}'
         protocol = self.protocol
         for name, ring in (('latency', protocol.latency), ('jitter', protocol.jitter)):
-            for pct in (50, 99):
-                value = ring.percentile(pct, absolute=name == 'jitter')
+            values = ring.percentiles((50, 99), absolute=name == 'jitter')
+            for pct, value in zip((50, 99), values or (None, None)):
                 counters[f'{name}_p{pct}_us'] = 'nan' if value is None else f'{value * 1e6:.1f}'
         self._diag_pub.publish(counters_message(
             self.get_fully_qualified_name(), 'fftsm_sim', counters,

@@ -38,10 +38,12 @@ STATS_WINDOW = 10000
 
 
 class RingBuffer:
-    """The last ``size`` samples of a scalar (allocated once)."""
+    """The last ``size`` samples of a scalar (allocated once, with a scratch copy for the
+    statistics: they run on the simulator's step thread, every diagnostics period)."""
 
     def __init__(self, size: int) -> None:
         self._data = np.zeros(size)
+        self._scratch = np.empty(size)
         self._count = 0
 
     def append(self, value: float) -> None:
@@ -49,11 +51,32 @@ class RingBuffer:
         self._count += 1
 
     def percentile(self, pct: float, absolute: bool = False) -> float | None:
+        """One percentile of the window (of its magnitudes if ``absolute``); None if empty."""
+        values = self.percentiles((pct,), absolute)
+        return None if values is None else values[0]
+
+    def percentiles(self, pcts: tuple[float, ...], absolute: bool = False
+                    ) -> tuple[float, ...] | None:
+        """Percentiles of the window, interpolated linearly between the ranks as numpy's
+        default method does, from one in-place sort of a scratch copy: ``np.percentile``
+        took 0.2 ms a window of 10 000 samples, the sort 0.04 ms, and the statistics run
+        on the simulator's step thread (docs/performance.md). None if empty."""
         n = min(self._count, self._data.size)
         if n == 0:
             return None
-        window = self._data[:n]
-        return float(np.percentile(np.abs(window) if absolute else window, pct))
+        window = self._scratch[:n]
+        if absolute:
+            np.abs(self._data[:n], out=window)
+        else:
+            window[:] = self._data[:n]
+        window.sort()
+        out = []
+        for pct in pcts:
+            rank = (n - 1) * pct / 100.0
+            low = min(int(rank), n - 1)
+            high = min(low + 1, n - 1)
+            out.append(float(window[low] + (rank - low) * (window[high] - window[low])))
+        return tuple(out)
 
 
 class Action(enum.Enum):
