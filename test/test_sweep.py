@@ -25,8 +25,12 @@ from fftsm_tools.sweep import (
     RUNS_DIR,
     SPEC_YAML,
     SUMMARY_JSON,
+    DaskCluster,
+    InProcess,
+    LocalPool,
     StudyOutcome,
     SweepError,
+    executor_for,
     load_study,
     parse_study,
     read_results,
@@ -375,3 +379,15 @@ def test_the_cli_refuses_a_bad_spec_before_running(tmp_path: Path,
     assert main(['sweep', str(spec), '--out', str(tmp_path / 'out')]) == 2
     assert 'vary.plant.uncertainty.bogus' in capsys.readouterr().err
     assert not (tmp_path / 'out').exists()
+
+
+def test_the_options_choose_the_executor() -> None:
+    """--workers and --dask pick the executor; never more workers than pending runs, and no
+    cluster connection (nor pool) for nothing to compute."""
+    assert isinstance(executor_for(1, None, 5), InProcess)
+    pool = executor_for(4, None, 3)
+    assert isinstance(pool, LocalPool) and pool.workers == 3
+    assert isinstance(executor_for(4, None, 1), InProcess)
+    cluster = executor_for(1, 'tcp://127.0.0.1:1', 2)
+    assert isinstance(cluster, DaskCluster) and cluster.address == 'tcp://127.0.0.1:1'
+    assert isinstance(executor_for(4, 'tcp://127.0.0.1:1', 0), InProcess)

@@ -64,8 +64,13 @@ from fftsm_msgs_py.qos import (
     STREAM_QOS,
 )
 from fftsm_msgs_py.recorder_link import RECORDER_STATUS, RecorderGate
-from fftsm_msgs_py.runtime import (freeze_heap, keep_reals_real, run_node, tune_process,
-                                   unknown_overrides)
+from fftsm_msgs_py.runtime import (
+    freeze_heap,
+    keep_reals_real,
+    run_node,
+    tune_process,
+    unknown_overrides,
+)
 from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_msgs_py.watchdog import Watchdog
 

@@ -61,8 +61,13 @@ from fftsm_msgs_py.recorder_link import (
     TopicProgress,
     unmatched_topics,
 )
-from fftsm_msgs_py.runtime import (freeze_heap, keep_reals_real, run_node, tune_process,
-                                   unknown_overrides)
+from fftsm_msgs_py.runtime import (
+    freeze_heap,
+    keep_reals_real,
+    run_node,
+    tune_process,
+    unknown_overrides,
+)
 from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_sim.core import SimCore
 from fftsm_sim.errors import SimError
@@ -408,7 +413,7 @@ class SimNode(Node):
         protocol = self.protocol
         for name, ring in (('latency', protocol.latency), ('jitter', protocol.jitter)):
             values = ring.percentiles((50, 99), absolute=name == 'jitter')
-            for pct, value in zip((50, 99), values or (None, None)):
+            for pct, value in zip((50, 99), values or (None, None), strict=True):
                 counters[f'{name}_p{pct}_us'] = 'nan' if value is None else f'{value * 1e6:.1f}'
         self._diag_pub.publish(counters_message(
             self.get_fully_qualified_name(), 'fftsm_sim', counters,

@@ -1,7 +1,7 @@
 """Plots of a study (``fftsm sweep``): settling time against the initial error, and per factor.
 
-Every function takes the table rows of :func:`fftsm_tools.sweep.table_rows` (one mapping per
-run, every metric included) and writes PNG files with the Agg backend.
+Every function takes the table rows of :func:`fftsm_tools.sweep.results.table_rows` (one
+mapping per run, every metric included) and writes PNG files with the Agg backend.
 """
 
 from __future__ import annotations

@@ -31,12 +31,15 @@ import math
 import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ClassVar, NamedTuple, Protocol
+from typing import TYPE_CHECKING, ClassVar, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from fftsm_controller.law.errors import LawError
+
+if TYPE_CHECKING:
+    from fftsm_controller.law.gains import Gains
 
 FloatArray = NDArray[np.float64]
 
@@ -51,6 +54,7 @@ __all__ = [
     'ProposedSystem',
     'comparison_systems',
     'settling_time',
+    'theorem1_bounds',
 ]
 
 
@@ -482,3 +486,36 @@ def settling_time(
             f'(it takes {total!r} s)'
         )
     return total
+
+
+def theorem1_bounds(gains: Gains) -> tuple[float | None, float | None]:
+    r"""Theorem 1's bounds (eq. (6), s) for the law's two phases, with ``gains``.
+
+    - **Sliding phase.** On the surface ``s = 0`` (eqs. (7)-(9)) each joint's error follows
+      eq. (3) with
+
+      .. math::
+
+          k_1 = k_a,\; k_2 = k_b,\; \alpha = 2\alpha_1,\; \beta = 2\beta_1 - 1,\;
+          (s_1, s_2, s_3) = (s_m, s_n, s_r):
+
+      the surface's exponents ``1 + 2 alpha1``, ``2 beta1 - 1`` and ``4 beta1 - 3`` are
+      eq. (3)'s ``1 + alpha``, ``beta`` and ``2 beta - 1``.
+    - **Reaching phase.** With an exact model the nominal reaching law (eq. (22)) is eq. (3)
+      in ``s`` with ``(gamma1, gamma2, 2 alpha2, 2 beta2 - 1, ss_m, ss_n, ss_r)``; its extra
+      ``-gamma3 s`` only speeds it up.
+
+    ``None`` for a phase whose gains break Theorem 1's conditions. What the bounds say about
+    a simulated run, and what not: docs/sweeps.md.
+    """
+
+    def bound(k1: float, k2: float, alpha: float, beta: float, s: tuple[float, float, float]
+              ) -> float | None:
+        try:
+            return ProposedSystem(k1, k2, 2.0 * alpha, 2.0 * beta - 1.0, *s).bound()
+        except LawError:
+            return None
+
+    g = gains
+    return (bound(g.k_a, g.k_b, g.alpha1, g.beta1, (g.s_m, g.s_n, g.s_r)),
+            bound(g.gamma1, g.gamma2, g.alpha2, g.beta2, (g.ss_m, g.ss_n, g.ss_r)))

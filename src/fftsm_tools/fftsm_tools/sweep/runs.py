@@ -1,0 +1,180 @@
+"""The runs of a study: each run's scenario document built from the base and its levels, its
+stable id, and :func:`execute_run`, which computes one run headless in any worker.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import time
+import warnings
+from collections.abc import Generator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from fftsm_controller.law.fixed_time import theorem1_bounds
+from fftsm_tools.metrics import flatten_metrics
+from fftsm_tools.sweep.spec import (
+    INITIAL_ERROR,
+    Q0_PATH,
+    Factor,
+    Level,
+    SweepError,
+    plain,
+    set_path,
+)
+
+if TYPE_CHECKING:
+    from fftsm_controller.law.gains import Gains
+    from fftsm_tools.scenario import Scenario
+
+RUN_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a study: its inputs (table cells), its scenario document and derived data."""
+
+    index: int
+    run_id: str
+    inputs: Mapping[str, Any]
+    document: Mapping[str, Any]
+    e1_0_norm: float  #: ||q0 - q_d(0)|| (rad)
+    sliding_bound: float | None  #: Theorem 1 bound of the surface, s
+    reaching_bound: float | None  #: Theorem 1 bound of the nominal reaching law, s
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """What a worker needs to compute one run (picklable; no file access beyond packages)."""
+
+    run_id: str
+    document: Mapping[str, Any]
+    source: str | None
+    base_gains: Gains
+
+
+class RunBuilder:
+    """Builds (and validates) the scenario document of each run from the base and the levels."""
+
+    def __init__(self, base: dict[str, Any], base_gains: Gains, about: str,
+                 factors: Sequence[Factor], source: Path | None) -> None:
+        self.base = base
+        self.source = source  # the base scenario's file: its robot.urdf is relative to it
+        self.base_gains = base_gains
+        self.about = about
+        self.names = {id(level): f.name for f in factors for level in f.levels}
+
+    def _parse(self, doc: Mapping[str, Any]) -> Scenario:
+        from fftsm_tools.scenario import ScenarioError, parse_scenario
+
+        try:
+            return parse_scenario(doc, self.source, self.base_gains)
+        except ScenarioError as err:
+            raise InvalidRunError(str(err)) from err
+
+    def document(self, levels: Sequence[Level]) -> tuple[dict[str, Any], Scenario]:
+        doc = copy.deepcopy(self.base)
+        offset = None
+        for level in levels:
+            name = f'vary.{self.names[id(level)]}'
+            if level.offset is not None:
+                offset = level.offset
+                continue
+            for path, value in level.overrides:
+                set_path(doc, path, value, name)
+        scenario = self._parse(doc)
+        if offset is not None:
+            anchor = scenario.plant.q0 if self.about == 'q0' else \
+                scenario.controller.trajectory(scenario.robot.n).sample(0.0).q_d
+            q0 = [float(x) for x in np.asarray(anchor) + np.asarray(offset)]
+            set_path(doc, Q0_PATH, q0, f'vary.{INITIAL_ERROR}')
+            scenario = self._parse(doc)
+        return doc, scenario
+
+    def check(self, name: str, levels: Sequence[Level]) -> Scenario:
+        try:
+            return self.document(levels)[1]
+        except InvalidRunError as err:
+            shown = ', '.join(f'{k}={v!r}' for level in levels for k, v in level.columns)
+            raise SweepError(f'{name}: {shown + ": " if shown else ""}not a valid scenario: '
+                             f'{err}') from err
+
+    def build(self, index: int, levels: Sequence[Level]) -> Run:
+        try:
+            doc, scenario = self.document(levels)
+        except InvalidRunError as err:
+            for level in levels:  # blame the first value that is invalid on its own
+                self.check(f'vary.{self.names[id(level)]}', (level,))
+            inputs = {k: v for level in levels for k, v in level.columns}
+            raise SweepError(f'vary: run {index} ({inputs}) is not a valid scenario: {err}'
+                             ) from err
+        q_d0 = scenario.controller.trajectory(scenario.robot.n).sample(0.0).q_d
+        e1_0 = float(np.linalg.norm(scenario.plant.q0 - q_d0))
+        sliding, reaching = theorem1_bounds(scenario.controller.gains)
+        inputs = {k: v for level in levels for k, v in level.columns}
+        return Run(index, run_id(doc, self.base_gains), inputs, doc, e1_0, sliding, reaching)
+
+
+class InvalidRunError(Exception):
+    """A run document that parse_scenario refuses (internal: becomes a SweepError)."""
+
+
+def run_id(document: Mapping[str, Any], base_gains: Gains) -> str:
+    """A stable hash (16 hex digits) of everything a run computes from: the scenario document
+    (its name and description excepted) and the base gains of ``config/controller.yaml``."""
+    physics = {k: v for k, v in document.items() if k not in ('name', 'description')}
+    payload = {'format': RUN_FORMAT, 'scenario': plain(physics, 'scenario'),
+               'base_gains': plain(base_gains.as_dict(), 'base_gains')}
+    try:
+        text = json.dumps(payload, sort_keys=True, separators=(',', ':'), allow_nan=False)
+    except ValueError as err:
+        raise SweepError(f'vary: a run has a non-finite input: {err}') from err
+    return hashlib.sha256(text.encode('utf-8')).hexdigest()[:16]
+
+
+def execute_run(task: RunTask) -> dict[str, Any]:
+    """Compute one run headless (runs in a worker). Any failure of the run is returned as an
+    ``error`` record, never raised: one bad run must not stop a study."""
+    from fftsm_tools.headless import run_headless
+    from fftsm_tools.scenario import parse_scenario
+
+    start = time.perf_counter()
+    metrics: dict[str, Any] = {}
+    error = None
+    error_time = None
+    reached = [0]  # index of the latest state: the plant has made that many steps
+
+    def on_step(k: int) -> None:
+        reached[0] = k + 1
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        scenario = None
+        try:
+            source = None if task.source is None else Path(task.source)
+            scenario = parse_scenario(task.document, source, task.base_gains)
+            result = run_headless(scenario, on_step=on_step)
+            metrics = {name: None if isinstance(value, float) and not math.isfinite(value)
+                       else value for name, value in flatten_metrics(result.metrics).items()}
+        except Exception as err:  # recorded with the run, by design
+            error = f'{type(err).__name__}: {err}'
+            error_time = None if scenario is None else round(reached[0] * scenario.dt, 9)
+    notes = list(dict.fromkeys(f'{w.category.__name__}: {w.message}' for w in caught))
+    return {'id': task.run_id, 'status': 'ok' if error is None else 'error', 'error': error,
+            'error_time_s': error_time, 'metrics': metrics,
+            'wall_s': time.perf_counter() - start, 'warnings': notes[:5]}
+
+
+Records = Generator[dict[str, Any], None, None]
+
+
+def lost_record(task: RunTask, err: BaseException) -> dict[str, Any]:
+    """The record of a run whose worker failed (not stored: the next invocation retries it)."""
+    return {'id': task.run_id, 'status': 'error', 'lost': True, 'metrics': {},
+            'error': f'not computed: the worker failed ({type(err).__name__}: {err})'}
