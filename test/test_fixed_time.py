@@ -19,6 +19,7 @@ from fftsm_controller.law.fixed_time import (
     CaoSystem,
     ClassicFixedTimeSystem,
     DecayingSystem,
+    FixedTimeParameters,
     FixedTimeSystem,
     NiSystem,
     ProposedSystem,
@@ -87,12 +88,21 @@ def test_bound_6_for_the_paper_parameters_is_4_43_s() -> None:
     assert round(PROPOSED.bound(), 2) == 4.43
 
 
-def test_comparison_bounds_are_the_remark_2_and_classic_formulas() -> None:
-    inner = math.log(1.0 + K1 / K2) / (K1 * (1.0 - BETA))
-    assert NI.bound() == pytest.approx(inner + 1.0 / (K1 * (ALPHA - 1.0)), rel=1e-15)
-    assert CAO.bound() == pytest.approx(inner + 1.0 / (K1 * ALPHA), rel=1e-15)
-    expected = 1.0 / (K1 * (ALPHA - 1.0)) + 1.0 / (K2 * (1.0 - BETA))
-    assert CLASSIC.bound() == pytest.approx(expected, rel=1e-15)
+@pytest.mark.parametrize('parameters', [
+    PAPER_PARAMETERS,
+    # A second set: with the paper's, k1 % (1 - beta) happens to equal k1 (1 - beta)
+    # (0.8 = 6 * 2/17 + 1.6/17), so a bound computed with % instead of * went unnoticed.
+    FixedTimeParameters(k1=2.5, k2=0.3, alpha=1.7, beta=0.65, s1=0.5, s2=0.5, s3=1.0),
+], ids=['paper', 'other'])
+def test_comparison_bounds_are_the_remark_2_and_classic_formulas(
+        parameters: FixedTimeParameters) -> None:
+    k1, k2, alpha, beta = parameters.k1, parameters.k2, parameters.alpha, parameters.beta
+    _, ni, cao, classic = comparison_systems(parameters)
+    inner = math.log(1.0 + k1 / k2) / (k1 * (1.0 - beta))
+    assert ni.bound() == pytest.approx(inner + 1.0 / (k1 * (alpha - 1.0)), rel=1e-15)
+    assert cao.bound() == pytest.approx(inner + 1.0 / (k1 * alpha), rel=1e-15)
+    expected = 1.0 / (k1 * (alpha - 1.0)) + 1.0 / (k2 * (1.0 - beta))
+    assert classic.bound() == pytest.approx(expected, rel=1e-15)
 
 
 @pytest.mark.parametrize('y0', Y0_VALUES)
@@ -487,6 +497,15 @@ class _ScalarRate:
         return np.asarray(1.0)
 
 
+class _LongRate:
+    """An invalid rate: one value more than the magnitudes asked for."""
+
+    def rate(self, r: FloatArray) -> FloatArray:
+        return np.ones(np.asarray(r).size + 1)
+
+
 def test_a_rate_of_the_wrong_shape_is_refused() -> None:
     with pytest.raises(LawError, match='finite and > 0'):
         settling_time(_ScalarRate(), 2.0)
+    with pytest.raises(LawError, match='finite and > 0'):  # (a longer array, not only a shorter)
+        settling_time(_LongRate(), 2.0)
