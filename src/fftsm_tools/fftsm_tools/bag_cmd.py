@@ -1,5 +1,6 @@
 """``fftsm bag``: operations on recorded bags. ``fftsm bag repair DIR`` rebuilds a bag whose
-recorder was killed (:mod:`fftsm_tools.bag_repair`)."""
+recorder was killed (:mod:`fftsm_tools.bag_repair`); ``fftsm bag add-tf DIR`` adds /tf and
+/tf_static for 3D views (:mod:`fftsm_tools.bag_tf`)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from typing import Any
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
-        'bag', help='operations on recorded bags (repair)',
+        'bag', help='operations on recorded bags (repair, add-tf)',
         description='Operations on rosbag2 MCAP bags written by fftsm record.')
     actions = parser.add_subparsers(title='actions', metavar='ACTION', required=True)
     repair = actions.add_parser(
@@ -23,6 +24,18 @@ def register(subparsers: Any) -> None:
         '<name>.mcap.orig. A complete bag is left as it is. See docs/recording.md.')
     repair.add_argument('dir', type=Path, metavar='DIR', help='the bag directory')
     repair.set_defaults(func=_repair)
+    add_tf = actions.add_parser(
+        'add-tf', help='add /tf and /tf_static, so that a 3D view shows the arm',
+        description='Add the transforms a 3D view (Foxglove, RViz) needs to place the links of '
+        'the robot: for every /joint_states message one /tf message (each link moved by a '
+        "joint from its parent link, by forward kinematics of the bag's /robot_description, "
+        'and world to the root link wherever /base/odom has the pose at that stamp), and the '
+        'fixed joints once on /tf_static. The bag is rewritten in place; the original MCAP '
+        'file and metadata are kept as <name>.mcap.orig and metadata.yaml.orig. See '
+        'docs/recording.md.')
+    add_tf.add_argument('dir', type=Path, metavar='DIR', help='the bag directory')
+    add_tf.add_argument('--quiet', action='store_true', help='no progress bar')
+    add_tf.set_defaults(func=_add_tf)
 
 
 def _repair(args: argparse.Namespace) -> int:
@@ -46,4 +59,19 @@ def _repair(args: argparse.Namespace) -> int:
         print(f'  {topic}: {count}')
     for note in result.skipped:
         print(f'  skipped {note}', file=sys.stderr)
+    return 0
+
+
+def _add_tf(args: argparse.Namespace) -> int:
+    from fftsm_tools.bag_tf import add_tf
+    from fftsm_tools.errors import ToolsError
+
+    try:
+        result = add_tf(args.dir, progress=not args.quiet and sys.stderr.isatty())
+    except ToolsError as err:
+        print(f'fftsm bag add-tf: {err}', file=sys.stderr)
+        return 2
+    print(f'fftsm bag add-tf: {result.path}: {result.tf_messages} /tf messages '
+          f'({result.base_poses} with the base pose), {result.static_transforms} static '
+          f'transform(s); original kept as {result.original}')
     return 0

@@ -50,6 +50,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                         'poll instead of halting while the run lasts: /dev/cpu_dma_latency = 0)')
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
     parser.add_argument('--no-report', action='store_true', help='do not write the report')
+    parser.add_argument('--no-tf', action='store_true',
+                        help='do not add /tf and /tf_static to the bag after the run (fftsm '
+                        'bag add-tf; they let a 3D view place the links)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.set_defaults(func=run)
 
@@ -272,7 +275,7 @@ def run(args: argparse.Namespace) -> int:
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     if args.no_rt_tuning:
         return launch(scenario.duration, args.mode, params, out, domain, record,
-                      not args.no_report, not args.quiet)
+                      not args.no_report, not args.quiet, not args.no_tf)
     from fftsm_tools.cpu_latency import CpuLatencyRequest
 
     with CpuLatencyRequest(0) as why_not:
@@ -280,12 +283,14 @@ def run(args: argparse.Namespace) -> int:
             print(f'fftsm run: {why_not}; idle CPUs may halt, and wake up slower',
                   file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,
-                      not args.no_report, not args.quiet)
+                      not args.no_report, not args.quiet, not args.no_tf)
 
 
 def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], out: Path,
-           domain: int, record: bool, report: bool, progress: bool) -> int:
-    """Start, supervise and stop the three processes; write the report. The exit code."""
+           domain: int, record: bool, report: bool, progress: bool, transforms: bool = True
+           ) -> int:
+    """Start, supervise and stop the three processes; add /tf to the bag (``transforms``);
+    write the report. The exit code."""
     from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
     from fftsm_tools.procenv import fftsm_argv
     from fftsm_tools.processes import ChildProcess, node_argv
@@ -344,9 +349,24 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
             signal.signal(s, handler)
     if interrupted:
         print('fftsm run: interrupted; the bag is finalised', file=sys.stderr)
+    if record and transforms:
+        add_transforms(out / 'bag', progress)
     if record and report:
         write_report(out)
     return 1 if failed else (130 if interrupted else 0)
+
+
+def add_transforms(bag: Path, progress: bool) -> None:
+    """``fftsm bag add-tf`` on the bag just recorded (no original kept): a bag opened in a 3D
+    view shows the arm. A bag it cannot extend is left as it is, with the reason."""
+    from fftsm_tools.bag_tf import add_tf
+
+    try:
+        result = add_tf(bag, progress=progress and sys.stderr.isatty(), keep_original=False)
+    except ToolsError as err:
+        print(f'fftsm run: no /tf added: {err}', file=sys.stderr)
+        return
+    print(f'fftsm run: /tf added to the bag ({result.tf_messages} messages)', file=sys.stderr)
 
 
 def write_report(out: Path) -> None:
