@@ -253,3 +253,16 @@ def test_a_controller_crash_is_reported_and_the_bag_is_still_finalised(tmp_path:
     bag = tmp_path / 'run' / 'bag'
     check_metadata(bag)
     assert len(read_rosbags(bag, '/joint_states')) == len(read_mcap(bag, '/joint_states')) > 0
+
+
+def test_a_run_whose_simulator_never_starts_stops_with_the_reason(tmp_path: Path) -> None:
+    """A simulator that waits for more subscribers than will ever come: the launcher gives up
+    after --start-timeout instead of waiting forever, names the wait and the logs, exits 1."""
+    start = time.monotonic()
+    code, out = finish(launch(tmp_path, '--scenario', 'paper_case1', '--duration', '1',
+                              '--set', 'sim_node.min_subscribers=9', '--start-timeout', '4',
+                              '--no-report'))
+    assert code == 1, out
+    assert 'has not started stepping after 4 s' in out
+    assert 'waiting for 9 subscriber(s)' in out  # the simulator's own words, from its log
+    assert time.monotonic() - start < 40

@@ -33,6 +33,8 @@ WHY_THESE_TYPES = (
 # Node names (the keys of config/*.yaml).
 SIM_NODE = 'sim_node'
 CONTROLLER_NODE = 'controller_node'
+#: What the simulator logs (INFO) as it starts stepping: the launcher's start check reads it.
+SIM_STEPPING_LOG = 'consumers matched: stepping'
 
 # Frames of the base odometry.
 WORLD_FRAME = 'world'  # inertial frame; the base starts at its origin unless a scenario says

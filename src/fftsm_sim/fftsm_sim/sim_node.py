@@ -268,7 +268,7 @@ class SimNode(Node):
                 self._status_sub = None
             freeze_heap()  # no full collection of the set-up's objects while stepping
             self._stepping_wall = [time.monotonic()]
-            self.get_logger().info('consumers matched: stepping')
+            self.get_logger().info(contract.SIM_STEPPING_LOG)
             self.protocol.start(self._now_ns())  # the watchdog counts from the start
             self._publish_state()
             if not self.lockstep:

@@ -18,6 +18,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from fftsm_tools.argtypes import positive_float
 from fftsm_tools.errors import ToolsError
 
 
@@ -53,6 +54,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.add_argument('--no-tf', action='store_true',
                         help='do not add /tf and /tf_static to the bag after the run (fftsm '
                         'bag add-tf; they let a 3D view place the links)')
+    parser.add_argument('--start-timeout', type=positive_float, default=START_TIMEOUT_S,
+                        metavar='S', help="give up (exit 1, with the nodes' last log lines) "
+                        'if the simulator has not started stepping within S wall seconds '
+                        f'(default {START_TIMEOUT_S:g}; a start takes a few seconds)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.set_defaults(func=run)
 
@@ -161,6 +166,8 @@ def pick_domain_id(explicit: int | None) -> int:
 
 #: Off a terminal: a progress line this often (wall s).
 PROGRESS_LINE_PERIOD_S = 5.0
+#: Wall seconds the launcher waits for the simulator to start stepping (--start-timeout).
+START_TIMEOUT_S = 60.0
 
 
 class Progress:
@@ -171,6 +178,7 @@ class Progress:
                  ) -> None:
         self.duration = duration
         self.sim_time = 0.0
+        self.stepping = False  # the simulator's diagnostics say it has begun stepping
         self.enabled = enabled
         self._relay_domain = relay_domain  # serve fftsm param calls of this domain
         self._relay: Any = None
@@ -195,6 +203,7 @@ class Progress:
             counters = counters_from_message(msg, '/sim_node')
             if counters and 'sim_time_s' in counters:
                 self.sim_time = float(counters['sim_time_s'])
+                self.stepping = self.stepping or 'wall_time_s' in counters
 
         self._node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, 10)
         self._executor = EventsExecutor()
@@ -275,7 +284,7 @@ def run(args: argparse.Namespace) -> int:
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     if args.no_rt_tuning:
         return launch(scenario.duration, args.mode, params, out, domain, record,
-                      not args.no_report, not args.quiet, not args.no_tf)
+                      not args.no_report, not args.quiet, not args.no_tf, args.start_timeout)
     from fftsm_tools.cpu_latency import CpuLatencyRequest
 
     with CpuLatencyRequest(0) as why_not:
@@ -283,12 +292,12 @@ def run(args: argparse.Namespace) -> int:
             print(f'fftsm run: {why_not}; idle CPUs may halt, and wake up slower',
                   file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,
-                      not args.no_report, not args.quiet, not args.no_tf)
+                      not args.no_report, not args.quiet, not args.no_tf, args.start_timeout)
 
 
 def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], out: Path,
-           domain: int, record: bool, report: bool, progress: bool, transforms: bool = True
-           ) -> int:
+           domain: int, record: bool, report: bool, progress: bool, transforms: bool = True,
+           start_timeout: float = START_TIMEOUT_S) -> int:
     """Start, supervise and stop the three processes; add /tf to the bag (``transforms``);
     write the report. The exit code."""
     from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
@@ -325,12 +334,23 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
                                             str(files[SIM_NODE])), logs / 'sim.log', domain)
         children.append(sim)
         bar.start()
+        started = time.monotonic()
         while not interrupted:
             bar.poll(0.2)
             if sim.returncode is not None:
                 break
             dead = [c for c in children if c.returncode is not None]
             if dead:
+                break
+            if not bar.stepping and time.monotonic() - started > start_timeout and \
+                    not logged_stepping(sim.log_path):
+                failed.append('start')
+                print(f'fftsm run: the simulator has not started stepping after '
+                      f"{start_timeout:g} s (see --start-timeout); stopping. The nodes' last "
+                      'log lines:', file=sys.stderr)
+                for child in children:
+                    print(f'--- {child.name} ({child.log_path}):\n{child.tail(4)}',
+                          file=sys.stderr, end='')
                 break
     finally:
         bar.close()
@@ -367,6 +387,18 @@ def add_transforms(bag: Path, progress: bool) -> None:
         print(f'fftsm run: no /tf added: {err}', file=sys.stderr)
         return
     print(f'fftsm run: /tf added to the bag ({result.tf_messages} messages)', file=sys.stderr)
+
+
+def logged_stepping(log: Path) -> bool:
+    """Whether the simulator's log says it has begun stepping (the launcher's own evidence
+    when its progress subscriber has not heard the simulator)."""
+    from fftsm_msgs_py.contract import SIM_STEPPING_LOG
+
+    try:
+        with log.open('r', encoding='utf-8', errors='replace') as f:
+            return SIM_STEPPING_LOG in f.read(1 << 16)  # (it is among the first lines)
+    except OSError:
+        return False
 
 
 def write_report(out: Path) -> None:
