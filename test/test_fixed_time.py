@@ -509,3 +509,15 @@ def test_a_rate_of_the_wrong_shape_is_refused() -> None:
         settling_time(_ScalarRate(), 2.0)
     with pytest.raises(LawError, match='finite and > 0'):  # (a longer array, not only a shorter)
         settling_time(_LongRate(), 2.0)
+
+
+def test_the_default_give_up_time_is_1e4_s() -> None:
+    """settling_time's default t_max: a system that takes 9999.5 s settles, one that takes
+    10000.5 s is refused (ydot = -k y: T = ln(y0 / tol) / k)."""
+    for time, settles in ((9999.5, True), (10000.5, False)):
+        system = PowerSystem(math.log(1e6) / time, 1.0)
+        if settles:
+            assert settling_time(system, 1.0, 1e-6) == pytest.approx(time, rel=1e-9)
+        else:
+            with pytest.raises(LawError, match='within t_max = 10000.0 s'):
+                settling_time(system, 1.0, 1e-6)

@@ -42,6 +42,8 @@ def test_paper_gains_are_the_section_4_values() -> None:
     ('eps_n', float('nan'), r'eps_n=nan: must be a finite number \(0 < eps_n\)'),
     ('k_a', float('inf'), r'k_a=inf: must be a finite number \(0 < k_a\)'),
     ('eta', [0.8, 0.3], r'eta=\[0\.8, 0\.3\]: expected a list of 3 real numbers'),
+    ('eta', 0.8, r'eta=0\.8: expected a list of 3 real numbers'),  # (a number, no list)
+    ('eta', 'abc', r"eta='abc': expected a list of 3 real numbers"),
     ('upsilon', [0.01, -0.01, 0.01], r'upsilon=\(0\.01, -0\.01, 0\.01\) violates 0 < each '
                                      r'element of upsilon'),
     ('k_b', 'fast', r"k_b='fast': expected a real number"),
