@@ -66,3 +66,49 @@ def test_the_params_commands_write_what_the_schemas_generate(tmp_path: Path,
         sim_params.sim_parameters_markdown()
     assert sim_params.main([]) == 0
     assert capsys.readouterr().out == sim_params.sim_yaml()
+
+
+def test_one_param_spec_checks_type_then_rule_and_gives_the_descriptor() -> None:
+    from fftsm_msgs_py.param_spec import ParamSpec, integer_range, positive
+
+    timeout = ParamSpec('timeout', 0.5, 'double', 'a timeout (s)', dynamic=True,
+                        rule=positive('timeout', ' (s)'), rule_text='> 0', unit=' (s)')
+    assert timeout.check(float('nan')) == 'timeout=nan: expected a finite number (s)'
+    assert timeout.check(True) == 'timeout=True: expected a finite number (s)'
+    assert timeout.check(-1) == 'timeout=-1: expected a number > 0 (s)'
+    assert timeout.check(2) is None and timeout.check(0.1) is None
+    descriptor = timeout.descriptor()
+    assert not descriptor.read_only and descriptor.dynamic_typing  # (an int is a real)
+    assert descriptor.additional_constraints == '> 0'
+    every = ParamSpec('every', 1, 'integer', 'a count', rule=integer_range('every', 1, 9))
+    assert every.check(1.0) == 'every=1.0: expected an integer'
+    assert every.check(10) == 'every=10: expected an integer from 1 to 9'
+    assert every.descriptor().read_only and not every.descriptor().dynamic_typing
+    vector = ParamSpec('v', [0.0] * 3, 'double_array', 'a vector', length=3)
+    assert vector.check([1, 2.0, 3]) is None
+    assert vector.check([1.0, 2.0]) == 'v=[1.0, 2.0]: expected 3 finite numbers'
+    assert vector.check('abc') == "v='abc': expected 3 finite numbers"
+    names = ParamSpec('names', [], 'string_array', 'names')
+    assert names.check(None) is None and names.check(['a']) is None  # (None: a params file [])
+    assert names.check([1]) == 'names=[1]: expected a list of names'
+    assert ParamSpec('s', '', 'string', 'text').check(3) == 's=3: expected a string'
+
+
+def test_both_nodes_and_the_gains_share_the_one_schema() -> None:
+    """Every parameter of both nodes is a ParamSpec, checked by its own check(); the gains
+    keep their record's messages; a name twice or unknown is refused."""
+    from fftsm_controller.params import CONTROLLER_PARAMS, check_node_value
+    from fftsm_msgs_py.param_spec import ParamSpec, by_name
+    from fftsm_sim.params import SIM_PARAMS, check_sim_value
+
+    for specs, check in ((SIM_PARAMS, check_sim_value), (CONTROLLER_PARAMS, check_node_value)):
+        for name, spec in specs.items():
+            assert isinstance(spec, ParamSpec) and spec.name == name
+            assert spec.check(spec.default) is None, name  # every default is admissible
+            assert check(name, spec.default) is None
+    assert check_node_value('k_a', float('inf')) == 'k_a=inf: must be a finite number (0 < k_a)'
+    assert check_sim_value('command_timeout', -1) == \
+        'command_timeout=-1: expected a number > 0 (s)'
+    assert 'unknown sim_node parameter' in str(check_sim_value('k_a', 1.0))
+    with pytest.raises(ValueError, match="'x' is specified twice"):
+        by_name([ParamSpec('x', 1, 'integer', ''), ParamSpec('x', 2, 'integer', '')])

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
@@ -42,9 +42,10 @@ from fftsm_controller.errors import FftsmControllerError
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains, GainsError, make_gains
 from fftsm_controller.params import (
+    CONTROLLER_PARAMS,
+    GAIN_PARAMS,
     NODE_PARAMS,
     TRAJECTORY_PARAMS,
-    NodeParam,
     check_node_value,
     propose_gains,
     real_parameters,
@@ -80,12 +81,6 @@ _OVERRUN_S = 1e-3
 _WATCHDOG_PERIOD_S = 0.1
 
 
-def _descriptor(name: str, description: str, read_only: bool, constraints: str = '',
-                **kwargs: Any) -> ParameterDescriptor:
-    return ParameterDescriptor(name=name, description=description, read_only=read_only,
-                               additional_constraints=constraints, **kwargs)
-
-
 class ControllerNode(Node):
     """Subscribes /joint_states, publishes /effort_controller/commands and introspection."""
 
@@ -97,7 +92,7 @@ class ControllerNode(Node):
                          'time_resets': 0, 'overruns': 0, 'recorder_holds': 0,
                          'recorder_stalls': 0}
         self._declaring = True
-        self._schema = set(SPECS_BY_NAME) | {p.name for p in NODE_PARAMS + TRAJECTORY_PARAMS}
+        self._schema = set(CONTROLLER_PARAMS)
         self._pending_gains: Gains | None = None
         self._pending_trajectory: TrajectoryArrays | None = None
         # The state watchdog (fftsm_msgs_py.watchdog), on monotonic s; its timeout is set below.
@@ -180,8 +175,8 @@ class ControllerNode(Node):
 
     def _declare_parameters(self) -> ControllerConfig:
         """Declare the schema; the scenario (if any) gives the defaults, overrides win."""
-        self.declare_parameter('scenario', '', _descriptor(
-            'scenario', NODE_PARAMS[2].description, True))
+        spec = CONTROLLER_PARAMS['scenario']
+        self.declare_parameter(spec.name, spec.default, spec.descriptor())
         scenario = str(self.get_parameter('scenario').value)
         base = Gains.paper()
         self._scenario_joints: tuple[str, ...] | None = None
@@ -200,21 +195,15 @@ class ControllerNode(Node):
         else:
             config = ControllerConfig(base, {})
         defaults = config.gains.as_dict()
-        for spec in GAIN_SPECS:
-            value = defaults[spec.name]
-            self.declare_parameter(spec.name, list(value) if isinstance(value, tuple) else value,
-                                   _descriptor(spec.name, spec.description, False, spec.rule,
-                                               dynamic_typing=True))
-        node_defaults = {'law': config.law, 'c_hat0': list(config.c_hat0)}
-        params: tuple[NodeParam, ...] = tuple(p for p in NODE_PARAMS if p.name != 'scenario')
+        # The scenario's values are the defaults of the gains, the law and c_hat0.
+        defaults = {name: list(value) if isinstance(value, tuple) else value
+                    for name, value in config.gains.as_dict().items()}
+        defaults.update({'law': config.law, 'c_hat0': list(config.c_hat0)})
+        params = GAIN_PARAMS + tuple(p for p in NODE_PARAMS if p.name != 'scenario')
         if not scenario:
             params += TRAJECTORY_PARAMS
-        for p in params:  # cpu_affinity takes an int too (-p cpu_affinity:=1)
-            self.declare_parameter(p.name, node_defaults.get(p.name, p.default),
-                                   _descriptor(p.name, p.description, p.read_only,
-                                               dynamic_typing=p.name in ('cpu_affinity',
-                                                                         'state_timeout',
-                                                                         'joints')))
+        for p in params:
+            self.declare_parameter(p.name, defaults.get(p.name, p.default), p.descriptor())
         self._declaring = False
         values = {spec.name: self.get_parameter(spec.name).value for spec in GAIN_SPECS}
         try:

@@ -31,7 +31,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -49,6 +49,7 @@ from fftsm_msgs_py.cdr import (
 )
 from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.param_spec import real_names
 from fftsm_msgs_py.qos import (
     CLOCK_QOS,
     RECORDER_STATUS_QOS,
@@ -71,7 +72,7 @@ from fftsm_msgs_py.runtime import (
 from fftsm_msgs_py.scenario_files import read_scenario
 from fftsm_sim.core import SimCore
 from fftsm_sim.errors import SimError
-from fftsm_sim.params import SIM_PARAMS, check_sim_value
+from fftsm_sim.params import SIM_PARAMS, SIM_SPECS, check_sim_value
 from fftsm_sim.plant_config import parse_plant_config
 from fftsm_sim.robot import Robot, compose, parse_robot, resolve_urdf
 from fftsm_sim.stepping import Action, StepProtocol
@@ -97,12 +98,9 @@ class SimNode(Node):
         super().__init__(contract.SIM_NODE, **kwargs)
         self._p: dict[str, Any] = {}
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        keep_reals_real(self, {n for n, (d, *_) in SIM_PARAMS.items() if isinstance(d, float)})
-        for name, (default, description, read_only) in SIM_PARAMS.items():
-            # Real-valued parameters take integers too (``-p duration:=2``).
-            self.declare_parameter(name, default, ParameterDescriptor(
-                name=name, description=description, read_only=read_only,
-                dynamic_typing=isinstance(default, float) or name == 'cpu_affinity'))
+        keep_reals_real(self, *real_names(SIM_SPECS))  # (``-p duration:=2`` is a real)
+        for spec in SIM_SPECS:
+            self.declare_parameter(spec.name, spec.default, spec.descriptor())
         unknown = unknown_overrides(self)
         if unknown:
             raise SimError(f'unknown parameter(s) {unknown} (not declared by '
