@@ -81,7 +81,7 @@ _OVERRUN_S = 1e-3
 _WATCHDOG_PERIOD_S = 0.1
 
 
-class ControllerNode(Node):
+class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.toml)
     """Subscribes /joint_states, publishes /effort_controller/commands and introspection."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -194,10 +194,10 @@ class ControllerNode(Node):
             self.get_logger().info(f'scenario {path}')
         else:
             config = ControllerConfig(base, {})
-        defaults = config.gains.as_dict()
         # The scenario's values are the defaults of the gains, the law and c_hat0.
-        defaults = {name: list(value) if isinstance(value, tuple) else value
-                    for name, value in config.gains.as_dict().items()}
+        defaults: dict[str, Any] = {
+            name: list(value) if isinstance(value, tuple) else value
+            for name, value in config.gains.as_dict().items()}
         defaults.update({'law': config.law, 'c_hat0': list(config.c_hat0)})
         params = GAIN_PARAMS + tuple(p for p in NODE_PARAMS if p.name != 'scenario')
         if not scenario:
@@ -378,6 +378,7 @@ class ControllerNode(Node):
             self.get_logger().warning('joint state before the nominal model: no command',
                                       throttle_duration_sec=_THROTTLE_S)
             return
+        assert self._state_reader is not None  # (made with the core, just checked)
         try:
             stamp_ns, state = self._state_reader.decode(data)
         except InterfaceError as err:
@@ -420,6 +421,7 @@ class ControllerNode(Node):
             self._reject_state(f'the law failed at t = {t!r} s with the gains in use '
                                f'({type(err).__name__}: {err})')
             return
+        assert self._command_writer is not None  # (made with the core)
         try:
             command = self._command_writer.encode(out.tau)
         except InterfaceError as err:  # the law checks tau; this is the last line of defence

@@ -93,7 +93,7 @@ _COUNTER_ORDER = ('steps', 'missed_commands', 'rejected_commands', 'watchdog_tri
 _RECORDER_START_TIMEOUT_S = 10.0
 
 
-class SimNode(Node):
+class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.toml)
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(contract.SIM_NODE, **kwargs)
         self._p: dict[str, Any] = {}

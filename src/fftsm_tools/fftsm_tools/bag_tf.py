@@ -244,7 +244,7 @@ def add_tf(path: Path | str, progress: bool = False, keep_original: bool = True
             static_conn = bag.add_topic(TF_STATIC, TF_TYPE, [_static_qos()]) if static \
                 else None
             if progress:
-                from tqdm import tqdm  # type: ignore[import-untyped]
+                from tqdm import tqdm
 
                 bar = tqdm(total=reader.message_count, desc='add-tf', unit='msg',
                            file=sys.stderr, mininterval=0.5)

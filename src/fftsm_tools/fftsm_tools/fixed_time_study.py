@@ -141,7 +141,7 @@ def compute(
     systems: Sequence[FixedTimeSystem], y0: Sequence[float], tol: float, progress: bool = True
 ) -> tuple[SystemResult, ...]:
     """Settling times of every system from every y0 (tqdm progress on stderr)."""
-    from tqdm import tqdm  # type: ignore[import-untyped]
+    from tqdm import tqdm
 
     from fftsm_controller.law.fixed_time import settling_time
 

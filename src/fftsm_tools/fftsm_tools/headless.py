@@ -97,7 +97,7 @@ def run_headless(scenario: Scenario, progress: bool = False,
     plant = sim.plant
     bar = None
     if progress:
-        from tqdm import tqdm  # type: ignore[import-untyped]
+        from tqdm import tqdm
 
         bar = tqdm(total=steps, desc=scenario.name, unit='step', unit_scale=True,
                    mininterval=0.5, leave=False, disable=None)  # None: off a terminal

@@ -232,7 +232,7 @@ def _with_client(node: str, timeout: float, body: Callable[[Call], int]) -> int:
     loopback_defaults(os.environ)
     import rclpy
     from rclpy.context import Context
-    from rclpy.experimental import EventsExecutor  # type: ignore[attr-defined]
+    from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
     from rclpy.parameter_client import AsyncParameterClient
     from rclpy.signals import SignalHandlerOptions
@@ -255,8 +255,8 @@ def _with_client(node: str, timeout: float, body: Callable[[Call], int]) -> int:
         if executor is not None:
             executor.shutdown()
         if local is not None:
-            local.destroy_node()  # type: ignore[no-untyped-call]
-        rclpy.try_shutdown(context=context)  # type: ignore[attr-defined]
+            local.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
 def _names(call: Call) -> list[str]:
@@ -296,7 +296,7 @@ def _set(call: Call, node: str, name: str, value: Any) -> int:
         print(f'Setting parameter failed: node {node} has no parameter {name!r} '
               f'(fftsm param list {node} lists them)')
         return 1
-    parameter = Parameter(name, value=value)  # type: ignore[no-untyped-call]
+    parameter = Parameter(name, value=value)
     (result,) = call('set_parameters', [parameter]).results
     if result.successful:
         print('Set parameter successful')

@@ -155,7 +155,7 @@ class _Sub(NamedTuple):
     handle: Subscription
 
 
-class Recorder(Node):
+class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.toml)
     """Records ``topics`` (default :func:`default_topics`) into ``bag``.
 
     ``fail_after`` and ``delay_us`` are test hooks: the callback raises after that many

@@ -314,7 +314,7 @@ def _open_messages(path: Path, topics: Mapping[str, str], progress: bool
         total = sum(c.msgcount for c in wanted)
         bar = None
         if progress and total >= PROGRESS_MIN_MESSAGES:
-            from tqdm import tqdm  # type: ignore[import-untyped]
+            from tqdm import tqdm
 
             bar = tqdm(total=total, desc=path.name, unit='msg', unit_scale=True,
                        mininterval=0.2, leave=False, disable=None)  # None: off a terminal

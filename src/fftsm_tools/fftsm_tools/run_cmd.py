@@ -141,10 +141,10 @@ def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: floa
     for node, params, check in ((CONTROLLER_NODE, controller, check_node_value),
                                 (SIM_NODE, sim, check_sim_value)):
         for name, value in params.items():
-            reason = None if name == 'use_sim_time' else check(name, value)
-            if reason:
+            refusal = None if name == 'use_sim_time' else check(name, value)
+            if refusal:
                 given = '--set ' if name in sets[node] else ''
-                raise ToolsError(f'{given}{node}.{name}: {reason}')
+                raise ToolsError(f'{given}{node}.{name}: {refusal}')
     return {CONTROLLER_NODE: controller, SIM_NODE: sim}
 
 

@@ -65,7 +65,7 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
     results = executor_for(workers, dask_address, len(tasks)).run(tasks)
     bar = None
     if progress and tasks:
-        from tqdm import tqdm  # type: ignore[import-untyped]
+        from tqdm import tqdm
 
         bar = tqdm(total=len(tasks), desc=study.name, unit='run', file=sys.stderr,
                    mininterval=0.5)
