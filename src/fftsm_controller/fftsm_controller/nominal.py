@@ -17,7 +17,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from fftsm_controller.errors import ModelError
 from fftsm_msgs_py.contract import JOINT_NAMES
+from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.finite import all_finite
+from fftsm_msgs_py.free_flyer import arm_mismatch, free_flyer_model
 from fftsm_msgs_py.jit import kernel
 
 _NB = 6  # base twist size (free-flyer root)
@@ -127,12 +129,11 @@ class NominalModel:
                 ``joint_names`` (each one-DoF).
         """
         names = tuple(model.names)[2:] if joint_names is None else tuple(joint_names)
-        if model.njoints < 2 or model.joints[1].shortname() != 'JointModelFreeFlyer':
-            root = model.joints[1].shortname() if model.njoints > 1 else None
-            raise ModelError(f'the model root must be a free-flyer joint, got {root!r}')
+        try:
+            missing, extra = arm_mismatch(model, names)
+        except InterfaceError as err:
+            raise ModelError(str(err)) from err
         arm = list(model.names)[2:]
-        missing = [name for name in names if name not in arm]
-        extra = [name for name in arm if name not in names]
         if missing:
             raise ModelError(
                 f'the robot description lacks the joints {missing!r} (it has {arm!r})'
@@ -141,10 +142,6 @@ class NominalModel:
             raise ModelError(
                 f'the robot description has joints {extra!r} beyond the expected {list(names)!r}'
             )
-        for name in names:
-            joint = model.joints[model.getJointId(name)]
-            if joint.nq != 1 or joint.nv != 1:
-                raise ModelError(f'joint {name!r} must have one DoF, got {joint.shortname()!r}')
         self._model = model
         self._data = model.createData()
         self._joint_names = names
@@ -175,15 +172,10 @@ class NominalModel:
         Raises:
             ModelError: if the URDF does not parse or lacks (or adds to) ``joint_names``.
         """
-        if not isinstance(urdf, str):
-            raise ModelError(f'urdf must be the XML text of a URDF, got {type(urdf).__name__}')
         try:
-            model = pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
-        except (ValueError, RuntimeError) as err:
-            raise ModelError(
-                f'cannot parse the robot description ({err}); it starts {urdf[:80]!r}'
-            ) from err
-        model.gravity = pin.Motion.Zero()
+            model = free_flyer_model(urdf)
+        except InterfaceError as err:
+            raise ModelError(str(err)) from err
         return cls(model, joint_names)
 
     @property

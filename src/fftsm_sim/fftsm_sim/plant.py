@@ -29,7 +29,9 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from fftsm_msgs_py.contract import JOINT_NAMES
+from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.finite import all_finite
+from fftsm_msgs_py.free_flyer import arm_mismatch, free_flyer_model
 from fftsm_msgs_py.jit import kernel
 from fftsm_sim.errors import SimError
 from fftsm_sim.uncertainty import Uncertainty
@@ -51,25 +53,16 @@ def build_free_floating_model(urdf: str, joint_names: Sequence[str] = JOINT_NAME
         SimError: if the URDF does not parse, or its moving joints are not exactly
             ``joint_names`` (each one-DoF).
     """
-    if not isinstance(urdf, str):
-        raise SimError(f'urdf must be the XML text of a URDF, got {type(urdf).__name__}')
     try:
-        model = pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
-    except (ValueError, RuntimeError) as err:
-        raise SimError(f'cannot parse the URDF ({err}); it starts {urdf[:80]!r}') from err
-    model.gravity = pin.Motion.Zero()
-    arm = list(model.names)[2:]  # 0 is the universe, 1 the free-flyer root
-    missing = [name for name in joint_names if name not in arm]
-    extra = [name for name in arm if name not in joint_names]
+        model = free_flyer_model(urdf, 'the URDF')
+        missing, extra = arm_mismatch(model, joint_names)
+    except InterfaceError as err:
+        raise SimError(str(err)) from err
     if missing or extra:
         raise SimError(
             f'the URDF joints must be exactly {list(joint_names)!r}: '
             f'missing {missing!r}, unexpected {extra!r}'
         )
-    for name in joint_names:
-        joint = model.joints[model.getJointId(name)]
-        if joint.nq != 1 or joint.nv != 1:
-            raise SimError(f'joint {name!r} must have one DoF, got {joint.shortname()!r}')
     return model
 
 

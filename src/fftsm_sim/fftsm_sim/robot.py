@@ -35,6 +35,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.free_flyer import free_flyer_model
 from fftsm_sim._parsing import as_float, as_mapping, as_vector, check_keys
 from fftsm_sim.errors import SimError
 
@@ -301,7 +303,6 @@ def _model_joints(urdf: str, where: str) -> tuple[str, ...]:
     """The movable joints of the composed description in Pinocchio's tree order (the order of
     its model, which the plant and the nominal model follow)."""
     try:
-        model = pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
-    except (ValueError, RuntimeError) as err:
+        return tuple(free_flyer_model(urdf).names)[2:]
+    except InterfaceError as err:
         raise SimError(f'{where}: Pinocchio cannot build the robot ({err})') from err
-    return tuple(model.names)[2:]
