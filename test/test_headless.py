@@ -17,9 +17,9 @@ import pytest
 import yaml
 
 from fftsm_tools.cli import main
+from fftsm_tools.commands.reproduce import PAPER_CASES
 from fftsm_tools.headless import RunResult, build_cores, run_headless
 from fftsm_tools.metrics import compute_metrics
-from fftsm_tools.reproduce_cmd import PAPER_CASES
 from fftsm_tools.scenario import ScenarioError, load_scenario
 
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from fftsm_tools.commands.param import dump_document, loopback_defaults, node_name, parse_value
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.param_cmd import dump_document, loopback_defaults, node_name, parse_value
 from fftsm_tools.procenv import fftsm_argv, ros_env
 
 

@@ -410,7 +410,7 @@ class _Backlog:
 def _drain(backlog: _Backlog, monkeypatch: pytest.MonkeyPatch) -> None:
     import types
 
-    from fftsm_tools import record_cmd
+    from fftsm_tools.commands import record as record_cmd
 
     monkeypatch.setattr(record_cmd, 'time', types.SimpleNamespace(monotonic=backlog.monotonic))
     record_cmd._drain(backlog, backlog)
@@ -418,7 +418,7 @@ def _drain(backlog: _Backlog, monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_the_drain_on_stop_takes_a_backlog_that_keeps_arriving(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    from fftsm_tools.record_cmd import DRAIN_QUIET_S
+    from fftsm_tools.commands.record import DRAIN_QUIET_S
 
     # A lagging recorder: 1000 queued messages at 1 ms each, then stragglers 0.2 s apart.
     backlog = _Backlog([0.0] * 1000 + [1.2, 1.4, 1.6], cost=1e-3)
@@ -429,7 +429,7 @@ def test_the_drain_on_stop_takes_a_backlog_that_keeps_arriving(
 
 def test_the_drain_stops_after_a_quiet_spell_and_at_its_limit(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    from fftsm_tools.record_cmd import DRAIN_MAX_S, DRAIN_QUIET_S
+    from fftsm_tools.commands.record import DRAIN_MAX_S, DRAIN_QUIET_S
 
     late = _Backlog([0.1, 0.2, 0.2 + DRAIN_QUIET_S + 0.2])  # the last comes after the quiet
     _drain(late, monkeypatch)

@@ -27,7 +27,7 @@ REQUIRED_TOPIC = ('name', 'type', 'serialization_format', 'offered_qos_profiles'
 
 
 def test_the_launcher_pins_sim_and_controller_apart_and_set_overrides_it() -> None:
-    from fftsm_tools.run_cmd import node_parameters, parse_sets, rt_tuning
+    from fftsm_tools.commands.run import node_parameters, parse_sets, rt_tuning
     from fftsm_tools.scenario import load_scenario
 
     fifo = {'thread_priority': 50}
@@ -221,7 +221,7 @@ def test_sigint_mid_run_leaves_a_finalised_readable_bag(tmp_path: Path) -> None:
 
 
 def test_the_run_summary_says_did_not_settle_and_not_computable_in_words() -> None:
-    from fftsm_tools.run_cmd import summary_line
+    from fftsm_tools.commands.run import summary_line
 
     metrics = {'settling_time_s': {'position': 0.70712, 'velocity': None},
                'tolerances': {'position_rad': 1e-3, 'velocity_rad_s': 1e-2},

@@ -17,15 +17,15 @@ from collections.abc import Sequence
 # Subcommand -> its module, in the order ``fftsm --help`` lists them.
 COMMANDS: dict[str, str] = {
     'fixed-time': 'fftsm_tools.fixed_time_study',
-    'simulate': 'fftsm_tools.simulate_cmd',
-    'reproduce': 'fftsm_tools.reproduce_cmd',
-    'compare': 'fftsm_tools.compare_cmd',
-    'run': 'fftsm_tools.run_cmd',
-    'record': 'fftsm_tools.record_cmd',
-    'sweep': 'fftsm_tools.sweep_cmd',
-    'bag': 'fftsm_tools.bag_cmd',
-    'report': 'fftsm_tools.report_cmd',
-    'param': 'fftsm_tools.param_cmd',
+    'simulate': 'fftsm_tools.commands.simulate',
+    'reproduce': 'fftsm_tools.commands.reproduce',
+    'compare': 'fftsm_tools.commands.compare',
+    'run': 'fftsm_tools.commands.run',
+    'record': 'fftsm_tools.commands.record',
+    'sweep': 'fftsm_tools.commands.sweep',
+    'bag': 'fftsm_tools.commands.bag',
+    'report': 'fftsm_tools.commands.report',
+    'param': 'fftsm_tools.commands.param',
 }
 SUBCOMMANDS: tuple[str, ...] = tuple(COMMANDS.values())
 

@@ -209,7 +209,7 @@ class Progress:
         self._executor = EventsExecutor()
         self._executor.add_node(self._node)
         if self._relay_domain is not None:
-            from fftsm_tools.param_cmd import relay_handler
+            from fftsm_tools.commands.param import relay_handler
             from fftsm_tools.param_relay import Relay, socket_path
 
             try:
