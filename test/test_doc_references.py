@@ -60,3 +60,18 @@ def test_the_check_sees_a_missing_document(tmp_path: Path) -> None:
     assert not _exists('DESIGN.md', tmp_path) and not _exists('docs/nowhere.md', tmp_path)
     assert _exists('control_law.md', tmp_path) and _exists('docs/design.md', tmp_path)
     assert OUTSIDE.search('read ../shared/CONTROL_LAW.md') is not None
+
+
+def test_the_architecture_lists_every_module_with_a_sentence() -> None:
+    """docs/architecture.md's module list names each module of the four packages once, and
+    nothing that is not one (a moved or deleted module must take its line along)."""
+    listed = re.findall(r'^- `([\w.]+)`: \S', (ROOT / 'docs' / 'architecture.md').read_text(
+        encoding='utf-8'), flags=re.M)
+    modules = []
+    for package in ('fftsm_msgs_py', 'fftsm_controller', 'fftsm_sim', 'fftsm_tools'):
+        base = ROOT / 'src' / package
+        for path in sorted((base / package).rglob('*.py')):
+            parts = path.relative_to(base).with_suffix('').parts
+            modules.append('.'.join(parts[:-1] if parts[-1] == '__init__' else parts))
+    assert len(listed) == len(set(listed)), 'a module is listed twice'
+    assert sorted(listed) == sorted(modules)
