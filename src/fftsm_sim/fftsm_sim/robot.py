@@ -1,27 +1,11 @@
-"""A scenario's robot: your own URDF, the joints the law controls, locked joints, the spacecraft.
+"""A scenario's robot: your own URDF, the joints the law controls, locked joints, the spacecraft
+(the ``robot:`` section and every refusal: docs/robots.md).
 
-``robot:`` in a scenario (docs/robots.md)::
-
-    robot:
-      urdf: my_arm.urdf            # relative to the scenario file; or package://fftsm_sim/...
-      joints: [j1, j2, ...]        # controlled joints; default: every movable one, tree order
-      locked: {finger_l: 0.01}     # joint -> value (rad or m), held fixed in plant and model
-      base:                        # the spacecraft the arm's root link is mounted on
-        mass: 500.0                # kg
-        inertia: [80, 80, 60]      # kg m^2 about its centre of mass: principal values or 3x3
-        mount: {xyz: [0.5, 0, 0], rpy: [0, 0, 0]}   # the arm root's pose in the base frame
-
-:func:`compose` turns that into one URDF text, the *robot description* that the plant (with its
-uncertainty), the nominal model and ``/robot_description`` all use: locked joints become fixed
-joints at their value, continuous joints revolute ones (joint limits mean nothing to a floating
-robot and are never applied), and a ``base`` adds a root link ``spacecraft`` with a fixed joint
-``spacecraft_mount`` to the arm's root. Without a ``robot`` section nothing changes: the shipped
-arm's URDF, unmodified, on its own base link.
-
-The loader's checks, each an error naming the joint or link: one root link; joint types
-revolute, continuous, prismatic or fixed (floating and planar joints and mimic joints are
-refused); every link a movable joint moves, and the root when no base is given, has an
-``<inertial>`` with a mass > 0.
+:func:`compose` turns the section into one URDF text, the *robot description* that the plant
+(with its uncertainty), the nominal model and ``/robot_description`` all use: locked joints
+become fixed joints at their value, continuous joints revolute ones, and a ``base`` adds a
+root link ``spacecraft`` with a fixed joint ``spacecraft_mount`` to the arm's root. Without a
+``robot`` section the shipped arm's URDF is used unmodified.
 """
 
 from __future__ import annotations

@@ -1,31 +1,13 @@
-"""A rosbag2 recorder node: raw CDR bytes off the wire into a :class:`~fftsm_tools.bag.BagWriter`.
+"""A rosbag2 recorder node: raw CDR bytes off the wire into a :class:`~fftsm_tools.bag.BagWriter`
+(which topics, with which QoS, and how a lockstep run waits for it: docs/recording.md).
 
-Subscriptions are ``raw=True``, so the bag holds exactly the bytes the publisher sent (rclpy's
-``serialize_message`` can differ from them, e.g. for empty arrays). The log time of every message
-is the node's clock in nanoseconds: wall time, or simulation time with ``use_sim_time`` (then 0
-until the first /clock arrives).
-
-Which topics and when:
-- A topic whose type and publisher QoS are known in advance (the contract topics,
-  /diagnostics, /rosout and /parameter_events) is subscribed at once, so no early message is
-  lost.
-- Any other topic is subscribed when discovery (polled every ``discovery_period_s``) first shows
-  a publisher; its type comes from the graph (or must match the one requested) and its QoS is
-  adapted to the publishers as rosbag2 does: reliable only if every publisher is reliable,
-  transient local only if every publisher is.
-- A subscription that some publisher cannot serve (e.g. a best-effort publisher of a contract
-  topic) is re-created with the adapted QoS at the next discovery poll.
-The offered QoS profiles written to the bag are those of the publishers when the topic's first
-message arrives.
-
-The bag is flushed every ``flush_period_s`` on a steady-clock timer (so a paused simulation clock
-never delays it). Closing the bag is the caller's job (``try/finally: bag.close()``).
-
-The recorder publishes its progress on ``/fftsm_recorder/status`` (messages written and
-publishers matched, per topic) every ``STATUS_PERIOD_S``, and on simulation time (lockstep) also
-after a message when ``STATUS_MIN_PERIOD_S`` has passed since the last: lockstep nodes wait on
-it, so that a recorded lockstep run loses nothing (:mod:`fftsm_msgs_py.recorder_link`,
-docs/recording.md). On wall time nobody waits, and the recorder spends nothing per message.
+Subscriptions are ``raw=True``, so the bag holds the bytes the publisher sent. Contract topics
+are subscribed at once; any other topic when the discovery poll (``discovery_period_s``) first
+shows a publisher, with QoS adapted to the publishers as rosbag2 does. Log times are the
+node's clock (wall, or simulation time with ``use_sim_time``). The bag is flushed every
+``flush_period_s`` of steady time; closing it is the caller's job. The recorder publishes its
+progress on ``/fftsm_recorder/status``, which lockstep nodes wait on
+(:mod:`fftsm_msgs_py.recorder_link`).
 """
 
 from __future__ import annotations

@@ -1,34 +1,11 @@
-"""Reports of recorded runs: a rosbag2 bag back to the headless time series, the docs/design.md
-metrics, the parameter changes, plots and an HTML page (``fftsm report``, docs/reports.md).
+"""Reports of recorded runs (``fftsm report``): a rosbag2 bag back to the headless time series,
+the docs/design.md metrics, the parameter changes, plots and an HTML page.
 
-Reading needs rosbags and numpy only (no rclpy, so no ROS environment). The series get the keys
-of :data:`fftsm_tools.headless.SERIES` that the bag allows, one row per state:
-
-- ``t, q, qdot``: ``/joint_states``, one row per distinct header stamp (a lockstep re-send
-  repeats a state; two different states with one stamp mean two runs in one bag: refused).
-- ``tau``: the effort of a state is the torque held over the step that led to it, so
-  ``tau_k = effort_{k+1}`` (NaN where a state is missing in between); the last row's is the last
-  ``/effort_controller/commands`` message (the answer to the last state), else
-  ``u_eq + u_sw + u_ad`` (eq. 20) at that stamp. States without efforts: the commands in order
-  (one per state), else the sum of the parts.
-- ``q_d, qdot_d, qddot_d``, ``e1, e2``, ``s``, ``u_eq, u_sw, u_ad``: the controller's
-  ``~/`` JointState topics matched by header stamp; rows that ``~/e1`` (``~/e2``) lacks are
-  ``q - q_d`` (``qdot - qdot_d``) where the reference has them.
-- ``c_hat``: ``~/c_hat`` carries no stamp; the i-th message belongs with the i-th ``~/reference``
-  message (the controller publishes both for one state), else with the i-th ``~/timing``
-  ``stamp_s``, else with the i-th state, whichever count agrees.
-- ``base_position, base_quaternion, base_twist``: ``/base/odom`` by stamp; the simulator
-  publishes it every ``odom_every`` steps, so the rows between are NaN.
-
-A row that a topic lacks is NaN; the metrics use the rows where ``e1``, ``e2`` and ``tau`` are all
-known, the base rows that have a pose, the effort limits of ``/robot_description`` and the
-simulator's ``missed_commands`` from its last ``/diagnostics`` status. A parameter change of
-``/parameter_events`` is put on the run's time axis at the state the run was in when the change
-arrived: the latest state at or before the event's own stamp, which is the changing node's clock
-(simulation time for a node on sim time, so a recorder that lags does not move the mark); for
-an event stamped off the states' time axis (a node on wall time), the latest state recorded at
-or before the event's log time. The node applies it from that step's command or the next one:
-the mark is right to within one step.
+Reading needs rosbags and numpy only (no rclpy). How each series is rebuilt from the topics
+(one row per state stamp, ``tau_k = effort_{k+1}``, ``c_hat`` by message order), which rows
+each metric uses and where a parameter change is marked on the time axis: docs/reports.md.
+A row that a topic lacks is NaN, and coverage (:mod:`fftsm_tools.coverage`) decides which
+metrics the data can give.
 """
 
 from __future__ import annotations

@@ -1,48 +1,19 @@
-r"""Comparison laws for the NFSMS controller, on the same interface (issue 4).
+"""Comparison laws for the NFSMS controller: the baselines of ``fftsm compare``
+(docs/comparison.md, which derives each surface and says why it is built so).
 
-Every law here has the :class:`~fftsm_controller.law.control.NfsmsController` interface: a
-``gains`` attribute, ``step(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt) -> LawOutput`` and
-``reset()``, so the headless runner and the ROS node drive them on the same plant and scenario.
-Build them by name with :func:`make_comparison_law` (the scenario's ``controller.law``).
+Every law has :class:`~fftsm_controller.law.control.NfsmsController`'s interface (``gains``,
+``step(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt) -> LawOutput``, ``reset()``) and is built
+by name with :func:`make_comparison_law` (a scenario's ``controller.law``):
 
-Surface laws (the paper's reaching law (22) and adaptive law (23)-(24), other surfaces)
-    Remark 2 compares the proposed fast fixed-time system with the classic fixed-time system and
-    those of Ni et al. and Cao et al. (docs/control_law.md section 1). As sliding surfaces
-    ``s = e2 + phi(e1)`` they are applied element-wise to ``e1`` with the exponent map the paper
-    itself uses to turn the system of eq. (3) into the NFSMS of eq. (7): a system exponent ``p``
-    becomes the surface exponent ``2p - 1`` (eq. (3)'s ``1+sigma = beta``, ``lambda = 2 beta - 1``
-    become eq. (7)'s ``2 beta1 - 1``, ``4 beta1 - 3``; ``1 + alpha`` becomes ``1 + 2 alpha1``).
-    With ``k1 = k_a``, ``k2 = k_b``, ``alpha = alpha1``, ``beta = beta1`` of the gains:
+- surface laws: Remark 2's classic, Ni and Cao fixed-time systems as sliding surfaces (each
+  system exponent p becomes the surface exponent 2p - 1, as eq. (3) becomes eq. (7)), with the
+  paper's reaching and adaptive laws (22)-(24); an exponent below 1 takes the cubic switch of
+  eqs. (8)-(9) on ``|e1_i| < delta``;
+- model-based baselines with gains of their own: ``linear_boundary_layer`` and
+  ``computed_torque_pd``.
 
-    .. math::
-        \text{classic (Zuo/Polyakov):}\quad s = e_2 + k_1 \mathrm{sig}^{2\alpha-1}(e_1)
-            + k_2 \mathrm{sig}^{2\beta-1}(e_1)
-
-        \text{Ni:}\quad s = e_2 + k_1 \mathrm{sig}^{a(e_1)}(e_1)
-            + k_2 \mathrm{sig}^{2\beta-1}(e_1),
-            \quad a = 2\alpha - 1 \ (|e_{1i}| > 1),\ 1 \ (|e_{1i}| < 1)
-
-        \text{Cao:}\quad s = e_2 + k_1 \mathrm{sig}^{a(e_1)}(e_1)
-            + k_2 \mathrm{sig}^{2\beta-1}(e_1),
-            \quad a = 1 + 2\alpha \ (|e_{1i}| > 1),\ 1 \ (|e_{1i}| < 1)
-
-    so for the paper's gains the classic surface has exponents 11/7 > 1 and 13/17 < 1 (the
-    proposed one, for ``||e1|| < 1``, has 13/17 and 9/17, both < 1, scaled by ``N(e1) >= 1``).
-    The switch of each exponent is element-wise on ``|e1_i|`` (at ``|e1_i| = 1``: the mean, the
-    sgn = 0 mid-value of section 1). Ni and Cao differ only where some ``|e1_i| > 1`` rad. A
-    term whose exponent is below 1 has a singular derivative at ``e1_i = 0``; like eqs. (8)-(9)
-    it is replaced on ``|e1_i| < delta`` (where ``s_bar_i != 0``) by the odd cubic of
-    :func:`~fftsm_controller.law.surface.switch_coefficients`, matched in value, slope and
-    curvature at ``delta``.
-
-Model-based baselines (no reaching/adaptive law; their own gains)
-    * ``linear_boundary_layer``: :class:`LinearBoundaryLayerController`, a linear surface with a
-      saturated switching term.
-    * ``computed_torque_pd``: :class:`ComputedTorquePdController`, computed torque with PD.
-
-The proposed law without its adaptive term is ``NfsmsController(gains, adaptive=False)``.
-Torques in N*m, angles in rad, rates in rad/s, time in s. The surfaces here are numpy; the
-reaching and adaptive laws are the compiled kernel of :mod:`~fftsm_controller.law.control`.
+The proposed law without its adaptive term is ``NfsmsController(gains, adaptive=False)``. SI
+units (N*m, rad, rad/s, s).
 """
 
 from __future__ import annotations

@@ -1,27 +1,11 @@
-r"""The fast fixed-time stable system of Theorem 1 (eq. (3)) and Remark 2's comparison systems.
+r"""The fast fixed-time stable system of Theorem 1 (eq. (3)) and Remark 2's comparison systems
+(docs/control_law.md section 1; the method and its checks: docs/fixed_time.md).
 
-Every system here is scalar, odd and autonomous,
-
-.. math::
-
-    \dot y = -f(|y|)\,\operatorname{sign}(y), \qquad f(r) > 0 \text{ for } r > 0,
-
-so :math:`|y|` decreases monotonically and the time it takes to fall from :math:`|y_0|` to a
-tolerance :math:`\varepsilon` is the integral of :math:`dt = dr / f(r)`. :func:`settling_time`
-evaluates that integral in the variable :math:`z = \ln r` (see its docstring for the method and
-its accuracy). Each system is a frozen dataclass with
-
-- ``rate(r)``: the decay rate :math:`f(r)` for an array of magnitudes :math:`r \ge 0` (1/s times
-  the unit of y),
-- ``rhs(y)``: the right-hand side :math:`\dot y` at a scalar :math:`y`,
-- ``bound()``: the system's settling-time bound (s), independent of :math:`y(0)`.
-
-Parameters are validated once, at construction; an invalid one raises
-:class:`~fftsm_controller.law.errors.LawError` naming the parameter, its value and the rule.
-The reference text is ``docs/control_law.md`` section 1; the paper's Theorem 1, eqs. (3)-(6),
-Remark 2.
-
-Importing this module imports numpy and the standard library only (no rclpy, no pinocchio).
+Every system is scalar, odd and autonomous, :math:`\dot y = -f(|y|)\,\operatorname{sign}(y)`,
+a frozen dataclass with ``rate(r)`` (:math:`f(r)` for an array of magnitudes), ``rhs(y)`` and
+``bound()`` (its settling-time bound, s), validated at construction (an invalid parameter is a
+:class:`~fftsm_controller.law.errors.LawError` naming it). :func:`settling_time` integrates
+:math:`dt = dr / f(r)` in :math:`z = \ln r`. numpy and the standard library only.
 """
 
 from __future__ import annotations
