@@ -138,7 +138,7 @@ class AddTfResult:
     original: Path | None  #: where the original was kept (None: not kept)
 
 
-def _tf_message(store: Any, stamp: Any, transforms: list[Transform]) -> Any:
+def tf_message(store: Any, stamp: Any, transforms: list[Transform]) -> Any:
     types = store.types
     msgs = []
     for parent, child, xyz, xyzw in transforms:
@@ -255,7 +255,7 @@ def add_tf(path: Path | str, progress: bool = False, keep_original: bool = True
                     stamp = store.types['builtin_interfaces/msg/Time'](
                         sec=log_time // 1_000_000_000, nanosec=log_time % 1_000_000_000)
                     bag.write(static_conn, log_time,
-                              store.serialize_cdr(_tf_message(store, stamp, static), TF_TYPE))
+                              store.serialize_cdr(tf_message(store, stamp, static), TF_TYPE))
                     static_conn = None
                 bag.write(connections[conn.id], log_time, raw)
                 if conn.topic != contract.JOINT_STATES:
@@ -269,7 +269,7 @@ def add_tf(path: Path | str, progress: bool = False, keep_original: bool = True
                     counts['no_pose'] += 1
                 else:
                     transforms.insert(0, links.base_transform(*pose))
-                message = _tf_message(store, state.header.stamp, transforms)
+                message = tf_message(store, state.header.stamp, transforms)
                 bag.write(tf_conn, log_time, store.serialize_cdr(message, TF_TYPE))
                 counts['tf'] += 1
         finally:

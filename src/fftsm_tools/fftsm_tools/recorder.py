@@ -123,7 +123,7 @@ def serves(publisher: QoSProfile, reader: QoSProfile) -> bool:
                 and publisher.durability != DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def _message_class(msgtype: str) -> Any:
+def message_class(msgtype: str) -> Any:
     pkg, kind, name = msgtype.split('/')
     try:
         return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
@@ -276,7 +276,7 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
                             'typestore; skipped')
             return
         try:
-            cls = _message_class(msgtype)
+            cls = message_class(msgtype)
         except ToolsError as err:
             self._warn_once(topic, 'import', f'{err}; skipped')
             return

@@ -18,8 +18,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from fftsm_tools.argtypes import positive_float
+from fftsm_tools.argtypes import int_at_least, positive_float
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.live_view import DEFAULT_PORT
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -54,6 +55,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.add_argument('--no-tf', action='store_true',
                         help='do not add /tf and /tf_static to the bag after the run (fftsm '
                         'bag add-tf; they let a 3D view place the links)')
+    parser.add_argument('--foxglove', type=int_at_least(0), nargs='?', const=DEFAULT_PORT,
+                        metavar='PORT', help='serve the running stack to the Foxglove app over '
+                        f'ws://127.0.0.1:PORT (default {DEFAULT_PORT}): every topic, and /tf '
+                        'for its 3D panel; a topic is read only while a client watches it')
     parser.add_argument('--start-timeout', type=positive_float, default=START_TIMEOUT_S,
                         metavar='S', help="give up (exit 1, with the nodes' last log lines) "
                         'if the simulator has not started stepping within S wall seconds '
@@ -174,9 +179,11 @@ class Progress:
     """Simulation progress from the simulator's /diagnostics (sim_time_s): a tqdm bar on a
     terminal, a plain line every PROGRESS_LINE_PERIOD_S elsewhere (a pipe, a CI log)."""
 
-    def __init__(self, duration: float, enabled: bool, relay_domain: int | None = None
-                 ) -> None:
+    def __init__(self, duration: float, enabled: bool, relay_domain: int | None = None,
+                 live_port: int | None = None) -> None:
         self.duration = duration
+        self._live_port = live_port  # serve a Foxglove live view on it (--foxglove)
+        self._live: Any = None
         self.sim_time = 0.0
         self.stepping = False  # the simulator's diagnostics say it has begun stepping
         self.enabled = enabled
@@ -218,6 +225,17 @@ class Progress:
             except OSError as err:  # fftsm param then joins the graph itself
                 print(f'fftsm run: no parameter relay ({err}); fftsm param will use DDS',
                       file=sys.stderr)
+        if self._live_port is not None:
+            from fftsm_tools.live_view import LiveView
+
+            try:
+                self._live = LiveView(self._node, self._live_port)
+            except Exception as err:  # (foxglove's own error types) the run goes on without it
+                print(f'fftsm run: no live view on port {self._live_port}: {err}',
+                      file=sys.stderr)
+            else:
+                print(f'fftsm run: live view for the Foxglove app on '
+                      f'ws://127.0.0.1:{self._live.port}', file=sys.stderr)
         if self.enabled and not self._lines:
             from tqdm import tqdm
 
@@ -231,6 +249,8 @@ class Progress:
         if self._executor is None:
             time.sleep(seconds)
             return
+        if self._live is not None:
+            self._live.poll()
         if self._relay is None:
             self._executor.spin_until_future_complete(Future(), timeout_sec=seconds)
         else:  # slices, so that a relayed fftsm param call waits 20 ms at most
@@ -253,6 +273,8 @@ class Progress:
             self._bar.close()
         if self._relay is not None:
             self._relay.close()
+        if self._live is not None:
+            self._live.close()
         if self._executor is not None:
             self._executor.shutdown()
             self._node.destroy_node()
@@ -284,7 +306,8 @@ def run(args: argparse.Namespace) -> int:
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     if args.no_rt_tuning:
         return launch(scenario.duration, args.mode, params, out, domain, record,
-                      not args.no_report, not args.quiet, not args.no_tf, args.start_timeout)
+                      not args.no_report, not args.quiet, not args.no_tf, args.start_timeout,
+                      args.foxglove)
     from fftsm_tools.cpu_latency import CpuLatencyRequest
 
     with CpuLatencyRequest(0) as why_not:
@@ -292,12 +315,13 @@ def run(args: argparse.Namespace) -> int:
             print(f'fftsm run: {why_not}; idle CPUs may halt, and wake up slower',
                   file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,
-                      not args.no_report, not args.quiet, not args.no_tf, args.start_timeout)
+                      not args.no_report, not args.quiet, not args.no_tf, args.start_timeout,
+                      args.foxglove)
 
 
 def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], out: Path,
            domain: int, record: bool, report: bool, progress: bool, transforms: bool = True,
-           start_timeout: float = START_TIMEOUT_S) -> int:
+           start_timeout: float = START_TIMEOUT_S, live_port: int | None = None) -> int:
     """Start, supervise and stop the three processes; add /tf to the bag (``transforms``);
     write the report. The exit code."""
     from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
@@ -319,7 +343,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         interrupted = True
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    bar = Progress(duration, progress, relay_domain=domain)
+    bar = Progress(duration, progress, relay_domain=domain, live_port=live_port)
     failed: list[str] = []
     try:
         if record:

@@ -1,0 +1,203 @@
+"""A live view of a running stack over the Foxglove WebSocket protocol (``fftsm run
+--foxglove``, docs/recording.md).
+
+Every topic of the graph is advertised as a channel (CDR, with its ros2msg schema from the
+rosbags typestore), and ``/tf`` is computed from ``/joint_states`` and ``/base/odom`` (forward
+kinematics of ``/robot_description``, as ``fftsm bag add-tf`` does for bags), so that the
+Foxglove app connected to ws://127.0.0.1:PORT shows the arm moving and plots its topics.
+
+Nothing is read that no client watches: a topic gets its (best-effort, raw) ROS subscription
+when a client subscribes to its channel and loses it when the last client leaves, so the
+view costs the running stack nothing until someone looks, and can never hold a publisher
+back. A channel is fed at most ``rate_hz`` messages a second (a screen needs no more).
+The server listens on 127.0.0.1 only.
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+from typing import Any
+
+from fftsm_msgs_py import contract
+
+#: The default port of the Foxglove app's WebSocket connection.
+DEFAULT_PORT = 8765
+#: Topics computed here rather than relayed.
+TF = '/tf'
+TF_TYPE = 'tf2_msgs/msg/TFMessage'
+_DISCOVERY_PERIOD_S = 0.5
+
+
+class LiveView:
+    """The Foxglove server of one running stack, driven from ``node``'s executor thread.
+
+    Args:
+        node: an rclpy node of the launcher (its subscriptions feed the channels).
+        port: the TCP port on 127.0.0.1 (0: any free one, see :attr:`port`).
+        rate_hz: the most messages a second each channel is fed.
+    """
+
+    def __init__(self, node: Any, port: int = DEFAULT_PORT, rate_hz: float = 100.0) -> None:
+        import foxglove
+
+        from fftsm_tools.bag import typestore
+
+        self._node = node
+        self._store = typestore()
+        self._period_ns = int(1e9 / rate_hz)
+        self._channels: dict[str, Any] = {}  # topic -> foxglove Channel
+        self._types: dict[str, str] = {}
+        self._subscriptions: dict[str, Any] = {}
+        self._watchers: dict[str, set[int]] = {}
+        self._last_ns: dict[str, int] = {}
+        self._requests: queue.SimpleQueue[tuple[bool, int, str]] = queue.SimpleQueue()
+        self._links: Any = None  # LinkTransforms, once /robot_description is known
+        self._base: Any = None  # the latest base pose
+        self._next_discovery = 0.0
+        self._server = foxglove.start_server(name='fftsm', host='127.0.0.1', port=port,
+                                             server_listener=_listener(self._requests))
+        self._tf = self._channel(TF, TF_TYPE)
+
+    @property
+    def port(self) -> int:
+        return int(self._server.port)
+
+    def _channel(self, topic: str, msgtype: str) -> Any:
+        import foxglove
+
+        text, _ = self._store.generate_msgdef(msgtype, ros_version=2)
+        channel = foxglove.Channel(topic, message_encoding='cdr', schema=foxglove.Schema(
+            name=msgtype, encoding='ros2msg', data=text.encode('utf-8')))
+        self._channels[topic] = channel
+        self._types[topic] = msgtype
+        return channel
+
+    def poll(self) -> None:
+        """Advertise new topics, and (un)subscribe what clients asked for (call it from the
+        thread that spins the node)."""
+        now = time.monotonic()
+        if now >= self._next_discovery:
+            self._next_discovery = now + _DISCOVERY_PERIOD_S
+            from fftsm_tools.bag import known_type
+
+            for topic, types in self._node.get_topic_names_and_types():
+                if topic not in self._channels and len(types) == 1 and known_type(types[0]):
+                    self._channel(topic, types[0])
+        while True:
+            try:
+                subscribe, client, topic = self._requests.get_nowait()
+            except queue.Empty:
+                break
+            watchers = self._watchers.setdefault(topic, set())
+            (watchers.add if subscribe else watchers.discard)(client)
+            self._sync(topic)
+            if topic == TF:  # /tf is computed from these two
+                for source in (contract.JOINT_STATES, contract.BASE_ODOM,
+                               contract.ROBOT_DESCRIPTION):
+                    self._sync(source)
+
+    def _wanted(self, topic: str) -> bool:
+        if self._watchers.get(topic):
+            return True
+        return topic in (contract.JOINT_STATES, contract.BASE_ODOM,
+                         contract.ROBOT_DESCRIPTION) and bool(self._watchers.get(TF))
+
+    def _sync(self, topic: str) -> None:
+        """Give ``topic`` a ROS subscription while it is watched, and none otherwise."""
+        wanted = self._wanted(topic) and topic in self._types and topic != TF
+        subscription = self._subscriptions.get(topic)
+        if wanted and subscription is None:
+            self._subscriptions[topic] = self._subscribe(topic)
+        elif not wanted and subscription is not None:
+            self._node.destroy_subscription(subscription)
+            del self._subscriptions[topic]
+
+    def _subscribe(self, topic: str) -> Any:
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+        from fftsm_tools.recorder import message_class
+
+        publishers = self._node.get_publishers_info_by_topic(topic)
+        latched = bool(publishers) and all(
+            p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                         else DurabilityPolicy.VOLATILE)
+        if latched:  # (a best-effort reader gets no late-joiner history: ask reliably)
+            qos.reliability = ReliabilityPolicy.RELIABLE
+        return self._node.create_subscription(
+            message_class(self._types[topic]), topic,
+            lambda data, topic=topic: self._on_message(topic, data), qos, raw=True)
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        try:
+            self._relay(topic, data)
+        except Exception as err:  # the view must never take the run down with it
+            self._node.get_logger().error(f'live view: {topic}: {type(err).__name__}: {err}',
+                                          throttle_duration_sec=5.0)
+
+    def _relay(self, topic: str, data: bytes) -> None:
+        now = time.time_ns()
+        if topic == contract.ROBOT_DESCRIPTION:
+            self._describe(data)
+        elif topic == contract.BASE_ODOM:
+            self._base = self._store.deserialize_cdr(data, self._types[topic])
+        if now - self._last_ns.get(topic, 0) < self._period_ns and \
+                topic != contract.ROBOT_DESCRIPTION:
+            return
+        self._last_ns[topic] = now
+        if self._watchers.get(topic):
+            self._channels[topic].log(bytes(data), log_time=now)
+        if topic == contract.JOINT_STATES and self._watchers.get(TF):
+            self._log_tf(data, now)
+
+    def _describe(self, data: bytes) -> None:
+        from fftsm_tools.bag_tf import LinkTransforms
+        from fftsm_tools.errors import ToolsError
+
+        try:
+            urdf: Any = self._store.deserialize_cdr(data,
+                                                    self._types[contract.ROBOT_DESCRIPTION])
+            self._links = LinkTransforms(urdf.data)
+        except ToolsError as err:
+            self._node.get_logger().warning(f'live view: no /tf ({err})')
+
+    def _log_tf(self, data: bytes, now: int) -> None:
+        import numpy as np
+
+        from fftsm_tools.bag_tf import tf_message
+
+        if self._links is None:
+            return
+        state: Any = self._store.deserialize_cdr(data, self._types[contract.JOINT_STATES])
+        transforms = self._links.joint_transforms(dict(zip(state.name, state.position,
+                                                           strict=False)))
+        transforms += self._links.fixed_transforms()
+        if self._base is not None:
+            p, o = self._base.pose.pose.position, self._base.pose.pose.orientation
+            transforms.insert(0, self._links.base_transform(
+                np.array([p.x, p.y, p.z]), np.array([o.x, o.y, o.z, o.w])))
+        message = tf_message(self._store, state.header.stamp, transforms)
+        self._tf.log(bytes(self._store.serialize_cdr(message, TF_TYPE)), log_time=now)
+
+    def close(self) -> None:
+        for subscription in self._subscriptions.values():
+            self._node.destroy_subscription(subscription)
+        self._subscriptions.clear()
+        self._server.stop()
+
+
+def _listener(requests: queue.SimpleQueue[tuple[bool, int, str]]) -> Any:
+    """The server's subscribe/unsubscribe callbacks (they run on its own threads), queued for
+    :meth:`LiveView.poll`."""
+    from foxglove.websocket import ServerListener
+
+    class Listener(ServerListener):
+        def on_subscribe(self, client: Any, channel: Any) -> None:
+            requests.put((True, int(client.id), str(channel.topic)))
+
+        def on_unsubscribe(self, client: Any, channel: Any) -> None:
+            requests.put((False, int(client.id), str(channel.topic)))
+
+    return Listener()

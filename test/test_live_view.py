@@ -1,0 +1,122 @@
+"""``fftsm run --foxglove``: the running stack over the Foxglove WebSocket protocol.
+
+A plain WebSocket client (``websockets``) speaks the protocol as the Foxglove app does: it
+reads the advertised channels and their schemas, subscribes, and decodes the CDR payloads with
+rosbags. The test also checks in the ROS graph that a topic is read only while it is watched.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import signal
+import socket
+import struct
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from ros_helpers import Spinner, ros_context, wait_for
+from test_run import finish, launch
+
+from fftsm_msgs_py import contract
+from fftsm_tools.bag import typestore
+
+pytestmark = pytest.mark.ros
+SUBPROTOCOL = 'foxglove.sdk.v1'  # the one foxglove-sdk 0.30 speaks
+MESSAGE_DATA = 0x01  # binary opcode of a message on a subscription
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return int(s.getsockname()[1])
+
+
+async def _session(port: int, on_advertised: Any, on_received: Any
+                   ) -> tuple[dict[str, Any], dict[int, Any]]:
+    import websockets
+
+    deadline = time.monotonic() + 60.0
+    while True:  # the launcher starts the server once its own node is up
+        try:
+            ws = await websockets.connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
+                                          open_timeout=5)
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            await asyncio.sleep(0.3)
+    async with ws:
+        channels: dict[str, Any] = {}
+        expected = {contract.JOINT_STATES, '/tf', contract.COMMANDS, '/controller_node/e1',
+                    contract.ROBOT_DESCRIPTION}
+        while not expected <= set(channels):  # (channels come as the graph shows the topics)
+            message = await asyncio.wait_for(ws.recv(), timeout=30)
+            if isinstance(message, str) and json.loads(message).get('op') == 'advertise':
+                channels.update({c['topic']: c for c in json.loads(message)['channels']})
+        await asyncio.to_thread(on_advertised)  # (no subscription yet)
+        wanted = {1: contract.JOINT_STATES, 2: '/tf'}
+        await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+            {'id': sid, 'channelId': channels[topic]['id']} for sid, topic in wanted.items()]}))
+        store = typestore()
+        got: dict[int, Any] = {}
+        while len(got) < len(wanted):
+            message = await asyncio.wait_for(ws.recv(), timeout=30)
+            if isinstance(message, bytes) and message[0] == MESSAGE_DATA:
+                sid, _log_time = struct.unpack_from('<IQ', message, 1)
+                schema = channels[wanted[sid]]['schemaName']
+                got[sid] = store.deserialize_cdr(message[13:], schema)
+        await asyncio.to_thread(on_received)  # (still subscribed)
+        return channels, got
+
+
+def test_the_live_view_serves_the_topics_and_tf_and_reads_only_what_is_watched(
+        tmp_path: Path) -> None:
+    port = _free_port()
+    proc = launch(tmp_path, '--scenario', 'paper_case1', '--duration', '60', '--no-record',
+                  '--foxglove', str(port))
+    try:
+        with ros_context() as context:
+            import rclpy
+
+            node = rclpy.create_node('live_view_probe', context=context)
+            spinner = Spinner(node, context)
+            try:
+                def readers() -> int:
+                    return int(spinner.call(lambda: node.count_subscribers(
+                        contract.JOINT_STATES)))
+
+                def unwatched() -> None:  # only the controller reads the states
+                    wait_for(lambda: readers() >= 1, 30.0, 'the controller subscribed')
+                    time.sleep(1.0)
+                    assert readers() == 1
+
+                def watched() -> None:  # the view's own reader, for the subscribed channels
+                    wait_for(lambda: readers() == 2, 10.0, "the view's reader")
+
+                channels, got = asyncio.run(_session(port, unwatched, watched))
+                # The client has gone: the view has dropped its reader again.
+                wait_for(lambda: readers() == 1, 10.0, "the view's reader gone")
+            finally:
+                spinner.close()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        code, out = finish(proc)
+    assert 'live view for the Foxglove app on ws://127.0.0.1:' in out, out
+    states = channels[contract.JOINT_STATES]
+    assert (states['encoding'], states['schemaName'], states['schemaEncoding']) == \
+        ('cdr', 'sensor_msgs/msg/JointState', 'ros2msg')
+    assert 'float64[] position' in states['schema']
+    assert channels['/tf']['schemaName'] == 'tf2_msgs/msg/TFMessage'
+    for topic in (contract.COMMANDS, '/controller_node/e1', contract.ROBOT_DESCRIPTION):
+        assert topic in channels, sorted(channels)
+    assert tuple(got[1].name) == contract.JOINT_NAMES and len(got[1].position) == 7
+    edges = {tr.child_frame_id: tr.header.frame_id for tr in got[2].transforms}
+    link = 'link_7'
+    chain = [link]
+    while chain[-1] in edges:
+        chain.append(edges[chain[-1]])
+    assert chain[-2:] == ['base_link', contract.WORLD_FRAME] or chain[-1] == 'base_link', chain
+    assert code == 130, out  # (stopped by SIGINT)
