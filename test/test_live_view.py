@@ -1,4 +1,5 @@
-"""``fftsm run --foxglove``: the running stack over the Foxglove WebSocket protocol.
+"""``fftsm run --foxglove``: the running stack and its parameters over the Foxglove WebSocket
+protocol.
 
 A plain WebSocket client (``websockets``) speaks the protocol as the Foxglove app does: it
 reads the advertised channels and their schemas, subscribes, and decodes the CDR payloads with
@@ -69,10 +70,36 @@ async def _session(port: int, on_advertised: Any, on_received: Any
                 schema = channels[wanted[sid]]['schemaName']
                 got[sid] = store.deserialize_cdr(message[13:], schema)
         await asyncio.to_thread(on_received)  # (still subscribed)
+        got[0] = await _parameters(ws)
         return channels, got
 
 
-def test_the_live_view_serves_the_topics_and_tf_and_reads_only_what_is_watched(
+async def _reply(ws: Any, op: str, request: str | None = None) -> dict[str, Any]:
+    """The next JSON message ``op`` (with the request's ``id``), skipping the data."""
+    while True:
+        message = await asyncio.wait_for(ws.recv(), timeout=30)
+        if isinstance(message, str):
+            doc = json.loads(message)
+            if doc.get('op') == op and (request is None or doc.get('id') == request):
+                return doc  # type: ignore[no-any-return]
+
+
+async def _parameters(ws: Any) -> dict[str, Any]:
+    """Foxglove's Parameters panel: list, set k_a, try an inadmissible k_a."""
+    await ws.send(json.dumps({'op': 'getParameters', 'parameterNames': [], 'id': 'all'}))
+    listed = {p['name']: p.get('value') for p in (await _reply(ws, 'parameterValues',
+                                                               'all'))['parameters']}
+    await ws.send(json.dumps({'op': 'setParameters', 'id': 'set', 'parameters': [
+        {'name': '/controller_node.k_a', 'value': 1.5, 'type': 'float64'}]}))
+    accepted = (await _reply(ws, 'parameterValues', 'set'))['parameters']
+    await ws.send(json.dumps({'op': 'setParameters', 'id': 'bad', 'parameters': [
+        {'name': '/controller_node.k_a', 'value': -1.0, 'type': 'float64'}]}))
+    status = await _reply(ws, 'status')
+    kept = (await _reply(ws, 'parameterValues', 'bad'))['parameters']
+    return {'listed': listed, 'accepted': accepted, 'status': status, 'kept': kept}
+
+
+def test_the_live_view_serves_topics_tf_and_parameters_and_reads_only_what_is_watched(
         tmp_path: Path) -> None:
     port = _free_port()
     proc = launch(tmp_path, '--scenario', 'paper_case1', '--duration', '60', '--no-record',
@@ -119,4 +146,12 @@ def test_the_live_view_serves_the_topics_and_tf_and_reads_only_what_is_watched(
     while chain[-1] in edges:
         chain.append(edges[chain[-1]])
     assert chain[-2:] == ['base_link', contract.WORLD_FRAME] or chain[-1] == 'base_link', chain
+    params = got[0]
+    assert params['listed']['/controller_node.k_a'] == pytest.approx(0.8)  # the paper's
+    assert '/sim_node.command_timeout' in params['listed']
+    assert [(p['name'], p['value']) for p in params['accepted']] == \
+        [('/controller_node.k_a', 1.5)]
+    assert params['status']['level'] == 2 and 'k_a=-1.0' in params['status']['message'], \
+        params['status']  # (error) the node's own reason
+    assert [(p['name'], p['value']) for p in params['kept']] == [('/controller_node.k_a', 1.5)]
     assert code == 130, out  # (stopped by SIGINT)

@@ -10,12 +10,16 @@ Nothing is read that no client watches: a topic gets its (best-effort, raw) ROS 
 when a client subscribes to its channel and loses it when the last client leaves, so the
 view costs the running stack nothing until someone looks, and can never hold a publisher
 back. A channel is fed at most ``rate_hz`` messages a second (a screen needs no more).
-The server listens on 127.0.0.1 only.
+With the Parameters capability the app's Parameters panel lists both nodes' parameters as
+``/node.name`` and sets them through the nodes' own services, so a refused change comes back
+as an error status with the node's reason and the value the node kept. The server listens on
+127.0.0.1 only.
 """
 
 from __future__ import annotations
 
 import queue
+import threading
 import time
 from typing import Any
 
@@ -27,6 +31,8 @@ DEFAULT_PORT = 8765
 TF = '/tf'
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
 _DISCOVERY_PERIOD_S = 0.5
+#: How long a parameter request of a client waits for the nodes (s).
+_CALL_TIMEOUT_S = 10.0
 
 
 class LiveView:
@@ -38,8 +44,12 @@ class LiveView:
         rate_hz: the most messages a second each channel is fed.
     """
 
-    def __init__(self, node: Any, port: int = DEFAULT_PORT, rate_hz: float = 100.0) -> None:
+    def __init__(self, node: Any, port: int = DEFAULT_PORT, rate_hz: float = 100.0,
+                 parameters: Any = None,
+                 nodes: tuple[str, ...] = (contract.CONTROLLER_NODE, contract.SIM_NODE)
+                 ) -> None:
         import foxglove
+        from foxglove.websocket import Capability
 
         from fftsm_tools.bag import typestore
 
@@ -55,8 +65,15 @@ class LiveView:
         self._links: Any = None  # LinkTransforms, once /robot_description is known
         self._base: Any = None  # the latest base pose
         self._next_discovery = 0.0
-        self._server = foxglove.start_server(name='fftsm', host='127.0.0.1', port=port,
-                                             server_listener=_listener(self._requests))
+        # The Parameters capability: ``parameters`` (commands.param.NodeParameters) reads and
+        # sets the nodes' parameters; the server's threads hand each request to poll().
+        self._parameters = parameters
+        self._nodes = nodes
+        self._calls: queue.SimpleQueue[_Call] = queue.SimpleQueue()
+        self._server = foxglove.start_server(
+            name='fftsm', host='127.0.0.1', port=port,
+            capabilities=[Capability.Parameters] if parameters is not None else [],
+            server_listener=_listener(self._requests, self._calls))
         self._tf = self._channel(TF, TF_TYPE)
 
     @property
@@ -86,6 +103,12 @@ class LiveView:
                     self._channel(topic, types[0])
         while True:
             try:
+                call = self._calls.get_nowait()
+            except queue.Empty:
+                break
+            call.answer(self._parameter_call(call))
+        while True:
+            try:
                 subscribe, client, topic = self._requests.get_nowait()
             except queue.Empty:
                 break
@@ -96,6 +119,38 @@ class LiveView:
                 for source in (contract.JOINT_STATES, contract.BASE_ODOM,
                                contract.ROBOT_DESCRIPTION):
                     self._sync(source)
+
+    def _parameter_call(self, call: _Call) -> list[Any]:
+        """Answer a get (``call.values`` None) or a set: the parameters ``/node.name`` asked
+        for (all when none is named), as the nodes hold them after the set; each refusal goes
+        to the clients as an error status with the node's reason."""
+        import foxglove
+        from foxglove.websocket import StatusLevel
+
+        from fftsm_tools.errors import ToolsError
+
+        wanted: dict[str, list[str]] = {}
+        for full in (call.names if call.values is None else list(call.values)):
+            node, _, name = full.lstrip('/').partition('.')
+            wanted.setdefault(node, []).append(name)
+        out = []
+        for node in self._nodes if not wanted else tuple(wanted):
+            try:
+                if call.values is not None:
+                    changes = {name: call.values[f'/{node}.{name}'] for name in wanted[node]}
+                    for name, reason in self._parameters.set(node, changes).items():
+                        self._server.publish_status(f'/{node}.{name} not set: {reason}',
+                                                    StatusLevel.Error)
+                values = self._parameters.get(node)
+            except ToolsError as err:
+                self._server.publish_status(str(err), StatusLevel.Error)
+                continue
+            for name, value in values.items():
+                if wanted and name not in wanted[node]:
+                    continue
+                out.append(foxglove.Parameter(f'/{node}.{name}', value=value,
+                                              type=_parameter_type(value)))
+        return out
 
     def _wanted(self, topic: str) -> bool:
         if self._watchers.get(topic):
@@ -188,9 +243,38 @@ class LiveView:
         self._server.stop()
 
 
-def _listener(requests: queue.SimpleQueue[tuple[bool, int, str]]) -> Any:
-    """The server's subscribe/unsubscribe callbacks (they run on its own threads), queued for
-    :meth:`LiveView.poll`."""
+class _Call:
+    """A get or set of parameters from a server thread, answered by :meth:`LiveView.poll`."""
+
+    def __init__(self, names: list[str], values: dict[str, Any] | None) -> None:
+        self.names = names
+        self.values = values
+        self._done = threading.Event()
+        self._result: list[Any] = []
+
+    def answer(self, result: list[Any]) -> None:
+        self._result = result
+        self._done.set()
+
+    def wait(self, timeout: float) -> list[Any]:
+        return self._result if self._done.wait(timeout) else []
+
+
+def _parameter_type(value: Any) -> Any:
+    """Foxglove's type hint for a real (so that 1.0 stays a float on the wire)."""
+    from foxglove import ParameterType
+
+    if isinstance(value, float):
+        return ParameterType.Float64
+    if isinstance(value, list) and value and all(isinstance(x, float) for x in value):
+        return ParameterType.Float64Array
+    return None
+
+
+def _listener(requests: queue.SimpleQueue[tuple[bool, int, str]],
+              calls: queue.SimpleQueue[_Call]) -> Any:
+    """The server's callbacks (they run on its own threads), queued for
+    :meth:`LiveView.poll`; a parameter call waits for its answer."""
     from foxglove.websocket import ServerListener
 
     class Listener(ServerListener):
@@ -199,5 +283,17 @@ def _listener(requests: queue.SimpleQueue[tuple[bool, int, str]]) -> Any:
 
         def on_unsubscribe(self, client: Any, channel: Any) -> None:
             requests.put((False, int(client.id), str(channel.topic)))
+
+        def on_get_parameters(self, client: Any, param_names: list[str],
+                              request_id: str | None = None) -> list[Any]:
+            call = _Call(list(param_names), None)
+            calls.put(call)
+            return call.wait(_CALL_TIMEOUT_S)
+
+        def on_set_parameters(self, client: Any, parameters: list[Any],
+                              request_id: str | None = None) -> list[Any]:
+            call = _Call([], {p.name: p.get_value() for p in parameters})
+            calls.put(call)
+            return call.wait(_CALL_TIMEOUT_S)
 
     return Listener()

@@ -316,3 +316,48 @@ def _dump(call: Call, node: str, _name: str, _value: Any) -> int:
 _VERBS: Mapping[str, Callable[[Call, str, str, Any], int]] = {
     'list': _list, 'get': _get, 'set': _set, 'dump': _dump,
 }
+
+
+class NodeParameters:
+    """The parameters of running nodes, read and set through the launcher's own node
+    ``local`` and ``executor`` (the live view's Parameters capability; call from the thread
+    that spins ``executor``)."""
+
+    def __init__(self, local: Any, executor: Any, timeout: float = DEFAULT_TIMEOUT_S) -> None:
+        self._local = local
+        self._executor = executor
+        self._timeout = timeout
+        self._clients: dict[str, Any] = {}
+
+    def _call(self, node: str) -> Call:
+        from rclpy.parameter_client import AsyncParameterClient
+
+        client = self._clients.get(node)
+        if client is None:
+            client = self._clients[node] = AsyncParameterClient(self._local, node)
+        return _caller(client, self._executor, node, time.monotonic() + self._timeout,
+                       self._timeout)
+
+    def get(self, node: str) -> dict[str, Any]:
+        """Every parameter of ``node``, name -> value (Python types)."""
+        call = self._call(node)
+        names = _names(call)
+        return {name: _python(value) for name, value in zip(names, _values(call, names),
+                                                             strict=True)}
+
+    def set(self, node: str, values: Mapping[str, Any]) -> dict[str, str]:
+        """Set ``values`` on ``node``, one at a time as ``ros2 param set`` does; the reasons of
+        those the node refused (an unknown name is refused by name)."""
+        from rclpy.parameter import Parameter
+
+        call = self._call(node)
+        known = set(_names(call))
+        refused = {}
+        for name, value in values.items():
+            if name not in known:
+                refused[name] = f'node {node} has no parameter {name!r}'
+                continue
+            (result,) = call('set_parameters', [Parameter(name, value=value)]).results
+            if not result.successful:
+                refused[name] = str(result.reason)
+        return refused

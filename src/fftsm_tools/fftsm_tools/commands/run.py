@@ -57,8 +57,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                         'bag add-tf; they let a 3D view place the links)')
     parser.add_argument('--foxglove', type=int_at_least(0), nargs='?', const=DEFAULT_PORT,
                         metavar='PORT', help='serve the running stack to the Foxglove app over '
-                        f'ws://127.0.0.1:PORT (default {DEFAULT_PORT}): every topic, and /tf '
-                        'for its 3D panel; a topic is read only while a client watches it')
+                        f'ws://127.0.0.1:PORT (default {DEFAULT_PORT}): every topic, /tf for its '
+                        '3D panel, and both nodes\' parameters for its Parameters panel; a topic '
+                        'is read only while a client watches it')
     parser.add_argument('--start-timeout', type=positive_float, default=START_TIMEOUT_S,
                         metavar='S', help="give up (exit 1, with the nodes' last log lines) "
                         'if the simulator has not started stepping within S wall seconds '
@@ -226,10 +227,12 @@ class Progress:
                 print(f'fftsm run: no parameter relay ({err}); fftsm param will use DDS',
                       file=sys.stderr)
         if self._live_port is not None:
+            from fftsm_tools.commands.param import NodeParameters
             from fftsm_tools.live_view import LiveView
 
             try:
-                self._live = LiveView(self._node, self._live_port)
+                self._live = LiveView(self._node, self._live_port, parameters=NodeParameters(
+                    self._node, self._executor))
             except Exception as err:  # (foxglove's own error types) the run goes on without it
                 print(f'fftsm run: no live view on port {self._live_port}: {err}',
                       file=sys.stderr)
