@@ -137,7 +137,8 @@ class _Run:
 
     def write(self, path: Path, event_between: int = 20, missed: int = 3,
               event_log_delay_ns: int = 0, event_stamp_ns: int | None = None,
-              drop: range = range(0), sim: dict[str, int | str] | None = None) -> None:
+              drop: range = range(0), sim: dict[str, int | str] | None = None,
+              urdf: str = URDF) -> None:
         """``event_log_delay_ns``: the parameter event is logged that much later than it was
         stamped (a recorder working through a queue); ``event_stamp_ns``: its own stamp
         (default: halfway between the states ``event_between`` and the next); ``drop``: the
@@ -157,7 +158,7 @@ class _Run:
                 (PARAMETER_EVENTS, 'rcl_interfaces/msg/ParameterEvent'),
                 (DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray'))}
             bag.write(conns[ROBOT_DESCRIPTION], 0,
-                      cdr.raw(cdr.make('std_msgs/msg/String', data=URDF)))
+                      cdr.raw(cdr.make('std_msgs/msg/String', data=urdf)))
             reversed_names = list(reversed(JOINT_NAMES))  # consumers reorder by name
             for k, stamp in enumerate(self.stamps):
                 if k in drop:
@@ -454,3 +455,72 @@ def test_a_gain_set_during_a_recorded_run_is_on_the_time_axis_where_it_took_effe
     _assert_same_metrics(got, want, scenario.dt)
     page = (tmp_path / 'report' / 'index.html').read_text(encoding='utf-8')
     assert f'<td>{change["t"]:.3f}</td>' in page and '<code>1.5</code>' in page
+
+
+def test_the_report_replays_the_motion_and_a_browser_shows_it(tmp_path: Path) -> None:
+    """replay.gif: frames of the arm that move, drawn at the joints' forward kinematics, on the
+    page; headless Chromium (the set-up's Debian package) renders it with the arm visible."""
+    import shutil
+    import subprocess
+
+    from PIL import Image
+
+    from fftsm_sim.description import URDF_PATH
+    from fftsm_tools.bag_tf import LinkTransforms
+    from fftsm_tools.replay import ARM_COLOUR, joint_origins
+
+    arm = URDF_PATH.read_text(encoding='utf-8')  # (the tiny URDF has no links to draw)
+    run = _Run()
+    run.write(tmp_path / 'bag', urdf=arm)
+    out = tmp_path / 'report'
+    assert fftsm_main(['report', str(tmp_path / 'bag'), '--out', str(out), '--quiet']) == 0
+    page = (out / 'index.html').read_text(encoding='utf-8')
+    assert '<figure id="replay"><img src="replay.gif"' in page
+    with Image.open(out / 'replay.gif') as gif:
+        assert gif.n_frames > 5
+        first = np.asarray(gif.convert('RGB'))
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert('RGB'))
+    assert (first != last).any(axis=2).mean() > 0.001  # the arm moved (and the cursor)
+    # The geometry drawn: each joint origin where the chain of the bag's /tf edges puts it.
+    k = 7
+    points, segments = joint_origins(arm, JOINT_NAMES, run.q[k:k + 1], run.position[k:k + 1],
+                                     run.quat[k:k + 1])
+    links = LinkTransforms(arm)
+    base = links.base_transform(run.position[k], run.quat[k])
+    import pinocchio as pin
+
+    placement = {base[1]: pin.XYZQUATToSE3(np.concatenate([base[2], base[3]]))}
+    for parent, child, xyz, xyzw in links.joint_transforms(dict(zip(JOINT_NAMES, run.q[k],
+                                                                     strict=True))):
+        placement[child] = placement[parent] * pin.XYZQUATToSE3(np.concatenate([xyz, xyzw]))
+    np.testing.assert_allclose(points[0, -1], placement['link_7'].translation, atol=1e-12)
+    assert len(segments) == len(JOINT_NAMES)
+    chromium = shutil.which('chromium')
+    if chromium is None:
+        pytest.skip('chromium is not installed (scripts/system_packages.sh installs it)')
+    frame = tmp_path / 'frame.html'
+    frame.write_text(f'<html><body style="margin:0"><img src="{out / "replay.gif"}" '
+                     'width="720"></body></html>', encoding='utf-8')
+    shot = tmp_path / 'shot.png'
+    subprocess.run([chromium, '--headless', '--no-sandbox', '--disable-gpu', '--hide-scrollbars',
+                    '--window-size=720,360', f'--screenshot={shot}', frame.as_uri()],
+                   capture_output=True, timeout=60, check=True)
+    with Image.open(shot) as image:
+        pixels = np.asarray(image.convert('RGB')).astype(int)
+    colour = np.array([int(ARM_COLOUR[i:i + 2], 16) for i in (1, 3, 5)])
+
+    def arm_mask(rgb: np.ndarray) -> np.ndarray:
+        return np.asarray(np.abs(rgb.astype(int) - colour).sum(axis=2) < 40)
+
+    # The browser shows one frame of the GIF (which one depends on when the shot is taken:
+    # the animation plays): the arm's pixels, in place, of the frame Pillow decodes there.
+    shown = arm_mask(pixels)
+    assert shown.sum() > 50, f'{shown.sum()} pixels of the arm colour in the rendered page'
+    with Image.open(out / 'replay.gif') as gif:
+        overlaps = []
+        for index in range(gif.n_frames):
+            gif.seek(index)
+            drawn = arm_mask(np.asarray(gif.convert('RGB')))
+            overlaps.append((shown & drawn).sum() / max(shown.sum(), drawn.sum()))
+    assert max(overlaps) > 0.8, overlaps

@@ -14,6 +14,7 @@ import html
 import json
 import math
 import re
+import sys
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -63,6 +64,10 @@ _PARAMETER_FIELDS = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 
                      8: 'double_array_value', 9: 'string_array_value'}
 
 
+#: The report's animation of the run (fftsm_tools.replay).
+REPLAY = 'replay.gif'
+
+
 @dataclass(frozen=True)
 class ParameterChange:
     """One changed parameter of a ``/parameter_events`` message."""
@@ -94,6 +99,8 @@ class BagReport:
     completeness: Completeness | None = None
     #: Per metric: the rows it was computed over.
     metric_rows: dict[str, str] = field(default_factory=dict)
+    urdf: str | None = None  #: the bag's /robot_description, if it has one
+    joint_names: tuple[str, ...] = ()  #: the order of every joint column of the series
 
 
 def format_value(value: Any) -> str:
@@ -493,7 +500,7 @@ def _assemble(path: Path, c: _Collected, counts: dict[str, int],
     metric_rows['missed_steps'] = "the simulator's last /diagnostics status"
     changes = _changes(c, series['t'], np.array(stamps, dtype=np.int64), log_ns)
     return BagReport(path, series, metrics, changes, counts, coverage, tuple(notes), c.scenario,
-                     completeness, metric_rows)
+                     completeness, metric_rows, c.urdf, tuple(c.joints.names))
 
 
 def _changes(c: _Collected, t: Array, stamps: NDArray[np.int64], log_ns: NDArray[np.int64]
@@ -601,7 +608,11 @@ def index_html(reports: Mapping[str, BagReport], images: Sequence[str]) -> str:
                    for n, r in reports.items())
     figures = ''.join(f'<figure><img src="{html.escape(src)}" alt="{html.escape(src)}">'
                       f'<figcaption>{html.escape(src)}</figcaption></figure>\n'
-                      for src in images)
+                      for src in images if src != REPLAY)
+    motion = (f'<h2>Motion</h2>\n<figure id="replay"><img src="{REPLAY}" alt="the arm over the '
+              f'run"><figcaption>{REPLAY}: the arm and its base (forward kinematics of the '
+              "bag's robot description), the error and torque norms</figcaption></figure>\n"
+              if REPLAY in images else '')
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>fftsm report</title>
 <style>
@@ -616,7 +627,7 @@ td.nc {{ color: #a00; text-align: left; }}
 <h2>What the bag holds of the run</h2>
 <ul>
 {complete_items}</ul>
-<h2>Metrics</h2>
+{motion}<h2>Metrics</h2>
 <p>Definitions in docs/design.md (<code>fftsm_tools.metrics</code>), as in
 <code>metrics.json</code>. A metric the bag's data cannot give is marked not computable, with
 the reason.</p>
@@ -637,6 +648,21 @@ the node applies it from that step or the next (dotted red lines on the plots).<
 <h2>Plots</h2>
 {figures}</body></html>
 """
+
+
+def _replay(report: BagReport, path: Path) -> Path | None:
+    """The run's motion as ``replay.gif`` (:mod:`fftsm_tools.replay`), when the bag has the
+    robot description and states to draw; a description that does not build is a note."""
+    from fftsm_msgs_py.errors import InterfaceError
+    from fftsm_tools.replay import write_replay
+
+    if not report.urdf or not report.joint_names:
+        return None
+    try:
+        return write_replay(report.series, report.urdf, report.joint_names, path)
+    except InterfaceError as err:
+        print(f'fftsm report: no replay: {err}', file=sys.stderr)
+        return None
 
 
 def write_report(bags: Sequence[Path | str], out: Path, controller_node: str = CONTROLLER_NODE,
@@ -677,6 +703,10 @@ def write_reports(reports: Sequence[BagReport], out: Path, plots: bool = True) -
                   for n, r in by_name.items() for ch in r.changes]
         images = plot_run({n: r.series for n, r in by_name.items()}, out, events)
         written += images
+        replay = _replay(reports[0], out / REPLAY) if single else None
+        if replay is not None:
+            images.append(replay)
+            written.append(replay)
     (out / 'index.html').write_text(index_html(by_name, [p.name for p in images]),
                                     encoding='utf-8')
     written.append(out / 'index.html')

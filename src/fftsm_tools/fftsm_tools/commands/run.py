@@ -58,7 +58,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.add_argument('--foxglove', type=int_at_least(0), nargs='?', const=DEFAULT_PORT,
                         metavar='PORT', help='serve the running stack to the Foxglove app over '
                         f'ws://127.0.0.1:PORT (default {DEFAULT_PORT}): every topic, /tf for its '
-                        '3D panel, and both nodes\' parameters for its Parameters panel; a topic '
+                        "3D panel, and both nodes' parameters for its Parameters panel; a topic "
                         'is read only while a client watches it')
     parser.add_argument('--start-timeout', type=positive_float, default=START_TIMEOUT_S,
                         metavar='S', help="give up (exit 1, with the nodes' last log lines) "
