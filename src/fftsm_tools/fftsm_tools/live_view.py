@@ -91,8 +91,16 @@ class LiveView:
         return channel
 
     def poll(self) -> None:
-        """Advertise new topics, and (un)subscribe what clients asked for (call it from the
-        thread that spins the node)."""
+        """Advertise new topics, answer parameter requests, and (un)subscribe what clients
+        asked for (call it from the thread that spins the node). A failure here is logged:
+        the view never takes the run down with it."""
+        try:
+            self._poll()
+        except Exception as err:
+            self._node.get_logger().error(f'live view: {type(err).__name__}: {err}',
+                                          throttle_duration_sec=5.0)
+
+    def _poll(self) -> None:
         now = time.monotonic()
         if now >= self._next_discovery:
             self._next_discovery = now + _DISCOVERY_PERIOD_S
@@ -106,7 +114,11 @@ class LiveView:
                 call = self._calls.get_nowait()
             except queue.Empty:
                 break
-            call.answer(self._parameter_call(call))
+            try:
+                call.answer(self._parameter_call(call))
+            except Exception:
+                call.answer([])  # (the client is not left waiting)
+                raise
         while True:
             try:
                 subscribe, client, topic = self._requests.get_nowait()
@@ -129,15 +141,23 @@ class LiveView:
 
         from fftsm_tools.errors import ToolsError
 
-        wanted: dict[str, list[str]] = {}
+        wanted: dict[str, dict[str, Any]] = {}  # node -> name -> the value to set (or None)
         for full in (call.names if call.values is None else list(call.values)):
             node, _, name = full.lstrip('/').partition('.')
-            wanted.setdefault(node, []).append(name)
+            if node not in self._nodes or not name:
+                self._server.publish_status(f'{full}: not a parameter of the stack (names are '
+                                            f'/node.parameter, node one of {list(self._nodes)})',
+                                            StatusLevel.Error)
+                continue
+            wanted.setdefault(node, {})[name] = None if call.values is None else \
+                call.values[full]
+        if (call.names or call.values) and not wanted:
+            return []
         out = []
         for node in self._nodes if not wanted else tuple(wanted):
             try:
                 if call.values is not None:
-                    changes = {name: call.values[f'/{node}.{name}'] for name in wanted[node]}
+                    changes = wanted[node]
                     for name, reason in self._parameters.set(node, changes).items():
                         self._server.publish_status(f'/{node}.{name} not set: {reason}',
                                                     StatusLevel.Error)

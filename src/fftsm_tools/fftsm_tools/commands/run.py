@@ -396,7 +396,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
             signal.signal(s, handler)
     if interrupted:
         print('fftsm run: interrupted; the bag is finalised', file=sys.stderr)
-    if record and transforms:
+    if record and transforms and 'start' not in failed:  # (nothing was stepped)
         add_transforms(out / 'bag', progress)
     if record and report:
         write_report(out)
