@@ -293,3 +293,25 @@ def test_a_largest_error_of_exactly_one_radian_takes_the_mid_exponent(seed: int)
     ref = power_sum_reference(terms, 0.005, e1, e2)
     for key in ('s', 's_bar', 'phi_dot'):
         assert_close(getattr(got, key), ref[key], key)
+
+
+@pytest.mark.parametrize('name', SURFACES)
+def test_a_comparison_surface_at_zero_error_with_a_velocity_matches_the_reference(
+        name: str) -> None:
+    """e1_i = 0 exactly while e2_i != 0: a linear term's slope there is 1 (Ni's and Cao's
+    small-error exponent), a term below 1 takes the switch; both against the scalar form."""
+    g = make_gains({'k_a': 1.3, 'k_b': 0.7, 'alpha1': 1.3, 'beta1': 0.85, 'delta': 0.05})
+    e1 = [0.0, 0.5, -1.5, -0.0, 0.2 * g.delta, 1.0, -0.3]
+    e2 = [0.7, -0.2, 0.3, -1.1, 0.4, 0.1, 0.9]
+    got = SURFACES[name](g).evaluate(np.array(e1), np.array(e2))
+    ref = power_sum_reference(expected_terms(name, g), g.delta, e1, e2)
+    for key in ('s', 's_bar', 'phi_dot'):
+        assert_close(getattr(got, key), ref[key], f'{name} {key}')
+    assert got.switched.tolist() == ref['switched']
+
+
+@pytest.mark.parametrize('option', ['lam', 'K', 'phi'])
+@pytest.mark.parametrize('value', [-1.0, 0.0])
+def test_a_baseline_option_not_above_zero_is_refused(option: str, value: float) -> None:
+    with pytest.raises(LawError, match=option):
+        LinearBoundaryLayerGains().replace({option: value})

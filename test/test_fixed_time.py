@@ -521,3 +521,27 @@ def test_the_default_give_up_time_is_1e4_s() -> None:
         else:
             with pytest.raises(LawError, match='within t_max = 10000.0 s'):
                 settling_time(system, 1.0, 1e-6)
+
+
+def test_the_proposed_n_is_its_closed_form_at_every_exponent() -> None:
+    """N(r) = 1 + (2/pi) s1 arctan(s2 r^s3), eq. (7)'s factor, at an s3 other than the paper's
+    1 (where r^s3 and r / s3 agree)."""
+    system = ProposedSystem(K1, K2, ALPHA, BETA, 0.7, 1.3, 2.5)
+    for r in (0.0, 0.3, 1.0, 2.0, 7.5):
+        expected = 1.0 + (2.0 / math.pi) * 0.7 * math.atan(1.3 * r ** 2.5)
+        assert float(system.N(np.array([r]))[0]) == pytest.approx(expected, rel=1e-15)
+
+
+class _Rough:
+    """A valid rate whose panels never agree: f oscillates faster than any panel resolves."""
+
+    def rate(self, r: FloatArray) -> FloatArray:
+        r = np.asarray(r, dtype=np.float64)
+        return 1.0 + 0.5 * np.sin(1e7 * r)
+
+
+def test_the_panel_budget_ends_an_integral_that_never_converges() -> None:
+    """At the real budget (4000 panels, beyond the integers CPython keeps one object of, so
+    an identity test of the count would never end it): a LawError, not an endless loop."""
+    with pytest.raises(LawError, match='within 4000 panels'):
+        settling_time(_Rough(), 2.0, tol=1e-3, rtol=1e-12)

@@ -43,6 +43,7 @@ def test_paper_gains_are_the_section_4_values() -> None:
     ('k_a', float('inf'), r'k_a=inf: must be a finite number \(0 < k_a\)'),
     ('eta', [0.8, 0.3], r'eta=\[0\.8, 0\.3\]: expected a list of 3 real numbers'),
     ('eta', 0.8, r'eta=0\.8: expected a list of 3 real numbers'),  # (a number, no list)
+    ('eta', [0.8, 0.3, 0.1, 0.2], r'eta=\[0\.8, 0\.3, 0\.1, 0\.2\]: expected a list of 3 real'),
     ('eta', 'abc', r"eta='abc': expected a list of 3 real numbers"),
     ('upsilon', [0.01, -0.01, 0.01], r'upsilon=\(0\.01, -0\.01, 0\.01\) violates 0 < each '
                                      r'element of upsilon'),
@@ -162,3 +163,11 @@ def test_a_gains_record_is_immutable() -> None:
 
     with pytest.raises(dataclasses.FrozenInstanceError):
         Gains.paper().k_a = -1.0  # type: ignore[misc]
+
+
+def test_a_value_of_the_wrong_type_does_not_hide_the_problems_after_it() -> None:
+    """k_a comes first in the schema: its refusal (not a number) still lets delta's (out of
+    range) and eta's (too short) be reported."""
+    with pytest.raises(GainsError) as info:
+        make_gains({'k_a': 'fast', 'delta': 2.0, 'eta': [1.0]})
+    assert [p.split('=')[0] for p in info.value.problems] == ['k_a', 'delta', 'eta']
