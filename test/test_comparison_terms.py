@@ -315,3 +315,14 @@ def test_a_comparison_surface_at_zero_error_with_a_velocity_matches_the_referenc
 def test_a_baseline_option_not_above_zero_is_refused(option: str, value: float) -> None:
     with pytest.raises(LawError, match=option):
         LinearBoundaryLayerGains().replace({option: value})
+
+
+def test_the_adaptive_option_is_read_by_its_name_however_the_key_was_made() -> None:
+    """A scenario's option keys come from a YAML file, not from source literals: the key is
+    compared by value (a key built at run time is not the interned literal)."""
+    from fftsm_controller.law.comparison import make_comparison_law
+
+    key = ''.join(['adap', 'tive'])
+    law = make_comparison_law('ni', make_gains({}), 7, {key: False})
+    assert law.adaptive is False  # type: ignore[attr-defined]
+    assert make_comparison_law('cao', make_gains({}), 7, {key: True}).adaptive  # type: ignore

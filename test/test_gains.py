@@ -165,9 +165,10 @@ def test_a_gains_record_is_immutable() -> None:
         Gains.paper().k_a = -1.0  # type: ignore[misc]
 
 
-def test_a_value_of_the_wrong_type_does_not_hide_the_problems_after_it() -> None:
-    """k_a comes first in the schema: its refusal (not a number) still lets delta's (out of
-    range) and eta's (too short) be reported."""
+@pytest.mark.parametrize('k_a', ['fast', float('nan'), -1.0])
+def test_a_refused_gain_does_not_hide_the_problems_after_it(k_a: object) -> None:
+    """k_a comes first in the schema: its refusal (not a number, not finite, out of range)
+    still lets delta's (out of range) and eta's (too short) be reported."""
     with pytest.raises(GainsError) as info:
-        make_gains({'k_a': 'fast', 'delta': 2.0, 'eta': [1.0]})
+        make_gains({'k_a': k_a, 'delta': 2.0, 'eta': [1.0]})
     assert [p.split('=')[0] for p in info.value.problems] == ['k_a', 'delta', 'eta']
