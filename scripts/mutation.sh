@@ -2,14 +2,25 @@
 # Mutation testing of the law core with cosmic-ray (docs/testing.md): every mutant of
 # config/mutation/law.toml's modules against the law's own tests; prints the score and the
 # survivors. It mutates a throw-away copy of HEAD (a git worktree), never this checkout.
-# Takes 40-60 minutes a config on 2 cores. Usage: bash scripts/mutation.sh [CONFIG.toml]
+# Takes 40-60 minutes a config on 2 cores.
+# Usage: bash scripts/mutation.sh [CONFIG.toml] [--since REV]
 # (config/mutation/law.toml by default; law_rest.toml and watchdogs.toml are the others).
+# --since REV mutates only the lines changed since REV (cosmic-ray's git filter): the run
+# that follows a full one, after a change to the modules it covers.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/venv.sh"
 source "$root/scripts/ros_env.sh"
-config="$(realpath "${1:-$root/config/mutation/law.toml}")"
-name="$(basename "$config" .toml)"  # the reports are named after the config
+since=''
+args=()
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --since) since="$(git -C "$root" rev-parse "$2")"; shift 2 ;;
+        *) args+=("$1"); shift ;;
+    esac
+done
+config="$(realpath "${args[0]:-$root/config/mutation/law.toml}")"
+name="$(basename "$config" .toml)${since:+-since-${since:0:7}}"  # the reports' names
 work="$(mktemp -d)"
 trap 'git -C "$root" worktree remove --force "$work/tree" >/dev/null 2>&1 || true; rm -rf "$work"' EXIT
 git -C "$root" worktree add --detach "$work/tree" HEAD >/dev/null
@@ -26,6 +37,10 @@ export NUMBA_DISABLE_JIT=1
 session="$work/session.sqlite"
 cosmic-ray init "$config" "$session"
 cr-filter-operators "$session" "$config"
+if [ -n "$since" ]; then
+    printf '\n[cosmic-ray.filters.git-filter]\nbranch = "%s"\n' "$since" >> "$config"
+    cr-filter-git --config "$config" "$session"
+fi
 cosmic-ray baseline "$config" 2>&1 | tail -3
 cosmic-ray exec "$config" "$session"
 cr-report "$session" --surviving-only --show-diff > "$root/mutation-$name-survivors.txt"
