@@ -52,10 +52,13 @@ class RingBuffer:
 
     def percentile(self, pct: float, absolute: bool = False) -> float | None:
         """One percentile of the window (of its magnitudes if ``absolute``); None if empty."""
-        values = self.percentiles((pct,), absolute)
-        return None if values is None else values[0]
+        values = self.percentiles((pct,), absolute=absolute)
+        if values is None:
+            return None
+        (value,) = values
+        return value
 
-    def percentiles(self, pcts: tuple[float, ...], absolute: bool = False
+    def percentiles(self, pcts: tuple[float, ...], *, absolute: bool
                     ) -> tuple[float, ...] | None:
         """Percentiles of the window, interpolated linearly between the ranks as numpy's
         default method does, from one in-place sort of a scratch copy: ``np.percentile``
@@ -71,9 +74,9 @@ class RingBuffer:
             window[:] = self._data[:n]
         window.sort()
         out = []
-        for pct in pcts:
+        for pct in pcts:  # (0 <= pct <= 100: rank <= n - 1)
             rank = (n - 1) * pct / 100.0
-            low = min(int(rank), n - 1)
+            low = int(rank)
             high = min(low + 1, n - 1)
             out.append(float(window[low] + (rank - low) * (window[high] - window[low])))
         return tuple(out)
