@@ -545,3 +545,20 @@ def test_the_panel_budget_ends_an_integral_that_never_converges() -> None:
     an identity test of the count would never end it): a LawError, not an endless loop."""
     with pytest.raises(LawError, match='within 4000 panels'):
         settling_time(_Rough(), 2.0, tol=1e-3, rtol=1e-12)
+
+
+def test_theorem1_bounds_map_the_gains_onto_eq_3() -> None:
+    """The surface (k_a, k_b, 2 alpha1, 2 beta1 - 1, s_m, s_n, s_r) and the nominal reaching
+    law (gamma1, gamma2, 2 alpha2, 2 beta2 - 1, ss_m, ss_n, ss_r) as eq. (3) systems; None for
+    a phase whose gains break Theorem 1's conditions."""
+    from fftsm_controller.law.fixed_time import theorem1_bounds
+    from fftsm_controller.law.gains import Gains
+
+    g = Gains.paper().replace({'k_a': 1.1, 'k_b': 0.4, 'alpha1': 1.2, 'beta1': 0.9,
+                               's_m': 0.3, 's_n': 0.7, 's_r': 1.5, 'gamma1': 2.0,
+                               'gamma2': 0.9, 'alpha2': 1.4, 'beta2': 0.8, 'ss_m': 0.2,
+                               'ss_n': 0.6, 'ss_r': 2.0})
+    sliding, reaching = theorem1_bounds(g)
+    assert sliding == ProposedSystem(1.1, 0.4, 2 * 1.2, 2 * 0.9 - 1, 0.3, 0.7, 1.5).bound()
+    assert reaching == ProposedSystem(2.0, 0.9, 2 * 1.4, 2 * 0.8 - 1, 0.2, 0.6, 2.0).bound()
+    assert sliding != reaching
