@@ -163,6 +163,10 @@ def test_a_gains_record_is_immutable() -> None:
 
     with pytest.raises(dataclasses.FrozenInstanceError):
         Gains.paper().k_a = -1.0  # type: ignore[misc]
+    from fftsm_controller.law.gains import GAIN_SPECS
+
+    with pytest.raises(dataclasses.FrozenInstanceError):  # nor the schema's rules
+        GAIN_SPECS[0].lower = -1.0  # type: ignore[misc]
 
 
 @pytest.mark.parametrize('k_a', ['fast', float('nan'), -1.0])
