@@ -420,7 +420,7 @@ class _Recording:
         return np.asarray(self.system.rate(r)) / self.scale
 
 
-@pytest.mark.parametrize(('y0', 'tol'), [(3.0, 1e-6), (1e4, 1e-6), (3.0, 0.5)])
+@pytest.mark.parametrize(('y0', 'tol'), [(3.0, 1e-6), (1e4, 1e-6), (3.0, 0.5), (2.0, 1e-6)])
 def test_no_quadrature_panel_straddles_the_switching_radius(y0: float, tol: float) -> None:
     recording = _Recording(NI)
     settling_time(recording, y0, tol)
