@@ -32,9 +32,14 @@ def joint_origins(urdf: str, joints: Sequence[str], q: Array, base_position: Arr
     the base first) and the segments (parent, child) between them."""
     import pinocchio as pin
 
+    from fftsm_msgs_py.errors import InterfaceError
     from fftsm_msgs_py.free_flyer import free_flyer_model
 
     model = free_flyer_model(urdf)
+    unknown = [name for name in joints if name not in list(model.names)[2:]]
+    if unknown:
+        raise InterfaceError(f'the robot description has no joints {unknown!r} (the states name '
+                             'them)')
     data = model.createData()
     iq = [model.joints[model.getJointId(name)].idx_q for name in joints]
     x = pin.neutral(model)
