@@ -18,23 +18,16 @@ from fftsm_msgs_py.param_spec import (
     ParamSpec,
     by_name,
     check_value,
-    integer_range,
+    integer_param,
     one_of,
-    positive,
-    range_text,
     real_names,
+    seconds_param,
 )
 from fftsm_msgs_py.params_yaml import cpu_list_rule, generator_main, yaml_value
 
 #: q_c of docs/design.md: [0, pi/3, 0, pi/4, pi/4, 0, pi/6] + 0.1 (rad).
 PAPER_CENTER = tuple(x + 0.1 for x in (0.0, math.pi / 3, 0.0, math.pi / 4, math.pi / 4, 0.0,
                                        math.pi / 6))
-
-
-def _integer(name: str, default: int, description: str, low: int, high: int | None = None,
-             dynamic: bool = False) -> ParamSpec:
-    return ParamSpec(name, default, 'integer', description, dynamic,
-                     integer_range(name, low, high), range_text(low, high))
 
 
 def _law_rule(value: Any) -> str | None:
@@ -65,23 +58,22 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
               'not pinned. fftsm run pins the controller to CPU 1 and the simulator to CPU 0 '
               'on machines with 2 or more.', rule=cpu_list_rule, rule_text='a CPU list',
               other_types=True, rule_types=True),
-    _integer('thread_priority', 0,
+    integer_param('thread_priority', 0,
              "SCHED_FIFO priority (1-99) of every thread of the node, as ros2_control's "
              'thread_priority; 0: normal scheduling. Where it is not allowed, a warning and '
              'normal scheduling. fftsm run sets 50 in real time and with --no-record.', 0, 99),
-    ParamSpec('state_timeout', 0.5, 'double',
-              'State watchdog: wall time (s, > 0) without a joint state, once states have '
-              'arrived, after which the controller warns and counts a state_timeouts.',
-              dynamic=True, rule=positive('state_timeout', ' (s)'), rule_text='> 0',
-              unit=' (s)'),
-    _integer('introspection_every', 1,
+    seconds_param('state_timeout', 0.5,
+                  'State watchdog: wall time (s, > 0) without a joint state, once states have '
+                  'arrived, after which the controller warns and counts a state_timeouts.',
+                  dynamic=True),
+    integer_param('introspection_every', 1,
              'Publish the introspection topics for every this many commands (1: all; a '
              'recorded real-time run on few cores may want 10); ~/reference goes with every '
              'command, so that reports know e1 and e2 at every state.', 1, dynamic=True),
     ParamSpec('publish_introspection', True, 'bool',
               'Publish the ~/reference, ~/e1, ~/e2, ~/s, ~/c_hat, ~/u_* and ~/timing topics.',
               dynamic=True),
-    _integer('recorder_window', 8,
+    integer_param('recorder_window', 8,
              'With use_sim_time (lockstep) and a recorder (fftsm record): answer no new state '
              'while the recorder is this many messages behind on a topic of the controller; '
              '0: do not wait for a recorder. At most 9 (the writers keep 10).', 0, 9),

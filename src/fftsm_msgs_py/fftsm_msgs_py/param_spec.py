@@ -166,3 +166,17 @@ def one_of(name: str, choices: Iterable[str], what: str = 'value') -> Callable[[
 def range_text(low: int, high: int | None = None) -> str:
     """An integer range in words, for the docs tables."""
     return f'>= {low}' if high is None else f'{low} to {high}'
+
+
+def integer_param(name: str, default: int, description: str, low: int,
+                  high: int | None = None, dynamic: bool = False) -> ParamSpec:
+    """An integer parameter from ``low`` to ``high`` (None: unbounded)."""
+    return ParamSpec(name, default, 'integer', description, dynamic,
+                     integer_range(name, low, high), range_text(low, high))
+
+
+def seconds_param(name: str, default: float, description: str, dynamic: bool = False
+                  ) -> ParamSpec:
+    """A duration in seconds, > 0."""
+    return ParamSpec(name, default, 'double', description, dynamic, positive(name, ' (s)'),
+                     '> 0', ' (s)')

@@ -46,16 +46,6 @@ def generator_main(prog: str, files: Sequence[tuple[str, Callable[[], str]]],
 # --- value rules shared by both nodes' schemas (fftsm_sim.params, fftsm_controller.params) ---
 
 
-def integer_rule(name: str, value: Any, low: int, high: int | None = None) -> str | None:
-    """Why ``value`` is not an integer from ``low`` to ``high`` (None: unbounded), or None."""
-    if isinstance(value, bool) or not isinstance(value, int):
-        return f'{name}={value!r}: expected an integer'
-    if value < low or (high is not None and value > high):
-        span = f'>= {low}' if high is None else f'from {low} to {high}'
-        return f'{name}={value!r}: expected an integer {span}'
-    return None
-
-
 def cpu_list_rule(value: Any) -> str | None:
     """Why ``value`` is not a CPU list in taskset syntax (``cpu_affinity``), or None."""
     from fftsm_msgs_py.errors import InterfaceError

@@ -12,23 +12,10 @@ from fftsm_msgs_py.param_spec import (
     ParamSpec,
     by_name,
     check_value,
-    integer_range,
-    positive,
-    range_text,
+    integer_param,
+    seconds_param,
 )
 from fftsm_msgs_py.params_yaml import cpu_list_rule, generator_main, yaml_value
-
-
-def _integer(name: str, default: int, description: str, low: int, high: int | None = None
-             ) -> ParamSpec:
-    return ParamSpec(name, default, 'integer', description, rule=integer_range(name, low, high),
-                     rule_text=range_text(low, high))
-
-
-def _seconds(name: str, default: float, description: str, dynamic: bool = False
-             ) -> ParamSpec:
-    return ParamSpec(name, default, 'double', description, dynamic, positive(name, ' (s)'),
-                     '> 0', ' (s)')
 
 
 def _mode_rule(value: Any) -> str | None:
@@ -54,26 +41,25 @@ SIM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('duration', -1.0, 'double', 'Run length (s) of simulation time; < 0: the '
               'scenario duration; 0: until stopped.', unit=' (s)'),
     ParamSpec('exit_at_end', True, 'bool', 'Exit (code 0) once the duration is reached.'),
-    _seconds('command_timeout', 0.01, 'Watchdog: zero torque after this long without a valid '
+    seconds_param('command_timeout', 0.01, 'Watchdog: zero torque after this long without a valid '
              'command (s of the node clock: sim time in lockstep).', dynamic=True),
-    _seconds('lockstep_timeout', 0.05, 'Lockstep: wall time (s) to wait for a command before '
+    seconds_param('lockstep_timeout', 0.05, 'Lockstep: wall time (s) to wait for a command before '
              're-sending the state.', dynamic=True),
-    ParamSpec('lockstep_retries', 3, 'integer', 'Lockstep: re-sends of one state before the '
-              'step is a miss.', dynamic=True, rule=integer_range('lockstep_retries', 0),
-              rule_text=range_text(0)),
-    _integer('min_subscribers', 1, 'Start stepping once /joint_states has this many '
+    integer_param('lockstep_retries', 3, 'Lockstep: re-sends of one state before the step is a '
+                  'miss.', 0, dynamic=True),
+    integer_param('min_subscribers', 1, 'Start stepping once /joint_states has this many '
              'subscribers and a command publisher exists.', 0),
-    _seconds('start_delay', 0.5, 'Wall time (s) to wait after the subscribers are matched.'),
-    _integer('recorder_window', 8, 'Lockstep with a recorder (fftsm record): publish no new '
+    seconds_param('start_delay', 0.5, 'Wall time (s) to wait after the subscribers are matched.'),
+    integer_param('recorder_window', 8, 'Lockstep with a recorder (fftsm record): publish no new '
              'state while the recorder is this many messages behind on a topic of the '
              'simulator, and start only once it has matched every publisher it records; 0: '
              'do not wait for a recorder. At most 9 (the writers keep 10).', 0, 9),
-    _integer('odom_every', 10, 'Publish /base/odom every this many steps.', 1),
+    integer_param('odom_every', 10, 'Publish /base/odom every this many steps.', 1),
     ParamSpec('cpu_affinity', '', 'string', 'CPUs for every thread of the node, taskset syntax '
               '("0", "0,2", "2-3"); empty: not pinned. fftsm run pins the simulator to CPU 0 '
               'and the controller to CPU 1 on machines with 2 or more.', rule=cpu_list_rule,
               rule_text='a CPU list', other_types=True, rule_types=True),
-    _integer('thread_priority', 0, "SCHED_FIFO priority (1-99) of every thread of the node, "
+    integer_param('thread_priority', 0, "SCHED_FIFO priority (1-99) of every thread of the node, "
              "as ros2_control's thread_priority; 0: normal scheduling. Where it is not "
              'allowed, a warning and normal scheduling. fftsm run sets 50 in real time and '
              'with --no-record.', 0, 99),
