@@ -30,6 +30,8 @@ DEFAULT_PORT = 8765
 #: Topics computed here rather than relayed.
 TF = '/tf'
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
+#: What /tf is computed from: read while a client watches /tf.
+_TF_SOURCES = (contract.JOINT_STATES, contract.BASE_ODOM, contract.ROBOT_DESCRIPTION)
 _DISCOVERY_PERIOD_S = 0.5
 #: How long a parameter request of a client waits for the nodes (s).
 _CALL_TIMEOUT_S = 10.0
@@ -63,6 +65,7 @@ class LiveView:
         self._last_ns: dict[str, int] = {}
         self._requests: queue.SimpleQueue[tuple[bool, int, str]] = queue.SimpleQueue()
         self._links: Any = None  # LinkTransforms, once /robot_description is known
+        self._fixed: list[Any] = []  # its fixed joints' transforms (constant)
         self._base: Any = None  # the latest base pose
         self._next_discovery = 0.0
         # The Parameters capability: ``parameters`` (commands.param.NodeParameters) reads and
@@ -127,9 +130,8 @@ class LiveView:
             watchers = self._watchers.setdefault(topic, set())
             (watchers.add if subscribe else watchers.discard)(client)
             self._sync(topic)
-            if topic == TF:  # /tf is computed from these two
-                for source in (contract.JOINT_STATES, contract.BASE_ODOM,
-                               contract.ROBOT_DESCRIPTION):
+            if topic == TF:
+                for source in _TF_SOURCES:
                     self._sync(source)
 
     def _parameter_call(self, call: _Call) -> list[Any]:
@@ -175,8 +177,7 @@ class LiveView:
     def _wanted(self, topic: str) -> bool:
         if self._watchers.get(topic):
             return True
-        return topic in (contract.JOINT_STATES, contract.BASE_ODOM,
-                         contract.ROBOT_DESCRIPTION) and bool(self._watchers.get(TF))
+        return topic in _TF_SOURCES and bool(self._watchers.get(TF))
 
     def _sync(self, topic: str) -> None:
         """Give ``topic`` a ROS subscription while it is watched, and none otherwise."""
@@ -235,6 +236,7 @@ class LiveView:
             urdf: Any = self._store.deserialize_cdr(data,
                                                     self._types[contract.ROBOT_DESCRIPTION])
             self._links = LinkTransforms(urdf.data)
+            self._fixed = self._links.fixed_transforms()
         except ToolsError as err:
             self._node.get_logger().warning(f'live view: no /tf ({err})')
 
@@ -248,7 +250,7 @@ class LiveView:
         state: Any = self._store.deserialize_cdr(data, self._types[contract.JOINT_STATES])
         transforms = self._links.joint_transforms(dict(zip(state.name, state.position,
                                                            strict=False)))
-        transforms += self._links.fixed_transforms()
+        transforms += self._fixed
         if self._base is not None:
             p, o = self._base.pose.pose.position, self._base.pose.pose.orientation
             transforms.insert(0, self._links.base_transform(
