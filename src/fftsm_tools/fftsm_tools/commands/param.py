@@ -289,19 +289,24 @@ def _get(call: Call, node: str, name: str, _value: Any) -> int:
     return 0
 
 
-def _set(call: Call, node: str, name: str, value: Any) -> int:
+def _set_value(call: Call, name: str, value: Any) -> str | None:
+    """Set the declared parameter ``name``; the node's reason if it refuses, else None."""
     from rclpy.parameter import Parameter
 
+    (result,) = call('set_parameters', [Parameter(name, value=value)]).results
+    return None if result.successful else str(result.reason)
+
+
+def _set(call: Call, node: str, name: str, value: Any) -> int:
     if not _values(call, [name]):  # rclpy's own answer names nothing ("...(s): []")
         print(f'Setting parameter failed: node {node} has no parameter {name!r} '
               f'(fftsm param list {node} lists them)')
         return 1
-    parameter = Parameter(name, value=value)
-    (result,) = call('set_parameters', [parameter]).results
-    if result.successful:
+    reason = _set_value(call, name, value)
+    if reason is None:
         print('Set parameter successful')
         return 0
-    print(f'Setting parameter failed: {result.reason}')
+    print(f'Setting parameter failed: {reason}')
     return 1
 
 
@@ -348,16 +353,12 @@ class NodeParameters:
     def set(self, node: str, values: Mapping[str, Any]) -> dict[str, str]:
         """Set ``values`` on ``node``, one at a time as ``ros2 param set`` does; the reasons of
         those the node refused (an unknown name is refused by name)."""
-        from rclpy.parameter import Parameter
-
         call = self._call(node)
         known = set(_names(call))
         refused = {}
         for name, value in values.items():
-            if name not in known:
-                refused[name] = f'node {node} has no parameter {name!r}'
-                continue
-            (result,) = call('set_parameters', [Parameter(name, value=value)]).results
-            if not result.successful:
-                refused[name] = str(result.reason)
+            reason = _set_value(call, name, value) if name in known else \
+                f'node {node} has no parameter {name!r}'
+            if reason is not None:
+                refused[name] = reason
         return refused
