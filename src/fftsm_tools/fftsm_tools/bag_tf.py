@@ -55,10 +55,13 @@ class LinkTransforms:
     def __init__(self, urdf: str, world: str = contract.WORLD_FRAME) -> None:
         import pinocchio as pin
 
+        from fftsm_msgs_py.errors import InterfaceError
+        from fftsm_msgs_py.free_flyer import free_flyer_model
+
         try:
-            self.model = pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
-        except (ValueError, RuntimeError) as err:
-            raise ToolsError(f'the robot description does not parse: {err}') from err
+            self.model = free_flyer_model(urdf)
+        except InterfaceError as err:
+            raise ToolsError(str(err)) from err
         self.data = self.model.createData()
         self.world = world
         frames = self.model.frames
