@@ -15,7 +15,8 @@ solved each stage with the articulated-body algorithm (ABA). Conventions (docs/p
 * configuration x = (base position m, base quaternion [qx qy qz qw], q rad), Pinocchio's
   free-flyer layout; velocity v = (base twist in the base frame [vx vy vz m/s, wx wy wz rad/s],
   qdot rad/s); joint vectors are ordered as ``joint_names``;
-* the configuration is stepped with ``pin.integrate`` (SE(3) exponential on the base);
+* the configuration is stepped as ``pin.integrate`` does (SE(3) exponential on the base),
+  by the compiled kernels of :mod:`fftsm_sim.lie`;
 * torques tau and d (N*m) are held constant over a call to :meth:`FreeFloatingPlant.step`.
 """
 
@@ -34,6 +35,7 @@ from fftsm_msgs_py.finite import all_finite
 from fftsm_msgs_py.free_flyer import arm_mismatch, free_flyer_model
 from fftsm_msgs_py.jit import kernel
 from fftsm_sim.errors import SimError
+from fftsm_sim.lie import dexp_inv, integrate
 from fftsm_sim.uncertainty import Uncertainty
 
 #: Integrators of :class:`FreeFloatingPlant` (choice and measurements: docs/plant.md).
@@ -66,35 +68,119 @@ def build_free_floating_model(urdf: str, joint_names: Sequence[str] = JOINT_NAME
     return model
 
 
+#: The blocks of BatchStepper's work array: stage accelerations, stage velocities, stage
+#: configuration rates (in the tangent space at x) and the tangent step (stage 0 only).
+_ACC, _VEL, _KS, _DX = range(4)
+
+
 @kernel
 def _stage(k_prev: NDArray[np.float64], a_prev: NDArray[np.float64], v: NDArray[np.float64],
-           c: float, dx: NDArray[np.float64], vel: NDArray[np.float64]) -> None:
-    """One RK4 stage's inputs: the tangent step ``dx = c k_prev`` and ``vel = v + c a_prev``."""
+           c: float, x: NDArray[np.float64], dx: NDArray[np.float64],
+           vel: NDArray[np.float64], xs: NDArray[np.float64], ks: NDArray[np.float64]) -> None:
+    """One RK4 stage of one state: the tangent step ``dx = c k_prev``, the stage velocity
+    ``vel = v + c a_prev``, its configuration ``xs = x (+) dx`` and its rate ``ks`` in the
+    tangent space at ``x`` (``dDifference(x, xs) vel``, :func:`~fftsm_sim.lie.dexp_inv`)."""
     for j in range(v.shape[0]):
         dx[j] = k_prev[j] * c
         vel[j] = a_prev[j] * c + v[j]
+    integrate(x, dx, xs)
+    dexp_inv(dx, vel, ks)
 
 
 @kernel
-def _matvec(J: NDArray[np.float64], x: NDArray[np.float64], out: NDArray[np.float64]) -> None:
-    """``out = J x`` (the stage's configuration rate in the tangent space at the start point)."""
-    n = x.shape[0]
-    for i in range(J.shape[0]):
-        acc = 0.0
-        for j in range(n):
-            acc += J[i, j] * x[j]
-        out[i] = acc
+def _stages(work: NDArray[np.float64], i: int, c: float, X: NDArray[np.float64],
+            V: NDArray[np.float64], XS: NDArray[np.float64]) -> None:
+    """:func:`_stage` ``i`` (1-3) for every state of a batch (row r of each array is state r).
+    ``work`` holds the accelerations, stage velocities, rates and tangent steps
+    (_ACC, _VEL, _KS, _DX: stage, row, entry)."""
+    for r in range(X.shape[0]):
+        _stage(work[_KS, i - 1, r], work[_ACC, i - 1, r], V[r], c, X[r], work[_DX, 0, r],
+               work[_VEL, i, r], XS[r], work[_KS, i, r])
 
 
 @kernel
-def _combine(ks: NDArray[np.float64], acc: NDArray[np.float64], h: float,
-             dx: NDArray[np.float64], v: NDArray[np.float64]) -> None:
-    """The RK4 sums: ``dx = h/6 (k1 + 2 k2 + 2 k3 + k4)`` and ``v += h/6 (a1 + 2 a2 + 2 a3 +
-    a4)``, each term in the order of the numpy expression it replaces."""
+def _combine(work: NDArray[np.float64], h: float, X: NDArray[np.float64],
+             V: NDArray[np.float64]) -> None:
+    """The RK4 sums of every state of a batch: ``dx = h/6 (k1 + 2 k2 + 2 k3 + k4)``,
+    ``x = x (+) dx`` and ``v += h/6 (a1 + 2 a2 + 2 a3 + a4)``, each sum in the order of the
+    numpy expression it replaced."""
     sixth = h / 6.0
-    for j in range(v.shape[0]):
-        dx[j] = ((((ks[1, j] + ks[2, j]) * 2.0) + ks[0, j]) + ks[3, j]) * sixth
-        v[j] += ((((acc[1, j] + acc[2, j]) * 2.0) + acc[0, j]) + acc[3, j]) * sixth
+    ks = work[_KS]
+    acc = work[_ACC]
+    for r in range(X.shape[0]):
+        dx = work[_DX, 0, r]
+        v = V[r]
+        for j in range(v.shape[0]):
+            dx[j] = ((((ks[1, r, j] + ks[2, r, j]) * 2.0) + ks[0, r, j]) + ks[3, r, j]) * sixth
+            v[j] += ((((acc[1, r, j] + acc[2, r, j]) * 2.0) + acc[0, r, j]) + acc[3, r, j]) \
+                * sixth
+        integrate(X[r], dx, X[r])
+
+
+@kernel
+def _euler(A: NDArray[np.float64], h: float, DX: NDArray[np.float64], X: NDArray[np.float64],
+           V: NDArray[np.float64]) -> None:
+    """Semi-implicit Euler of every state of a batch: ``v += h a``, ``x = x (+) h v``."""
+    for r in range(X.shape[0]):
+        for j in range(V.shape[1]):
+            V[r, j] += A[r, j] * h
+            DX[r, j] = V[r, j] * h
+        integrate(X[r], DX[r], X[r])
+
+
+class BatchStepper:
+    """The integrators of :class:`FreeFloatingPlant` for a batch of ``size`` states of one
+    model: row r of ``X`` (configurations), ``V`` (velocities) and ``TAU`` (generalized
+    forces) is state r, and :meth:`step` advances them all in place.
+
+    The accelerations come from Pinocchio's ``abaInParallel`` over the batch (the world
+    convention, one thread: two threads gave nothing on this machine, docs/performance.md);
+    the rest is the compiled kernels of this module. A single plant is a batch of one.
+    """
+
+    def __init__(self, model: pin.Model, size: int, integrator: str = DEFAULT_INTEGRATOR
+                 ) -> None:
+        if integrator not in INTEGRATORS:
+            raise SimError(f'integrator must be one of {INTEGRATORS!r}, got {integrator!r}')
+        self.model = model
+        self.integrator = integrator
+        self._pool = pin.ModelPool(model, 1)
+        self._work = np.zeros((4, 4, size, model.nv))  # _ACC, _VEL, _KS, _DX; stage; row
+        self._XS = np.zeros((size, model.nq))  # a stage's configurations
+
+    def accelerations(self, X: NDArray[np.float64], V: NDArray[np.float64],
+                      TAU: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+        """``out[r] = aba(X[r], V[r], TAU[r])`` for every row (the world-convention ABA)."""
+        pin.abaInParallel(1, self._pool, X.T, V.T, TAU.T, out.T)
+
+    def step(self, X: NDArray[np.float64], V: NDArray[np.float64], TAU: NDArray[np.float64],
+             h: float) -> None:
+        """Advance every state by ``h`` seconds with ``TAU`` held (the chosen integrator)."""
+        if self.integrator == 'rk4':
+            self._rk4(X, V, TAU, h)
+        else:
+            acc = self._work[_ACC, 0]
+            self.accelerations(X, V, TAU, acc)
+            _euler(acc, h, self._work[_DX, 0], X, V)
+
+    def _rk4(self, X: NDArray[np.float64], V: NDArray[np.float64], TAU: NDArray[np.float64],
+             h: float) -> None:
+        """Runge-Kutta-Munthe-Kaas of order 4 on the configuration manifold.
+
+        The configuration is written x (+) theta with theta in the tangent space at the start
+        point x; theta' = Jlog(theta) v (the dexp^-1 correction, ``pin.dDifference``), so all
+        stages are integrated from x and the method keeps order 4 on the base's SE(3) as well
+        as on the joints.
+        """
+        work, XS = self._work, self._XS
+        acc, vel = work[_ACC], work[_VEL]
+        work[_KS, 0] = V
+        self.accelerations(X, V, TAU, acc[0])
+        for i, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
+            _stages(work, i, c, X, V, XS)
+            self.accelerations(XS, vel[i], TAU, acc[i])
+        # x+ = x (+) h/6 (k1 + 2 k2 + 2 k3 + k4);  v+ = v + h/6 (a1 + 2 a2 + 2 a3 + a4)
+        _combine(work, h, X, V)
 
 
 def _index(indices: Sequence[int]) -> slice | NDArray[np.intp]:
@@ -135,22 +221,21 @@ class FreeFloatingPlant:
         self._model = model
         self._data = model.createData()
         self._integrator = integrator
-        self._advance = self._rk4 if integrator == 'rk4' else self._semi_implicit_euler
+        self._stepper = BatchStepper(model, 1, integrator)
         self._substeps = substeps
         self._n = len(self._joint_names)
         nv = model.nv
         self._iq = _index([model.joints[model.getJointId(j)].idx_q for j in self._joint_names])
         self._iv = _index([model.joints[model.getJointId(j)].idx_v for j in self._joint_names])
-        # State and preallocated work buffers (step() allocates only what pin.integrate returns).
-        self._x: NDArray[np.float64] = np.array(pin.neutral(model), dtype=np.float64)
-        self._v = np.zeros(nv)
+        # The state, a batch of one for the stepper: _x and _v are row 0 of _X and _V.
+        self._X = np.array(pin.neutral(model), dtype=np.float64).reshape(1, model.nq)
+        self._V = np.zeros((1, nv))
+        self._x: NDArray[np.float64] = self._X[0]
+        self._v: NDArray[np.float64] = self._V[0]
         self._time = 0.0
-        self._tau_full = np.zeros(nv)  # generalized force: base entries stay 0 (unactuated)
+        self._TAU = np.zeros((1, nv))  # generalized force: base entries stay 0 (unactuated)
+        self._tau_full = self._TAU[0]
         self._u = np.zeros(self._n)
-        self._dx = np.zeros(nv)
-        self._acc = np.zeros((4, nv))  # stage accelerations
-        self._vel = np.zeros((4, nv))  # stage velocities
-        self._ks = np.zeros((4, nv))  # stage configuration rates in the tangent space at x
         self.reset(np.zeros(self._n), np.zeros(self._n))
 
     # -- state ---------------------------------------------------------------------------------
@@ -253,39 +338,8 @@ class FreeFloatingPlant:
         self._tau_full[self._iv] = self._u
         h = float(dt) / self._substeps
         for _ in range(self._substeps):
-            self._advance(h)
+            self._stepper.step(self._X, self._V, self._TAU, h)
         self._time += float(dt)
-
-    def _semi_implicit_euler(self, h: float) -> None:
-        """v+ = v + h a(x, v);  x+ = x (+) h v+   (symplectic Euler, first order)."""
-        a = pin.aba(self._model, self._data, self._x, self._v, self._tau_full)
-        np.multiply(a, h, out=self._dx)
-        self._v += self._dx
-        np.multiply(self._v, h, out=self._dx)
-        self._x[:] = pin.integrate(self._model, self._x, self._dx)
-
-    def _rk4(self, h: float) -> None:
-        """Runge-Kutta-Munthe-Kaas of order 4 on the configuration manifold.
-
-        The configuration is written x (+) theta with theta in the tangent space at the start
-        point x; theta' = Jlog(theta) v (the dexp^-1 correction, ``pin.dDifference``), so all
-        stages are integrated from x with ``pin.integrate`` and the method keeps order 4 on the
-        base's SE(3) as well as on the joints.
-        """
-        model, data, x, v, dx = self._model, self._data, self._x, self._v, self._dx
-        acc, vel, ks = self._acc, self._vel, self._ks
-        tau = self._tau_full
-        vel[0] = v
-        ks[0] = v
-        acc[0] = pin.aba(model, data, x, v, tau)
-        for i, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
-            _stage(ks[i - 1], acc[i - 1], v, c, dx, vel[i])  # the (small) vector work compiled
-            xs = pin.integrate(model, x, dx)
-            _matvec(pin.dDifference(model, x, xs, pin.ARG1), vel[i], ks[i])
-            acc[i] = pin.aba(model, data, xs, vel[i], tau)
-        # x+ = x (+) h/6 (k1 + 2 k2 + 2 k3 + k4);  v+ = v + h/6 (a1 + 2 a2 + 2 a3 + a4)
-        _combine(ks, acc, h, dx, v)
-        x[:] = pin.integrate(model, x, dx)
 
     def joint_acceleration(self, tau: ArrayLike, d: ArrayLike) -> NDArray[np.float64]:
         """Joint accelerations qddot (rad/s^2) at the current state under ``tau + d`` (N*m).
@@ -298,8 +352,9 @@ class FreeFloatingPlant:
         tau_full = np.zeros(self._model.nv)
         tau_full[self._iv] = (self._vector(tau, 'tau', self._n)
                               + self._vector(d, 'd', self._n))
-        a = pin.aba(self._model, self._data, self._x, self._v, tau_full)
-        return np.array(a[self._iv])
+        a = np.empty((1, self._model.nv))
+        self._stepper.accelerations(self._X, self._V, tau_full.reshape(1, -1), a)
+        return a[0, self._iv]
 
     def momentum(self) -> NDArray[np.float64]:
         """Spatial momentum of the whole system in the world frame, about the world origin.
