@@ -78,11 +78,12 @@ def test_the_series_jacobian_is_pinocchios_jexp6() -> None:
                                atol=1e-15)
 
 
-@pytest.mark.parametrize('scale', [0.05, 0.3, 0.6])
+@pytest.mark.parametrize('scale', [0.05, 0.3, 0.6, 2.0, 5.0])
 def test_dexp_inv_is_pinocchios_ddifference(model: pin.Model, scale: float) -> None:
-    """The map the plant's RK4 used before the kernels. (Below about 0.01 rad Pinocchio's
-    closed forms lose digits to cancellation, 6e-11 at 1e-3 rad, which is why the test
-    above checks against the power series instead.)"""
+    """The map the plant's RK4 used before the kernels, turns past pi included (its
+    logarithm takes the principal angle). (Below about 0.01 rad Pinocchio's closed forms lose
+    digits to cancellation, 6e-11 at 1e-3 rad, which is why the test above checks against
+    the power series instead.)"""
     rng = np.random.default_rng(13)
     for _ in range(100):
         x, dx = _sample(model, rng, scale)
@@ -90,7 +91,11 @@ def test_dexp_inv_is_pinocchios_ddifference(model: pin.Model, scale: float) -> N
         out = np.empty(model.nv)
         dexp_inv(dx, vel, out)
         J = pin.dDifference(model, x, pin.integrate(model, x, dx), pin.ARG1)
-        np.testing.assert_allclose(out, J @ vel, rtol=0, atol=1e-13)
+        turn = np.linalg.norm(dx[3:6]) % (2 * np.pi)
+        principal = min(turn, 2 * np.pi - turn)
+        if principal < 0.05 or principal > np.pi - 0.1:
+            continue  # (near a half turn both have their pole; near a full one, see above)
+        np.testing.assert_allclose(out, J @ vel, rtol=1e-10, atol=1e-13)
 
 
 def _sin(t: Fraction) -> Fraction:

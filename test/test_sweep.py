@@ -278,6 +278,19 @@ def test_local_workers_and_a_dask_cluster_give_the_same_table(in_process: StudyO
     assert rows[0]['settling_time_s.position'] != ''  # real numbers, not just empty cells
 
 
+def test_runs_stepped_together_give_the_table_of_runs_stepped_alone(in_process: StudyOutcome,
+                                                                    tmp_path: Path) -> None:
+    """The fixture steps its runs in batches (the default); one at a time gives the same
+    table, failed runs, their errors and error times included."""
+    alone = run_study(parse_study(STUDY), tmp_path / 'alone', progress=False, plots=False,
+                      batch=1)
+    assert alone.executed == N_RUNS and alone.failed == in_process.failed > 0
+    assert (tmp_path / 'alone' / RESULTS_CSV).read_text(encoding='utf-8') == \
+        (in_process.out / RESULTS_CSV).read_text(encoding='utf-8')
+    with pytest.raises(SweepError, match='--batch: expected an integer >= 1, got 0'):
+        run_study(parse_study(STUDY), tmp_path / 'zero', batch=0)
+
+
 def test_a_run_that_blows_up_is_recorded_with_its_error_and_the_study_completes(
         in_process: StudyOutcome) -> None:
     rows = read_results(in_process.out / RESULTS_CSV)

@@ -101,6 +101,29 @@ def _reduce_bias(b: NDArray[np.float64], X: NDArray[np.float64], perm: NDArray[n
         C0qdot[k] = b[nb + c] - acc
 
 
+@kernel
+def _reduce_biases(b: NDArray[np.float64], X: NDArray[np.float64], perm: NDArray[np.intp],
+                   C0qdot: NDArray[np.float64]) -> None:
+    """:func:`_reduce_bias` for every state of a batch (row r of each array is state r)."""
+    for r in range(b.shape[0]):
+        _reduce_bias(b[r], X[r], perm, C0qdot[r])
+
+
+class _Buffers:
+    """The work buffers of :class:`NominalModel` for a batch of ``size`` states."""
+
+    def __init__(self, model: pin.Model, n: int, size: int) -> None:
+        # Base pose identity, [0 0 0 0 0 0 1], in every row; the arm angles are set per call.
+        self.x = np.tile(pin.neutral(model), (size, 1))
+        self.qdot = np.zeros((size, n))
+        self.v = np.zeros((size, model.nv))  # the zero-momentum velocity of each state
+        self.zero = np.zeros((size, model.nv))
+        self.bias = np.zeros((size, model.nv))
+        self.MbbinvMbm = np.zeros((size, _NB, n))
+        self.H0 = np.zeros((size, n, n))  # joint_names order (returned)
+        self.C0qdot = np.zeros((size, n))
+
+
 class NominalModel:
     """The reduced free-floating model of eq. (1), ``H0(q) qddot + C0(q, qdot) qdot = tau``.
 
@@ -117,6 +140,7 @@ class NominalModel:
     when the base velocity is expressed in the base frame) and zero total momentum.
 
     Build it with :meth:`from_urdf_string`. Not thread-safe: one instance per caller.
+    :meth:`terms` evaluates one state, :meth:`batch_terms` many; one state is a batch of one.
     """
 
     def __init__(self, model: pin.Model, joint_names: Sequence[str] | None = JOINT_NAMES
@@ -152,13 +176,19 @@ class NominalModel:
         iv = [model.joints[model.getJointId(name)].idx_v for name in names]
         self._iq = np.asarray(iq, dtype=np.intp)
         self._perm = np.asarray(iv, dtype=np.intp) - _NB  # model-order arm index of names[k]
-        # Preallocated buffers.
-        self._x = pin.neutral(model)  # base pose identity, [0 0 0 0 0 0 1]
-        self._v = np.zeros(model.nv)
-        self._MbbinvMbm = np.zeros((_NB, n))
-        self._H0 = np.zeros((n, n))  # joint_names order (returned)
-        self._C0qdot = np.zeros(n)
+        self._pool = pin.ModelPool(model, 1)
+        self._buffers: dict[int, _Buffers] = {}
+        self._one = self._buffers_for(1)
+        self._H0, self._C0qdot = self._one.H0[0], self._one.C0qdot[0]  # what terms returns
         self.terms(np.zeros(n), np.zeros(n))  # compile the kernels now, not at the first state
+
+    def _buffers_for(self, size: int) -> _Buffers:
+        """The work buffers of a batch of ``size`` states (kept: a batch repeats its size)."""
+        buffers = self._buffers.get(size)
+        if buffers is None:
+            buffers = _Buffers(self._model, self._n, size)
+            self._buffers[size] = buffers
+        return buffers
 
     @classmethod
     def from_urdf_string(cls, urdf: str, joint_names: Sequence[str] | None = JOINT_NAMES
@@ -200,18 +230,45 @@ class NominalModel:
         Raises:
             ModelError: on a wrong length or a non-finite entry.
         """
-        q_arr = self._vector(q, 'q')
-        qdot_arr = self._vector(qdot, 'qdot')
-        model, data, x, v = self._model, self._data, self._x, self._v
-        x[self._iq] = q_arr
-        M = pin.crba(model, data, x)  # (its contract fills the upper triangle only)
-        # M_bb^-1 M_bm (6 x n): the base's response to the joints under zero momentum; the
-        # base twist v_b = -M_bb^-1 M_bm qdot; H0 = M_mm - M_mb M_bb^-1 M_bm.
-        _reduce_inertia(M, self._perm, qdot_arr, self._MbbinvMbm, v, self._H0)
-        b = pin.nonLinearEffects(model, data, x, v)
-        # C0 qdot = b_m - (M_bb^-1 M_bm)^T b_b  (M_bb symmetric).
-        _reduce_bias(b, self._MbbinvMbm, self._perm, self._C0qdot)
+        one = self._one
+        one.x[0, self._iq] = self._vector(q, 'q')
+        one.qdot[0] = self._vector(qdot, 'qdot')
+        self._evaluate(one)
         return self._H0, self._C0qdot
+
+    def batch_terms(self, q: NDArray[np.float64], qdot: NDArray[np.float64]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`terms` of every row of ``q`` and ``qdot`` (shape (batch, n), finite: the
+        caller checks them, :meth:`check_state` names a bad row's value).
+
+        Returns:
+            H0: shape (batch, n, n); C0qdot: shape (batch, n). Internal buffers, overwritten
+            by the next call of the same batch size.
+        """
+        buffers = self._buffers_for(q.shape[0])
+        buffers.x[:, self._iq] = q
+        buffers.qdot[:] = qdot
+        self._evaluate(buffers)
+        return buffers.H0, buffers.C0qdot
+
+    def check_state(self, q: ArrayLike, qdot: ArrayLike) -> None:
+        """Raise the :class:`ModelError` that :meth:`terms` raises for this state, if any."""
+        self._vector(q, 'q')
+        self._vector(qdot, 'qdot')
+
+    def _evaluate(self, b: _Buffers) -> None:
+        """H0 and C0qdot of every state of the batch ``b`` (its ``x`` and ``qdot`` set)."""
+        model, data, perm = self._model, self._data, self._perm
+        for r in range(b.x.shape[0]):  # (Pinocchio has no parallel CRBA)
+            M = pin.crba(model, data, b.x[r])  # (its contract fills the upper triangle only)
+            # M_bb^-1 M_bm (6 x n): the base's response to the joints under zero momentum;
+            # the base twist v_b = -M_bb^-1 M_bm qdot; H0 = M_mm - M_mb M_bb^-1 M_bm.
+            _reduce_inertia(M, perm, b.qdot[r], b.MbbinvMbm[r], b.v[r], b.H0[r])
+        # The bias b = C(x, v) v at the zero-momentum twist (RNEA with zero acceleration, no
+        # gravity), for the whole batch at once.
+        pin.rneaInParallel(1, self._pool, b.x.T, b.v.T, b.zero.T, b.bias.T)
+        # C0 qdot = b_m - (M_bb^-1 M_bm)^T b_b  (M_bb symmetric).
+        _reduce_biases(b.bias, b.MbbinvMbm, perm, b.C0qdot)
 
     def _vector(self, value: ArrayLike, name: str) -> NDArray[np.float64]:
         try:

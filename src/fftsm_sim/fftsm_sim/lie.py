@@ -80,6 +80,21 @@ def _cross(ux: float, uy: float, uz: float, vx: float, vy: float, vz: float
 
 
 @kernel
+def _axis(dx: NDArray[np.float64]) -> tuple[float, float, float, float, float]:
+    """The rotation vector ``phi = dx[3:6]`` as ``(axis, theta, k)`` with ``phi = k axis``.
+
+    Below :data:`SMALL_ANGLE` the axis is ``phi`` itself (``k = 1``); above, the unit axis
+    (``k = theta``), so that the kernels scale each term's coefficient by its power of
+    ``theta`` instead of multiplying ``phi`` out: no intermediate overflows where a step's
+    rotation is huge (a run blowing up), and the same terms either way."""
+    fx, fy, fz = dx[3], dx[4], dx[5]
+    theta = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if theta < SMALL_ANGLE:
+        return fx, fy, fz, theta, 1.0
+    return fx / theta, fy / theta, fz / theta, theta, theta
+
+
+@kernel
 def integrate(x: NDArray[np.float64], dx: NDArray[np.float64], out: NDArray[np.float64]
               ) -> None:
     r"""``out = x (+) dx``: ``pin.integrate`` of a free-flyer-rooted model of one-DoF joints.
@@ -94,9 +109,9 @@ def integrate(x: NDArray[np.float64], dx: NDArray[np.float64], out: NDArray[np.f
     (``a, b, h`` of :func:`_coefficients`), the quaternion normalised. ``out`` may be ``x``.
     """
     rx, ry, rz = dx[0], dx[1], dx[2]
-    fx, fy, fz = dx[3], dx[4], dx[5]
-    theta = math.sqrt(fx * fx + fy * fy + fz * fz)
+    fx, fy, fz, theta, k = _axis(dx)
     a, b, _, _, _, h = _coefficients(theta)
+    a, b, h = a * k, b * k * k, h * k  # (for the axis (fx, fy, fz) = phi / k)
     # t = V(phi) rho = rho + a phi x rho + b phi x (phi x rho)
     px, py, pz = _cross(fx, fy, fz, rx, ry, rz)
     ppx, ppy, ppz = _cross(fx, fy, fz, px, py, pz)
@@ -131,13 +146,14 @@ def integrate(x: NDArray[np.float64], dx: NDArray[np.float64], out: NDArray[np.f
 
 
 @kernel
-def _jr3_inv(fx: float, fy: float, fz: float, c: float, ux: float, uy: float, uz: float
-             ) -> tuple[float, float, float]:
+def _jr3_inv(fx: float, fy: float, fz: float, half: float, c: float, ux: float, uy: float,
+             uz: float) -> tuple[float, float, float]:
     r"""``J_r^{-1}(\phi) u = u + \tfrac12 \phi \times u + c\, \phi \times (\phi \times u)``,
-    the inverse right Jacobian of SO(3) applied to ``u``."""
+    the inverse right Jacobian of SO(3) applied to ``u``, for ``phi = k f``: ``half = k / 2``
+    and ``c`` already times ``k^2``."""
     px, py, pz = _cross(fx, fy, fz, ux, uy, uz)
     ppx, ppy, ppz = _cross(fx, fy, fz, px, py, pz)
-    return ux + 0.5 * px + c * ppx, uy + 0.5 * py + c * ppy, uz + 0.5 * pz + c * ppz
+    return ux + half * px + c * ppx, uy + half * py + c * ppy, uz + half * pz + c * ppz
 
 
 @kernel
@@ -162,15 +178,41 @@ def dexp_inv(dx: NDArray[np.float64], vel: NDArray[np.float64], out: NDArray[np.
 
     (``b, d, e`` of :func:`_coefficients`; the hats are cross-product matrices). On the
     joints ``J`` is the identity. ``out`` may not alias ``dx`` or ``vel``.
+
+    A rotation of more than pi is first brought to its principal angle, as the logarithm in
+    ``dDifference`` does: ``xi`` becomes ``log6(exp6(xi))`` (no step of a sane run turns the
+    base that far in a millisecond, but a run that blows up does, and the Jacobian has poles
+    at every turn of 2 pi).
     """
-    fx, fy, fz = dx[3], dx[4], dx[5]
-    theta = math.sqrt(fx * fx + fy * fy + fz * fz)
+    fx, fy, fz, theta, k = _axis(dx)
+    rho0, rho1, rho2 = dx[0], dx[1], dx[2]
+    if theta > math.pi:
+        # t = V(phi) rho, the translation of exp6(xi) (integrate's), then the principal
+        # rotation vector phi' of the same rotation and rho' = V(phi')^-1 t.
+        a, b, c, _, _, _ = _coefficients(theta)
+        a, b = a * k, b * k * k
+        px, py, pz = _cross(fx, fy, fz, rho0, rho1, rho2)
+        ppx, ppy, ppz = _cross(fx, fy, fz, px, py, pz)
+        t0, t1, t2 = rho0 + a * px + b * ppx, rho1 + a * py + b * ppy, rho2 + a * pz + b * ppz
+        theta = theta % (2.0 * math.pi)  # (the axis is a unit vector here)
+        if theta > math.pi:
+            theta = 2.0 * math.pi - theta
+            fx, fy, fz = -fx, -fy, -fz
+        k = theta
+        if theta < SMALL_ANGLE:
+            fx, fy, fz, k = fx * theta, fy * theta, fz * theta, 1.0
+        c = _coefficients(theta)[2]
+        # V^-1(phi') = I - 1/2 phi'^ + c phi'^2: J_r^-1's form with the half negated.
+        rho0, rho1, rho2 = _jr3_inv(fx, fy, fz, -0.5 * k, c * k * k, t0, t1, t2)
     _, b, c, d, e, _ = _coefficients(theta)
+    # Each coefficient times the power of k of its term (phi = k axis).
+    k2 = k * k
+    half, c, b1, b2, d, e = 0.5 * k, c * k2, b * k, b * k2, d * k2, e * k2 * k
     # Angular part first: w = J_r^-1(phi) omega.
-    wx, wy, wz = _jr3_inv(fx, fy, fz, c, vel[3], vel[4], vel[5])
+    wx, wy, wz = _jr3_inv(fx, fy, fz, half, c, vel[3], vel[4], vel[5])
     # Q_r w = Q_l(-rho, -phi) w, every product applied right to left to the vector w.
     mx, my, mz = -fx, -fy, -fz
-    rx, ry, rz = -dx[0], -dx[1], -dx[2]
+    rx, ry, rz = -rho0, -rho1, -rho2
     f = _cross(mx, my, mz, wx, wy, wz)  # phi^ w
     ff = _cross(mx, my, mz, f[0], f[1], f[2])  # phi^2 w
     rw = _cross(rx, ry, rz, wx, wy, wz)  # rho^ w
@@ -181,14 +223,14 @@ def dexp_inv(dx: NDArray[np.float64], vel: NDArray[np.float64], out: NDArray[np.
     frf = _cross(mx, my, mz, rf[0], rf[1], rf[2])  # phi^ rho^ phi^ w
     frff = _cross(mx, my, mz, rff[0], rff[1], rff[2])  # phi^ rho^ phi^2 w
     ffrf = _cross(mx, my, mz, frf[0], frf[1], frf[2])  # phi^2 rho^ phi^ w
-    q0 = (0.5 * rw[0] + b * (frw[0] + rf[0] + frf[0]) + d * (ffrw[0] + rff[0] - 3.0 * frf[0])
-          + e * (frff[0] + ffrf[0]))
-    q1 = (0.5 * rw[1] + b * (frw[1] + rf[1] + frf[1]) + d * (ffrw[1] + rff[1] - 3.0 * frf[1])
-          + e * (frff[1] + ffrf[1]))
-    q2 = (0.5 * rw[2] + b * (frw[2] + rf[2] + frf[2]) + d * (ffrw[2] + rff[2] - 3.0 * frf[2])
-          + e * (frff[2] + ffrf[2]))
+    q0 = (0.5 * rw[0] + b1 * (frw[0] + rf[0]) + b2 * frf[0]
+          + d * (ffrw[0] + rff[0] - 3.0 * frf[0]) + e * (frff[0] + ffrf[0]))
+    q1 = (0.5 * rw[1] + b1 * (frw[1] + rf[1]) + b2 * frf[1]
+          + d * (ffrw[1] + rff[1] - 3.0 * frf[1]) + e * (frff[1] + ffrf[1]))
+    q2 = (0.5 * rw[2] + b1 * (frw[2] + rf[2]) + b2 * frf[2]
+          + d * (ffrw[2] + rff[2] - 3.0 * frf[2]) + e * (frff[2] + ffrf[2]))
     # Linear part: J_r^-1(phi) (v - Q_r w).
-    lx, ly, lz = _jr3_inv(fx, fy, fz, c, vel[0] - q0, vel[1] - q1, vel[2] - q2)
+    lx, ly, lz = _jr3_inv(fx, fy, fz, half, c, vel[0] - q0, vel[1] - q1, vel[2] - q2)
     out[0], out[1], out[2] = lx, ly, lz
     out[3], out[4], out[5] = wx, wy, wz
     for j in range(6, vel.shape[0]):

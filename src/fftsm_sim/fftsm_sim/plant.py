@@ -74,16 +74,35 @@ _ACC, _VEL, _KS, _DX = range(4)
 
 
 @kernel
+def _pose_free(X: NDArray[np.float64], XS: NDArray[np.float64]) -> None:
+    """``XS[r]`` = ``X[r]`` with the base pose at identity, for every row.
+
+    Without gravity the accelerations (base twist rate in the base frame, joint rates) do not
+    depend on the base pose, and the ABA is evaluated there: its world-convention rounding
+    then does not grow with the base's distance from the origin."""
+    for r in range(X.shape[0]):
+        XS[r, 0] = XS[r, 1] = XS[r, 2] = XS[r, 3] = XS[r, 4] = XS[r, 5] = 0.0
+        XS[r, 6] = 1.0
+        for j in range(7, X.shape[1]):
+            XS[r, j] = X[r, j]
+
+
+@kernel
 def _stage(k_prev: NDArray[np.float64], a_prev: NDArray[np.float64], v: NDArray[np.float64],
            c: float, x: NDArray[np.float64], dx: NDArray[np.float64],
            vel: NDArray[np.float64], xs: NDArray[np.float64], ks: NDArray[np.float64]) -> None:
     """One RK4 stage of one state: the tangent step ``dx = c k_prev``, the stage velocity
-    ``vel = v + c a_prev``, its configuration ``xs = x (+) dx`` and its rate ``ks`` in the
-    tangent space at ``x`` (``dDifference(x, xs) vel``, :func:`~fftsm_sim.lie.dexp_inv`)."""
+    ``vel = v + c a_prev``, the stage configuration ``xs = x (+) dx`` with its base pose at
+    identity (:func:`_pose_free`: only the joints of ``x (+) dx`` are needed) and its rate
+    ``ks`` in the tangent space at ``x`` (``dDifference(x, x (+) dx) vel``,
+    :func:`~fftsm_sim.lie.dexp_inv`)."""
     for j in range(v.shape[0]):
         dx[j] = k_prev[j] * c
         vel[j] = a_prev[j] * c + v[j]
-    integrate(x, dx, xs)
+    xs[0] = xs[1] = xs[2] = xs[3] = xs[4] = xs[5] = 0.0
+    xs[6] = 1.0
+    for j in range(7, x.shape[0]):
+        xs[j] = x[j] + dx[j - 1]
     dexp_inv(dx, vel, ks)
 
 
@@ -133,9 +152,9 @@ class BatchStepper:
     model: row r of ``X`` (configurations), ``V`` (velocities) and ``TAU`` (generalized
     forces) is state r, and :meth:`step` advances them all in place.
 
-    The accelerations come from Pinocchio's ``abaInParallel`` over the batch (the world
-    convention, one thread: two threads gave nothing on this machine, docs/performance.md);
-    the rest is the compiled kernels of this module. A single plant is a batch of one.
+    The accelerations come from Pinocchio's ``abaInParallel`` over the batch (its world
+    convention, at base pose identity: :func:`_pose_free`); the rest is the compiled kernels
+    of this module. A single plant is a batch of one.
     """
 
     def __init__(self, model: pin.Model, size: int, integrator: str = DEFAULT_INTEGRATOR
@@ -150,8 +169,14 @@ class BatchStepper:
 
     def accelerations(self, X: NDArray[np.float64], V: NDArray[np.float64],
                       TAU: NDArray[np.float64], out: NDArray[np.float64]) -> None:
-        """``out[r] = aba(X[r], V[r], TAU[r])`` for every row (the world-convention ABA)."""
-        pin.abaInParallel(1, self._pool, X.T, V.T, TAU.T, out.T)
+        """``out[r] = aba(X[r], V[r], TAU[r])`` for every row (:func:`_pose_free`)."""
+        _pose_free(X, self._XS)
+        self._aba(self._XS, V, TAU, out)
+
+    def _aba(self, XS: NDArray[np.float64], V: NDArray[np.float64], TAU: NDArray[np.float64],
+             out: NDArray[np.float64]) -> None:
+        """``out[r] = aba(XS[r], V[r], TAU[r])`` (``XS`` with every base pose at identity)."""
+        pin.abaInParallel(1, self._pool, XS.T, V.T, TAU.T, out.T)
 
     def step(self, X: NDArray[np.float64], V: NDArray[np.float64], TAU: NDArray[np.float64],
              h: float) -> None:
@@ -178,7 +203,7 @@ class BatchStepper:
         self.accelerations(X, V, TAU, acc[0])
         for i, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
             _stages(work, i, c, X, V, XS)
-            self.accelerations(XS, vel[i], TAU, acc[i])
+            self._aba(XS, vel[i], TAU, acc[i])
         # x+ = x (+) h/6 (k1 + 2 k2 + 2 k3 + k4);  v+ = v + h/6 (a1 + 2 a2 + 2 a3 + a4)
         _combine(work, h, X, V)
 
@@ -354,7 +379,7 @@ class FreeFloatingPlant:
                               + self._vector(d, 'd', self._n))
         a = np.empty((1, self._model.nv))
         self._stepper.accelerations(self._X, self._V, tau_full.reshape(1, -1), a)
-        return a[0, self._iv]
+        return np.array(a[0, self._iv])
 
     def momentum(self) -> NDArray[np.float64]:
         """Spatial momentum of the whole system in the world frame, about the world origin.
@@ -407,3 +432,64 @@ class FreeFloatingPlant:
         if not all_finite(array):
             raise SimError(f'{name} must be finite, got {value!r}')
         return array
+
+
+class PlantBatch:
+    """Several plants of one model stepped together (batched studies, docs/performance.md).
+
+    ``template`` gives the model (its uncertainty applied), the joints, the integrator and the
+    substeps, and computes each row's initial state (:meth:`reset`); the rows then step
+    through the same :class:`BatchStepper` as a single plant, so row r equals a
+    :class:`FreeFloatingPlant` started from row r's state, bit for bit.
+    """
+
+    def __init__(self, template: FreeFloatingPlant, size: int) -> None:
+        self._template = template
+        self._stepper = BatchStepper(template.model, size, template.integrator)
+        self.X = np.tile(template._x, (size, 1))  #: configurations, one row per plant
+        self.V = np.tile(template._v, (size, 1))  #: velocities, one row per plant
+        self._TAU = np.zeros((size, template.model.nv))
+
+    @property
+    def size(self) -> int:
+        """The number of plants (rows)."""
+        return int(self.X.shape[0])
+
+    @property
+    def model(self) -> pin.Model:
+        """The plants' Pinocchio model. Do not modify."""
+        return self._template.model
+
+    def reset(self, row: int, q: ArrayLike, qdot: ArrayLike,
+              base_twist: ArrayLike | None = None) -> None:
+        """:meth:`FreeFloatingPlant.reset` of one row (the template plant computes it)."""
+        self._template.reset(q, qdot, base_twist)
+        self.X[row] = self._template._x
+        self.V[row] = self._template._v
+
+    @property
+    def q(self) -> NDArray[np.float64]:
+        """Joint positions of every plant, rad, shape (batch, n) (a copy)."""
+        return np.array(self.X[:, self._template._iq])
+
+    @property
+    def qdot(self) -> NDArray[np.float64]:
+        """Joint velocities of every plant, rad/s, shape (batch, n) (a copy)."""
+        return np.array(self.V[:, self._template._iv])
+
+    def step(self, tau: NDArray[np.float64], d: NDArray[np.float64], dt: float) -> None:
+        """:meth:`FreeFloatingPlant.step` of every row: ``tau`` and ``d`` (N*m) are finite
+        arrays of shape (batch, n) (the caller checks them), ``dt`` > 0 s."""
+        template = self._template
+        self._TAU[:, template._iv] = tau + d
+        h = float(dt) / template._substeps
+        for _ in range(template._substeps):
+            self._stepper.step(self.X, self.V, self._TAU, h)
+
+    def keep(self, rows: Sequence[int]) -> None:
+        """Keep only ``rows`` (in this order): the batch goes on without the others."""
+        index = np.asarray(rows, dtype=np.intp)
+        self.X = self.X[index]
+        self.V = self.V[index]
+        self._TAU = self._TAU[index]
+        self._stepper = BatchStepper(self.model, len(index), self._template.integrator)

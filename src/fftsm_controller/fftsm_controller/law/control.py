@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -23,7 +23,10 @@ from numpy.typing import NDArray
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
 from fftsm_controller.law.surface import (
+    _PHI_DOT,
+    _S,
     NfsmsSurface,
+    evaluate_rows,
     exponent_table,
     n_factor,
     sig,
@@ -171,6 +174,20 @@ def _reaching_adaptive_kernel(q: Vector, qdot: Vector, qddot_d: Vector, H0: Matr
         out[_U_AD, i] = u_ad
         out[_TAU, i] = u_eq + u_sw + u_ad  # eq. (20)
     return e1_norm2 + qq + vv + rest
+
+
+@kernel
+def _reaching_adaptive_rows(q: Matrix, qdot: Matrix, qddot_d: Matrix, H0: NDArray[np.float64],
+                            C0qdot: Matrix, e1: Matrix, e2: Matrix, s: Matrix, phi_dot: Matrix,
+                            c_hat: Matrix, decay: Matrix, adaptive: NDArray[np.bool_],
+                            c: Matrix, out: NDArray[np.float64], c_new: Matrix, Theta: Matrix,
+                            norms: Vector) -> None:
+    """:func:`_reaching_adaptive_kernel` for every row of a batch (row r of each array is run
+    r; ``norms[r]`` is its return value)."""
+    for r in range(q.shape[0]):
+        norms[r] = _reaching_adaptive_kernel(
+            q[r], qdot[r], qddot_d[r], H0[r], C0qdot[r], e1[r], e2[r], s[r], phi_dot[r],
+            c_hat[r], decay[r], adaptive[r], c[r], out[r], c_new[r], Theta[r])
 
 
 def check_step_shapes(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector,
@@ -407,3 +424,148 @@ class NfsmsController(AdaptiveSlidingModeController):
     def __init__(self, gains: Gains, n_joints: int = 7,
                  c_hat0: Vector | None = None, adaptive: bool = True) -> None:
         super().__init__(gains, NfsmsSurface, n_joints, c_hat0, adaptive)
+
+
+class BatchOutput(NamedTuple):
+    """One control step of a batch of runs (row r is run r; arrays are fresh)."""
+
+    tau: Matrix  #: total joint torque, eq. (20) (N*m), shape (batch, n)
+    e1: Matrix  #: position error (rad)
+    e2: Matrix  #: velocity error (rad/s)
+    s: Matrix  #: the NFSMS value, eq. (7) (rad/s)
+    c_hat: Matrix  #: adaptive estimates after the step, eq. (24), shape (batch, 3)
+    failed: dict[int, LawError]  #: the rows whose step failed, with the error a run gives
+
+
+class LawBatch:
+    """The NFSMS controllers of several runs stepped together, eqs. (7)-(24) on arrays with a
+    leading run axis (batched studies, docs/performance.md).
+
+    Built from the runs' own :class:`AdaptiveSlidingModeController` s on the NFSMS surface
+    (:class:`NfsmsController`, adaptive or not): their gains' constants and their adaptive
+    states are stacked, and every row is computed by the same compiled kernels as a single
+    run's step, so row r equals what run r's own controller gives, bit for bit. A row that
+    fails gets the :class:`LawError` its own controller would raise (``failed``) and keeps its
+    state; the other rows go on.
+    """
+
+    def __init__(self, controllers: Sequence[object]) -> None:
+        if not controllers:
+            raise LawError('a law batch needs at least one law')
+        laws: list[AdaptiveSlidingModeController] = []
+        surfaces: list[NfsmsSurface] = []
+        for law in controllers:
+            if not batchable(law):
+                raise LawError(f'{type(law).__name__} cannot be batched: only the NFSMS '
+                               f'controllers can')
+            assert isinstance(law, AdaptiveSlidingModeController)  # (batchable says so)
+            assert isinstance(law._surface, NfsmsSurface)
+            laws.append(law)
+            surfaces.append(law._surface)
+        self.n = laws[0].n
+        if any(law.n != self.n for law in laws):
+            raise LawError('the laws of a batch must have one number of joints')
+        self._laws = tuple(laws)
+        self._constants = np.stack([law._constants for law in laws])
+        self._surface_constants = np.stack([surface.constants for surface in surfaces])
+        self._adaptive = np.array([law.adaptive for law in laws], dtype=np.bool_)
+        self._neg_rate = np.stack([law._neg_rate for law in laws])
+        self._c_hat = np.stack([law._c_hat for law in laws])
+        self._decay_dt = math.nan
+        self._decay = np.zeros_like(self._c_hat)
+
+    @property
+    def size(self) -> int:
+        """The number of runs (rows)."""
+        return len(self._laws)
+
+    @property
+    def c_hat(self) -> Matrix:
+        """A copy of every run's adaptive estimates, shape (batch, 3)."""
+        return self._c_hat.copy()
+
+    def step(self, q: Matrix, qdot: Matrix, q_d: Matrix, qdot_d: Matrix, qddot_d: Matrix,
+             H0: NDArray[np.float64], C0qdot: Matrix, dt: float) -> BatchOutput:
+        """:meth:`AdaptiveSlidingModeController.step` of every row, with one ``dt`` (s).
+
+        Arrays have shape (batch, n), ``H0`` (batch, n, n).
+
+        Raises:
+            LawError: wrong shapes or ``dt``, for the whole batch (a failing row is reported
+                in ``failed`` instead).
+        """
+        size, n = self.size, self.n
+        vector, matrix = (size, n), (size, n, n)
+        for name, x in (('q', q), ('qdot', qdot), ('q_d', q_d), ('qdot_d', qdot_d),
+                        ('qddot_d', qddot_d), ('C0qdot', C0qdot)):
+            if np.shape(x) != vector:
+                raise LawError(f'{name} must have shape {vector}, got {np.shape(x)}')
+        if np.shape(H0) != matrix:
+            raise LawError(f'H0 must have shape {matrix}, got {np.shape(H0)}')
+        if not math.isfinite(dt) or dt < 0.0:
+            raise LawError(f'dt must be finite and >= 0 s, got {dt!r}')
+        e1 = q - q_d
+        e2 = qdot - qdot_d
+        if dt != self._decay_dt:
+            self._decay = -np.expm1(self._neg_rate * dt)
+            self._decay_dt = dt
+        surface = np.empty((size, 7, n))
+        switched = np.empty((size, n), dtype=np.bool_)
+        N = np.empty((size, 2))
+        out = np.empty((size, 4, n))
+        c_new = np.empty((size, 3))
+        Theta = np.empty((size, 3))
+        norms = np.empty(size)
+        args = (q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot)
+        failed: dict[int, LawError] = {}
+        try:
+            evaluate_rows(e1, e2, self._surface_constants, surface, switched, N)
+            _reaching_adaptive_rows(q, qdot, qddot_d, H0, C0qdot, e1, e2, surface[:, _S],
+                                    surface[:, _PHI_DOT], self._c_hat, self._decay,
+                                    self._adaptive, self._constants, out, c_new, Theta, norms)
+        except ArithmeticError:  # some row's gains cannot evaluate its state: find which
+            for r in range(size):
+                one = slice(r, r + 1)
+                try:
+                    evaluate_rows(e1[one], e2[one], self._surface_constants[one],
+                                  surface[one], switched[one], N[one])
+                    _reaching_adaptive_rows(
+                        q[one], qdot[one], qddot_d[one], H0[one], C0qdot[one], e1[one],
+                        e2[one], surface[one, _S], surface[one, _PHI_DOT], self._c_hat[one],
+                        self._decay[one], self._adaptive[one], self._constants[one],
+                        out[one], c_new[one], Theta[one], norms[one])
+                except ArithmeticError as err:
+                    failed[r] = LawError(f'the law cannot be evaluated with these gains '
+                                         f'({type(err).__name__}: {err}); got e1={e1[r]!r}')
+        tau = out[:, _TAU]
+        for row in np.flatnonzero(~np.isfinite(norms + np.einsum('ij,ij->i', tau, tau))):
+            i = int(row)
+            if i in failed:
+                continue
+            try:
+                if not math.isfinite(norms[i]):
+                    check_step_finite(*(x[i] for x in args))
+                check_torque(tau[i], e1[i], e2[i])
+            except LawError as err:
+                failed[i] = err
+        if failed:
+            keep = np.ones(size, dtype=np.bool_)
+            keep[list(failed)] = False
+            self._c_hat[keep] = c_new[keep]
+        else:
+            self._c_hat = c_new
+        return BatchOutput(tau, e1, e2, surface[:, _S], c_new.copy(), failed)
+
+    def keep(self, rows: Sequence[int]) -> None:
+        """Keep only ``rows`` (in this order): the batch goes on without the others."""
+        index = np.asarray(rows, dtype=np.intp)
+        self._laws = tuple(self._laws[i] for i in index)
+        for name in ('_constants', '_surface_constants', '_adaptive', '_neg_rate', '_c_hat',
+                     '_decay'):
+            setattr(self, name, getattr(self, name)[index])
+
+
+def batchable(law: object) -> bool:
+    """Whether :class:`LawBatch` can step ``law`` (an NFSMS controller, adaptive or not)."""
+    return isinstance(law, AdaptiveSlidingModeController) and \
+        isinstance(law._surface, NfsmsSurface)

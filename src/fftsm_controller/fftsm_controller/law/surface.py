@@ -248,6 +248,16 @@ def _nfsms_kernel(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDAr
     return N, N_dot
 
 
+@kernel
+def evaluate_rows(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDArray[np.bool_],
+                  N: Vector) -> None:
+    """:func:`_nfsms_kernel` for every row of a batch: row r of ``e1``, ``e2`` (errors), ``c``
+    (each run's :attr:`NfsmsSurface.constants`), ``out`` (rows _S ... _PHI_DOT), ``switched``
+    and ``N`` (``(N, N_dot)``) is run r."""
+    for r in range(e1.shape[0]):
+        N[r, 0], N[r, 1] = _nfsms_kernel(e1[r], e2[r], c[r], out[r], switched[r])
+
+
 class NfsmsSurface:
     """The NFSMS surface for one gains set (derived constants are computed once).
 
@@ -274,6 +284,13 @@ class NfsmsSurface:
     def gains(self) -> Gains:
         """The gains this surface was built for."""
         return self._gains
+
+    @property
+    def constants(self) -> Vector:
+        """The derived constants :func:`evaluate_rows` takes for these gains (read-only)."""
+        view = self._constants.view()
+        view.flags.writeable = False
+        return view
 
     def evaluate(self, e1: Vector, e2: Vector) -> SurfaceTerms:
         r"""The surface and its time derivative at ``(e1, e2)`` (float64 vectors, one length).

@@ -11,6 +11,8 @@ from fftsm_tools.argtypes import int_at_least
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from fftsm_tools.sweep.executors import DEFAULT_BATCH
+
     parser = sub.add_parser(
         'sweep', help='run a study (grids, random samples) of headless runs; resumable',
         description='Expand a study spec (docs/sweeps.md) into runs, validate every run '
@@ -27,6 +29,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     where.add_argument('--dask', metavar='ADDRESS',
                        help='run on this existing Dask scheduler (e.g. tcp://127.0.0.1:8786); '
                        'its workers need the fftsm packages installed')
+    parser.add_argument('--batch', type=int_at_least(1), default=DEFAULT_BATCH, metavar='N',
+                        help='step up to N runs of one robot and plant model together (each '
+                        'run gives the result it gives alone; 1: one run at a time; default '
+                        f'{DEFAULT_BATCH})')
     parser.add_argument('--retry-errors', action='store_true',
                         help='recompute runs stored with status error')
     parser.add_argument('--dry-run', action='store_true',
@@ -48,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
             return 0
         outcome = run_study(study, args.out, workers=args.workers, dask_address=args.dask,
                             progress=not args.quiet, retry_errors=args.retry_errors,
-                            plots=not args.no_plots)
+                            plots=not args.no_plots, batch=args.batch)
     except SweepError as err:
         print(f'fftsm sweep: {err}', file=sys.stderr)
         return 2

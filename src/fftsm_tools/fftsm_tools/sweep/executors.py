@@ -1,10 +1,12 @@
 """Where a study's runs are computed: one small protocol and three executors.
 
 An :class:`Executor` takes the pending :class:`~fftsm_tools.sweep.runs.RunTask` s and yields
-one record per task as each completes, in any order. A run that fails is an ``error`` record
-(:func:`~fftsm_tools.sweep.runs.execute_run` never raises); a worker that dies yields a
-``lost`` record instead, which is not stored, so the next invocation computes the run again.
-Closing the generator cancels what has not started.
+one record per task as each completes, in any order. Each executor computes the runs in
+batches of up to ``batch`` runs stepped together (:func:`~fftsm_tools.sweep.runs.batch_plan`,
+:func:`~fftsm_tools.sweep.runs.execute_batch`; ``batch=1``: one run at a time). A run that
+fails is an ``error`` record (the workers never raise); a worker that dies yields a ``lost``
+record for each run of its batch instead, which is not stored, so the next invocation
+computes those runs again. Closing the generator cancels what has not started.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from typing import Any, ClassVar, Protocol
 
-from fftsm_tools.sweep.runs import Records, RunTask, execute_run, lost_record
+from fftsm_tools.sweep.runs import Records, RunTask, batch_plan, execute_batch, lost_record
 from fftsm_tools.sweep.spec import SweepError
 
 
@@ -28,14 +30,22 @@ class Executor(Protocol):
         ...
 
 
+#: Runs per batch unless told (``fftsm sweep --batch``): large enough that the per-step
+#: Python work is shared out (docs/performance.md), small enough for the progress bar.
+DEFAULT_BATCH = 64
+
+
 class InProcess:
-    """Every run in this process, one after the other (``--workers 1``)."""
+    """Every batch in this process, one after the other (``--workers 1``)."""
 
     name: ClassVar[str] = 'process'
 
+    def __init__(self, batch: int = DEFAULT_BATCH) -> None:
+        self.batch = batch
+
     def run(self, tasks: Sequence[RunTask]) -> Records:
-        for task in tasks:
-            yield execute_run(task)
+        for batch in batch_plan(tasks, self.batch):
+            yield from execute_batch(batch)
 
 
 def _pool_context() -> multiprocessing.context.BaseContext:
@@ -54,19 +64,22 @@ class LocalPool:
 
     name: ClassVar[str] = 'pool'
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, batch: int = DEFAULT_BATCH) -> None:
         self.workers = workers
+        self.batch = batch
 
     def run(self, tasks: Sequence[RunTask]) -> Records:
         with ProcessPoolExecutor(max_workers=self.workers, mp_context=_pool_context()) as pool:
-            futures: dict[Future[dict[str, Any]], RunTask] = {
-                pool.submit(execute_run, task): task for task in tasks}
+            futures: dict[Future[list[dict[str, Any]]], list[RunTask]] = {
+                pool.submit(execute_batch, batch): batch
+                for batch in batch_plan(tasks, self.batch, self.workers)}
             try:
                 for future in as_completed(futures):
                     try:
-                        yield future.result()
+                        yield from future.result()
                     except Exception as err:  # a dead worker, not a bad run
-                        yield lost_record(futures[future], err)
+                        for task in futures[future]:
+                            yield lost_record(task, err)
             finally:
                 for future in futures:
                     future.cancel()
@@ -77,8 +90,9 @@ class DaskCluster:
 
     name: ClassVar[str] = 'dask'
 
-    def __init__(self, address: str) -> None:
+    def __init__(self, address: str, batch: int = DEFAULT_BATCH) -> None:
         self.address = address
+        self.batch = batch
 
     def run(self, tasks: Sequence[RunTask]) -> Records:
         import distributed
@@ -90,29 +104,34 @@ class DaskCluster:
             raise SweepError(f'--dask {self.address!r}: cannot connect to the scheduler: {err}'
                              ) from err
         try:
-            futures = client.map(execute_run, list(tasks), key=[f'fftsm-run-{t.run_id}'
-                                                                   for t in tasks], pure=False)
-            by_key = {future.key: task for future, task in zip(futures, tasks, strict=True)}
+            workers = max(1, len(client.scheduler_info()['workers']))
+            batches = batch_plan(tasks, self.batch, workers)
+            futures = client.map(execute_batch, batches,
+                                 key=[f'fftsm-batch-{b[0].run_id}-{len(b)}' for b in batches],
+                                 pure=False)
+            by_key = {future.key: batch for future, batch in zip(futures, batches, strict=True)}
             try:
                 done = distributed.as_completed(  # type: ignore[no-untyped-call]
                     futures, loop=client.loop)
                 for future in done:
                     try:
-                        yield future.result()
+                        yield from future.result()
                     except Exception as err:  # a lost worker, not a bad run
-                        yield lost_record(by_key[future.key], err)
+                        for task in by_key[future.key]:
+                            yield lost_record(task, err)
             finally:
                 client.cancel(futures)  # type: ignore[no-untyped-call]
         finally:
             client.close()  # type: ignore[no-untyped-call]
 
 
-def executor_for(workers: int, dask_address: str | None, pending: int) -> Executor:
+def executor_for(workers: int, dask_address: str | None, pending: int,
+                 batch: int = DEFAULT_BATCH) -> Executor:
     """The executor of ``fftsm sweep``'s options for ``pending`` runs: the Dask cluster when an
     address is given (and there is anything to send it), a pool of at most ``pending`` workers
-    for ``workers`` > 1, else this process."""
+    for ``workers`` > 1, else this process; each computes batches of up to ``batch`` runs."""
     if dask_address is not None and pending:
-        return DaskCluster(dask_address)
+        return DaskCluster(dask_address, batch)
     if dask_address is None and workers > 1 and pending > 1:
-        return LocalPool(min(workers, pending))
-    return InProcess()
+        return LocalPool(min(workers, pending), batch)
+    return InProcess(batch)

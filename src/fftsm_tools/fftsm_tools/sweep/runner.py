@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from fftsm_tools.sweep.executors import executor_for
+from fftsm_tools.sweep.executors import DEFAULT_BATCH, executor_for
 from fftsm_tools.sweep.results import (
     RESULTS_CSV,
     RUNS_DIR,
@@ -31,17 +31,21 @@ from fftsm_tools.sweep.spec import Study, SweepError
 
 
 def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | None = None,
-              progress: bool = True, retry_errors: bool = False, plots: bool = True
-              ) -> StudyOutcome:
+              progress: bool = True, retry_errors: bool = False, plots: bool = True,
+              batch: int = DEFAULT_BATCH) -> StudyOutcome:
     """Run the study's pending runs and write ``out/``: results.csv, runs/<id>.json,
     spec.yaml, summary.json and the plots.
 
     A run is pending unless ``out/runs/<id>.json`` holds its result (``retry_errors``: also
     recompute runs stored with status error). ``workers`` 1 runs in this process, N > 1 in N
     local worker processes; ``dask_address`` sends the runs to that Dask scheduler instead.
+    Runs of one robot, step, duration and plant model are stepped together in batches of up
+    to ``batch`` (1: one at a time); each run's result is the one it gives alone.
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f'--workers: expected an integer >= 1, got {workers!r}')
+    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+        raise SweepError(f'--batch: expected an integer >= 1, got {batch!r}')
     start = time.perf_counter()
     runs_dir = out / RUNS_DIR
     check_study_dir(out, study.name)
@@ -62,7 +66,7 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
     tasks = [RunTask(run.run_id, run.document, source, study.base_gains)
              for run in study.runs if run.run_id not in records]
     reused = len(study.runs) - len(tasks)
-    results = executor_for(workers, dask_address, len(tasks)).run(tasks)
+    results = executor_for(workers, dask_address, len(tasks), batch).run(tasks)
     bar = None
     if progress and tasks:
         from tqdm import tqdm

@@ -171,6 +171,72 @@ def execute_run(task: RunTask) -> dict[str, Any]:
             'wall_s': time.perf_counter() - start, 'warnings': notes[:5]}
 
 
+def batch_plan(tasks: Sequence[RunTask], batch: int, workers: int = 1) -> list[list[RunTask]]:
+    """The tasks in batches that :func:`execute_batch` steps together: runs of one
+    :func:`~fftsm_tools.headless_batch.batch_key` (in study order), at most ``batch`` a batch,
+    and at least ``workers`` batches where there are enough runs, so that every worker gets
+    one. A run that cannot be batched (or does not parse: its record says why) is a batch of
+    its own."""
+    from fftsm_tools.headless_batch import batch_key
+    from fftsm_tools.scenario import parse_scenario
+
+    if batch <= 1:
+        return [[task] for task in tasks]
+    groups: dict[Any, list[RunTask]] = {}
+    alone: list[list[RunTask]] = []
+    for task in tasks:
+        try:
+            source = None if task.source is None else Path(task.source)
+            key = batch_key(parse_scenario(task.document, source, task.base_gains))
+        except Exception:  # the worker records the error, with the run
+            key = None
+        if key is None:
+            alone.append([task])
+        else:
+            groups.setdefault(key, []).append(task)
+    plan: list[list[RunTask]] = []
+    for group in groups.values():
+        size = min(batch, max(1, math.ceil(len(group) / max(1, workers))))
+        plan.extend(group[i:i + size] for i in range(0, len(group), size))
+    return plan + alone
+
+
+def execute_batch(tasks: Sequence[RunTask]) -> list[dict[str, Any]]:
+    """Compute the runs of one :func:`batch_plan` batch together (runs in a worker), one
+    record per task as :func:`execute_run` gives it: the same metrics, errors and error
+    times. ``wall_s`` is the batch's time shared out evenly; a warning raised while the
+    batch steps is noted on every run of it."""
+    from fftsm_tools.headless_batch import run_batch
+    from fftsm_tools.scenario import parse_scenario
+
+    if len(tasks) == 1:
+        return [execute_run(tasks[0])]
+    start = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        try:
+            scenarios = [parse_scenario(task.document, None if task.source is None
+                                        else Path(task.source), task.base_gains)
+                         for task in tasks]
+            runs = run_batch(scenarios)
+        except Exception:  # the batch cannot start: each run on its own says why
+            return [execute_run(task) for task in tasks]
+    shared = list(dict.fromkeys(f'{w.category.__name__}: {w.message}' for w in caught))
+    wall = (time.perf_counter() - start) / len(tasks)
+    records = []
+    for task, run, scenario in zip(tasks, runs, scenarios, strict=True):
+        error = None if run.error is None else f'{type(run.error).__name__}: {run.error}'
+        metrics: dict[str, Any] = {}
+        if run.metrics is not None:
+            metrics = {name: None if isinstance(value, float) and not math.isfinite(value)
+                       else value for name, value in flatten_metrics(run.metrics).items()}
+        records.append({
+            'id': task.run_id, 'status': 'ok' if error is None else 'error', 'error': error,
+            'error_time_s': None if error is None else round(run.steps_done * scenario.dt, 9),
+            'metrics': metrics, 'wall_s': wall, 'warnings': shared[:5]})
+    return records
+
+
 Records = Generator[dict[str, Any], None, None]
 
 

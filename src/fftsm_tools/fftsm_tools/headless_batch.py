@@ -1,0 +1,186 @@
+"""Many headless runs stepped together: the plants, the nominal model and the law over arrays
+with a leading run axis (batched studies, docs/performance.md).
+
+The loop is :func:`~fftsm_tools.headless.run_headless`'s, for every run of a batch at once:
+the same cores (``PlantBatch`` on the plant's stepper, ``NominalModel.batch_terms``,
+``LawBatch`` on the law's kernels), so each run's series equal its single run's bit for bit
+(``test_headless_batch.py``). Runs can share a batch when :func:`batch_key` is equal: one
+robot, step, duration, plant model (uncertainty), integrator, and an NFSMS law; they may differ
+in gains, initial state, reference and disturbance. A run that fails leaves the batch with the
+error its single run would raise, at the same step; the others go on.
+"""
+
+from __future__ import annotations
+
+import pickle
+from collections.abc import Callable, Hashable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fftsm_tools.headless import build_cores
+from fftsm_tools.metrics import compute_metrics
+from fftsm_tools.scenario import Scenario
+
+#: The series a batched run keeps (the metrics' inputs and the state), with their
+#: :data:`~fftsm_tools.headless.SERIES` names.
+BATCH_SERIES: tuple[str, ...] = ('t', 'q', 'qdot', 'e1', 'e2', 'tau', 's', 'c_hat',
+                                 'base_quaternion')
+
+
+@dataclass
+class BatchRun:
+    """One run of a batch: its series (:data:`BATCH_SERIES`, up to the failing step), its
+    metrics (None if it failed), and the error and the number of plant steps made."""
+
+    scenario: Scenario
+    series: dict[str, NDArray[np.float64]]
+    metrics: dict[str, Any] | None
+    error: Exception | None
+    steps_done: int
+
+
+def batch_key(scenario: Scenario) -> Hashable | None:
+    """What runs must share to be stepped together, or None when this run cannot be batched
+    (a comparison law: only the NFSMS controllers have batch kernels)."""
+    if scenario.controller.law not in ('nfsms', 'nfsms_no_adaptive'):
+        return None
+    plant = scenario.plant
+    return (scenario.robot.urdf, tuple(scenario.robot.joints), scenario.dt, scenario.steps,
+            pickle.dumps(plant.uncertainty), plant.integrator, plant.substeps)
+
+
+def _shared(objects: Sequence[Any], key: Callable[[Any], Hashable]
+            ) -> tuple[list[Any], NDArray[np.intp]]:
+    """The distinct objects (by ``key``) and, for each input, the index of its distinct one:
+    runs that share a reference or a disturbance sample it once a step."""
+    seen: dict[Hashable, int] = {}
+    distinct: list[Any] = []
+    index = np.empty(len(objects), dtype=np.intp)
+    for i, obj in enumerate(objects):
+        k = key(obj)
+        if k not in seen:
+            seen[k] = len(distinct)
+            distinct.append(obj)
+        index[i] = seen[k]
+    return distinct, index
+
+
+def run_batch(scenarios: Sequence[Scenario],
+              on_step: Callable[[int], None] | None = None) -> list[BatchRun]:
+    """Run ``scenarios`` (one :func:`batch_key`) together, to their common end.
+
+    Raises:
+        ValueError: the scenarios do not share a batch key.
+        LawError, ModelError, SimError: the cores refuse the first scenario (as its single
+            run would before its first step).
+    """
+    from fftsm_controller.errors import FftsmControllerError
+    from fftsm_controller.law.control import LawBatch
+    from fftsm_sim.plant import PlantBatch
+
+    if not scenarios:
+        return []
+    key = batch_key(scenarios[0])
+    if key is None or any(batch_key(s) != key for s in scenarios):
+        raise ValueError('run_batch: the scenarios do not share a batch key')
+    first = scenarios[0]
+    controller, sim = build_cores(first)
+    n = first.robot.n
+    size = len(scenarios)
+    laws = [s.controller.make_law(n) for s in scenarios]
+    law = LawBatch(laws)
+    nominal = controller.nominal
+    plant = PlantBatch(sim.plant, size)
+    for r, s in enumerate(scenarios):
+        plant.reset(r, s.plant.q0, s.plant.qdot0, s.plant.base_twist0)
+    trajectories, traj_of = _shared([s.controller.trajectory(n) for s in scenarios],
+                                    pickle.dumps)
+    disturbances, dist_of = _shared([s.plant.disturbance for s in scenarios], pickle.dumps)
+
+    steps = first.steps
+    dt, dt_ns = sim.dt, sim.dt_ns
+    shapes = {'t': (), 'q': (n,), 'qdot': (n,), 'e1': (n,), 'e2': (n,), 'tau': (n,),
+              's': (n,), 'c_hat': (3,), 'base_quaternion': (4,)}
+    series = {name: np.zeros((steps + 1, size, *shape)) for name, shape in shapes.items()}
+    alive = np.arange(size)  # the run of each batch row
+    errors: dict[int, Exception] = {}
+    ended = np.full(size, steps)  # the plant steps each run made
+    q_d = np.empty((size, n))
+    qdot_d = np.empty((size, n))
+    qddot_d = np.empty((size, n))
+    d = np.empty((size, n))
+    t_prev: float | None = None
+
+    def drop(failed: dict[int, Exception], k: int) -> None:
+        nonlocal alive, q_d, qdot_d, qddot_d, d, traj_of, dist_of
+        for row, err in failed.items():
+            errors[int(alive[row])] = err
+            ended[alive[row]] = k
+        rows = [r for r in range(len(alive)) if r not in failed]
+        alive = alive[rows]
+        plant.keep(rows)
+        law.keep(rows)
+        q_d, qdot_d, qddot_d, d = q_d[rows], qdot_d[rows], qddot_d[rows], d[rows]
+        traj_of, dist_of = traj_of[rows], dist_of[rows]
+
+    for k in range(steps + 1):
+        if not len(alive):
+            break
+        t = k * dt_ns / 1e9
+        q, qdot = plant.q, plant.qdot
+        every = len(alive) == size
+        if not (np.isfinite(q).all() and np.isfinite(qdot).all()):
+            bad: dict[int, Exception] = {}
+            for row in np.flatnonzero(~(np.isfinite(q).all(axis=1)
+                                        & np.isfinite(qdot).all(axis=1))):
+                try:
+                    nominal.check_state(q[row], qdot[row])
+                except FftsmControllerError as err:
+                    bad[int(row)] = err
+            drop(bad, k)
+            if not len(alive):
+                break
+            q, qdot = plant.q, plant.qdot
+            every = False
+        for i, trajectory in enumerate(trajectories):
+            rows = traj_of == i
+            ref = trajectory.sample(t)
+            q_d[rows], qdot_d[rows], qddot_d[rows] = ref.q_d, ref.qdot_d, ref.qddot_d
+        H0, C0qdot = nominal.batch_terms(q, qdot)
+        out = law.step(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot,
+                       0.0 if t_prev is None else t - t_prev)
+        t_prev = t
+        cols = slice(None) if every else alive
+        record = series['t']
+        record[k, cols] = t
+        for name, value in (('q', q), ('qdot', qdot), ('e1', out.e1), ('e2', out.e2),
+                            ('tau', out.tau), ('s', out.s), ('c_hat', out.c_hat),
+                            ('base_quaternion', plant.X[:, 3:7])):
+            series[name][k, cols] = value
+        if out.failed:
+            drop(dict(out.failed), k)
+            tau = np.delete(out.tau, list(out.failed), axis=0)
+        else:
+            tau = out.tau
+        if k < steps and len(alive):
+            for i, disturbance in enumerate(disturbances):
+                d[dist_of == i] = disturbance(t)
+            plant.step(tau, d, dt)
+            if on_step is not None:
+                on_step(k)
+    effort = np.asarray(plant.model.effortLimit)[6:]
+    runs = []
+    for r, scenario in enumerate(scenarios):
+        samples = int(ended[r]) + (0 if r in errors else 1)
+        own = {name: np.ascontiguousarray(values[:samples, r])
+               for name, values in series.items()}
+        metrics = None
+        if r not in errors:
+            metrics = compute_metrics(own['t'], own['e1'], own['e2'], own['tau'],
+                                      base_quat_xyzw=own['base_quaternion'],
+                                      effort_limit=effort)
+        runs.append(BatchRun(scenario, own, metrics, errors.get(r), int(ended[r])))
+    return runs

@@ -1,0 +1,228 @@
+"""Runs stepped together (fftsm_tools.headless_batch and the cores' batch paths) against the
+same runs stepped alone: every series and metric equal, bit for bit; a failing run leaves the
+batch with its own error at its own step; the batch plan of the sweeps."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+import pytest
+
+from fftsm_controller.law.comparison import make_comparison_law
+from fftsm_controller.law.control import LawBatch, NfsmsController, batchable
+from fftsm_controller.law.errors import LawError
+from fftsm_controller.nominal import NominalModel
+from fftsm_sim.plant import FreeFloatingPlant, PlantBatch
+from fftsm_sim.uncertainty import Uncertainty
+from fftsm_tools.headless import run_headless
+from fftsm_tools.headless_batch import BATCH_SERIES, batch_key, run_batch
+from fftsm_tools.scenario import Scenario, load_scenario, parse_scenario
+from fftsm_tools.sweep.runs import RunTask, batch_plan
+
+BASE = load_scenario('paper_case1').with_duration(0.4)
+
+
+def _variant(q_offset: float = 0.0, law: str = 'nfsms', duration: float = 0.4,
+             **changes: Any) -> Scenario:
+    """paper_case1 with its initial state moved by ``q_offset`` rad on every joint and the
+    given ``controller.<key>`` / ``plant.<key>`` / ``gains.<name>`` changes."""
+    doc = copy.deepcopy(dict(BASE.document))
+    doc['duration'] = duration
+    state = doc['plant']['initial_state']
+    state['q'] = [float(x) + q_offset for x in state['q']]
+    doc['controller']['law'] = law
+    for key, value in changes.items():
+        section, _, name = key.partition('__')
+        if section == 'gains':
+            doc['controller'].setdefault('gains', {})[name] = value
+        else:
+            doc[section][name] = value
+    return parse_scenario(doc, BASE.source)
+
+
+VARIANTS = [
+    _variant(),
+    _variant(0.05, gains__gamma1=2.5, gains__eps_n=0.5),
+    _variant(-0.2, law='nfsms_no_adaptive'),
+    _variant(0.3, plant__disturbance={'type': 'constant', 'values': [1.5] * 7}),
+    _variant(0.1, controller__trajectory={'type': 'sinusoid', 'center': [0.2] * 7,
+                                          'amplitude': 0.1, 'omega': 2.0}),
+    _variant(0.0, controller__c_hat0=[0.5, 0.01, 0.001]),
+]
+
+
+def test_a_batch_of_runs_gives_each_run_its_single_series_and_metrics_bit_for_bit() -> None:
+    runs = run_batch(VARIANTS)
+    assert len(runs) == len(VARIANTS)
+    for scenario, run in zip(VARIANTS, runs, strict=True):
+        single = run_headless(scenario)
+        assert run.error is None and run.steps_done == scenario.steps
+        for name in BATCH_SERIES:
+            np.testing.assert_array_equal(run.series[name], single.series[name], err_msg=name)
+        assert run.metrics == single.metrics
+    # The runs differ (the test would pass trivially on copies of one run).
+    assert len({float(r.series['tau'][-1, 0]) for r in runs}) == len(runs)
+
+
+def _raised(scenario: Scenario) -> tuple[BaseException, int]:
+    """The error the single run raises and the plant steps it made first."""
+    reached = [0]
+
+    def on_step(k: int) -> None:
+        reached[0] = k + 1
+
+    with pytest.raises(Exception) as caught:
+        run_headless(scenario, on_step=on_step)
+    return caught.value, reached[0]
+
+
+def test_a_run_that_blows_up_leaves_the_batch_with_its_own_error_at_its_own_step() -> None:
+    blowing = [_variant(8.0), _variant(-9.5, gains__gamma1=3.0)]
+    batch = [VARIANTS[0], blowing[0], VARIANTS[1], blowing[1]]
+    runs = run_batch(batch)
+    for scenario, run in zip(blowing, (runs[1], runs[3]), strict=True):
+        error, steps = _raised(scenario)
+        assert run.error is not None and run.metrics is None
+        assert (type(run.error), str(run.error)) == (type(error), str(error))
+        assert run.steps_done == steps
+    for scenario, run in zip(VARIANTS[:2], (runs[0], runs[2]), strict=True):
+        single = run_headless(scenario)
+        np.testing.assert_array_equal(run.series['q'], single.series['q'])
+        assert run.metrics == single.metrics
+
+
+def test_what_can_share_a_batch() -> None:
+    key = batch_key(VARIANTS[0])
+    assert key is not None and all(batch_key(s) == key for s in VARIANTS)
+    assert batch_key(_variant(law='cao')) is None
+    assert batch_key(_variant(duration=0.5)) != key
+    assert batch_key(_variant(plant__uncertainty={'mass_scale': 1.3})) != key
+    assert batch_key(_variant(plant__integrator='semi_implicit_euler')) != key
+    with pytest.raises(ValueError, match='do not share a batch key'):
+        run_batch([VARIANTS[0], _variant(duration=0.5)])
+    assert run_batch([]) == []
+
+
+def test_the_batch_plan_groups_runs_by_key_and_gives_every_worker_a_batch() -> None:
+    def task(i: int, scenario: Scenario) -> RunTask:
+        return RunTask(f'run{i}', scenario.document, str(BASE.source), BASE.controller.gains)
+
+    same = [task(i, VARIANTS[i % len(VARIANTS)]) for i in range(10)]
+    other = [task(10 + i, _variant(plant__uncertainty={'mass_scale': 1.3})) for i in range(3)]
+    alone = task(20, _variant(law='cao'))
+    tasks = [same[0], other[0], *same[1:5], alone, *other[1:], *same[5:]]
+    plan = batch_plan(tasks, batch=4, workers=1)
+    assert [[t.run_id for t in b] for b in plan] == [
+        ['run0', 'run1', 'run2', 'run3'], ['run4', 'run5', 'run6', 'run7'], ['run8', 'run9'],
+        ['run10', 'run11', 'run12'], ['run20']]
+    two = batch_plan(same, batch=64, workers=2)
+    assert [len(b) for b in two] == [5, 5]
+    assert [len(b) for b in batch_plan(same, batch=1, workers=2)] == [1] * 10
+
+
+def _law_inputs(rng: np.random.Generator, rows: int) -> tuple[np.ndarray, ...]:
+    n = 7
+    A = rng.normal(size=(rows, n, n))
+    H0 = np.einsum('rij,rkj->rik', A, A) + 3 * np.eye(n)
+    q = rng.normal(size=(rows, n))
+    return (q, rng.normal(size=(rows, n)), q + rng.normal(size=(rows, n)) * 0.3,
+            rng.normal(size=(rows, n)), rng.normal(size=(rows, n)), H0,
+            rng.normal(size=(rows, n)))
+
+
+def test_law_batch_rows_step_as_their_own_controllers_and_a_failing_row_stays_alone() -> None:
+    gains = BASE.controller.gains
+    controllers = [NfsmsController(gains), NfsmsController(gains.replace({'gamma1': 4.0})),
+                   NfsmsController(gains, adaptive=False),
+                   NfsmsController(gains.replace({'eps_n': 1e-200}))]  # 2 eps_n^2 underflows
+    singles = [NfsmsController(c.gains, adaptive=c.adaptive) for c in controllers]
+    batch = LawBatch(controllers)
+    rng = np.random.default_rng(3)
+    for dt in (0.0, 1e-3, 1e-3, 2e-3):
+        inputs = _law_inputs(rng, len(controllers))
+        out = batch.step(*inputs, dt)
+        assert sorted(out.failed) == [3]
+        for r, single in enumerate(singles):
+            row = [x[r] for x in inputs]
+            if r == 3:
+                with pytest.raises(LawError) as caught:
+                    single.step(*row, dt)
+                assert str(out.failed[3]) == str(caught.value)
+                continue
+            expected = single.step(*row, dt)
+            np.testing.assert_array_equal(out.tau[r], expected.tau)
+            np.testing.assert_array_equal(out.s[r], expected.s)
+            np.testing.assert_array_equal(out.c_hat[r], expected.c_hat)
+        np.testing.assert_array_equal(batch.c_hat[:3], [s.c_hat for s in singles[:3]])
+    batch.keep([2, 0])
+    assert batch.size == 2
+    inputs = _law_inputs(rng, 2)
+    out = batch.step(*inputs, 1e-3)
+    for r, single in zip((0, 1), (singles[2], singles[0]), strict=True):
+        np.testing.assert_array_equal(out.tau[r], single.step(*[x[r] for x in inputs],
+                                                              1e-3).tau)
+
+
+def test_a_non_finite_input_or_torque_fails_only_its_row_with_the_single_message() -> None:
+    gains = BASE.controller.gains
+    batch = LawBatch([NfsmsController(gains) for _ in range(3)])
+    inputs = _law_inputs(np.random.default_rng(5), 3)
+    inputs[6][1, 2] = np.inf  # C0qdot of row 1
+    out = batch.step(*inputs, 1e-3)
+    with pytest.raises(LawError) as caught:
+        NfsmsController(gains).step(*[x[1] for x in inputs], 1e-3)
+    assert list(out.failed) == [1] and str(out.failed[1]) == str(caught.value)
+
+
+def test_law_batch_refuses_what_it_cannot_step() -> None:
+    gains = BASE.controller.gains
+    cao = make_comparison_law('cao', gains, 7)
+    assert not batchable(cao) and batchable(NfsmsController(gains))
+    with pytest.raises(LawError, match='cannot be batched'):
+        LawBatch([NfsmsController(gains), cao])
+    with pytest.raises(LawError, match='at least one'):
+        LawBatch([])
+    with pytest.raises(LawError, match=r'H0 must have shape \(2, 7, 7\)'):
+        batch = LawBatch([NfsmsController(gains)] * 2)
+        q = np.zeros((2, 7))
+        batch.step(q, q, q, q, q, np.zeros((2, 7)), q, 1e-3)
+
+
+def test_nominal_batch_terms_are_its_terms_row_by_row() -> None:
+    model = NominalModel.from_urdf_string(BASE.robot.urdf)
+    rng = np.random.default_rng(9)
+    q = rng.normal(size=(5, 7))
+    qdot = rng.normal(size=(5, 7))
+    H0, C0qdot = (np.array(x) for x in model.batch_terms(q, qdot))
+    for r in range(5):
+        H, C = model.terms(q[r], qdot[r])
+        np.testing.assert_array_equal(H0[r], H)
+        np.testing.assert_array_equal(C0qdot[r], C)
+
+
+def test_plant_batch_rows_step_as_their_own_plants() -> None:
+    urdf = BASE.robot.urdf
+    uncertainty = Uncertainty(mass_scale=1.2)
+    template = FreeFloatingPlant(urdf, uncertainty)
+    rng = np.random.default_rng(4)
+    plants = [FreeFloatingPlant(urdf, uncertainty) for _ in range(3)]
+    batch = PlantBatch(template, 3)
+    for r, plant in enumerate(plants):
+        q, qdot = rng.normal(size=7), rng.normal(size=7)
+        plant.reset(q, qdot, rng.normal(size=6) if r == 1 else None)
+        batch.reset(r, q, qdot, plant.base_twist if r == 1 else None)
+    for k in range(20):
+        if k == 10:
+            batch.keep([2, 0])
+            plants = [plants[2], plants[0]]
+        tau = rng.normal(size=(len(plants), 7)) * 20
+        d = rng.normal(size=(len(plants), 7))
+        batch.step(tau, d, 1e-3)
+        for r, plant in enumerate(plants):
+            plant.step(tau[r], d[r], 1e-3)
+            np.testing.assert_array_equal(batch.X[r], plant.configuration)
+            np.testing.assert_array_equal(batch.V[r], plant.velocity)
+    np.testing.assert_array_equal(batch.q, [p.q for p in plants])
+    np.testing.assert_array_equal(batch.qdot, [p.qdot for p in plants])
