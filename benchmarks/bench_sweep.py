@@ -1,35 +1,64 @@
-"""Throughput of ``fftsm sweep``: runs per minute in process, with local workers, on Dask.
+"""Throughput of ``fftsm sweep``: runs per minute one run at a time and in batches, in process,
+with local workers and on Dask, as ratios against the one-at-a-time run in this process.
 
-    .venv/bin/python benchmarks/bench_sweep.py                  # 16 runs of 1 s, 2 workers
-    .venv/bin/python benchmarks/bench_sweep.py --duration 0.5 --samples 2 --workers 2
+    .venv/bin/python benchmarks/bench_sweep.py                   # 64 runs of 1 s, 2 rounds
+    .venv/bin/python benchmarks/bench_sweep.py --samples 4 --rounds 1 --skip-dask
+    .venv/bin/python benchmarks/bench_sweep.py --baseline-rev 3dd1b08   # + an older checkout
 
 The fixed study: paper_case1 with initial errors of 4 log-spaced magnitudes (1e-2 .. 1 rad)
-times ``--samples`` seeded random directions, ``--duration`` s each, every run headless.
-It is run three times into fresh directories (nothing is reused):
+times ``--samples`` seeded random directions (64 runs by default), ``--duration`` s each,
+every run headless, into a fresh directory each time (nothing is reused). Each round runs
+every mode once, in turn, so that the machine's drift (+-25 % within an hour here) falls on
+all of them alike:
 
-* in process (``--workers 1``);
-* on ``--workers`` local worker processes (``ProcessPoolExecutor``, forkserver): the pool's
-  start-up (worker processes importing numpy and Pinocchio) is part of the time;
-* on a local Dask cluster (``distributed.LocalCluster``, ``--workers`` worker processes with one
-  thread each, bound to 127.0.0.1, no dashboard): the cluster is started before the clock
-  starts, as ``--dask`` expects an existing one; connecting the client is timed.
+* in process, one run at a time (``--batch 1``): the baseline of the ratios;
+* in process, batched (``--batch``, default 64);
+* ``--workers`` local processes (forkserver; the pool's start-up is timed), one at a time and
+  batched;
+* a local Dask cluster (``distributed.LocalCluster``, ``--workers`` processes x 1 thread, on
+  127.0.0.1; started before the clock, as ``--dask`` expects an existing one), one at a time
+  and batched;
+* with ``--baseline-rev REV``: the same study, in process, by the code of that commit (a
+  ``git archive`` of it put first on ``PYTHONPATH`` in a child process; only its
+  ``run_study`` is timed), e.g. the commit before the batches or before the compiled kernels.
 
-Prints runs per minute for each, and the mean compute time of one run as the workers measured
-it (the rest is start-up and transport). Not a test: the numbers depend on the machine and its
-load.
+Prints each mode's runs per minute per round, its median and its ratio to the baseline's
+median. Not a test: the figures depend on the machine and its load.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
 import os
+import statistics
+import subprocess
+import sys
+import tarfile
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', '91')
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ('fftsm_msgs_py', 'fftsm_controller', 'fftsm_sim', 'fftsm_tools')
+
+#: Run in a child process on an older checkout: times run_study alone, prints the seconds.
+OLD_DRIVER = """
+import json, sys, time
+from pathlib import Path
+from fftsm_tools.sweep import parse_study, run_study
+spec, out = json.loads(sys.argv[1]), Path(sys.argv[2])
+study = parse_study(spec)
+start = time.perf_counter()
+run_study(study, out, progress=False, plots=False)
+print(time.perf_counter() - start)
+"""
 
 
 def study_spec(duration: float, samples: int) -> dict[str, Any]:
@@ -41,56 +70,103 @@ def study_spec(duration: float, samples: int) -> dict[str, Any]:
     }
 
 
-def timed(label: str, spec: dict[str, Any], out: Path, **how: Any) -> None:
-    import json
-
-    from fftsm_tools.sweep import RUNS_DIR, parse_study, run_study
+def timed_study(spec: dict[str, Any], out: Path, **how: Any) -> float:
+    """Wall seconds of one ``run_study`` of ``spec`` into the fresh ``out``."""
+    from fftsm_tools.sweep import parse_study, run_study
 
     study = parse_study(spec)
     start = time.perf_counter()
     outcome = run_study(study, out, progress=False, plots=False, **how)
     wall = time.perf_counter() - start
     assert outcome.executed == len(study.runs), 'a benchmark run was reused'
-    compute = [json.loads(p.read_text(encoding='utf-8'))['wall_s']
-               for p in (out / RUNS_DIR).glob('*.json')]
-    print(f'{label:<34} {len(study.runs):4d} runs in {wall:6.2f} s: '
-          f'{len(study.runs) / wall * 60.0:7.1f} runs/min  '
-          f'(one run computes in {sum(compute) / len(compute):.3f} s)')
+    assert outcome.ok > 0, 'no run of the benchmark study succeeded'
+    return wall
+
+
+def old_checkout(rev: str, into: Path) -> str:
+    """``PYTHONPATH`` for the packages of commit ``rev`` (a ``git archive`` of its src/ and
+    config/ into ``into``)."""
+    into.mkdir(parents=True)
+    archive = into / 'rev.tar'
+    subprocess.run(['git', '-C', str(ROOT), 'archive', '--format=tar', '-o', str(archive), rev,
+                    'src', 'config'], check=True)
+    with tarfile.open(archive) as tar:
+        tar.extractall(into, filter='data')
+    return os.pathsep.join(str(into / 'src' / package) for package in PACKAGES)
+
+
+def timed_old(pythonpath: str, spec: dict[str, Any], out: Path) -> float:
+    config = Path(pythonpath.split(os.pathsep)[0]).parents[1] / 'config'
+    env = {**os.environ, 'PYTHONPATH': pythonpath, 'FFTSM_CONFIG_DIR': str(config)}
+    done = subprocess.run([sys.executable, '-c', OLD_DRIVER, json.dumps(spec), str(out)],
+                          env=env, check=True, capture_output=True, text=True)
+    return float(done.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(
-        description='Runs per minute of a fixed small fftsm sweep study: in process, on local '
-        'worker processes and on a local Dask cluster (127.0.0.1).')
+        description='Runs per minute of a fixed fftsm sweep study, one run at a time and in '
+        'batches, in process, on local worker processes and on a local Dask cluster '
+        '(127.0.0.1), as ratios against one run at a time in process, measured in turn.')
     parser.add_argument('--duration', type=float, default=1.0,
                         help='simulated seconds per run (default 1.0)')
-    parser.add_argument('--samples', type=int, default=4,
-                        help='random directions per magnitude; runs = 4 x samples (default 4)')
+    parser.add_argument('--samples', type=int, default=16,
+                        help='random directions per magnitude; runs = 4 x samples (default 16)')
     parser.add_argument('--workers', type=int, default=2,
                         help='local worker processes and Dask workers (default 2)')
-    parser.add_argument('--skip-dask', action='store_true', help='leave out the Dask case')
+    parser.add_argument('--batch', type=int, default=64, help='runs per batch (default 64)')
+    parser.add_argument('--rounds', type=int, default=2,
+                        help='times every mode is run, in turn (default 2)')
+    parser.add_argument('--skip-dask', action='store_true', help='leave out the Dask modes')
+    parser.add_argument('--baseline-rev', metavar='REV',
+                        help='also time the study in process with the code of this commit')
     args = parser.parse_args()
 
     spec = study_spec(args.duration, args.samples)
-    print(f'study: paper_case1, {4 * args.samples} runs of {args.duration:g} s, '
-          f'{os.cpu_count()} CPUs')
-    with tempfile.TemporaryDirectory(prefix='bench_sweep_') as tmp:
+    runs = 4 * args.samples
+    print(f'study: paper_case1, {runs} runs of {args.duration:g} s, {os.cpu_count()} CPUs, '
+          f'batch {args.batch}, {args.rounds} rounds')
+    modes: dict[str, Callable[[Path], float]] = {
+        'in process, one at a time': lambda out: timed_study(spec, out, batch=1),
+        f'in process, batches of {args.batch}': lambda out: timed_study(spec, out,
+                                                                        batch=args.batch),
+        f'{args.workers} processes, one at a time': lambda out: timed_study(
+            spec, out, workers=args.workers, batch=1),
+        f'{args.workers} processes, batched': lambda out: timed_study(
+            spec, out, workers=args.workers, batch=args.batch),
+    }
+    with tempfile.TemporaryDirectory(prefix='bench_sweep_') as tmp, \
+            contextlib.ExitStack() as stack:
         root = Path(tmp)
-        timed('in process (--workers 1)', spec, root / 'one', workers=1)
-        timed(f'local processes (--workers {args.workers})', spec, root / 'pool',
-              workers=args.workers)
+        if args.baseline_rev:
+            path = old_checkout(args.baseline_rev, root / 'old')
+            modes[f'in process, commit {args.baseline_rev}'] = \
+                lambda out: timed_old(path, spec, out)
         if not args.skip_dask:
             from distributed import LocalCluster
 
             start = time.perf_counter()
-            cluster = LocalCluster(  # type: ignore[no-untyped-call]
-                n_workers=args.workers, threads_per_worker=1, processes=True, host='127.0.0.1',
-                dashboard_address=None)
-            with cluster:
-                print(f'(local Dask cluster of {args.workers} workers started in '
-                      f'{time.perf_counter() - start:.2f} s, not counted)')
-                timed(f'Dask LocalCluster ({args.workers} workers)', spec, root / 'dask',
-                      dask_address=cluster.scheduler_address)
+            cluster = stack.enter_context(LocalCluster(  # type: ignore[no-untyped-call]
+                n_workers=args.workers, threads_per_worker=1, processes=True,
+                host='127.0.0.1', dashboard_address=None))
+            print(f'(local Dask cluster of {args.workers} workers started in '
+                  f'{time.perf_counter() - start:.2f} s, not counted)')
+            address = cluster.scheduler_address
+            modes[f'Dask {args.workers} workers, one at a time'] = lambda out: timed_study(
+                spec, out, dask_address=address, batch=1)
+            modes[f'Dask {args.workers} workers, batched'] = lambda out: timed_study(
+                spec, out, dask_address=address, batch=args.batch)
+        rates: dict[str, list[float]] = {name: [] for name in modes}
+        for round_ in range(args.rounds):
+            for i, (name, mode) in enumerate(modes.items()):
+                wall = mode(root / f'r{round_}m{i}')
+                rates[name].append(runs / wall * 60.0)
+        base = statistics.median(rates['in process, one at a time'])
+        print(f'{"mode":<40} {"runs/min per round":>24} {"median":>8} {"ratio":>6}')
+        for name, values in rates.items():
+            median = statistics.median(values)
+            shown = ', '.join(f'{v:.0f}' for v in values)
+            print(f'{name:<40} {shown:>24} {median:8.0f} {median / base:6.2f}')
 
 
 if __name__ == '__main__':

@@ -226,3 +226,11 @@ def test_plant_batch_rows_step_as_their_own_plants() -> None:
             np.testing.assert_array_equal(batch.V[r], plant.velocity)
     np.testing.assert_array_equal(batch.q, [p.q for p in plants])
     np.testing.assert_array_equal(batch.qdot, [p.qdot for p in plants])
+
+
+def test_the_accelerations_on_two_threads_change_nothing() -> None:
+    one = run_batch(VARIANTS[:4])
+    two = run_batch(VARIANTS[:4], threads=2)
+    for a, b in zip(one, two, strict=True):
+        for name in BATCH_SERIES:
+            np.testing.assert_array_equal(a.series[name], b.series[name], err_msg=name)

@@ -102,6 +102,15 @@ def _reduce_bias(b: NDArray[np.float64], X: NDArray[np.float64], perm: NDArray[n
 
 
 @kernel
+def _reduce_inertias(M: NDArray[np.float64], perm: NDArray[np.intp], qdot: NDArray[np.float64],
+                     X: NDArray[np.float64], v: NDArray[np.float64], H0: NDArray[np.float64]
+                     ) -> None:
+    """:func:`_reduce_inertia` for every state of a batch (row r of each array is state r)."""
+    for r in range(M.shape[0]):
+        _reduce_inertia(M[r], perm, qdot[r], X[r], v[r], H0[r])
+
+
+@kernel
 def _reduce_biases(b: NDArray[np.float64], X: NDArray[np.float64], perm: NDArray[np.intp],
                    C0qdot: NDArray[np.float64]) -> None:
     """:func:`_reduce_bias` for every state of a batch (row r of each array is state r)."""
@@ -122,6 +131,9 @@ class _Buffers:
         self.MbbinvMbm = np.zeros((size, _NB, n))
         self.H0 = np.zeros((size, n, n))  # joint_names order (returned)
         self.C0qdot = np.zeros((size, n))
+        # Batches: CRBA's matrix of each state (copied out of Data), and the rows of x.
+        self.M = None if size == 1 else np.zeros((size, model.nv, model.nv))
+        self.rows = list(self.x)
 
 
 class NominalModel:
@@ -259,11 +271,16 @@ class NominalModel:
     def _evaluate(self, b: _Buffers) -> None:
         """H0 and C0qdot of every state of the batch ``b`` (its ``x`` and ``qdot`` set)."""
         model, data, perm = self._model, self._data, self._perm
-        for r in range(b.x.shape[0]):  # (Pinocchio has no parallel CRBA)
-            M = pin.crba(model, data, b.x[r])  # (its contract fills the upper triangle only)
-            # M_bb^-1 M_bm (6 x n): the base's response to the joints under zero momentum;
-            # the base twist v_b = -M_bb^-1 M_bm qdot; H0 = M_mm - M_mb M_bb^-1 M_bm.
-            _reduce_inertia(M, perm, b.qdot[r], b.MbbinvMbm[r], b.v[r], b.H0[r])
+        # M_bb^-1 M_bm (6 x n): the base's response to the joints under zero momentum; the
+        # base twist v_b = -M_bb^-1 M_bm qdot; H0 = M_mm - M_mb M_bb^-1 M_bm. (CRBA's contract
+        # fills the upper triangle only.)
+        if b.M is None:  # one state: CRBA's own buffer, no copy
+            M = pin.crba(model, data, b.x[0])
+            _reduce_inertia(M, perm, b.qdot[0], b.MbbinvMbm[0], b.v[0], b.H0[0])
+        else:  # Pinocchio has no parallel CRBA: a call a state, then one kernel call for all
+            for r, x in enumerate(b.rows):
+                b.M[r] = pin.crba(model, data, x)
+            _reduce_inertias(b.M, perm, b.qdot, b.MbbinvMbm, b.v, b.H0)
         # The bias b = C(x, v) v at the zero-momentum twist (RNEA with zero acceleration, no
         # gravity), for the whole batch at once.
         pin.rneaInParallel(1, self._pool, b.x.T, b.v.T, b.zero.T, b.bias.T)

@@ -152,18 +152,19 @@ class BatchStepper:
     model: row r of ``X`` (configurations), ``V`` (velocities) and ``TAU`` (generalized
     forces) is state r, and :meth:`step` advances them all in place.
 
-    The accelerations come from Pinocchio's ``abaInParallel`` over the batch (its world
-    convention, at base pose identity: :func:`_pose_free`); the rest is the compiled kernels
-    of this module. A single plant is a batch of one.
+    The accelerations come from Pinocchio's ``abaInParallel`` over the batch, on ``threads``
+    threads (its world convention, at base pose identity: :func:`_pose_free`); the rest is
+    the compiled kernels of this module. A single plant is a batch of one.
     """
 
-    def __init__(self, model: pin.Model, size: int, integrator: str = DEFAULT_INTEGRATOR
-                 ) -> None:
+    def __init__(self, model: pin.Model, size: int, integrator: str = DEFAULT_INTEGRATOR,
+                 threads: int = 1) -> None:
         if integrator not in INTEGRATORS:
             raise SimError(f'integrator must be one of {INTEGRATORS!r}, got {integrator!r}')
         self.model = model
         self.integrator = integrator
-        self._pool = pin.ModelPool(model, 1)
+        self.threads = max(1, min(threads, size))
+        self._pool = pin.ModelPool(model, self.threads)
         self._work = np.zeros((4, 4, size, model.nv))  # _ACC, _VEL, _KS, _DX; stage; row
         self._XS = np.zeros((size, model.nq))  # a stage's configurations
 
@@ -176,7 +177,7 @@ class BatchStepper:
     def _aba(self, XS: NDArray[np.float64], V: NDArray[np.float64], TAU: NDArray[np.float64],
              out: NDArray[np.float64]) -> None:
         """``out[r] = aba(XS[r], V[r], TAU[r])`` (``XS`` with every base pose at identity)."""
-        pin.abaInParallel(1, self._pool, XS.T, V.T, TAU.T, out.T)
+        pin.abaInParallel(self.threads, self._pool, XS.T, V.T, TAU.T, out.T)
 
     def step(self, X: NDArray[np.float64], V: NDArray[np.float64], TAU: NDArray[np.float64],
              h: float) -> None:
@@ -443,9 +444,10 @@ class PlantBatch:
     :class:`FreeFloatingPlant` started from row r's state, bit for bit.
     """
 
-    def __init__(self, template: FreeFloatingPlant, size: int) -> None:
+    def __init__(self, template: FreeFloatingPlant, size: int, threads: int = 1) -> None:
         self._template = template
-        self._stepper = BatchStepper(template.model, size, template.integrator)
+        self._threads = threads  # of the accelerations (BatchStepper)
+        self._stepper = BatchStepper(template.model, size, template.integrator, threads)
         self.X = np.tile(template._x, (size, 1))  #: configurations, one row per plant
         self.V = np.tile(template._v, (size, 1))  #: velocities, one row per plant
         self._TAU = np.zeros((size, template.model.nv))
@@ -492,4 +494,5 @@ class PlantBatch:
         self.X = self.X[index]
         self.V = self.V[index]
         self._TAU = self._TAU[index]
-        self._stepper = BatchStepper(self.model, len(index), self._template.integrator)
+        self._stepper = BatchStepper(self.model, len(index), self._template.integrator,
+                                     self._threads)

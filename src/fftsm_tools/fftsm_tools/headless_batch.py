@@ -68,9 +68,11 @@ def _shared(objects: Sequence[Any], key: Callable[[Any], Hashable]
     return distinct, index
 
 
-def run_batch(scenarios: Sequence[Scenario],
-              on_step: Callable[[int], None] | None = None) -> list[BatchRun]:
-    """Run ``scenarios`` (one :func:`batch_key`) together, to their common end.
+def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | None = None,
+              threads: int = 1) -> list[BatchRun]:
+    """Run ``scenarios`` (one :func:`batch_key`) together, to their common end; the plants'
+    accelerations on ``threads`` threads (Pinocchio's ``abaInParallel``: results do not
+    depend on it).
 
     Raises:
         ValueError: the scenarios do not share a batch key.
@@ -93,7 +95,7 @@ def run_batch(scenarios: Sequence[Scenario],
     laws = [s.controller.make_law(n) for s in scenarios]
     law = LawBatch(laws)
     nominal = controller.nominal
-    plant = PlantBatch(sim.plant, size)
+    plant = PlantBatch(sim.plant, size, threads)
     for r, s in enumerate(scenarios):
         plant.reset(r, s.plant.q0, s.plant.qdot0, s.plant.base_twist0)
     trajectories, traj_of = _shared([s.controller.trajectory(n) for s in scenarios],

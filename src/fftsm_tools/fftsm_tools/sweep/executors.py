@@ -12,6 +12,7 @@ computes those runs again. Closing the generator cancels what has not started.
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from typing import Any, ClassVar, Protocol
@@ -36,7 +37,9 @@ DEFAULT_BATCH = 64
 
 
 class InProcess:
-    """Every batch in this process, one after the other (``--workers 1``)."""
+    """Every batch in this process, one after the other (``--workers 1``). The plants'
+    accelerations use every CPU (Pinocchio's ``abaInParallel``: about 20 % faster on two,
+    docs/performance.md); the workers of the other executors use one thread each."""
 
     name: ClassVar[str] = 'process'
 
@@ -44,8 +47,9 @@ class InProcess:
         self.batch = batch
 
     def run(self, tasks: Sequence[RunTask]) -> Records:
+        threads = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else 1
         for batch in batch_plan(tasks, self.batch):
-            yield from execute_batch(batch)
+            yield from execute_batch(batch, threads)
 
 
 def _pool_context() -> multiprocessing.context.BaseContext:

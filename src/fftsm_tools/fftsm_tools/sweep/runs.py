@@ -201,11 +201,12 @@ def batch_plan(tasks: Sequence[RunTask], batch: int, workers: int = 1) -> list[l
     return plan + alone
 
 
-def execute_batch(tasks: Sequence[RunTask]) -> list[dict[str, Any]]:
-    """Compute the runs of one :func:`batch_plan` batch together (runs in a worker), one
-    record per task as :func:`execute_run` gives it: the same metrics, errors and error
-    times. ``wall_s`` is the batch's time shared out evenly; a warning raised while the
-    batch steps is noted on every run of it."""
+def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[dict[str, Any]]:
+    """Compute the runs of one :func:`batch_plan` batch together (runs in a worker; the
+    plants' accelerations on ``threads`` threads), one record per task as
+    :func:`execute_run` gives it: the same metrics, errors and error times. ``wall_s`` is the
+    batch's time shared out evenly; a warning raised while the batch steps is noted on every
+    run of it."""
     from fftsm_tools.headless_batch import run_batch
     from fftsm_tools.scenario import parse_scenario
 
@@ -218,7 +219,7 @@ def execute_batch(tasks: Sequence[RunTask]) -> list[dict[str, Any]]:
             scenarios = [parse_scenario(task.document, None if task.source is None
                                         else Path(task.source), task.base_gains)
                          for task in tasks]
-            runs = run_batch(scenarios)
+            runs = run_batch(scenarios, threads=threads)
         except Exception:  # the batch cannot start: each run on its own says why
             return [execute_run(task) for task in tasks]
     shared = list(dict.fromkeys(f'{w.category.__name__}: {w.message}' for w in caught))
