@@ -2,11 +2,18 @@
 
     .venv/bin/python benchmarks/bench_headless.py                 # paper_case1, 5 s
     .venv/bin/python benchmarks/bench_headless.py --steps 3000 --law ni
+    .venv/bin/python benchmarks/bench_headless.py --baseline-rev 0735142 --pairs 6
 
 Prints
 
 * the real-time factor of ``fftsm_tools.headless.run_headless`` (simulated s per wall s, the
-  whole loop with recording, the scenario's full duration unless ``--duration``);
+  whole loop with recording and the set-up, the scenario's full duration unless
+  ``--duration``): the best of ``--runs`` runs after one short warm-up run (which loads the
+  compiled kernels);
+* with ``--baseline-rev REV``: that figure for this checkout and for commit ``REV`` (a
+  ``git archive`` of its src/ and config/ first on ``PYTHONPATH``), each in a child process,
+  in ``--pairs`` alternating pairs, and the ratio of each pair (the machine drifts by +-25 %
+  within an hour: only ratios of neighbouring runs mean much);
 * the microseconds per 1 ms step split into plant step (``SimCore.step``: disturbance + plant
   integration), nominal terms (``NominalModel.terms``: H0, C0qdot), law step (``law.step``)
   and the rest of the loop (reference sample, state copies, recording), each timed with
@@ -21,6 +28,7 @@ Not a test: numbers depend on the machine and its load (docs/performance.md quot
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import time
@@ -29,14 +37,66 @@ from typing import Any
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 
-def real_time_factor(scenario: Any) -> tuple[float, float]:
-    """(simulated s / wall s, wall s) of one full ``run_headless`` of ``scenario``."""
+def real_time_factor(scenario: Any, runs: int = 3) -> tuple[float, float]:
+    """(simulated s / wall s, wall s) of the best of ``runs`` full ``run_headless`` of
+    ``scenario``, after one 0.1 s warm-up run."""
     from fftsm_tools.headless import run_headless
 
-    start = time.perf_counter()
-    run_headless(scenario)
-    wall = time.perf_counter() - start
+    run_headless(scenario.with_duration(0.1))
+    wall = math.inf
+    for _ in range(runs):
+        start = time.perf_counter()
+        run_headless(scenario)
+        wall = min(wall, time.perf_counter() - start)
     return scenario.duration / wall, wall
+
+
+#: Run in a child process: prints the us per step of real_time_factor for paper_case1.
+RTF_DRIVER = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from bench_headless import real_time_factor
+from fftsm_tools.scenario import load_scenario
+scenario = load_scenario(sys.argv[2])
+print(real_time_factor(scenario)[1] / scenario.steps * 1e6)
+"""
+
+
+def baseline_pairs(rev: str, scenario: str, pairs: int) -> None:
+    """us per step of this checkout and of commit ``rev``, in alternating child processes."""
+    import subprocess
+    import sys
+    import tarfile
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    here = str(Path(__file__).resolve().parent)
+    with tempfile.TemporaryDirectory(prefix='bench_headless_') as tmp:
+        archive = Path(tmp) / 'rev.tar'
+        subprocess.run(['git', '-C', str(root), 'archive', '--format=tar', '-o', str(archive),
+                        rev, 'src', 'config'], check=True)
+        with tarfile.open(archive) as tar:
+            tar.extractall(tmp, filter='data')
+        old_env = {**os.environ, 'FFTSM_CONFIG_DIR': str(Path(tmp) / 'config'),
+                   'PYTHONPATH': os.pathsep.join(
+                       str(Path(tmp) / 'src' / p) for p in ('fftsm_msgs_py', 'fftsm_controller',
+                                                            'fftsm_sim', 'fftsm_tools'))}
+
+        def once(env: dict[str, str]) -> float:
+            done = subprocess.run([sys.executable, '-c', RTF_DRIVER, here, scenario], env=env,
+                                  check=True, capture_output=True, text=True)
+            return float(done.stdout.split()[-1])
+
+        print(f'run_headless({scenario}), us per step (best of 3 each), this checkout and '
+              f'commit {rev} in turn:')
+        ratios = []
+        for _ in range(pairs):
+            new, old = once(dict(os.environ)), once(old_env)
+            ratios.append(new / old)
+            print(f'  this {new:6.1f}  {rev} {old:6.1f}  ratio {new / old:5.3f}')
+        print(f'  median ratio {statistics.median(ratios):.3f} (below 1: this checkout is '
+              f'faster)')
 
 
 def split_step_cost(scenario: Any, steps: int) -> tuple[dict[str, float], tuple[Any, ...]]:
@@ -124,7 +184,17 @@ def main() -> None:
                         help='calls per repeat of the law-alone timing (default 5000)')
     parser.add_argument('--repeats', type=int, default=3,
                         help='repeats of the law-alone timing, median shown (default 3)')
+    parser.add_argument('--runs', type=int, default=3,
+                        help='runs of the real-time-factor timing, best shown (default 3)')
+    parser.add_argument('--baseline-rev', metavar='REV',
+                        help='compare the real-time factor with commit REV in alternating '
+                        'child processes (then nothing else is printed)')
+    parser.add_argument('--pairs', type=int, default=4,
+                        help='pairs of the --baseline-rev comparison (default 4)')
     args = parser.parse_args()
+    if args.baseline_rev:
+        baseline_pairs(args.baseline_rev, args.scenario, args.pairs)
+        return
 
     from fftsm_tools.scenario import load_scenario, parse_scenario
 
@@ -136,11 +206,12 @@ def main() -> None:
     if args.duration is not None:
         scenario = scenario.with_duration(args.duration)
 
-    rtf, wall = real_time_factor(scenario)
+    rtf, wall = real_time_factor(scenario, args.runs)
     print(f'scenario {scenario.name}, law {scenario.controller.law}, dt = '
           f'{scenario.dt * 1e3:g} ms')
     print(f'real-time factor (run_headless, {scenario.duration:g} s simulated in {wall:.2f} s '
-          f'wall): {rtf:.1f}x  ({wall / scenario.steps * 1e6:.1f} us/step)')
+          f'wall, best of {args.runs}): {rtf:.1f}x  ({wall / scenario.steps * 1e6:.1f} '
+          f'us/step)')
     split, last = split_step_cost(scenario, args.steps)
     steps = min(args.steps, scenario.steps)
     print(f'per 1 ms step over {steps} steps (us):')

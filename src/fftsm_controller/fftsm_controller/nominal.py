@@ -272,19 +272,20 @@ class NominalModel:
         """H0 and C0qdot of every state of the batch ``b`` (its ``x`` and ``qdot`` set)."""
         model, data, perm = self._model, self._data, self._perm
         # M_bb^-1 M_bm (6 x n): the base's response to the joints under zero momentum; the
-        # base twist v_b = -M_bb^-1 M_bm qdot; H0 = M_mm - M_mb M_bb^-1 M_bm. (CRBA's contract
-        # fills the upper triangle only.)
-        if b.M is None:  # one state: CRBA's own buffer, no copy
+        # base twist v_b = -M_bb^-1 M_bm qdot; H0 = M_mm - M_mb M_bb^-1 M_bm (CRBA's contract
+        # fills the upper triangle only). Then the bias b = C(x, v) v at that twist (RNEA with
+        # zero acceleration, no gravity) and C0 qdot = b_m - (M_bb^-1 M_bm)^T b_b.
+        if b.M is None:  # one state: Pinocchio's own buffers, no copies
             M = pin.crba(model, data, b.x[0])
             _reduce_inertia(M, perm, b.qdot[0], b.MbbinvMbm[0], b.v[0], b.H0[0])
-        else:  # Pinocchio has no parallel CRBA: a call a state, then one kernel call for all
-            for r, x in enumerate(b.rows):
-                b.M[r] = pin.crba(model, data, x)
-            _reduce_inertias(b.M, perm, b.qdot, b.MbbinvMbm, b.v, b.H0)
-        # The bias b = C(x, v) v at the zero-momentum twist (RNEA with zero acceleration, no
-        # gravity), for the whole batch at once.
+            bias = pin.rnea(model, data, b.x[0], b.v[0], b.zero[0])  # (= rneaInParallel's)
+            _reduce_bias(bias, b.MbbinvMbm[0], perm, b.C0qdot[0])
+            return
+        # Pinocchio has no parallel CRBA: a call a state, then one kernel call for all.
+        for r, x in enumerate(b.rows):
+            b.M[r] = pin.crba(model, data, x)
+        _reduce_inertias(b.M, perm, b.qdot, b.MbbinvMbm, b.v, b.H0)
         pin.rneaInParallel(1, self._pool, b.x.T, b.v.T, b.zero.T, b.bias.T)
-        # C0 qdot = b_m - (M_bb^-1 M_bm)^T b_b  (M_bb symmetric).
         _reduce_biases(b.bias, b.MbbinvMbm, perm, b.C0qdot)
 
     def _vector(self, value: ArrayLike, name: str) -> NDArray[np.float64]:

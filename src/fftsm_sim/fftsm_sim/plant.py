@@ -167,6 +167,10 @@ class BatchStepper:
         self._pool = pin.ModelPool(model, self.threads)
         self._work = np.zeros((4, 4, size, model.nv))  # _ACC, _VEL, _KS, _DX; stage; row
         self._XS = np.zeros((size, model.nq))  # a stage's configurations
+        # The column-major views abaInParallel takes, made once: stage i's (XS, vel, acc).
+        self._stage_views = [(self._XS.T, self._work[_VEL, i].T, self._work[_ACC, i].T)
+                             for i in range(4)]
+        self._io: tuple[NDArray[np.float64], ...] = ()  # the last (V, TAU) and their views
 
     def accelerations(self, X: NDArray[np.float64], V: NDArray[np.float64],
                       TAU: NDArray[np.float64], out: NDArray[np.float64]) -> None:
@@ -198,13 +202,20 @@ class BatchStepper:
         stages are integrated from x and the method keeps order 4 on the base's SE(3) as well
         as on the joints.
         """
-        work, XS = self._work, self._XS
-        acc, vel = work[_ACC], work[_VEL]
+        work, XS, views, threads, pool = (self._work, self._XS, self._stage_views,
+                                          self.threads, self._pool)
+        io = self._io
+        if not io or io[0] is not V or io[1] is not TAU:  # (the caller's arrays: views once)
+            io = self._io = (V, TAU, V.T, TAU.T)
+        TAU_T = io[3]
         work[_KS, 0] = V
-        self.accelerations(X, V, TAU, acc[0])
+        _pose_free(X, XS)
+        xs_t, _, acc_t = views[0]
+        pin.abaInParallel(threads, pool, xs_t, io[2], TAU_T, acc_t)
         for i, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
             _stages(work, i, c, X, V, XS)
-            self._aba(XS, vel[i], TAU, acc[i])
+            xs_t, vel_t, acc_t = views[i]
+            pin.abaInParallel(threads, pool, xs_t, vel_t, TAU_T, acc_t)
         # x+ = x (+) h/6 (k1 + 2 k2 + 2 k3 + k4);  v+ = v + h/6 (a1 + 2 a2 + 2 a3 + a4)
         _combine(work, h, X, V)
 
@@ -261,6 +272,9 @@ class FreeFloatingPlant:
         self._time = 0.0
         self._TAU = np.zeros((1, nv))  # generalized force: base entries stay 0 (unactuated)
         self._tau_full = self._TAU[0]
+        self._x_view, self._v_view = self._x.view(), self._v.view()
+        self._x_view.flags.writeable = False
+        self._v_view.flags.writeable = False
         self._u = np.zeros(self._n)
         self.reset(np.zeros(self._n), np.zeros(self._n))
 
@@ -341,6 +355,11 @@ class FreeFloatingPlant:
     def velocity(self) -> NDArray[np.float64]:
         """Full velocity [base twist, qdot] in model order (a copy)."""
         return self._v.copy()
+
+    def state_views(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Read-only views of :attr:`configuration` and :attr:`velocity` (no copies: for a
+        recorder that copies them out at once; the next step changes them)."""
+        return self._x_view, self._v_view
 
     # -- dynamics ------------------------------------------------------------------------------
 

@@ -69,17 +69,25 @@ def record_sample(series: Mapping[str, NDArray[np.float64]], k: int, t: float,
                   q: NDArray[np.float64], qdot: NDArray[np.float64], ref: Any, out: Any,
                   plant: Any) -> None:
     """Store sample ``k`` of every :data:`SERIES` array but the disturbance (the loop stores
-    the one it applies)."""
-    values = {'t': t, 'q': q, 'qdot': qdot, 'q_d': ref.q_d, 'qdot_d': ref.qdot_d,
-              'qddot_d': ref.qddot_d, 'e1': out.e1, 'e2': out.e2, 'tau': out.tau,
-              'u_eq': out.u_eq, 'u_sw': out.u_sw, 'u_ad': out.u_ad, 's': out.s,
-              'c_hat': out.c_hat}
-    for name, value in values.items():
-        series[name][k] = value
-    pose = plant.configuration
+    the one it applies). (One store a series, written out: this runs every step.)"""
+    series['t'][k] = t
+    series['q'][k] = q
+    series['qdot'][k] = qdot
+    series['q_d'][k] = ref.q_d
+    series['qdot_d'][k] = ref.qdot_d
+    series['qddot_d'][k] = ref.qddot_d
+    series['e1'][k] = out.e1
+    series['e2'][k] = out.e2
+    series['tau'][k] = out.tau
+    series['u_eq'][k] = out.u_eq
+    series['u_sw'][k] = out.u_sw
+    series['u_ad'][k] = out.u_ad
+    series['s'][k] = out.s
+    series['c_hat'][k] = out.c_hat
+    pose, twist = plant.state_views()
     series['base_position'][k] = pose[:3]
     series['base_quaternion'][k] = pose[3:7]
-    series['base_twist'][k] = plant.base_twist
+    series['base_twist'][k] = twist[:6]
 
 
 def run_headless(scenario: Scenario, progress: bool = False,

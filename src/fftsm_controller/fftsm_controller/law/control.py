@@ -25,8 +25,9 @@ from fftsm_controller.law.gains import Gains
 from fftsm_controller.law.surface import (
     _PHI_DOT,
     _S,
+    _S_BAR,
     NfsmsSurface,
-    evaluate_rows,
+    _nfsms_kernel,
     exponent_table,
     n_factor,
     sig,
@@ -176,18 +177,44 @@ def _reaching_adaptive_kernel(q: Vector, qdot: Vector, qddot_d: Vector, H0: Matr
     return e1_norm2 + qq + vv + rest
 
 
+#: Rows of :func:`_nfsms_law_kernel`'s block: the outputs (_TAU ... _U_AD), the errors, then
+#: the surface's rows (``_SURFACE + surface._S`` ... ``_SURFACE + surface._PHI_DOT``).
+_E1, _E2, _SURFACE = 4, 5, 6
+_LAW_ROWS = _SURFACE + 7
+
+
 @kernel
-def _reaching_adaptive_rows(q: Matrix, qdot: Matrix, qddot_d: Matrix, H0: NDArray[np.float64],
-                            C0qdot: Matrix, e1: Matrix, e2: Matrix, s: Matrix, phi_dot: Matrix,
-                            c_hat: Matrix, decay: Matrix, adaptive: NDArray[np.bool_],
-                            c: Matrix, out: NDArray[np.float64], c_new: Matrix, Theta: Matrix,
-                            norms: Vector) -> None:
-    """:func:`_reaching_adaptive_kernel` for every row of a batch (row r of each array is run
-    r; ``norms[r]`` is its return value)."""
+def _nfsms_law_kernel(q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
+                      H0: Matrix, C0qdot: Vector, c_hat: Vector, decay: Vector, adaptive: bool,
+                      c: Vector, c_surface: Vector, out: Matrix, switched: NDArray[np.bool_],
+                      c_new: Vector, Theta: Vector) -> float:
+    """One step of the NFSMS controller in one call: ``e1 = q - q_d``, ``e2 = qdot - qdot_d``
+    (rows _E1, _E2 of ``out``), the surface of eqs. (7)-(19) (``_nfsms_kernel``, rows from
+    _SURFACE, constants ``c_surface``), then eqs. (20)-(24) (:func:`_reaching_adaptive_kernel`,
+    rows _TAU ... _U_AD, constants ``c``). Returns that kernel's sum of squares."""
+    for i in range(q.shape[0]):
+        out[_E1, i] = q[i] - q_d[i]
+        out[_E2, i] = qdot[i] - qdot_d[i]
+    e1, e2 = out[_E1], out[_E2]
+    surface = out[_SURFACE:]
+    _nfsms_kernel(e1, e2, c_surface, surface, switched)
+    return _reaching_adaptive_kernel(q, qdot, qddot_d, H0, C0qdot, e1, e2, surface[_S],
+                                     surface[_PHI_DOT], c_hat, decay, adaptive, c, out[:_E1],
+                                     c_new, Theta)
+
+
+@kernel
+def _nfsms_law_rows(q: Matrix, qdot: Matrix, q_d: Matrix, qdot_d: Matrix, qddot_d: Matrix,
+                    H0: NDArray[np.float64], C0qdot: Matrix, c_hat: Matrix, decay: Matrix,
+                    adaptive: NDArray[np.bool_], c: Matrix, c_surface: Matrix,
+                    out: NDArray[np.float64], switched: NDArray[np.bool_], c_new: Matrix,
+                    Theta: Matrix, norms: Vector) -> None:
+    """:func:`_nfsms_law_kernel` for every row of a batch (row r of each array is run r;
+    ``norms[r]`` is its return value)."""
     for r in range(q.shape[0]):
-        norms[r] = _reaching_adaptive_kernel(
-            q[r], qdot[r], qddot_d[r], H0[r], C0qdot[r], e1[r], e2[r], s[r], phi_dot[r],
-            c_hat[r], decay[r], adaptive[r], c[r], out[r], c_new[r], Theta[r])
+        norms[r] = _nfsms_law_kernel(q[r], qdot[r], q_d[r], qdot_d[r], qddot_d[r], H0[r],
+                                     C0qdot[r], c_hat[r], decay[r], adaptive[r], c[r],
+                                     c_surface[r], out[r], switched[r], c_new[r], Theta[r])
 
 
 def check_step_shapes(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector,
@@ -285,6 +312,11 @@ class AdaptiveSlidingModeController:
                                       self._c_hat.copy(), np.zeros(3), self.adaptive,
                                       self._constants, np.empty((4, self.n)), np.empty(3),
                                       np.empty(3))
+            if self._nfsms_constants is not None:
+                _nfsms_law_kernel(z, z, z, z, z, np.eye(self.n), z, self._c_hat.copy(),
+                                  np.zeros(3), self.adaptive, self._constants,
+                                  self._nfsms_constants, np.empty((_LAW_ROWS, self.n)),
+                                  np.empty(self.n, dtype=np.bool_), np.empty(3), np.empty(3))
         except ArithmeticError:  # gains the law cannot evaluate: step says so, with the state
             pass
 
@@ -313,6 +345,9 @@ class AdaptiveSlidingModeController:
         self._decay = np.zeros(3)
         self._gains = g
         self._surface = surface
+        # The NFSMS surface's constants: its steps take the one-call kernel.
+        self._nfsms_constants = surface.constants if isinstance(surface, NfsmsSurface) \
+            else None
 
     @property
     def c_hat(self) -> Vector:
@@ -393,24 +428,35 @@ class AdaptiveSlidingModeController:
 
         The finiteness of the inputs comes from the kernel's sum of their squares (a
         non-finite input makes it non-finite); only then are they checked one by one, for the
-        message (a sum that overflowed on finite inputs beyond 1e154 passes that check)."""
-        e1 = q - q_d
-        e2 = qdot - qdot_d
-        surf = self._surface.evaluate(e1, e2)
+        message (a sum that overflowed on finite inputs beyond 1e154 passes that check).
+        The NFSMS surface is evaluated in the same kernel call (:func:`_nfsms_law_kernel`),
+        any other surface by its ``evaluate`` first."""
         decay = self._decay_factor(dt) if self.adaptive else self._decay
         n = self.n
-        out = np.empty((4, n))
         c_hat = np.empty(3)
         Theta = np.empty(3)
-        inputs_norm2 = _reaching_adaptive_kernel(
-            q, qdot, qddot_d, H0, C0qdot, e1, e2, surf.s, surf.phi_dot, self._c_hat, decay,
-            self.adaptive, self._constants, out, c_hat, Theta)
+        if self._nfsms_constants is not None:
+            out = np.empty((_LAW_ROWS, n))
+            inputs_norm2 = _nfsms_law_kernel(
+                q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, self._c_hat, decay, self.adaptive,
+                self._constants, self._nfsms_constants, out, np.empty(n, dtype=np.bool_),
+                c_hat, Theta)
+            e1, e2, s, s_bar = out[_E1], out[_E2], out[_SURFACE + _S], out[_SURFACE + _S_BAR]
+        else:
+            e1 = q - q_d
+            e2 = qdot - qdot_d
+            surf = self._surface.evaluate(e1, e2)
+            out = np.empty((4, n))
+            inputs_norm2 = _reaching_adaptive_kernel(
+                q, qdot, qddot_d, H0, C0qdot, e1, e2, surf.s, surf.phi_dot, self._c_hat,
+                decay, self.adaptive, self._constants, out, c_hat, Theta)
+            s, s_bar = surf.s, surf.s_bar
         if not math.isfinite(inputs_norm2):
             check_step_finite(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot)
         tau = out[_TAU]
         check_torque(tau, e1, e2)
         self._c_hat = c_hat
-        return LawOutput(tau, out[_U_EQ], out[_U_SW], out[_U_AD], e1, e2, surf.s, surf.s_bar,
+        return LawOutput(tau, out[_U_EQ], out[_U_SW], out[_U_AD], e1, e2, s, s_bar,
                          c_hat.copy(), Theta)
 
 
@@ -504,40 +550,35 @@ class LawBatch:
             raise LawError(f'H0 must have shape {matrix}, got {np.shape(H0)}')
         if not math.isfinite(dt) or dt < 0.0:
             raise LawError(f'dt must be finite and >= 0 s, got {dt!r}')
-        e1 = q - q_d
-        e2 = qdot - qdot_d
         if dt != self._decay_dt:
             self._decay = -np.expm1(self._neg_rate * dt)
             self._decay_dt = dt
-        surface = np.empty((size, 7, n))
+        out = np.empty((size, _LAW_ROWS, n))
         switched = np.empty((size, n), dtype=np.bool_)
-        N = np.empty((size, 2))
-        out = np.empty((size, 4, n))
         c_new = np.empty((size, 3))
         Theta = np.empty((size, 3))
         norms = np.empty(size)
         args = (q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot)
         failed: dict[int, LawError] = {}
         try:
-            evaluate_rows(e1, e2, self._surface_constants, surface, switched, N)
-            _reaching_adaptive_rows(q, qdot, qddot_d, H0, C0qdot, e1, e2, surface[:, _S],
-                                    surface[:, _PHI_DOT], self._c_hat, self._decay,
-                                    self._adaptive, self._constants, out, c_new, Theta, norms)
+            _nfsms_law_rows(*args, self._c_hat, self._decay, self._adaptive, self._constants,
+                            self._surface_constants, out, switched, c_new, Theta, norms)
         except ArithmeticError:  # some row's gains cannot evaluate its state: find which
             for r in range(size):
                 one = slice(r, r + 1)
                 try:
-                    evaluate_rows(e1[one], e2[one], self._surface_constants[one],
-                                  surface[one], switched[one], N[one])
-                    _reaching_adaptive_rows(
-                        q[one], qdot[one], qddot_d[one], H0[one], C0qdot[one], e1[one],
-                        e2[one], surface[one, _S], surface[one, _PHI_DOT], self._c_hat[one],
-                        self._decay[one], self._adaptive[one], self._constants[one],
-                        out[one], c_new[one], Theta[one], norms[one])
+                    _nfsms_law_rows(q[one], qdot[one], q_d[one], qdot_d[one], qddot_d[one],
+                                    H0[one], C0qdot[one], self._c_hat[one],
+                                    self._decay[one], self._adaptive[one],
+                                    self._constants[one], self._surface_constants[one],
+                                    out[one], switched[one], c_new[one], Theta[one],
+                                    norms[one])
                 except ArithmeticError as err:
+                    e1 = q[r] - q_d[r]
                     failed[r] = LawError(f'the law cannot be evaluated with these gains '
-                                         f'({type(err).__name__}: {err}); got e1={e1[r]!r}')
+                                         f'({type(err).__name__}: {err}); got e1={e1!r}')
         tau = out[:, _TAU]
+        e1, e2 = out[:, _E1], out[:, _E2]
         for row in np.flatnonzero(~np.isfinite(norms + np.einsum('ij,ij->i', tau, tau))):
             i = int(row)
             if i in failed:
@@ -554,7 +595,7 @@ class LawBatch:
             self._c_hat[keep] = c_new[keep]
         else:
             self._c_hat = c_new
-        return BatchOutput(tau, e1, e2, surface[:, _S], c_new.copy(), failed)
+        return BatchOutput(tau, e1, e2, out[:, _SURFACE + _S], c_new.copy(), failed)
 
     def keep(self, rows: Sequence[int]) -> None:
         """Keep only ``rows`` (in this order): the batch goes on without the others."""

@@ -248,16 +248,6 @@ def _nfsms_kernel(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDAr
     return N, N_dot
 
 
-@kernel
-def evaluate_rows(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDArray[np.bool_],
-                  N: Vector) -> None:
-    """:func:`_nfsms_kernel` for every row of a batch: row r of ``e1``, ``e2`` (errors), ``c``
-    (each run's :attr:`NfsmsSurface.constants`), ``out`` (rows _S ... _PHI_DOT), ``switched``
-    and ``N`` (``(N, N_dot)``) is run r."""
-    for r in range(e1.shape[0]):
-        N[r, 0], N[r, 1] = _nfsms_kernel(e1[r], e2[r], c[r], out[r], switched[r])
-
-
 class NfsmsSurface:
     """The NFSMS surface for one gains set (derived constants are computed once).
 
@@ -287,7 +277,7 @@ class NfsmsSurface:
 
     @property
     def constants(self) -> Vector:
-        """The derived constants :func:`evaluate_rows` takes for these gains (read-only)."""
+        """The derived constants of :func:`_nfsms_kernel` for these gains (read-only)."""
         view = self._constants.view()
         view.flags.writeable = False
         return view
