@@ -234,3 +234,25 @@ def test_the_accelerations_on_two_threads_change_nothing() -> None:
     for a, b in zip(one, two, strict=True):
         for name in BATCH_SERIES:
             np.testing.assert_array_equal(a.series[name], b.series[name], err_msg=name)
+
+
+def test_a_study_keeps_only_the_metrics_inputs_and_gets_the_same_metrics() -> None:
+    full = run_batch(VARIANTS[:3])
+    lean = run_batch(VARIANTS[:3], series=False)
+    for a, b in zip(full, lean, strict=True):
+        assert sorted(b.series) == sorted(['t', 'e1', 'e2', 'tau', 'base_quaternion'])
+        for name in b.series:
+            np.testing.assert_array_equal(a.series[name], b.series[name])
+        assert a.metrics == b.metrics
+
+
+def test_the_study_names_each_runs_batch_group_as_the_plan_would() -> None:
+    from fftsm_tools.sweep import parse_study
+    from fftsm_tools.sweep.runs import batch_group
+
+    study = parse_study({'study': 's', 'base': 'paper_case1', 'duration': 0.1,
+                         'vary': {'plant.uncertainty.mass_scale': [1.0, 1.3],
+                                  'controller.law': ['nfsms', 'cao']}})
+    groups = [run.batch_group for run in study.runs]
+    assert groups[0] == batch_group(parse_scenario(study.runs[0].document, BASE.source))
+    assert len({g for g in groups if g is not None}) == 2 and groups.count(None) == 2

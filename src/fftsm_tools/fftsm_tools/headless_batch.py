@@ -28,6 +28,8 @@ from fftsm_tools.scenario import Scenario
 #: :data:`~fftsm_tools.headless.SERIES` names.
 BATCH_SERIES: tuple[str, ...] = ('t', 'q', 'qdot', 'e1', 'e2', 'tau', 's', 'c_hat',
                                  'base_quaternion')
+#: The metrics' inputs among them (``run_batch(..., series=False)`` keeps these only).
+_METRIC_SERIES: tuple[str, ...] = ('t', 'e1', 'e2', 'tau', 'base_quaternion')
 
 
 @dataclass
@@ -69,10 +71,11 @@ def _shared(objects: Sequence[Any], key: Callable[[Any], Hashable]
 
 
 def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | None = None,
-              threads: int = 1) -> list[BatchRun]:
+              threads: int = 1, series: bool = True) -> list[BatchRun]:
     """Run ``scenarios`` (one :func:`batch_key`) together, to their common end; the plants'
     accelerations on ``threads`` threads (Pinocchio's ``abaInParallel``: results do not
-    depend on it).
+    depend on it). ``series=False`` keeps only the metrics' inputs in each run's series
+    (``t``, ``e1``, ``e2``, ``tau``, ``base_quaternion``: what a study stores).
 
     Raises:
         ValueError: the scenarios do not share a batch key.
@@ -106,7 +109,9 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
     dt, dt_ns = sim.dt, sim.dt_ns
     shapes = {'t': (), 'q': (n,), 'qdot': (n,), 'e1': (n,), 'e2': (n,), 'tau': (n,),
               's': (n,), 'c_hat': (3,), 'base_quaternion': (4,)}
-    series = {name: np.zeros((steps + 1, size, *shape)) for name, shape in shapes.items()}
+    if not series:
+        shapes = {name: shapes[name] for name in _METRIC_SERIES}
+    recorded = {name: np.zeros((steps + 1, size, *shape)) for name, shape in shapes.items()}
     alive = np.arange(size)  # the run of each batch row
     errors: dict[int, Exception] = {}
     ended = np.full(size, steps)  # the plant steps each run made
@@ -156,12 +161,13 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
                        0.0 if t_prev is None else t - t_prev)
         t_prev = t
         cols = slice(None) if every else alive
-        record = series['t']
-        record[k, cols] = t
-        for name, value in (('q', q), ('qdot', qdot), ('e1', out.e1), ('e2', out.e2),
-                            ('tau', out.tau), ('s', out.s), ('c_hat', out.c_hat),
+        recorded['t'][k, cols] = t
+        for name, value in (('e1', out.e1), ('e2', out.e2), ('tau', out.tau),
                             ('base_quaternion', plant.X[:, 3:7])):
-            series[name][k, cols] = value
+            recorded[name][k, cols] = value
+        if series:
+            for name, value in (('q', q), ('qdot', qdot), ('s', out.s), ('c_hat', out.c_hat)):
+                recorded[name][k, cols] = value
         if out.failed:
             drop(dict(out.failed), k)
             tau = np.delete(out.tau, list(out.failed), axis=0)
@@ -178,7 +184,7 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
     for r, scenario in enumerate(scenarios):
         samples = int(ended[r]) + (0 if r in errors else 1)
         own = {name: np.ascontiguousarray(values[:samples, r])
-               for name, values in series.items()}
+               for name, values in recorded.items()}
         metrics = None
         if r not in errors:
             metrics = compute_metrics(own['t'], own['e1'], own['e2'], own['tau'],

@@ -63,7 +63,7 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
             records[run.run_id] = record
     by_id = {run.run_id: run for run in study.runs}
     source = str(study.base_path)  # (the base scenario's robot.urdf is relative to it)
-    tasks = [RunTask(run.run_id, run.document, source, study.base_gains)
+    tasks = [RunTask(run.run_id, run.document, source, study.base_gains, run.batch_group)
              for run in study.runs if run.run_id not in records]
     reused = len(study.runs) - len(tasks)
     results = executor_for(workers, dask_address, len(tasks), batch).run(tasks)

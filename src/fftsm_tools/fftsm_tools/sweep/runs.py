@@ -47,6 +47,7 @@ class Run:
     e1_0_norm: float  #: ||q0 - q_d(0)|| (rad)
     sliding_bound: float | None  #: Theorem 1 bound of the surface, s
     reaching_bound: float | None  #: Theorem 1 bound of the nominal reaching law, s
+    batch_group: str | None = None  #: runs of one group can share a batch (None: alone)
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,8 @@ class RunTask:
     document: Mapping[str, Any]
     source: str | None
     base_gains: Gains
+    #: :func:`batch_group` of the run's scenario, when known (else batch_plan works it out)
+    batch_group: str | None = None
 
 
 class RunBuilder:
@@ -118,7 +121,8 @@ class RunBuilder:
         e1_0 = float(np.linalg.norm(scenario.plant.q0 - q_d0))
         sliding, reaching = theorem1_bounds(scenario.controller.gains)
         inputs = {k: v for level in levels for k, v in level.columns}
-        return Run(index, run_id(doc, self.base_gains), inputs, doc, e1_0, sliding, reaching)
+        return Run(index, run_id(doc, self.base_gains), inputs, doc, e1_0, sliding, reaching,
+                   batch_group(scenario))
 
 
 class InvalidRunError(Exception):
@@ -171,13 +175,23 @@ def execute_run(task: RunTask) -> dict[str, Any]:
             'wall_s': time.perf_counter() - start, 'warnings': notes[:5]}
 
 
+def batch_group(scenario: Scenario) -> str | None:
+    """A short name of the scenario's :func:`~fftsm_tools.headless_batch.batch_key` (runs with
+    one name can be stepped together), None when it cannot be batched."""
+    import pickle
+
+    from fftsm_tools.headless_batch import batch_key
+
+    key = batch_key(scenario)
+    return None if key is None else hashlib.sha256(pickle.dumps(key)).hexdigest()[:16]
+
+
 def batch_plan(tasks: Sequence[RunTask], batch: int, workers: int = 1) -> list[list[RunTask]]:
     """The tasks in batches that :func:`execute_batch` steps together: runs of one
     :func:`~fftsm_tools.headless_batch.batch_key` (in study order), at most ``batch`` a batch,
     and at least ``workers`` batches where there are enough runs, so that every worker gets
     one. A run that cannot be batched (or does not parse: its record says why) is a batch of
     its own."""
-    from fftsm_tools.headless_batch import batch_key
     from fftsm_tools.scenario import parse_scenario
 
     if batch <= 1:
@@ -185,11 +199,13 @@ def batch_plan(tasks: Sequence[RunTask], batch: int, workers: int = 1) -> list[l
     groups: dict[Any, list[RunTask]] = {}
     alone: list[list[RunTask]] = []
     for task in tasks:
-        try:
-            source = None if task.source is None else Path(task.source)
-            key = batch_key(parse_scenario(task.document, source, task.base_gains))
-        except Exception:  # the worker records the error, with the run
-            key = None
+        key = task.batch_group
+        if key is None:
+            try:
+                source = None if task.source is None else Path(task.source)
+                key = batch_group(parse_scenario(task.document, source, task.base_gains))
+            except Exception:  # the worker records the error, with the run
+                key = None
         if key is None:
             alone.append([task])
         else:
@@ -219,7 +235,7 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[dict[str, 
             scenarios = [parse_scenario(task.document, None if task.source is None
                                         else Path(task.source), task.base_gains)
                          for task in tasks]
-            runs = run_batch(scenarios, threads=threads)
+            runs = run_batch(scenarios, threads=threads, series=False)
         except Exception:  # the batch cannot start: each run on its own says why
             return [execute_run(task) for task in tasks]
     shared = list(dict.fromkeys(f'{w.category.__name__}: {w.message}' for w in caught))
