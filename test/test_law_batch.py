@@ -1,0 +1,83 @@
+"""The law's batch (LawBatch) against the runs' own controllers: every row's torque, surface
+and adaptive state bit for bit, over steps of different dt; a row that fails gets the error its
+controller raises and the others go on. (Numpy and the law only: the mutation runs use it.)"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fftsm_controller.law.comparison import make_comparison_law
+from fftsm_controller.law.control import LawBatch, NfsmsController, batchable
+from fftsm_controller.law.errors import LawError
+from fftsm_controller.law.gains import Gains
+
+GAINS = Gains.paper()
+
+
+def _law_inputs(rng: np.random.Generator, rows: int) -> tuple[np.ndarray, ...]:
+    n = 7
+    A = rng.normal(size=(rows, n, n))
+    H0 = np.einsum('rij,rkj->rik', A, A) + 3 * np.eye(n)
+    q = rng.normal(size=(rows, n))
+    return (q, rng.normal(size=(rows, n)), q + rng.normal(size=(rows, n)) * 0.3,
+            rng.normal(size=(rows, n)), rng.normal(size=(rows, n)), H0,
+            rng.normal(size=(rows, n)))
+
+
+def test_law_batch_rows_step_as_their_own_controllers_and_a_failing_row_stays_alone() -> None:
+    gains = GAINS
+    controllers = [NfsmsController(gains), NfsmsController(gains.replace({'gamma1': 4.0})),
+                   NfsmsController(gains, adaptive=False),
+                   NfsmsController(gains.replace({'eps_n': 1e-200}))]  # 2 eps_n^2 underflows
+    singles = [NfsmsController(c.gains, adaptive=c.adaptive) for c in controllers]
+    batch = LawBatch(controllers)
+    rng = np.random.default_rng(3)
+    for dt in (0.0, 1e-3, 1e-3, 2e-3):
+        inputs = _law_inputs(rng, len(controllers))
+        out = batch.step(*inputs, dt)
+        assert sorted(out.failed) == [3]
+        for r, single in enumerate(singles):
+            row = [x[r] for x in inputs]
+            if r == 3:
+                with pytest.raises(LawError) as caught:
+                    single.step(*row, dt)
+                assert str(out.failed[3]) == str(caught.value)
+                continue
+            expected = single.step(*row, dt)
+            np.testing.assert_array_equal(out.tau[r], expected.tau)
+            np.testing.assert_array_equal(out.s[r], expected.s)
+            np.testing.assert_array_equal(out.c_hat[r], expected.c_hat)
+        np.testing.assert_array_equal(batch.c_hat[:3], [s.c_hat for s in singles[:3]])
+    batch.keep([2, 0])
+    assert batch.size == 2
+    inputs = _law_inputs(rng, 2)
+    out = batch.step(*inputs, 1e-3)
+    for r, single in zip((0, 1), (singles[2], singles[0]), strict=True):
+        np.testing.assert_array_equal(out.tau[r], single.step(*[x[r] for x in inputs],
+                                                              1e-3).tau)
+
+
+def test_a_non_finite_input_or_torque_fails_only_its_row_with_the_single_message() -> None:
+    gains = GAINS
+    batch = LawBatch([NfsmsController(gains) for _ in range(3)])
+    inputs = _law_inputs(np.random.default_rng(5), 3)
+    inputs[6][1, 2] = np.inf  # C0qdot of row 1
+    out = batch.step(*inputs, 1e-3)
+    with pytest.raises(LawError) as caught:
+        NfsmsController(gains).step(*[x[1] for x in inputs], 1e-3)
+    assert list(out.failed) == [1] and str(out.failed[1]) == str(caught.value)
+
+
+def test_law_batch_refuses_what_it_cannot_step() -> None:
+    gains = GAINS
+    cao = make_comparison_law('cao', gains, 7)
+    assert not batchable(cao) and batchable(NfsmsController(gains))
+    with pytest.raises(LawError, match='cannot be batched'):
+        LawBatch([NfsmsController(gains), cao])
+    with pytest.raises(LawError, match='at least one'):
+        LawBatch([])
+    with pytest.raises(LawError, match=r'H0 must have shape \(2, 7, 7\)'):
+        batch = LawBatch([NfsmsController(gains)] * 2)
+        q = np.zeros((2, 7))
+        batch.step(q, q, q, q, q, np.zeros((2, 7)), q, 1e-3)
