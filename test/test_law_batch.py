@@ -4,13 +4,21 @@ controller raises and the others go on. (Numpy and the law only: the mutation ru
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
 from fftsm_controller.law.comparison import make_comparison_law
-from fftsm_controller.law.control import LawBatch, NfsmsController, batchable
+from fftsm_controller.law.control import (
+    AdaptiveSlidingModeController,
+    LawBatch,
+    NfsmsController,
+    batchable,
+)
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
+from fftsm_controller.law.surface import NfsmsSurface
 
 GAINS = Gains.paper()
 
@@ -81,3 +89,58 @@ def test_law_batch_refuses_what_it_cannot_step() -> None:
         batch = LawBatch([NfsmsController(gains)] * 2)
         q = np.zeros((2, 7))
         batch.step(q, q, q, q, q, np.zeros((2, 7)), q, 1e-3)
+
+
+def test_a_non_finite_torque_from_finite_inputs_fails_only_its_row() -> None:
+    """Errors of 1e100 rad: every input's square is finite, the torque is not (the signed
+    powers overflow), as in a run that blows up."""
+    batch = LawBatch([NfsmsController(GAINS) for _ in range(3)])
+    inputs = _law_inputs(np.random.default_rng(6), 3)
+    inputs[0][2] = 1e100  # q of row 2
+    out = batch.step(*inputs, 1e-3)
+    with pytest.raises(LawError, match='non-finite torque') as caught:
+        NfsmsController(GAINS).step(*[x[2] for x in inputs], 1e-3)
+    assert list(out.failed) == [2] and str(out.failed[2]) == str(caught.value)
+
+
+def test_law_batch_refuses_mixed_joint_counts_and_any_wrong_shape() -> None:
+    for sizes in ((6, 7), (7, 6)):
+        with pytest.raises(LawError, match='one number of joints'):
+            LawBatch([NfsmsController(GAINS, n) for n in sizes])
+    batch = LawBatch([NfsmsController(GAINS)] * 2)
+    good = _law_inputs(np.random.default_rng(8), 2)
+    for index, shape in ((0, (3, 7)), (3, (1, 7)), (6, (2, 8)), (1, (2, 6))):
+        inputs = list(good)
+        inputs[index] = np.zeros(shape)
+        with pytest.raises(LawError, match=re.escape(f'must have shape (2, 7), got {shape}')):
+            batch.step(*inputs, 1e-3)
+
+
+class _Wrapped:
+    """The NFSMS surface behind an object that is not one: the controller takes the path of
+    every other surface (its evaluate, then the reaching and adaptive kernel)."""
+
+    def __init__(self, gains: Gains) -> None:
+        self._inner = NfsmsSurface(gains)
+
+    def evaluate(self, e1: np.ndarray, e2: np.ndarray) -> object:
+        return self._inner.evaluate(e1, e2)
+
+
+def test_the_one_call_nfsms_step_equals_the_surface_then_the_laws() -> None:
+    """The controller's two paths (the one-call kernel of the NFSMS surface, and any
+    surface's evaluate followed by the reaching and adaptive kernel) give the same step."""
+    gains = GAINS.replace({'delta': 0.05})
+    fused = NfsmsController(gains)
+    generic = AdaptiveSlidingModeController(gains, _Wrapped, 7)
+    rng = np.random.default_rng(12)
+    for dt in (0.0, 1e-3, 1e-3):
+        inputs = [x[0] for x in _law_inputs(rng, 1)]
+        a, b = fused.step(*inputs, dt), generic.step(*inputs, dt)
+        for name, x, y in zip(a._fields, a, b, strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=name)
+    bad = [x[0] for x in _law_inputs(rng, 1)]
+    bad[6] = np.full(7, np.nan)
+    for law in (fused, generic):
+        with pytest.raises(LawError, match='C0qdot must be finite'):
+            law.step(*bad, 1e-3)

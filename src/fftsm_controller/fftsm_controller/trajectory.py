@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from fftsm_controller.errors import FftsmControllerError
 from fftsm_msgs_py.jit import kernel
+from fftsm_msgs_py.values import ValueChecks
 
 Vector = NDArray[np.float64]
 
@@ -37,16 +38,11 @@ class Trajectory(Protocol):
     def sample(self, t: float) -> Reference: ...
 
 
+_checks = ValueChecks(TrajectoryError)  # (the value checks every parser shares)
+
+
 def _vector(name: str, value: Any, n: int | None = None) -> Vector:
-    try:
-        x = np.array(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as err:
-        raise TrajectoryError(f'{name}: expected a list of numbers, got {value!r}') from err
-    if n is not None and x.size == 1:
-        x = np.full(n, float(x[0]))
-    if (n is not None and x.shape != (n,)) or not np.isfinite(x).all():
-        raise TrajectoryError(f'{name}: expected {n or "some"} finite numbers, got {value!r}')
-    return x
+    return _checks.as_broadcast_vector(value, name, n)
 
 
 @dataclass(frozen=True)

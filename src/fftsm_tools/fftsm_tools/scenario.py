@@ -17,6 +17,7 @@ from fftsm_controller.core import ControllerConfig, parse_controller_config
 from fftsm_controller.law.gains import Gains, load_gains_yaml
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.scenario_files import config_dir, list_scenarios, read_scenario
+from fftsm_msgs_py.values import ValueChecks
 from fftsm_sim.errors import SimError
 from fftsm_sim.plant_config import PlantConfig, parse_plant_config
 from fftsm_sim.robot import Robot, parse_robot
@@ -49,12 +50,12 @@ class Scenario:
         return parse_scenario({**self.document, 'duration': duration}, self.source)
 
 
+_checks = ValueChecks(ScenarioError)  # (the value checks every parser shares)
+
+
 def _positive(doc: Mapping[str, Any], key: str, where: str) -> float:
-    value = doc.get(key)
-    if isinstance(value, bool) or not isinstance(value, int | float) or \
-            not math.isfinite(value) or value <= 0:
-        raise ScenarioError(f'{where}{key}: expected a number > 0, got {value!r}')
-    return float(value)
+    return _checks.as_float(doc.get(key), f'{where}{key}', strictly_positive=True,
+                            expect='a number > 0')
 
 
 def parse_scenario(doc: Any, source: Path | None = None,

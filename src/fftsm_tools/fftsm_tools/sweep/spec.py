@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
+from fftsm_msgs_py.values import ValueChecks
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.metrics import flatten_metrics
 
@@ -146,22 +147,20 @@ def plain(value: Any, where: str) -> Any:
     raise SweepError(f'{where}: expected numbers, strings, lists or mappings, got {value!r}')
 
 
+_checks = ValueChecks(SweepError)  # (the value checks every parser shares)
+
+
 def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise SweepError(f'{where}: expected a finite number, got {value!r}')
-    return float(value)
+    return _checks.as_float(value, where)
 
 
 def _count(value: Any, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise SweepError(f'{where}: expected an integer >= 1, got {value!r}')
-    return value
+    return _checks.as_int(value, where, minimum=1, expect='an integer >= 1')
 
 
 def _numbers(value: Any, arity: int, where: str) -> list[float]:
-    if not isinstance(value, list) or len(value) != arity:
-        raise SweepError(f'{where}: expected a list of {arity} numbers, got {value!r}')
-    return [_number(v, f'{where}[{i}]') for i, v in enumerate(value)]
+    return [float(x) for x in _checks.as_vector(value, where, arity,
+                                                 expect=f'a list of {arity} numbers')]
 
 
 def parse_key_path(path: str, where: str) -> tuple[str | int, ...]:
