@@ -382,6 +382,15 @@ def test_the_cli_runs_a_study_and_writes_table_summary_and_plots(
         assert (out / name).is_file(), name
     assert {r['initial_error.direction'] for r in read_results(out / RESULTS_CSV)} == \
         {f'joint_{i}' for i in range(1, 8)}
+    alone = tmp_path / 'alone'
+    assert main(['sweep', str(spec), '--out', str(alone), '--quiet', '--no-plots',
+                 '--batch', '1']) == 0
+    capsys.readouterr()
+    assert (alone / RESULTS_CSV).read_text(encoding='utf-8') == \
+        (out / RESULTS_CSV).read_text(encoding='utf-8')
+    with pytest.raises(SystemExit):
+        main(['sweep', str(spec), '--out', str(tmp_path / 'zero'), '--batch', '0'])
+    assert '--batch' in capsys.readouterr().err
 
 
 def test_the_cli_refuses_a_bad_spec_before_running(tmp_path: Path,
@@ -398,6 +407,7 @@ def test_the_options_choose_the_executor() -> None:
     """--workers and --dask pick the executor; never more workers than pending runs, and no
     cluster connection (nor pool) for nothing to compute."""
     assert isinstance(executor_for(1, None, 5), InProcess)
+    assert executor_for(1, None, 5).batch == 64 and executor_for(1, None, 5, 8).batch == 8
     pool = executor_for(4, None, 3)
     assert isinstance(pool, LocalPool) and pool.workers == 3
     assert isinstance(executor_for(4, None, 1), InProcess)
