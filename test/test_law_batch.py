@@ -57,6 +57,7 @@ def test_law_batch_rows_step_as_their_own_controllers_and_a_failing_row_stays_al
             np.testing.assert_array_equal(out.s[r], expected.s)
             np.testing.assert_array_equal(out.c_hat[r], expected.c_hat)
         np.testing.assert_array_equal(batch.c_hat[:3], [s.c_hat for s in singles[:3]])
+        np.testing.assert_array_equal(batch.c_hat[3], np.zeros(3))  # a failed row's: kept
     batch.keep([2, 0])
     assert batch.size == 2
     inputs = _law_inputs(rng, 2)
@@ -77,6 +78,12 @@ def test_a_non_finite_input_or_torque_fails_only_its_row_with_the_single_message
     assert list(out.failed) == [1] and str(out.failed[1]) == str(caught.value)
 
 
+def test_the_surface_constants_cannot_be_changed_through_their_view() -> None:
+    constants = NfsmsSurface(GAINS).constants
+    with pytest.raises(ValueError, match='read-only'):
+        constants[0] = 1.0
+
+
 def test_law_batch_refuses_what_it_cannot_step() -> None:
     gains = GAINS
     cao = make_comparison_law('cao', gains, 7)
@@ -93,14 +100,19 @@ def test_law_batch_refuses_what_it_cannot_step() -> None:
 
 def test_a_non_finite_torque_from_finite_inputs_fails_only_its_row() -> None:
     """Errors of 1e100 rad: every input's square is finite, the torque is not (the signed
-    powers overflow), as in a run that blows up."""
-    batch = LawBatch([NfsmsController(GAINS) for _ in range(3)])
-    inputs = _law_inputs(np.random.default_rng(6), 3)
+    powers overflow), as in a run that blows up; and after a row the law cannot evaluate
+    (row 0), so that one failure does not hide the next."""
+    underflow = GAINS.replace({'eps_n': 1e-200})
+    batch = LawBatch([NfsmsController(underflow)] + [NfsmsController(GAINS) for _ in range(3)])
+    inputs = _law_inputs(np.random.default_rng(6), 4)
     inputs[0][2] = 1e100  # q of row 2
     out = batch.step(*inputs, 1e-3)
-    with pytest.raises(LawError, match='non-finite torque') as caught:
-        NfsmsController(GAINS).step(*[x[2] for x in inputs], 1e-3)
-    assert list(out.failed) == [2] and str(out.failed[2]) == str(caught.value)
+    assert sorted(out.failed) == [0, 2]
+    for row, gains, match in ((0, underflow, 'cannot be evaluated'),
+                              (2, GAINS, 'non-finite torque')):
+        with pytest.raises(LawError, match=match) as caught:
+            NfsmsController(gains).step(*[x[row] for x in inputs], 1e-3)
+        assert str(out.failed[row]) == str(caught.value)
 
 
 def test_law_batch_refuses_mixed_joint_counts_and_any_wrong_shape() -> None:
@@ -114,6 +126,17 @@ def test_law_batch_refuses_mixed_joint_counts_and_any_wrong_shape() -> None:
         inputs[index] = np.zeros(shape)
         with pytest.raises(LawError, match=re.escape(f'must have shape (2, 7), got {shape}')):
             batch.step(*inputs, 1e-3)
+    for shape in ((3, 7, 7), (2, 6, 7)):
+        inputs = list(good)
+        inputs[5] = np.zeros(shape)
+        with pytest.raises(LawError, match=re.escape(f'H0 must have shape (2, 7, 7), got '
+                                                     f'{shape}')):
+            batch.step(*inputs, 1e-3)
+    for dt in (-0.5, -2.0, np.nan, np.inf):
+        with pytest.raises(LawError, match='dt must be finite and >= 0 s'):
+            batch.step(*good, dt)
+    one = LawBatch([NfsmsController(GAINS, 6)])  # a batch of one, of 6 joints
+    assert (one.size, one.n) == (1, 6)
 
 
 class _Wrapped:

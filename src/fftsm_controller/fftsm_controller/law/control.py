@@ -553,11 +553,13 @@ class LawBatch:
         if dt != self._decay_dt:
             self._decay = -np.expm1(self._neg_rate * dt)
             self._decay_dt = dt
-        out = np.empty((size, _LAW_ROWS, n))
+        # (NaN where a failing row leaves its outputs unwritten, so that nothing of it can
+        # pass for a result.)
+        out = np.full((size, _LAW_ROWS, n), np.nan)
         switched = np.empty((size, n), dtype=np.bool_)
-        c_new = np.empty((size, 3))
+        c_new = np.full((size, 3), np.nan)
         Theta = np.empty((size, 3))
-        norms = np.empty(size)
+        norms = np.full(size, np.nan)
         args = (q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot)
         failed: dict[int, LawError] = {}
         try:
@@ -579,10 +581,12 @@ class LawBatch:
                                          f'({type(err).__name__}: {err}); got e1={e1!r}')
         tau = out[:, _TAU]
         e1, e2 = out[:, _E1], out[:, _E2]
-        for row in np.flatnonzero(~np.isfinite(norms + np.einsum('ij,ij->i', tau, tau))):
+        # Rows with a non-finite input (their sum of squares) or torque, besides those that
+        # failed already: each checked as its single run checks it, for its message.
+        suspect = ~(np.isfinite(norms) & np.isfinite(tau).all(axis=1))
+        suspect[list(failed)] = False
+        for row in np.flatnonzero(suspect):
             i = int(row)
-            if i in failed:
-                continue
             try:
                 if not math.isfinite(norms[i]):
                     check_step_finite(*(x[i] for x in args))
