@@ -403,6 +403,33 @@ def test_the_cli_refuses_a_bad_spec_before_running(tmp_path: Path,
     assert not (tmp_path / 'out').exists()
 
 
+class _KillsTheWorker:
+    """Unpickled in a worker process, ends it (``os._exit``): a worker that dies mid-study."""
+
+    def __reduce__(self) -> tuple[Any, tuple[int]]:
+        return os._exit, (3,)
+
+
+def test_a_worker_that_dies_loses_its_batch_and_nothing_else_is_stored(tmp_path: Path) -> None:
+    """Every run of the dead worker's batch comes back 'lost' (not stored: the next invocation
+    computes it); with a pool broken by the death, so do the batches it had not finished."""
+    from fftsm_tools.sweep.runs import RunTask
+
+    study = parse_study(_spec(duration=0.05))
+    tasks = [RunTask(r.run_id, r.document, str(study.base_path), study.base_gains,
+                     r.batch_group) for r in study.runs]
+    doomed = tasks[0]
+    tasks[0] = RunTask(doomed.run_id, {**doomed.document, 'bomb': _KillsTheWorker()},
+                       doomed.source, doomed.base_gains, doomed.batch_group)
+    records = list(LocalPool(2, batch=4).run(tasks))
+    assert sorted(r['id'] for r in records) == sorted(t.run_id for t in tasks)
+    lost = [r for r in records if r.get('lost')]
+    assert doomed.run_id in {r['id'] for r in lost}
+    assert all(r['error'].startswith('not computed: the worker failed') for r in lost)
+    assert len(lost) >= 4  # at least the dead worker's batch
+    assert all(r['metrics'] for r in records if not r.get('lost') and r['status'] == 'ok')
+
+
 def test_the_options_choose_the_executor() -> None:
     """--workers and --dask pick the executor; never more workers than pending runs, and no
     cluster connection (nor pool) for nothing to compute."""
