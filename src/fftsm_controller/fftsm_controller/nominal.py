@@ -195,10 +195,12 @@ class NominalModel:
         self.terms(np.zeros(n), np.zeros(n))  # compile the kernels now, not at the first state
 
     def _buffers_for(self, size: int) -> _Buffers:
-        """The work buffers of a batch of ``size`` states (kept: a batch repeats its size)."""
+        """The work buffers of a batch of ``size`` states (kept while the batch keeps its
+        size; those of one state always)."""
         buffers = self._buffers.get(size)
         if buffers is None:
             buffers = _Buffers(self._model, self._n, size)
+            self._buffers = {k: v for k, v in self._buffers.items() if k == 1}
             self._buffers[size] = buffers
         return buffers
 
