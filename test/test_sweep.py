@@ -404,10 +404,13 @@ def test_the_cli_refuses_a_bad_spec_before_running(tmp_path: Path,
 
 
 class _KillsTheWorker:
-    """Unpickled in a worker process, ends it (``os._exit``): a worker that dies mid-study."""
+    """A run's description that ends the worker process when the run reads it
+    (``os._exit`` in the middle of computing its batch): a worker that dies mid-study. (Not
+    while the worker unpickles its task: a process that dies holding the pool's queue lock
+    hangs the pool, a CPython limit no study could meet in practice.)"""
 
-    def __reduce__(self) -> tuple[Any, tuple[int]]:
-        return os._exit, (3,)
+    def __str__(self) -> str:
+        os._exit(3)
 
 
 def test_a_worker_that_dies_loses_its_batch_and_nothing_else_is_stored(tmp_path: Path) -> None:
@@ -419,7 +422,7 @@ def test_a_worker_that_dies_loses_its_batch_and_nothing_else_is_stored(tmp_path:
     tasks = [RunTask(r.run_id, r.document, str(study.base_path), study.base_gains,
                      r.batch_group) for r in study.runs]
     doomed = tasks[0]
-    tasks[0] = RunTask(doomed.run_id, {**doomed.document, 'bomb': _KillsTheWorker()},
+    tasks[0] = RunTask(doomed.run_id, {**doomed.document, 'description': _KillsTheWorker()},
                        doomed.source, doomed.base_gains, doomed.batch_group)
     records = list(LocalPool(2, batch=4).run(tasks))
     assert sorted(r['id'] for r in records) == sorted(t.run_id for t in tasks)
