@@ -3,6 +3,7 @@ its angle coefficients against exact rational arithmetic."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from fractions import Fraction
 from math import factorial
 
@@ -55,16 +56,23 @@ def _right_jacobian(xi: np.ndarray) -> np.ndarray:
     return total
 
 
+def _dexp_inv_cases(model: pin.Model, seed: int, scale: float
+                    ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """100 random ``(x, dx, vel, dexp_inv(dx, vel))`` with steps of about ``scale``."""
+    rng = np.random.default_rng(seed)
+    for _ in range(100):
+        x, dx = _sample(model, rng, scale)
+        vel = rng.normal(size=model.nv)
+        out = np.empty(model.nv)
+        dexp_inv(dx, vel, out)
+        yield x, dx, vel, out
+
+
 @pytest.mark.parametrize('scale', [1e-6, 1e-4, 1e-3, 0.05, 0.3, 0.6])
 def test_dexp_inv_inverts_the_right_jacobian(model: pin.Model, scale: float) -> None:
     """On the base, the inverse of SE(3)'s right Jacobian from its power series; on the
     joints, the identity (dDifference's)."""
-    rng = np.random.default_rng(11)
-    for _ in range(100):
-        _, dx = _sample(model, rng, scale)
-        vel = rng.normal(size=model.nv)
-        out = np.empty(model.nv)
-        dexp_inv(dx, vel, out)
+    for _, dx, vel, out in _dexp_inv_cases(model, 11, scale):
         base = np.linalg.solve(_right_jacobian(dx[:6]), vel[:6])
         np.testing.assert_allclose(out[:6], base, rtol=0, atol=2e-15 * max(1.0, scale))
         np.testing.assert_array_equal(out[6:], vel[6:])
@@ -84,12 +92,7 @@ def test_dexp_inv_is_pinocchios_ddifference(model: pin.Model, scale: float) -> N
     logarithm takes the principal angle). (Below about 0.01 rad Pinocchio's closed forms lose
     digits to cancellation, 6e-11 at 1e-3 rad, which is why the test above checks against
     the power series instead.)"""
-    rng = np.random.default_rng(13)
-    for _ in range(100):
-        x, dx = _sample(model, rng, scale)
-        vel = rng.normal(size=model.nv)
-        out = np.empty(model.nv)
-        dexp_inv(dx, vel, out)
+    for x, dx, vel, out in _dexp_inv_cases(model, 13, scale):
         J = pin.dDifference(model, x, pin.integrate(model, x, dx), pin.ARG1)
         turn = np.linalg.norm(dx[3:6]) % (2 * np.pi)
         principal = min(turn, 2 * np.pi - turn)
