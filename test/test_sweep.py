@@ -444,3 +444,17 @@ def test_the_options_choose_the_executor() -> None:
     cluster = executor_for(1, 'tcp://127.0.0.1:1', 2)
     assert isinstance(cluster, DaskCluster) and cluster.address == 'tcp://127.0.0.1:1'
     assert isinstance(executor_for(4, 'tcp://127.0.0.1:1', 0), InProcess)
+
+
+def test_a_batch_in_this_process_reports_how_far_it_has_got() -> None:
+    study = parse_study(_spec(duration=0.3, vary={'controller.gains.k_a': [0.8, 1.0, 1.2]}))
+    from fftsm_tools.sweep.runs import RunTask
+
+    tasks = [RunTask(r.run_id, r.document, str(study.base_path), study.base_gains,
+                     r.batch_group) for r in study.runs]
+    seen: list[float] = []
+    executor = InProcess()
+    executor.progress = seen.append
+    records = list(executor.run(tasks))
+    assert len(records) == 3 and all(r['status'] == 'ok' for r in records)
+    assert seen == pytest.approx([1 / 3, 2 / 3, 1.0])  # every 100 of its 300 steps

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from typing import Any, ClassVar, Protocol
 
@@ -45,11 +45,13 @@ class InProcess:
 
     def __init__(self, batch: int = DEFAULT_BATCH) -> None:
         self.batch = batch
+        #: Told the fraction of the running batch's steps made (a progress bar's), if set.
+        self.progress: Callable[[float], None] | None = None
 
     def run(self, tasks: Sequence[RunTask]) -> Records:
         threads = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else 1
         for batch in batch_plan(tasks, self.batch):
-            yield from execute_batch(batch, threads)
+            yield from execute_batch(batch, threads, self.progress)
 
 
 def _pool_context() -> multiprocessing.context.BaseContext:

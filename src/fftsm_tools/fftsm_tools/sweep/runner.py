@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from fftsm_tools.sweep.executors import DEFAULT_BATCH, executor_for
+from fftsm_tools.sweep.executors import DEFAULT_BATCH, InProcess, executor_for
 from fftsm_tools.sweep.results import (
     RESULTS_CSV,
     RUNS_DIR,
@@ -66,13 +66,24 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
     tasks = [RunTask(run.run_id, run.document, source, study.base_gains, run.batch_group)
              for run in study.runs if run.run_id not in records]
     reused = len(study.runs) - len(tasks)
-    results = executor_for(workers, dask_address, len(tasks), batch).run(tasks)
+    executor = executor_for(workers, dask_address, len(tasks), batch)
     bar = None
     if progress and tasks:
         from tqdm import tqdm
 
         bar = tqdm(total=len(tasks), desc=study.name, unit='run', file=sys.stderr,
                    mininterval=0.5)
+        if isinstance(executor, InProcess):  # how far the batch in this process has got
+            shown, last = bar, [0.0]
+
+            def batch_progress(fraction: float) -> None:
+                now = time.monotonic()
+                if now - last[0] >= 0.5:  # (tqdm's own pace)
+                    last[0] = now
+                    shown.set_postfix_str(f'batch {fraction:.0%}')
+
+            executor.progress = batch_progress
+    results = executor.run(tasks)
     executed = 0
     try:
         with contextlib.closing(results):
@@ -85,6 +96,7 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
                     executed += 1
                 records[run.run_id] = record
                 if bar is not None:
+                    bar.set_postfix_str('', refresh=False)  # (a batch's runs are in)
                     bar.update(1)
     finally:
         if bar is not None:

@@ -10,7 +10,7 @@ import json
 import math
 import time
 import warnings
-from collections.abc import Generator, Mapping, Sequence
+from collections.abc import Callable, Generator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -217,12 +217,13 @@ def batch_plan(tasks: Sequence[RunTask], batch: int, workers: int = 1) -> list[l
     return plan + alone
 
 
-def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[dict[str, Any]]:
+def execute_batch(tasks: Sequence[RunTask], threads: int = 1,
+                  progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
     """Compute the runs of one :func:`batch_plan` batch together (runs in a worker; the
     plants' accelerations on ``threads`` threads), one record per task as
     :func:`execute_run` gives it: the same metrics, errors and error times. ``wall_s`` is the
     batch's time shared out evenly; a warning raised while the batch steps is noted on every
-    run of it."""
+    run of it. ``progress`` gets the fraction of the batch's steps made, every 100 steps."""
     from fftsm_tools.headless_batch import run_batch
     from fftsm_tools.scenario import parse_scenario
 
@@ -235,7 +236,15 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[dict[str, 
             scenarios = [parse_scenario(task.document, None if task.source is None
                                         else Path(task.source), task.base_gains)
                          for task in tasks]
-            runs = run_batch(scenarios, threads=threads, series=False)
+            on_step = None
+            if progress is not None:
+                report, steps = progress, max(1, scenarios[0].steps)
+
+                def on_step(k: int) -> None:
+                    if k % 100 == 99:
+                        report((k + 1) / steps)
+
+            runs = run_batch(scenarios, on_step, threads=threads, series=False)
         except Exception:  # the batch cannot start: each run on its own says why
             return [execute_run(task) for task in tasks]
     shared = list(dict.fromkeys(f'{w.category.__name__}: {w.message}' for w in caught))
