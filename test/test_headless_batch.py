@@ -130,6 +130,9 @@ def test_nominal_batch_terms_are_its_terms_row_by_row() -> None:
         H, C = model.terms(q[r], qdot[r])
         np.testing.assert_array_equal(H0[r], H)
         np.testing.assert_array_equal(C0qdot[r], C)
+        one = [np.array(x) for x in model.batch_terms(q[r:r + 1], qdot[r:r + 1])]  # a batch
+        np.testing.assert_array_equal(one[0][0], H)  # shrunk to one
+        np.testing.assert_array_equal(one[1][0], C)
 
 
 def test_plant_batch_rows_step_as_their_own_plants() -> None:

@@ -118,6 +118,13 @@ def _reduce_biases(b: NDArray[np.float64], X: NDArray[np.float64], perm: NDArray
         _reduce_bias(b[r], X[r], perm, C0qdot[r])
 
 
+def _index(indices: list[int]) -> slice | NDArray[np.intp]:
+    """A slice when ``indices`` are consecutive and increasing, else an index array."""
+    if all(b == a + 1 for a, b in zip(indices, indices[1:], strict=False)):
+        return slice(indices[0], indices[0] + len(indices))
+    return np.asarray(indices, dtype=np.intp)
+
+
 class _Buffers:
     """The work buffers of :class:`NominalModel` for a batch of ``size`` states."""
 
@@ -134,6 +141,9 @@ class _Buffers:
         # Batches: CRBA's matrix of each state (copied out of Data), and the rows of x.
         self.M = None if size == 1 else np.zeros((size, model.nv, model.nv))
         self.rows = list(self.x)
+        # One state: the rows of state 0, made once (views cost a little each, every step).
+        self.one = (self.x[0], self.qdot[0], self.v[0], self.zero[0], self.MbbinvMbm[0],
+                    self.H0[0], self.C0qdot[0])
 
 
 class NominalModel:
@@ -186,12 +196,13 @@ class NominalModel:
         # Joint order: entry k of every joint vector is names[k]; Pinocchio orders by the tree.
         iq = [model.joints[model.getJointId(name)].idx_q for name in names]
         iv = [model.joints[model.getJointId(name)].idx_v for name in names]
-        self._iq = np.asarray(iq, dtype=np.intp)
+        # (a slice where the joints are consecutive in the configuration, as in a chain)
+        self._iq: slice | NDArray[np.intp] = _index(iq)
         self._perm = np.asarray(iv, dtype=np.intp) - _NB  # model-order arm index of names[k]
         self._pool = pin.ModelPool(model, 1)
         self._buffers: dict[int, _Buffers] = {}
         self._one = self._buffers_for(1)
-        self._H0, self._C0qdot = self._one.H0[0], self._one.C0qdot[0]  # what terms returns
+        self._H0, self._C0qdot = self._one.one[5:]  # what terms returns
         self.terms(np.zeros(n), np.zeros(n))  # compile the kernels now, not at the first state
 
     def _buffers_for(self, size: int) -> _Buffers:
@@ -244,10 +255,8 @@ class NominalModel:
         Raises:
             ModelError: on a wrong length or a non-finite entry.
         """
-        one = self._one
-        one.x[0, self._iq] = self._vector(q, 'q')
-        one.qdot[0] = self._vector(qdot, 'qdot')
-        self._evaluate(one)
+        self._one.one[0][self._iq] = self._vector(q, 'q')
+        self._evaluate_one(self._vector(qdot, 'qdot'))
         return self._H0, self._C0qdot
 
     def batch_terms(self, q: NDArray[np.float64], qdot: NDArray[np.float64]
@@ -261,8 +270,11 @@ class NominalModel:
         """
         buffers = self._buffers_for(q.shape[0])
         buffers.x[:, self._iq] = q
-        buffers.qdot[:] = qdot
-        self._evaluate(buffers)
+        if buffers.M is None:  # a batch of one
+            self._evaluate_one(qdot[0])
+        else:
+            buffers.qdot[:] = qdot
+            self._evaluate(buffers)
         return buffers.H0, buffers.C0qdot
 
     def check_state(self, q: ArrayLike, qdot: ArrayLike) -> None:
@@ -270,23 +282,30 @@ class NominalModel:
         self._vector(q, 'q')
         self._vector(qdot, 'qdot')
 
-    def _evaluate(self, b: _Buffers) -> None:
-        """H0 and C0qdot of every state of the batch ``b`` (its ``x`` and ``qdot`` set)."""
+    def _evaluate_one(self, qdot: NDArray[np.float64]) -> None:
+        """H0 and C0qdot of the one state in the buffers of one (its ``x`` set), at ``qdot``.
+
+        M_bb^-1 M_bm (6 x n) is the base's response to the joints under zero momentum; the
+        base twist v_b = -M_bb^-1 M_bm qdot; H0 = M_mm - M_mb M_bb^-1 M_bm (CRBA's contract
+        fills the upper triangle only). Then the bias b = C(x, v) v at that twist (RNEA with
+        zero acceleration, no gravity) and C0 qdot = b_m - (M_bb^-1 M_bm)^T b_b. Pinocchio's
+        own buffers go straight into the reductions: no copies."""
         model, data, perm = self._model, self._data, self._perm
-        # M_bb^-1 M_bm (6 x n): the base's response to the joints under zero momentum; the
-        # base twist v_b = -M_bb^-1 M_bm qdot; H0 = M_mm - M_mb M_bb^-1 M_bm (CRBA's contract
-        # fills the upper triangle only). Then the bias b = C(x, v) v at that twist (RNEA with
-        # zero acceleration, no gravity) and C0 qdot = b_m - (M_bb^-1 M_bm)^T b_b.
-        if b.M is None:  # one state: Pinocchio's own buffers, no copies
-            M = pin.crba(model, data, b.x[0])
-            _reduce_inertia(M, perm, b.qdot[0], b.MbbinvMbm[0], b.v[0], b.H0[0])
-            bias = pin.rnea(model, data, b.x[0], b.v[0], b.zero[0])  # (= rneaInParallel's)
-            _reduce_bias(bias, b.MbbinvMbm[0], perm, b.C0qdot[0])
-            return
+        x, _, v, zero, X, H0, C0qdot = self._one.one
+        M = pin.crba(model, data, x)
+        _reduce_inertia(M, perm, qdot, X, v, H0)
+        bias = pin.rnea(model, data, x, v, zero)  # (= rneaInParallel's, bit for bit)
+        _reduce_bias(bias, X, perm, C0qdot)
+
+    def _evaluate(self, b: _Buffers) -> None:
+        """:meth:`_evaluate_one` for every state of the batch ``b`` (its ``x`` and ``qdot``
+        set), with the batch's Pinocchio calls."""
+        model, data, perm, M = self._model, self._data, self._perm, b.M
+        assert M is not None  # (a batch of more than one state)
         # Pinocchio has no parallel CRBA: a call a state, then one kernel call for all.
         for r, x in enumerate(b.rows):
-            b.M[r] = pin.crba(model, data, x)
-        _reduce_inertias(b.M, perm, b.qdot, b.MbbinvMbm, b.v, b.H0)
+            M[r] = pin.crba(model, data, x)
+        _reduce_inertias(M, perm, b.qdot, b.MbbinvMbm, b.v, b.H0)
         pin.rneaInParallel(1, self._pool, b.x.T, b.v.T, b.zero.T, b.bias.T)
         _reduce_biases(b.bias, b.MbbinvMbm, perm, b.C0qdot)
 
