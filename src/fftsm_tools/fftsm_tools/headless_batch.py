@@ -13,7 +13,7 @@ error its single run would raise, at the same step; the others go on.
 from __future__ import annotations
 
 import pickle
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -112,17 +112,14 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
     if not series:
         shapes = {name: shapes[name] for name in _METRIC_SERIES}
     recorded = {name: np.zeros((steps + 1, size, *shape)) for name, shape in shapes.items()}
-    alive = np.arange(size)  # the run of each batch row
+    alive = np.arange(size)  # the run of each batch row (rows leave as their runs fail)
     errors: dict[int, Exception] = {}
     ended = np.full(size, steps)  # the plant steps each run made
-    q_d = np.empty((size, n))
-    qdot_d = np.empty((size, n))
-    qddot_d = np.empty((size, n))
-    d = np.empty((size, n))
     t_prev: float | None = None
 
-    def drop(failed: dict[int, Exception], k: int) -> None:
-        nonlocal alive, q_d, qdot_d, qddot_d, d, traj_of, dist_of
+    def drop(failed: Mapping[int, Exception], k: int) -> None:
+        """The runs of the batch rows ``failed`` end at step ``k`` with their errors."""
+        nonlocal alive
         for row, err in failed.items():
             errors[int(alive[row])] = err
             ended[alive[row]] = k
@@ -130,15 +127,12 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
         alive = alive[rows]
         plant.keep(rows)
         law.keep(rows)
-        q_d, qdot_d, qddot_d, d = q_d[rows], qdot_d[rows], qddot_d[rows], d[rows]
-        traj_of, dist_of = traj_of[rows], dist_of[rows]
 
     for k in range(steps + 1):
         if not len(alive):
             break
         t = k * dt_ns / 1e9
         q, qdot = plant.q, plant.qdot
-        every = len(alive) == size
         if not (np.isfinite(q).all() and np.isfinite(qdot).all()):
             bad: dict[int, Exception] = {}
             for row in np.flatnonzero(~(np.isfinite(q).all(axis=1)
@@ -151,16 +145,17 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
             if not len(alive):
                 break
             q, qdot = plant.q, plant.qdot
-            every = False
+        rows_now = len(alive)
+        q_d, qdot_d, qddot_d = (np.empty((rows_now, n)) for _ in range(3))
         for i, trajectory in enumerate(trajectories):
-            rows = traj_of == i
+            mine = traj_of[alive] == i
             ref = trajectory.sample(t)
-            q_d[rows], qdot_d[rows], qddot_d[rows] = ref.q_d, ref.qdot_d, ref.qddot_d
+            q_d[mine], qdot_d[mine], qddot_d[mine] = ref.q_d, ref.qdot_d, ref.qddot_d
         H0, C0qdot = nominal.batch_terms(q, qdot)
         out = law.step(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot,
                        0.0 if t_prev is None else t - t_prev)
         t_prev = t
-        cols = slice(None) if every else alive
+        cols = slice(None) if rows_now == size else alive
         recorded['t'][k, cols] = t
         for name, value in (('e1', out.e1), ('e2', out.e2), ('tau', out.tau),
                             ('base_quaternion', plant.X[:, 3:7])):
@@ -168,14 +163,14 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
         if series:
             for name, value in (('q', q), ('qdot', qdot), ('s', out.s), ('c_hat', out.c_hat)):
                 recorded[name][k, cols] = value
+        tau = out.tau
         if out.failed:
-            drop(dict(out.failed), k)
-            tau = np.delete(out.tau, list(out.failed), axis=0)
-        else:
-            tau = out.tau
+            drop(out.failed, k)
+            tau = np.delete(tau, list(out.failed), axis=0)
         if k < steps and len(alive):
+            d = np.empty((len(alive), n))
             for i, disturbance in enumerate(disturbances):
-                d[dist_of == i] = disturbance(t)
+                d[dist_of[alive] == i] = disturbance(t)
             plant.step(tau, d, dt)
             if on_step is not None:
                 on_step(k)
