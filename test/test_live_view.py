@@ -102,7 +102,9 @@ async def _parameters(ws: Any) -> dict[str, Any]:
 def test_the_live_view_serves_topics_tf_and_parameters_and_reads_only_what_is_watched(
         tmp_path: Path) -> None:
     port = _free_port()
-    proc = launch(tmp_path, '--scenario', 'paper_case1', '--duration', '60', '--no-record',
+    # (A lockstep run goes at 5x real time or more: 60 simulated s once ended before the test
+    # did, and took the controller's reader with it. The test stops the run itself.)
+    proc = launch(tmp_path, '--scenario', 'paper_case1', '--duration', '3600', '--no-record',
                   '--foxglove', str(port))
     try:
         with ros_context() as context:

@@ -71,7 +71,9 @@ def test_the_socket_is_per_user_and_per_domain() -> None:
 @pytest.mark.ros
 def test_fftsm_param_retunes_a_launched_stack_through_the_launcher(tmp_path: Path) -> None:
     domain = int(ros_env()['ROS_DOMAIN_ID'])
-    run = subprocess.Popen(fftsm_argv('run', '--quiet', '--duration', '30', '--no-report',
+    # (3600 simulated s: a lockstep run goes at 5x real time or more, and must outlive the
+    # test, which stops it.)
+    run = subprocess.Popen(fftsm_argv('run', '--quiet', '--duration', '3600', '--no-report',
                                       '--out', str(tmp_path / 'run')),
                            env=ros_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                            stdin=subprocess.DEVNULL, text=True)
