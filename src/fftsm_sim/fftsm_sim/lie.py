@@ -10,8 +10,8 @@ the one-DoF joints), in Pinocchio's conventions (docs/plant.md):
   velocity: on the base, the inverse right Jacobian of SE(3) at ``(rho, phi)``, on the joints
   the identity.
 
-They replace seven Pinocchio calls of about 1 us each per RK4 step (docs/performance.md), and
-work on a batch of configurations as well as on one. ``test_lie.py`` holds them to Pinocchio's
+They replace seven Pinocchio calls of about 1 us each per RK4 step (docs/performance.md); the
+plant's kernels call them for every state of a batch. ``test_lie.py`` holds them to Pinocchio's
 own functions. The series below are the Taylor expansions of the closed forms, used where
 the closed forms lose digits to cancellation (``theta`` below :data:`SMALL_ANGLE`).
 """
