@@ -19,7 +19,7 @@ from fftsm_controller.errors import ModelError
 from fftsm_msgs_py.contract import JOINT_NAMES
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.finite import all_finite
-from fftsm_msgs_py.free_flyer import arm_mismatch, free_flyer_model
+from fftsm_msgs_py.free_flyer import arm_mismatch, free_flyer_model, joint_index
 from fftsm_msgs_py.jit import kernel
 
 _NB = 6  # base twist size (free-flyer root)
@@ -118,13 +118,6 @@ def _reduce_biases(b: NDArray[np.float64], X: NDArray[np.float64], perm: NDArray
         _reduce_bias(b[r], X[r], perm, C0qdot[r])
 
 
-def _index(indices: list[int]) -> slice | NDArray[np.intp]:
-    """A slice when ``indices`` are consecutive and increasing, else an index array."""
-    if all(b == a + 1 for a, b in zip(indices, indices[1:], strict=False)):
-        return slice(indices[0], indices[0] + len(indices))
-    return np.asarray(indices, dtype=np.intp)
-
-
 class _Buffers:
     """The work buffers of :class:`NominalModel` for a batch of ``size`` states."""
 
@@ -197,7 +190,7 @@ class NominalModel:
         iq = [model.joints[model.getJointId(name)].idx_q for name in names]
         iv = [model.joints[model.getJointId(name)].idx_v for name in names]
         # (a slice where the joints are consecutive in the configuration, as in a chain)
-        self._iq: slice | NDArray[np.intp] = _index(iq)
+        self._iq: slice | NDArray[np.intp] = joint_index(iq)
         self._perm = np.asarray(iv, dtype=np.intp) - _NB  # model-order arm index of names[k]
         self._pool = pin.ModelPool(model, 1)
         self._buffers: dict[int, _Buffers] = {}

@@ -11,6 +11,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from fftsm_msgs_py.errors import InterfaceError
 
 
@@ -53,3 +56,12 @@ def arm_mismatch(model: Any, joint_names: Sequence[str]) -> tuple[list[str], lis
                 raise InterfaceError(f'joint {name!r} must have one DoF, got '
                                      f'{joint.shortname()!r}')
     return missing, extra
+
+
+def joint_index(indices: Sequence[int]) -> slice | NDArray[np.intp]:
+    """The arm joints' entries of a configuration or velocity vector, from their ``idx_q`` or
+    ``idx_v``: a slice when they are consecutive and increasing (a chain in tree order, the
+    cheap case of every step), else an index array."""
+    if all(b == a + 1 for a, b in zip(indices, indices[1:], strict=False)):
+        return slice(indices[0], indices[0] + len(indices))
+    return np.asarray(indices, dtype=np.intp)

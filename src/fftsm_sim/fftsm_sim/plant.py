@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from fftsm_msgs_py.contract import JOINT_NAMES
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.finite import all_finite
-from fftsm_msgs_py.free_flyer import arm_mismatch, free_flyer_model
+from fftsm_msgs_py.free_flyer import arm_mismatch, free_flyer_model, joint_index
 from fftsm_msgs_py.jit import kernel
 from fftsm_sim.errors import SimError
 from fftsm_sim.lie import dexp_inv, integrate
@@ -220,13 +220,6 @@ class BatchStepper:
         _combine(work, h, X, V)
 
 
-def _index(indices: Sequence[int]) -> slice | NDArray[np.intp]:
-    """A slice when ``indices`` are consecutive and increasing, else an index array."""
-    if all(b == a + 1 for a, b in zip(indices, indices[1:], strict=False)):
-        return slice(indices[0], indices[0] + len(indices))
-    return np.asarray(indices, dtype=np.intp)
-
-
 class FreeFloatingPlant:
     """The free-floating manipulator, integrated on the configuration manifold.
 
@@ -262,8 +255,9 @@ class FreeFloatingPlant:
         self._substeps = substeps
         self._n = len(self._joint_names)
         nv = model.nv
-        self._iq = _index([model.joints[model.getJointId(j)].idx_q for j in self._joint_names])
-        self._iv = _index([model.joints[model.getJointId(j)].idx_v for j in self._joint_names])
+        joints = [model.joints[model.getJointId(j)] for j in self._joint_names]
+        self._iq = joint_index([joint.idx_q for joint in joints])
+        self._iv = joint_index([joint.idx_v for joint in joints])
         # The state, a batch of one for the stepper: _x and _v are row 0 of _X and _V.
         self._X = np.array(pin.neutral(model), dtype=np.float64).reshape(1, model.nq)
         self._V = np.zeros((1, nv))

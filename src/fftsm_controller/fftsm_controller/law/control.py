@@ -218,26 +218,29 @@ def _nfsms_law_rows(q: Matrix, qdot: Matrix, q_d: Matrix, qdot_d: Matrix, qddot_
 
 
 def check_step_shapes(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector,
-                      qddot_d: Vector, H0: Matrix, C0qdot: Vector, dt: float) -> None:
-    """The shape and ``dt`` checks of every law's ``step``.
+                      qddot_d: Vector, H0: Matrix, C0qdot: Vector, dt: float,
+                      rows: int | None = None) -> None:
+    """The shape and ``dt`` checks of every law's ``step`` (with ``rows``: of a batch's,
+    every array with that many rows first).
 
     Raises:
         LawError: naming the first offending input (shape, then ``dt``).
     """
-    vector = (n,)
+    vector = (n,) if rows is None else (rows, n)
+    matrix = (n, n) if rows is None else (rows, n, n)
     try:  # (arrays: one comparison each; anything else takes the loop below)
         fine = (q.shape == vector and qdot.shape == vector and q_d.shape == vector
                 and qdot_d.shape == vector and qddot_d.shape == vector
-                and C0qdot.shape == vector and H0.shape == (n, n))
+                and C0qdot.shape == vector and H0.shape == matrix)
     except AttributeError:
         fine = False
     if not fine:
         for name, x in (('q', q), ('qdot', qdot), ('q_d', q_d), ('qdot_d', qdot_d),
                         ('qddot_d', qddot_d), ('C0qdot', C0qdot)):
             if np.shape(x) != vector:
-                raise LawError(f'{name} must have shape ({n},), got {np.shape(x)}')
-        if np.shape(H0) != (n, n):
-            raise LawError(f'H0 must have shape ({n}, {n}), got {np.shape(H0)}')
+                raise LawError(f'{name} must have shape {vector}, got {np.shape(x)}')
+        if np.shape(H0) != matrix:
+            raise LawError(f'H0 must have shape {matrix}, got {np.shape(H0)}')
     if not math.isfinite(dt) or dt < 0.0:
         raise LawError(f'dt must be finite and >= 0 s, got {dt!r}')
 
@@ -541,15 +544,7 @@ class LawBatch:
                 in ``failed`` instead).
         """
         size, n = self.size, self.n
-        vector, matrix = (size, n), (size, n, n)
-        for name, x in (('q', q), ('qdot', qdot), ('q_d', q_d), ('qdot_d', qdot_d),
-                        ('qddot_d', qddot_d), ('C0qdot', C0qdot)):
-            if np.shape(x) != vector:
-                raise LawError(f'{name} must have shape {vector}, got {np.shape(x)}')
-        if np.shape(H0) != matrix:
-            raise LawError(f'H0 must have shape {matrix}, got {np.shape(H0)}')
-        if not math.isfinite(dt) or dt < 0.0:
-            raise LawError(f'dt must be finite and >= 0 s, got {dt!r}')
+        check_step_shapes(n, q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt, rows=size)
         if dt != self._decay_dt:
             self._decay = -np.expm1(self._neg_rate * dt)
             self._decay_dt = dt
