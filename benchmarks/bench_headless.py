@@ -108,7 +108,8 @@ def split_step_cost(scenario: Any, steps: int) -> tuple[dict[str, float], tuple[
     plant, nominal, law, trajectory = sim.plant, controller.nominal, controller.law, \
         controller.trajectory
     steps = min(steps, scenario.steps)
-    series = allocate_series(steps + 1, scenario.robot.n)
+    record = allocate_series(steps + 1, scenario.robot.n)
+    series = record.series
     clock = time.perf_counter
     spent = {'plant step': 0.0, 'nominal terms': 0.0, 'law step': 0.0, 'rest of loop': 0.0}
     t_prev = None
@@ -124,7 +125,7 @@ def split_step_cost(scenario: Any, steps: int) -> tuple[dict[str, float], tuple[
         t1 = clock()
         out = law.step(q, qdot, ref.q_d, ref.qdot_d, ref.qddot_d, H0, C0qdot, dt)
         t2 = clock()
-        record_sample(series, k, t, q, qdot, ref, out, plant)
+        record_sample(record, k, t, q, qdot, ref, out, plant)
         t3 = clock()
         sim.step(out.tau)
         t4 = clock()

@@ -320,6 +320,10 @@ def test_all_finite_agrees_with_numpy_on_every_kind_of_entry() -> None:
             if rng.random() < 0.5:
                 v[rng.integers(size)] = specials[rng.integers(len(specials))]
             assert all_finite(v) == bool(np.isfinite(v).all()), v
+            assert all_finite(v[::2]) == bool(np.isfinite(v[::2]).all()), v  # a strided view
+            matrix = np.outer(v, np.ones(2))
+            assert all_finite(matrix) == bool(np.isfinite(matrix).all()), v
+    assert all_finite(np.zeros(0))
 
 
 def test_a_joint_state_with_an_invalid_stamp_is_refused() -> None:

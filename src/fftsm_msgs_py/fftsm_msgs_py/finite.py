@@ -2,21 +2,30 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
-_ZEROS: dict[int, NDArray[np.float64]] = {}
+from fftsm_msgs_py.jit import kernel
+
+
+@kernel
+def _finite_vector(v: NDArray[np.float64]) -> bool:
+    """True when every entry of the vector ``v`` is finite (stops at the first that is not)."""
+    for j in range(v.shape[0]):
+        if not math.isfinite(v[j]):
+            return False
+    return True
 
 
 def all_finite(v: NDArray[np.float64]) -> bool:
-    """True when every entry of the float64 vector ``v`` is finite.
+    """True when every entry of the float64 array ``v`` is finite.
 
-    ``v . 0`` is exactly 0 then, and NaN when an entry is NaN or infinite: one BLAS call
-    (0.4 us for 7 entries, against 1.4 us for ``np.isfinite(v).all()``), and no overflow for
-    large finite entries, unlike a sum of squares. An infinite entry makes numpy warn
-    'invalid value encountered in dot'; that input is refused anyway.
+    A vector goes through one compiled loop: 0.15 us for 7 entries, against 0.34 us for the
+    BLAS product ``v . 0`` this used before and 1.4 us for ``np.isfinite(v).all()``, and no
+    warning for an infinite entry. Any other shape goes to numpy.
     """
-    zeros = _ZEROS.get(v.size)
-    if zeros is None:
-        zeros = _ZEROS.setdefault(v.size, np.zeros(v.size))
-    return bool(v.dot(zeros) == 0.0)
+    if v.ndim == 1:
+        return bool(_finite_vector(v))
+    return bool(np.isfinite(v).all())

@@ -88,6 +88,17 @@ def _pose_free(X: NDArray[np.float64], XS: NDArray[np.float64]) -> None:
 
 
 @kernel
+def _first_stage(work: NDArray[np.float64], X: NDArray[np.float64], V: NDArray[np.float64],
+                 XS: NDArray[np.float64]) -> None:
+    """RK4's first stage of every state of a batch: its rate ``k1 = v`` (into ``work``'s
+    _KS block) and its configuration ``x`` with the base pose at identity (:func:`_pose_free`)."""
+    for r in range(X.shape[0]):
+        for j in range(V.shape[1]):
+            work[_KS, 0, r, j] = V[r, j]
+    _pose_free(X, XS)
+
+
+@kernel
 def _stage(k_prev: NDArray[np.float64], a_prev: NDArray[np.float64], v: NDArray[np.float64],
            c: float, x: NDArray[np.float64], dx: NDArray[np.float64],
            vel: NDArray[np.float64], xs: NDArray[np.float64], ks: NDArray[np.float64]) -> None:
@@ -145,6 +156,25 @@ def _euler(A: NDArray[np.float64], h: float, DX: NDArray[np.float64], X: NDArray
             V[r, j] += A[r, j] * h
             DX[r, j] = V[r, j] * h
         integrate(X[r], DX[r], X[r])
+
+
+@kernel
+def _load_torques(tau: NDArray[np.float64], d: NDArray[np.float64],
+                  index: NDArray[np.intp], TAU: NDArray[np.float64]) -> bool:
+    """``TAU[index[j]] = tau[j] + d[j]`` for every joint j, when ``tau`` and ``d`` have
+    ``index``'s length and every entry of both is finite (True); else False (``TAU`` may then
+    be half written)."""
+    n = index.shape[0]
+    if tau.shape[0] != n or d.shape[0] != n:
+        return False
+    for j in range(n):
+        if not (math.isfinite(tau[j]) and math.isfinite(d[j])):
+            return False
+        TAU[index[j]] = tau[j] + d[j]
+    return True
+
+
+_F64 = np.dtype(np.float64)
 
 
 class BatchStepper:
@@ -208,14 +238,15 @@ class BatchStepper:
         if not io or io[0] is not V or io[1] is not TAU:  # (the caller's arrays: views once)
             io = self._io = (V, TAU, V.T, TAU.T)
         TAU_T = io[3]
-        work[_KS, 0] = V
-        _pose_free(X, XS)
+        aba = pin.abaInParallel
+        _first_stage(work, X, V, XS)
         xs_t, _, acc_t = views[0]
-        pin.abaInParallel(threads, pool, xs_t, io[2], TAU_T, acc_t)
-        for i, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
+        aba(threads, pool, xs_t, io[2], TAU_T, acc_t)
+        half = 0.5 * h
+        for i, c in ((1, half), (2, half), (3, h)):
             _stages(work, i, c, X, V, XS)
             xs_t, vel_t, acc_t = views[i]
-            pin.abaInParallel(threads, pool, xs_t, vel_t, TAU_T, acc_t)
+            aba(threads, pool, xs_t, vel_t, TAU_T, acc_t)
         # x+ = x (+) h/6 (k1 + 2 k2 + 2 k3 + k4);  v+ = v + h/6 (a1 + 2 a2 + 2 a3 + a4)
         _combine(work, h, X, V)
 
@@ -258,6 +289,7 @@ class FreeFloatingPlant:
         joints = [model.joints[model.getJointId(j)] for j in self._joint_names]
         self._iq = joint_index([joint.idx_q for joint in joints])
         self._iv = joint_index([joint.idx_v for joint in joints])
+        self._iv_array = np.array([joint.idx_v for joint in joints], dtype=np.intp)
         # The state, a batch of one for the stepper: _x and _v are row 0 of _X and _V.
         self._X = np.array(pin.neutral(model), dtype=np.float64).reshape(1, model.nq)
         self._V = np.zeros((1, nv))
@@ -368,13 +400,18 @@ class FreeFloatingPlant:
         Raises:
             SimError: on a wrong length, a non-finite entry or a bad ``dt``.
         """
-        tau_arr = self._vector(tau, 'tau', self._n)
-        d_arr = self._vector(d, 'd', self._n)
+        # The loops' case in one compiled call: float64 vectors of finite entries. Anything
+        # else goes through the conversions and checks that name what is wrong.
+        if not (isinstance(tau, np.ndarray) and isinstance(d, np.ndarray)
+                and tau.dtype is _F64 and d.dtype is _F64 and tau.ndim == 1 and d.ndim == 1
+                and _load_torques(tau, d, self._iv_array, self._tau_full)):
+            tau_arr = self._vector(tau, 'tau', self._n)
+            d_arr = self._vector(d, 'd', self._n)
+            np.add(tau_arr, d_arr, out=self._u)
+            self._tau_full[self._iv] = self._u
         if (isinstance(dt, bool) or not isinstance(dt, (int, float))
                 or not (math.isfinite(dt) and dt > 0.0)):
             raise SimError(f'dt must be a finite number of seconds > 0, got {dt!r}')
-        np.add(tau_arr, d_arr, out=self._u)
-        self._tau_full[self._iv] = self._u
         h = float(dt) / self._substeps
         for _ in range(self._substeps):
             self._stepper.step(self._X, self._V, self._TAU, h)

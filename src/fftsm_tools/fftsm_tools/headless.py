@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fftsm_msgs_py.jit import kernel
 from fftsm_tools.metrics import compute_metrics
 from fftsm_tools.scenario import Scenario
 
@@ -37,10 +38,33 @@ SERIES: dict[str, tuple[tuple[int, ...], str]] = {
 }
 
 
-def allocate_series(samples: int, n: int) -> dict[str, NDArray[np.float64]]:
-    """Zeroed :data:`SERIES` arrays for ``samples`` samples of an ``n``-joint robot."""
-    return {name: np.zeros((samples, *(n if d == N else d for d in shape)))
+def _widths(n: int) -> dict[str, int]:
+    """The number of values a sample of each :data:`SERIES` array holds."""
+    return {name: int(np.prod([n if d == N else d for d in shape], dtype=int))
             for name, (shape, _) in SERIES.items()}
+
+
+@dataclass(frozen=True)
+class Record:
+    """The :data:`SERIES` arrays of a run, all views of one block with a row a sample (so
+    that :func:`record_sample` stores a sample in one compiled call)."""
+
+    block: NDArray[np.float64]  #: (samples, width): :data:`SERIES`' values side by side
+    series: dict[str, NDArray[np.float64]]  #: name -> view of ``block``'s columns
+
+
+def allocate_series(samples: int, n: int) -> Record:
+    """Zeroed :data:`SERIES` arrays for ``samples`` samples of an ``n``-joint robot, in the
+    order of :data:`SERIES`, side by side in one block."""
+    widths = _widths(n)
+    block = np.zeros((samples, sum(widths.values())))
+    series = {}
+    start = 0
+    for name, (shape, _) in SERIES.items():
+        stop = start + widths[name]
+        series[name] = block[:, start] if shape == () else block[:, start:stop]
+        start = stop
+    return Record(block, series)
 
 
 @dataclass
@@ -65,29 +89,52 @@ def build_cores(scenario: Scenario, urdf: str | None = None) -> tuple[Any, Any]:
     return controller, sim
 
 
-def record_sample(series: Mapping[str, NDArray[np.float64]], k: int, t: float,
-                  q: NDArray[np.float64], qdot: NDArray[np.float64], ref: Any, out: Any,
-                  plant: Any) -> None:
+@kernel
+def _put(row: NDArray[np.float64], k: int, v: NDArray[np.float64], size: int) -> int:
+    """``row[k:k + size] = v[:size]``; returns ``k + size``."""
+    for j in range(size):
+        row[k + j] = v[j]
+    return k + size
+
+
+@kernel
+def _record_row(row: NDArray[np.float64], t: float, q: NDArray[np.float64],
+                qdot: NDArray[np.float64], q_d: NDArray[np.float64],
+                qdot_d: NDArray[np.float64], qddot_d: NDArray[np.float64],
+                e1: NDArray[np.float64], e2: NDArray[np.float64], tau: NDArray[np.float64],
+                u_eq: NDArray[np.float64], u_sw: NDArray[np.float64],
+                u_ad: NDArray[np.float64], s: NDArray[np.float64],
+                c_hat: NDArray[np.float64], pose: NDArray[np.float64],
+                twist: NDArray[np.float64]) -> None:
+    """One sample into ``row``, in the order of :data:`SERIES`: the disturbance's place (after
+    ``c_hat``) is skipped, the pose gives the base position and quaternion, the twist's first
+    6 entries the base twist."""
+    row[0] = t
+    k = _put(row, 1, q, q.shape[0])
+    k = _put(row, k, qdot, q.shape[0])
+    k = _put(row, k, q_d, q.shape[0])
+    k = _put(row, k, qdot_d, q.shape[0])
+    k = _put(row, k, qddot_d, q.shape[0])
+    k = _put(row, k, e1, q.shape[0])
+    k = _put(row, k, e2, q.shape[0])
+    k = _put(row, k, tau, q.shape[0])
+    k = _put(row, k, u_eq, q.shape[0])
+    k = _put(row, k, u_sw, q.shape[0])
+    k = _put(row, k, u_ad, q.shape[0])
+    k = _put(row, k, s, q.shape[0])
+    k = _put(row, k, c_hat, 3)
+    k += q.shape[0]  # (the disturbance: the loop stores the one it applies)
+    k = _put(row, k, pose, 7)
+    _put(row, k, twist, 6)
+
+
+def record_sample(record: Record, k: int, t: float, q: NDArray[np.float64],
+                  qdot: NDArray[np.float64], ref: Any, out: Any, plant: Any) -> None:
     """Store sample ``k`` of every :data:`SERIES` array but the disturbance (the loop stores
-    the one it applies). (One store a series, written out: this runs every step.)"""
-    series['t'][k] = t
-    series['q'][k] = q
-    series['qdot'][k] = qdot
-    series['q_d'][k] = ref.q_d
-    series['qdot_d'][k] = ref.qdot_d
-    series['qddot_d'][k] = ref.qddot_d
-    series['e1'][k] = out.e1
-    series['e2'][k] = out.e2
-    series['tau'][k] = out.tau
-    series['u_eq'][k] = out.u_eq
-    series['u_sw'][k] = out.u_sw
-    series['u_ad'][k] = out.u_ad
-    series['s'][k] = out.s
-    series['c_hat'][k] = out.c_hat
+    the one it applies), in one compiled call: this runs every step."""
     pose, twist = plant.state_views()
-    series['base_position'][k] = pose[:3]
-    series['base_quaternion'][k] = pose[3:7]
-    series['base_twist'][k] = twist[:6]
+    _record_row(record.block[k], t, q, qdot, ref.q_d, ref.qdot_d, ref.qddot_d, out.e1,
+                out.e2, out.tau, out.u_eq, out.u_sw, out.u_ad, out.s, out.c_hat, pose, twist)
 
 
 def run_headless(scenario: Scenario, progress: bool = False,
@@ -101,7 +148,8 @@ def run_headless(scenario: Scenario, progress: bool = False,
     controller, sim = build_cores(scenario)
     schedule = dict(gain_schedule or {})
     steps = scenario.steps
-    series = allocate_series(steps + 1, scenario.robot.n)
+    record = allocate_series(steps + 1, scenario.robot.n)
+    series = record.series
     plant = sim.plant
     bar = None
     if progress:
@@ -115,7 +163,7 @@ def run_headless(scenario: Scenario, progress: bool = False,
         if k in schedule:
             controller.law.gains = controller.law.gains.replace(schedule[k])
         ref, out = controller.update(t, q, qdot)
-        record_sample(series, k, t, q, qdot, ref, out, plant)
+        record_sample(record, k, t, q, qdot, ref, out, plant)
         if k < steps:
             sim.step(out.tau)
             series['disturbance'][k] = sim.last_disturbance

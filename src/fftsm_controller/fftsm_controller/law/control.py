@@ -33,6 +33,7 @@ from fftsm_controller.law.surface import (
     sig,
     switched_exponents,
 )
+from fftsm_msgs_py.finite import all_finite
 from fftsm_msgs_py.jit import kernel
 
 Vector = NDArray[np.float64]
@@ -267,7 +268,7 @@ def check_step_inputs(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vect
 
 def check_torque(tau: Vector, e1: Vector, e2: Vector) -> None:
     """Raise :class:`LawError` if the torque ``tau`` (N*m) is not finite."""
-    if not math.isfinite(float(tau.dot(tau))) and not np.isfinite(tau).all():
+    if not all_finite(tau):
         raise LawError(f'the law produced a non-finite torque {tau!r} for e1={e1!r}, '
                        f'e2={e2!r}')
 
