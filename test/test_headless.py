@@ -172,3 +172,31 @@ def test_an_unknown_law_is_rejected_with_its_key_path(tmp_path: Path) -> None:
     path.write_text(yaml.safe_dump(doc))
     with pytest.raises(ScenarioError, match=r"controller\.law: unknown control law 'pid'"):
         load_scenario(path)
+
+
+@pytest.mark.parametrize('n', [7, 3])
+def test_a_recorded_sample_lands_in_each_series_under_its_own_name(n: int) -> None:
+    """record_sample's one compiled call against the store of each named value in turn."""
+    from types import SimpleNamespace
+
+    from fftsm_tools.headless import SERIES, allocate_series, record_sample
+
+    rng = np.random.default_rng(n)
+    vectors = ('q_d', 'qdot_d', 'qddot_d', 'e1', 'e2', 'tau', 'u_eq', 'u_sw', 'u_ad', 's')
+    values = {name: rng.normal(size=n) for name in ('q', 'qdot', *vectors)}
+    values['c_hat'] = rng.normal(size=3)
+    pose, twist = rng.normal(size=7 + n), rng.normal(size=6 + n)
+    plant = SimpleNamespace(state_views=lambda: (pose, twist))
+    ref = SimpleNamespace(**{name: values[name] for name in ('q_d', 'qdot_d', 'qddot_d')})
+    out = SimpleNamespace(**{name: values[name] for name in vectors[3:] + ('c_hat',)})
+    record = allocate_series(4, n)
+    assert list(record.series) == list(SERIES)
+    record_sample(record, 2, 0.25, values['q'], values['qdot'], ref, out, plant)
+    want = {**values, 't': 0.25, 'disturbance': np.zeros(n), 'base_position': pose[:3],
+            'base_quaternion': pose[3:7], 'base_twist': twist[:6]}
+    for name, array in record.series.items():
+        np.testing.assert_array_equal(array[2], want[name], err_msg=name)
+        assert not array[[0, 1, 3]].any(), name  # the other samples untouched
+    record.series['disturbance'][2] = 1.0  # the loop's own store: only its own columns
+    np.testing.assert_array_equal(record.series['c_hat'][2], values['c_hat'])
+    np.testing.assert_array_equal(record.series['base_position'][2], pose[:3])

@@ -188,6 +188,18 @@ def test_the_errors_are_value_errors_of_the_controller_package() -> None:
     assert issubclass(FftsmControllerError, ValueError)
 
 
+def test_terms_take_any_kind_of_vector_and_the_checked_fast_path_gives_the_same(
+        nominal: NominalModel) -> None:
+    rng = np.random.default_rng(6)
+    q, qdot = rng.uniform(-np.pi, np.pi, 7), rng.uniform(-1.0, 1.0, 7)
+    H0, C0qdot = (a.copy() for a in nominal.terms(q, qdot))
+    wide = np.repeat(q, 2)
+    for kind in ((q.tolist(), qdot.tolist()), (wide[::2], qdot), (q, tuple(qdot))):
+        got_H0, got_C0qdot = nominal.terms(*kind)
+        np.testing.assert_array_equal(got_H0, H0, err_msg=repr(kind))
+        np.testing.assert_array_equal(got_C0qdot, C0qdot, err_msg=repr(kind))
+
+
 @pytest.mark.parametrize(('q', 'qdot', 'message'), [
     (np.zeros(6), np.zeros(7), r'q must have shape \(7,\), got shape \(6,\)'),
     (np.zeros(7), np.zeros(8), r'qdot must have shape \(7,\), got shape \(8,\)'),

@@ -554,6 +554,30 @@ def test_step_rejects_bad_torques(plant: FreeFloatingPlant, tau: object, d: obje
     np.testing.assert_array_equal(plant.q, Q0)  # nothing was applied
 
 
+def test_a_step_takes_any_kind_of_vector_and_the_checked_fast_path_gives_the_same(
+        urdf: str) -> None:
+    """float64 vectors take one compiled call; lists, other dtypes and views take the
+    conversions: the same state after either (float32 torques: those of their float64
+    values)."""
+    rng = np.random.default_rng(5)
+    tau, d = rng.normal(size=7) * 20.0, rng.normal(size=7)
+    tau32 = tau.astype(np.float32)
+
+    def state_after(tau: object, d: object) -> tuple[NDArray[np.float64], ...]:
+        plant = FreeFloatingPlant(urdf)
+        plant.reset(Q0, QDOT0)
+        for _ in range(3):
+            plant.step(tau, d, DT)  # type: ignore[arg-type]
+        return plant.configuration, plant.velocity
+
+    for kind, same_as in (((tau.tolist(), d.tolist()), (tau, d)),
+                          ((np.repeat(tau, 2)[::2], d), (tau, d)),  # a strided view
+                          ((tau, tuple(d)), (tau, d)),
+                          ((tau32, d), (tau32.astype(np.float64), d))):
+        for got, want in zip(state_after(*kind), state_after(*same_as), strict=True):
+            np.testing.assert_array_equal(got, want, err_msg=repr(kind))
+
+
 @pytest.mark.parametrize('dt', [0.0, -1e-3, float('nan'), float('inf'), '1e-3', True])
 def test_step_rejects_a_step_that_is_not_a_positive_finite_time(plant: FreeFloatingPlant,
                                                                 dt: object) -> None:

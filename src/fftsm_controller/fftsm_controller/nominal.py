@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from fftsm_controller.errors import ModelError
 from fftsm_msgs_py.contract import JOINT_NAMES
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_msgs_py.finite import all_finite
+from fftsm_msgs_py.finite import all_finite, finite_vector
 from fftsm_msgs_py.free_flyer import arm_mismatch, free_flyer_model, joint_index
 from fftsm_msgs_py.jit import kernel
 
@@ -248,8 +248,11 @@ class NominalModel:
         Raises:
             ModelError: on a wrong length or a non-finite entry.
         """
-        self._one.one[0][self._iq] = self._vector(q, 'q')
-        self._evaluate_one(self._vector(qdot, 'qdot'))
+        n = self._n
+        if not (finite_vector(q, n) and finite_vector(qdot, n)):  # (the 1 kHz case first)
+            q, qdot = self._vector(q, 'q'), self._vector(qdot, 'qdot')
+        self._one.one[0][self._iq] = q
+        self._evaluate_one(qdot)
         return self._H0, self._C0qdot
 
     def batch_terms(self, q: NDArray[np.float64], qdot: NDArray[np.float64]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import TypeGuard
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,3 +30,14 @@ def all_finite(v: NDArray[np.float64]) -> bool:
     if v.ndim == 1:
         return bool(_finite_vector(v))
     return bool(np.isfinite(v).all())
+
+
+_F64 = np.dtype(np.float64)
+
+
+def finite_vector(v: object, n: int) -> TypeGuard[NDArray[np.float64]]:
+    """True when ``v`` is already what the 1 kHz paths take: a float64 ndarray of shape
+    ``(n,)`` with every entry finite (one compiled loop). False for anything else, which the
+    caller then converts and checks in full, for the message."""
+    return (isinstance(v, np.ndarray) and v.dtype is _F64 and v.shape == (n,)
+            and bool(_finite_vector(v)))

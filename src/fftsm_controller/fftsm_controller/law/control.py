@@ -303,6 +303,7 @@ class AdaptiveSlidingModeController:
         self._surface_factory = surface
         self._c_hat0 = self._checked_c_hat(c_hat0)
         self._c_hat = self._c_hat0.copy()
+        self._switched = np.empty(self.n, dtype=np.bool_)  # the kernel's scratch, every step
         self.gains = gains
         self._compile()
 
@@ -443,8 +444,7 @@ class AdaptiveSlidingModeController:
             out = np.empty((_LAW_ROWS, n))
             inputs_norm2 = _nfsms_law_kernel(
                 q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, self._c_hat, decay, self.adaptive,
-                self._constants, self._nfsms_constants, out, np.empty(n, dtype=np.bool_),
-                c_hat, Theta)
+                self._constants, self._nfsms_constants, out, self._switched, c_hat, Theta)
             e1, e2, s, s_bar = out[_E1], out[_E2], out[_SURFACE + _S], out[_SURFACE + _S_BAR]
         else:
             e1 = q - q_d
