@@ -273,22 +273,29 @@ def test_bad_joint_states_produce_no_command_and_are_counted(tmp_path: Path) -> 
             wait_for(lambda: len(probe.commands) == 1, 20.0, 'a command', (ctl,))
             bad = [(1_001_000_000, names[:6] + ['elbow'], q, qdot),  # unknown joint name
                    (1_002_000_000, names, q[:6], qdot),  # wrong length
-                   (1_003_000_000, names, q, [float('nan')] * 7),  # non-finite
-                   (500_000_000, names, q, qdot)]  # earlier than the last state
+                   (1_003_000_000, names, q, [float('nan')] * 7)]  # non-finite
             # The controller reads the newest state only (depth 1), so each bad state is sent
             # on its own and its refusal awaited before the next.
             for count, args in enumerate(bad, 1):
                 pub.state(*args)
                 wait_for(lambda c=count: diag.counter('controller_node', 'rejected_states') == c,
                          10.0, f'{count} rejected states', (ctl,))
-            pub.state(1_004_000_000, names, q, qdot)
+            # A state earlier than the last one is refused, unless it follows a gap of more
+            # than 0.5 s in the stream (a restarted simulator: the controller resets). The
+            # waits above (diagnostics come at 2 Hz) can leave such a gap, so a valid state
+            # goes first and the earlier one follows it at once.
+            pub.state(1_003_500_000, names, q, qdot)
             wait_for(lambda: len(probe.commands) == 2, 20.0, 'the second command', (ctl,))
+            pub.state(500_000_000, names, q, qdot)
             wait_for(lambda: diag.counter('controller_node', 'rejected_states') == 4, 10.0,
                      '4 rejected states', (ctl,))
+            assert diag.counter('controller_node', 'time_resets') == 0
+            pub.state(1_004_000_000, names, q, qdot)
+            wait_for(lambda: len(probe.commands) == 3, 20.0, 'the third command', (ctl,))
         finally:
             assert ctl.stop() == 0, ctl.tail()
             probe.close()
-    assert len(probe.commands) == 2 and np.isfinite(probe.commands[1]).all()
+    assert len(probe.commands) == 3 and np.isfinite(probe.commands[2]).all()
 
 
 def test_a_realtime_run_publishes_at_about_1_khz_and_closes_the_loop(tmp_path: Path) -> None:
