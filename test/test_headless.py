@@ -200,3 +200,50 @@ def test_a_recorded_sample_lands_in_each_series_under_its_own_name(n: int) -> No
     record.series['disturbance'][2] = 1.0  # the loop's own store: only its own columns
     np.testing.assert_array_equal(record.series['c_hat'][2], values['c_hat'])
     np.testing.assert_array_equal(record.series['base_position'][2], pose[:3])
+
+
+def _numba_overloads() -> dict[str, int]:
+    """Compiled (or cache-loaded) specializations of every kernel of the project's modules."""
+    import sys
+
+    from numba.core.dispatcher import Dispatcher
+
+    counts = {}
+    for name, module in list(sys.modules.items()):
+        if name.startswith('fftsm') and module is not None:
+            for attr, value in vars(module).items():
+                if isinstance(value, Dispatcher):
+                    counts[f'{name}.{attr}'] = len(value.overloads)
+    return counts
+
+
+def test_no_kernel_compiles_once_the_cores_and_codecs_are_built() -> None:
+    """The first steps of a real-time run must not wait for numba: building the cores and the
+    codecs compiles (or loads) every kernel the per-step paths of both nodes call."""
+    from fftsm_msgs_py.cdr import (
+        Float64ArrayWriter,
+        JointStateReader,
+        JointStateWriter,
+        OdometryWriter,
+        float64_array_from_bytes,
+    )
+
+    scenario = load_scenario('paper_case1')
+    controller, sim = build_cores(scenario)
+    joints = sim.plant.joint_names
+    state_writer, state_reader = JointStateWriter(joints), JointStateReader(joints)
+    command_writer, odom_writer = Float64ArrayWriter(len(joints)), OdometryWriter()
+    before = _numba_overloads()
+    assert before, 'no kernels found: the count would prove nothing'
+    for _ in range(3):  # the two nodes' step paths, through the wire formats
+        plant = sim.plant
+        t_ns, state = state_reader.decode(state_writer.encode(sim.time_ns, plant.q, plant.qdot,
+                                                              np.zeros(len(joints))))
+        x, v = plant.configuration, plant.base_twist
+        odom_writer.encode(t_ns, x[:3], x[3:7], v[:3], v[3:6])
+        _, out = controller.update(state.stamp_s, state.q, state.qdot)
+        sim.step(float64_array_from_bytes(command_writer.encode(out.tau), len(joints)))
+    after = _numba_overloads()
+    grown = {name: (before.get(name, 0), count) for name, count in after.items()
+             if count != before.get(name, 0)}
+    assert not grown, f'kernels compiled while stepping (name: before, after): {grown}'

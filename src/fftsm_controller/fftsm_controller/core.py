@@ -47,6 +47,7 @@ class ControllerCore:
         self.law = law
         self.trajectory = trajectory
         self._t_prev: float | None = None
+        trajectory.sample(0.0)  # its kernel compiled now, not at the first state
 
     @property
     def last_time(self) -> float | None:

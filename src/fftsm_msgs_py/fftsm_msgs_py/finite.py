@@ -5,19 +5,29 @@ from __future__ import annotations
 import math
 from typing import TypeGuard
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_msgs_py.jit import kernel
+from fftsm_msgs_py.jit import kernel_for
+
+_F64 = np.dtype(np.float64)
 
 
-@kernel
-def _finite_vector(v: NDArray[np.float64]) -> bool:
+def _finite_loop(v: NDArray[np.float64]) -> bool:
     """True when every entry of the vector ``v`` is finite (stops at the first that is not)."""
     for j in range(v.shape[0]):
         if not math.isfinite(v[j]):
             return False
     return True
+
+
+#: The float64 vectors the codecs and models pass: contiguous or strided, writable or read-only
+#: (a message's buffer). Compiled (or loaded from the cache) when this module is imported, so
+#: that no first message of a 1 kHz loop pays for it; any other type is numpy's.
+_VECTOR_TYPES = [numba.types.Array(numba.types.float64, 1, layout, readonly=readonly)
+                 for layout in ('C', 'A') for readonly in (False, True)]
+_finite_vector = kernel_for([numba.types.boolean(t) for t in _VECTOR_TYPES])(_finite_loop)
 
 
 def all_finite(v: NDArray[np.float64]) -> bool:
@@ -27,12 +37,9 @@ def all_finite(v: NDArray[np.float64]) -> bool:
     BLAS product ``v . 0`` this used before and 1.4 us for ``np.isfinite(v).all()``, and no
     warning for an infinite entry. Any other shape goes to numpy.
     """
-    if v.ndim == 1:
+    if v.ndim == 1 and v.dtype is _F64:
         return bool(_finite_vector(v))
     return bool(np.isfinite(v).all())
-
-
-_F64 = np.dtype(np.float64)
 
 
 def finite_vector(v: object, n: int) -> TypeGuard[NDArray[np.float64]]:

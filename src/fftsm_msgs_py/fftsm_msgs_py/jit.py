@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TypeVar, cast
+from typing import Any, TypeVar, cast
 
 import numba
 
@@ -42,3 +42,11 @@ def power(x: float, y: float) -> float:
     if math.isinf(result) and math.isfinite(x) and math.isfinite(y) and x != 0.0:
         raise OverflowError("(34, 'Numerical result out of range')")
     return result
+
+
+def kernel_for(signatures: list[Any]) -> Callable[[_F], _F]:
+    """:func:`kernel` compiled for exactly ``signatures`` (numba types) when it is defined,
+    not at its first call: for a kernel the 1 kHz loops call with several array types."""
+    def decorate(function: _F) -> _F:
+        return cast(_F, numba.njit(signatures, cache=True)(function))
+    return decorate

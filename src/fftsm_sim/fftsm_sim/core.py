@@ -34,6 +34,7 @@ class SimCore:
             raise SimError(f'the plant section gives {config.q0.size} joint angles for the '
                            f'{len(self.plant.joint_names)} joints {list(joint_names)!r}')
         self.step_index = 0
+        config.disturbance(0.0)  # its kernel compiled now, not at the first step
         self.last_disturbance: NDArray[np.float64] = np.zeros(len(self.plant.joint_names))
         self.reset()
 

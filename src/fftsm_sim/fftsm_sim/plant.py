@@ -302,6 +302,9 @@ class FreeFloatingPlant:
         self._x_view.flags.writeable = False
         self._v_view.flags.writeable = False
         self._u = np.zeros(self._n)
+        # One step now compiles the kernels (or loads them from numba's cache), so that the
+        # first step of a run, in real time too, does not pay for it; reset undoes it.
+        self.step(self._u, self._u, 1e-3)
         self.reset(np.zeros(self._n), np.zeros(self._n))
 
     # -- state ---------------------------------------------------------------------------------
