@@ -9,11 +9,11 @@ latency p50/p99 and step-timer jitter p99 (from the simulator's /diagnostics, ov
 factor (simulated s per wall s). Targets on the 2-core machine (issue 5): <= 0.5 % missed,
 p99 latency <= 600 us, lockstep >= 2x. Not a test: the numbers depend on the machine's load.
 
-The nodes run as ``fftsm run --no-record`` starts them: pinned apart (``--pin``),
-SCHED_FIFO (``--priority``), with idle CPUs polling (``/dev/cpu_dma_latency`` = 0 while the
-benchmark runs; ``--no-latency-request`` to compare). The figures come from the simulator's
-own /diagnostics; this process subscribes to nothing else, so it adds no reader to the 1 kHz
-topics.
+The nodes run as ``fftsm run --no-record`` starts them: pinned apart in lockstep and not
+pinned in real time (``--pin`` sets both runs' pinning), SCHED_FIFO (``--priority``), with
+idle CPUs polling (``/dev/cpu_dma_latency`` = 0 while the benchmark runs;
+``--no-latency-request`` to compare). The figures come from the simulator's own /diagnostics;
+this process subscribes to nothing else, so it adds no reader to the 1 kHz topics.
 """
 
 from __future__ import annotations
@@ -96,9 +96,10 @@ def main() -> int:
                         help='lockstep run length (simulated s), 0 to skip')
     parser.add_argument('--no-introspection', action='store_true',
                         help='controller without its ~/ introspection topics')
-    parser.add_argument('--pin', default='0:1', metavar='SIM:CONTROLLER',
-                        help="the nodes' cpu_affinity parameters, as fftsm run sets them on 2 "
-                        "or more CPUs (default 0:1); ':' for no pinning")
+    parser.add_argument('--pin', metavar='SIM:CONTROLLER',
+                        help="the nodes' cpu_affinity parameters in both runs, e.g. 0:1, or "
+                        "':' for no pinning (default: as fftsm run sets them on 2 or more "
+                        "CPUs, 0:1 in lockstep and ':' in real time)")
     parser.add_argument('--priority', type=int, default=50,
                         help="the nodes' thread_priority (SCHED_FIFO), as fftsm run sets it in "
                         'real time and with --no-record (default 50; 0: normal scheduling)')
@@ -106,13 +107,23 @@ def main() -> int:
                         help='do not hold /dev/cpu_dma_latency at 0 (idle CPUs may halt)')
     args = parser.parse_args()
     introspection = not args.no_introspection
-    sim_cpus, sep, ctl_cpus = args.pin.partition(':')
-    if not sep:
-        parser.error(f'--pin {args.pin!r}: expected SIM:CONTROLLER, e.g. 0:1 or :')
-    cpus = (sim_cpus, ctl_cpus)
+    if args.pin is not None:
+        sim_cpus, sep, ctl_cpus = args.pin.partition(':')
+        if not sep:
+            parser.error(f'--pin {args.pin!r}: expected SIM:CONTROLLER, e.g. 0:1 or :')
+    from fftsm_tools.commands.run import rt_tuning
+
+    def pinning(mode: str) -> tuple[str, str]:
+        """(sim, controller) cpu_affinity of a run in ``mode``."""
+        if args.pin is not None:
+            return sim_cpus, ctl_cpus
+        sim, controller = rt_tuning(sorted(os.sched_getaffinity(0)), mode, record=False)
+        return sim.get('cpu_affinity', ''), controller.get('cpu_affinity', '')
+
     print(f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, introspection '
-          f'{"on" if introspection else "off"}, cpu_affinity sim {sim_cpus!r} controller '
-          f'{ctl_cpus!r}, thread_priority {args.priority}', flush=True)
+          f'{"on" if introspection else "off"}, cpu_affinity (sim, controller) in real time '
+          f'{pinning("realtime")}, in lockstep {pinning("lockstep")}, thread_priority '
+          f'{args.priority}', flush=True)
     from fftsm_tools.cpu_latency import CpuLatencyRequest
 
     request = CpuLatencyRequest(0)
@@ -125,7 +136,7 @@ def main() -> int:
             if args.realtime > 0:
                 steal = steal_seconds()
                 wall, cpu = run_pair('realtime', args.realtime, introspection, Path(tmp),
-                                     watcher, cpus, args.priority)
+                                     watcher, pinning('realtime'), args.priority)
                 steal = steal_seconds() - steal
                 c = watcher.counters('sim_node')
                 steps = int(c.get('steps', 0))
@@ -140,7 +151,7 @@ def main() -> int:
                       f'{100 * cpu["controller"] / wall:.0f} % of one core')
             if args.lockstep > 0:
                 wall, cpu = run_pair('lockstep', args.lockstep, introspection, Path(tmp),
-                                     watcher, cpus, args.priority)
+                                     watcher, pinning('lockstep'), args.priority)
                 print(f'lockstep, {args.lockstep:g} simulated s in {wall:.2f} s wall: '
                       f'real-time factor {args.lockstep / wall:.2f}x (target >= 2x); CPU: sim '
                       f'{100 * cpu["sim"] / wall:.0f} %, controller '

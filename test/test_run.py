@@ -26,20 +26,21 @@ REQUIRED_TOPIC = ('name', 'type', 'serialization_format', 'offered_qos_profiles'
                   'type_description_hash')
 
 
-def test_the_launcher_pins_sim_and_controller_apart_and_set_overrides_it() -> None:
+def test_the_launcher_pins_sim_and_controller_apart_in_lockstep_and_set_overrides_it() -> None:
     from fftsm_tools.commands.run import node_parameters, parse_sets, rt_tuning
     from fftsm_tools.scenario import load_scenario
 
     fifo = {'thread_priority': 50}
-    assert rt_tuning([3, 1, 2], 'realtime', True) == ({**fifo, 'cpu_affinity': '1'},
-                                                      {**fifo, 'cpu_affinity': '2'})
-    assert rt_tuning([0], 'realtime', True) == (fifo, fifo)
+    assert rt_tuning([3, 1, 2], 'lockstep', False) == ({**fifo, 'cpu_affinity': '1'},
+                                                       {**fifo, 'cpu_affinity': '2'})
+    assert rt_tuning([0], 'lockstep', False) == (fifo, fifo)
     assert rt_tuning([0, 1], 'lockstep', True) == ({'cpu_affinity': '0'}, {'cpu_affinity': '1'})
-    assert rt_tuning([0, 1], 'lockstep', False) == ({**fifo, 'cpu_affinity': '0'},
-                                                    {**fifo, 'cpu_affinity': '1'})
+    # Real time: FIFO, not pinned (a node can then be woken on the CPU the host leaves it).
+    assert rt_tuning([0, 1], 'realtime', True) == (fifo, fifo)
+    assert rt_tuning([0, 1], 'realtime', False) == (fifo, fifo)
     sets = parse_sets(['controller_node.cpu_affinity=0-1', 'sim_node.thread_priority=0'])
-    params = node_parameters('paper_case1', load_scenario('paper_case1'), 'realtime', 1.0,
-                             sets, True, rt_tuning([0, 1], 'realtime', True))
+    params = node_parameters('paper_case1', load_scenario('paper_case1'), 'lockstep', 1.0,
+                             sets, False, rt_tuning([0, 1], 'lockstep', False))
     assert params['controller_node']['cpu_affinity'] == '0-1'
     assert params['controller_node']['thread_priority'] == 50
     assert params['sim_node']['cpu_affinity'] == '0'

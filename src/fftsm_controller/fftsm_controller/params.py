@@ -56,7 +56,8 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('cpu_affinity', '', 'string',
               'CPUs for every thread of the node, taskset syntax ("1", "0,2", "2-3"); empty: '
               'not pinned. fftsm run pins the controller to CPU 1 and the simulator to CPU 0 '
-              'on machines with 2 or more.', rule=cpu_list_rule, rule_text='a CPU list',
+              'in lockstep on machines with 2 or more (in real time it pins neither).',
+              rule=cpu_list_rule, rule_text='a CPU list',
               other_types=True, rule_types=True),
     integer_param('thread_priority', 0,
              "SCHED_FIFO priority (1-99) of every thread of the node, as ros2_control's "

@@ -57,7 +57,8 @@ SIM_SPECS: tuple[ParamSpec, ...] = (
     integer_param('odom_every', 10, 'Publish /base/odom every this many steps.', 1),
     ParamSpec('cpu_affinity', '', 'string', 'CPUs for every thread of the node, taskset syntax '
               '("0", "0,2", "2-3"); empty: not pinned. fftsm run pins the simulator to CPU 0 '
-              'and the controller to CPU 1 on machines with 2 or more.', rule=cpu_list_rule,
+              'and the controller to CPU 1 in lockstep on machines with 2 or more (in real '
+              'time it pins neither).', rule=cpu_list_rule,
               rule_text='a CPU list', other_types=True, rule_types=True),
     integer_param('thread_priority', 0, "SCHED_FIFO priority (1-99) of every thread of the node, "
              "as ros2_control's thread_priority; 0: normal scheduling. Where it is not "

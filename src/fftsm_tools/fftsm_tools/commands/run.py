@@ -46,10 +46,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                         'else one derived from the process id)')
     parser.add_argument('--no-rt-tuning', action='store_true',
                         help='leave CPU affinity, scheduling and idle states alone (by '
-                        'default, on 2 or more CPUs, the simulator runs on the first and the '
-                        'controller on the second; both run SCHED_FIFO 50 where allowed, in '
-                        'realtime mode or with --no-record; and, where allowed, idle CPUs '
-                        'poll instead of halting while the run lasts: /dev/cpu_dma_latency = 0)')
+                        'default, in lockstep on 2 or more CPUs, the simulator runs on the '
+                        'first and the controller on the second; both run SCHED_FIFO 50 '
+                        'where allowed, in realtime mode or with --no-record; and, where '
+                        'allowed, idle CPUs poll instead of halting while the run lasts: '
+                        '/dev/cpu_dma_latency = 0)')
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
     parser.add_argument('--no-report', action='store_true', help='do not write the report')
     parser.add_argument('--no-tf', action='store_true',
@@ -93,16 +94,22 @@ def parse_sets(items: Sequence[str]) -> dict[str, dict[str, Any]]:
 def rt_tuning(cpus: Sequence[int], mode: str, record: bool
               ) -> tuple[dict[str, Any], dict[str, Any]]:
     """The (sim, controller) ``cpu_affinity`` and ``thread_priority`` the launcher sets on
-    the CPUs ``cpus`` it may use: one CPU each (the first two), and SCHED_FIFO 50 in real
-    time or when nothing is recorded. Pinned apart, the two nodes stop preempting each
-    other's threads; the priority keeps the wake-ups of the 1 kHz loop prompt
-    (docs/performance.md). A recorded lockstep run goes as fast as the recorder keeps up,
-    and FIFO nodes would starve it (half the states were lost from a bag that way)."""
+    the CPUs ``cpus`` it may use (docs/performance.md):
+
+    - SCHED_FIFO 50 in real time or when nothing is recorded: the priority keeps the wake-ups
+      of the 1 kHz loop prompt. A recorded lockstep run goes as fast as the recorder keeps
+      up, and FIFO nodes would starve it (half the states were lost from a bag that way).
+    - In lockstep, one CPU each (the first two): pinned apart, the two nodes stop preempting
+      each other's threads (4.7-5.8x real time against 4.0-4.4x unpinned).
+    - In real time, no pinning: a node woken on a CPU that the host has taken away for a few
+      milliseconds can then run on the other one. Pinned, the controller waited for its CPU,
+      and every such wait missed several steps in a row (0.19-0.24 % missed against
+      0.02-0.14 % unpinned, in interleaved runs)."""
     ordered = sorted(cpus)
     priority = {'thread_priority': 50} if mode == 'realtime' or not record else {}
     sim: dict[str, Any] = dict(priority)
     controller: dict[str, Any] = dict(priority)
-    if len(ordered) >= 2:
+    if len(ordered) >= 2 and mode == 'lockstep':
         sim['cpu_affinity'] = str(ordered[0])
         controller['cpu_affinity'] = str(ordered[1])
     return sim, controller
