@@ -247,3 +247,18 @@ def test_no_kernel_compiles_once_the_cores_and_codecs_are_built() -> None:
     grown = {name: (before.get(name, 0), count) for name, count in after.items()
              if count != before.get(name, 0)}
     assert not grown, f'kernels compiled while stepping (name: before, after): {grown}'
+
+
+def test_a_recorded_value_of_the_wrong_size_is_refused_not_written() -> None:
+    from types import SimpleNamespace
+
+    from fftsm_tools.headless import allocate_series, record_sample
+
+    z = np.zeros(7)
+    plant = SimpleNamespace(state_views=lambda: (np.zeros(14), np.zeros(13)))
+    ref = SimpleNamespace(q_d=z, qdot_d=z, qddot_d=z)
+    out = SimpleNamespace(e1=z, e2=z, tau=np.ones(6), u_eq=z, u_sw=z, u_ad=z, s=z,
+                          c_hat=np.zeros(3))
+    record = allocate_series(2, 7)
+    with pytest.raises(ValueError, match='does not have the size of its series'):
+        record_sample(record, 0, 0.0, z, z, ref, out, plant)

@@ -91,7 +91,9 @@ def build_cores(scenario: Scenario, urdf: str | None = None) -> tuple[Any, Any]:
 
 @kernel
 def _put(row: NDArray[np.float64], k: int, v: NDArray[np.float64], size: int) -> int:
-    """``row[k:k + size] = v[:size]``; returns ``k + size``."""
+    """``row[k:k + size] = v``; returns ``k + size``. (Checked: compiled indexing is not.)"""
+    if v.shape[0] != size or k + size > row.shape[0]:
+        raise ValueError('a recorded value does not have the size of its series')
     for j in range(size):
         row[k + j] = v[j]
     return k + size
@@ -124,8 +126,8 @@ def _record_row(row: NDArray[np.float64], t: float, q: NDArray[np.float64],
     k = _put(row, k, s, q.shape[0])
     k = _put(row, k, c_hat, 3)
     k += q.shape[0]  # (the disturbance: the loop stores the one it applies)
-    k = _put(row, k, pose, 7)
-    _put(row, k, twist, 6)
+    k = _put(row, k, pose[:7], 7)
+    _put(row, k, twist[:6], 6)
 
 
 def record_sample(record: Record, k: int, t: float, q: NDArray[np.float64],
