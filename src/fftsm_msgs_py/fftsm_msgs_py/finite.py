@@ -11,7 +11,8 @@ from numpy.typing import NDArray
 
 from fftsm_msgs_py.jit import kernel_for
 
-_F64 = np.dtype(np.float64)
+#: numpy's float64 dtype: an array of it has this very object as its ``dtype`` (an ``is`` test).
+FLOAT64 = np.dtype(np.float64)
 
 
 def _finite_loop(v: NDArray[np.float64]) -> bool:
@@ -37,7 +38,7 @@ def all_finite(v: NDArray[np.float64]) -> bool:
     BLAS product ``v . 0`` this used before and 1.4 us for ``np.isfinite(v).all()``, and no
     warning for an infinite entry. Any other shape goes to numpy.
     """
-    if v.ndim == 1 and v.dtype is _F64:
+    if v.ndim == 1 and v.dtype is FLOAT64:
         return bool(_finite_vector(v))
     return bool(np.isfinite(v).all())
 
@@ -46,5 +47,5 @@ def finite_vector(v: object, n: int) -> TypeGuard[NDArray[np.float64]]:
     """True when ``v`` is already what the 1 kHz paths take: a float64 ndarray of shape
     ``(n,)`` with every entry finite (one compiled loop). False for anything else, which the
     caller then converts and checks in full, for the message."""
-    return (isinstance(v, np.ndarray) and v.dtype is _F64 and v.shape == (n,)
+    return (isinstance(v, np.ndarray) and v.dtype is FLOAT64 and v.shape == (n,)
             and bool(_finite_vector(v)))

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from fftsm_msgs_py.contract import JOINT_NAMES
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_msgs_py.finite import all_finite
+from fftsm_msgs_py.finite import FLOAT64, all_finite
 from fftsm_msgs_py.free_flyer import arm_mismatch, free_flyer_model, joint_index
 from fftsm_msgs_py.jit import kernel
 from fftsm_sim.errors import SimError
@@ -173,8 +173,6 @@ def _load_torques(tau: NDArray[np.float64], d: NDArray[np.float64],
         TAU[index[j]] = tau[j] + d[j]
     return True
 
-
-_F64 = np.dtype(np.float64)
 
 
 class BatchStepper:
@@ -406,7 +404,7 @@ class FreeFloatingPlant:
         # The loops' case in one compiled call: float64 vectors of finite entries. Anything
         # else goes through the conversions and checks that name what is wrong.
         if not (isinstance(tau, np.ndarray) and isinstance(d, np.ndarray)
-                and tau.dtype is _F64 and d.dtype is _F64 and tau.ndim == 1 and d.ndim == 1
+                and tau.dtype is FLOAT64 and d.dtype is FLOAT64 and tau.ndim == 1 and d.ndim == 1
                 and _load_torques(tau, d, self._iv_array, self._tau_full)):
             tau_arr = self._vector(tau, 'tau', self._n)
             d_arr = self._vector(d, 'd', self._n)
