@@ -249,7 +249,7 @@ def test_no_kernel_compiles_once_the_cores_and_codecs_are_built() -> None:
     assert not grown, f'kernels compiled while stepping (name: before, after): {grown}'
 
 
-def test_a_recorded_value_of_the_wrong_size_is_refused_not_written() -> None:
+def test_a_recorded_value_of_the_wrong_size_is_refused() -> None:
     from types import SimpleNamespace
 
     from fftsm_tools.headless import allocate_series, record_sample
