@@ -38,10 +38,22 @@ SERIES: dict[str, tuple[tuple[int, ...], str]] = {
 }
 
 
+def sample_shape(name: str, n: int) -> tuple[int, ...]:
+    """The shape of one sample of the :data:`SERIES` array ``name``, for ``n`` joints."""
+    return tuple(n if d == N else d for d in SERIES[name][0])
+
+
+def series_metrics(series: Mapping[str, NDArray[np.float64]], model: Any) -> dict[str, Any]:
+    """:func:`~fftsm_tools.metrics.compute_metrics` of a run's series, with the arm's effort
+    limits from the plant's Pinocchio ``model`` (past its 6 free-flyer entries)."""
+    return compute_metrics(series['t'], series['e1'], series['e2'], series['tau'],
+                           base_quat_xyzw=series['base_quaternion'],
+                           effort_limit=np.asarray(model.effortLimit)[6:])
+
+
 def _widths(n: int) -> dict[str, int]:
     """The number of values a sample of each :data:`SERIES` array holds."""
-    return {name: int(np.prod([n if d == N else d for d in shape], dtype=int))
-            for name, (shape, _) in SERIES.items()}
+    return {name: int(np.prod(sample_shape(name, n), dtype=int)) for name in SERIES}
 
 
 @dataclass(frozen=True)
@@ -176,9 +188,7 @@ def run_headless(scenario: Scenario, progress: bool = False,
     series['disturbance'][steps] = scenario.plant.disturbance(sim.time)
     if bar is not None:
         bar.close()
-    metrics = compute_metrics(series['t'], series['e1'], series['e2'], series['tau'],
-                              base_quat_xyzw=series['base_quaternion'],
-                              effort_limit=np.asarray(plant.model.effortLimit)[6:])
+    metrics = series_metrics(series, plant.model)
     return RunResult(scenario, series, metrics)
 
 

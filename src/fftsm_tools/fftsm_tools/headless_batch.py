@@ -20,8 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_tools.headless import build_cores
-from fftsm_tools.metrics import compute_metrics
+from fftsm_tools.headless import build_cores, sample_shape, series_metrics
 from fftsm_tools.scenario import Scenario
 
 #: The series a batched run keeps (the metrics' inputs and the state), with their
@@ -107,11 +106,8 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
 
     steps = first.steps
     dt, dt_ns = sim.dt, sim.dt_ns
-    shapes = {'t': (), 'q': (n,), 'qdot': (n,), 'e1': (n,), 'e2': (n,), 'tau': (n,),
-              's': (n,), 'c_hat': (3,), 'base_quaternion': (4,)}
-    if not series:
-        shapes = {name: shapes[name] for name in _METRIC_SERIES}
-    recorded = {name: np.zeros((steps + 1, size, *shape)) for name, shape in shapes.items()}
+    recorded = {name: np.zeros((steps + 1, size, *sample_shape(name, n)))
+                for name in (BATCH_SERIES if series else _METRIC_SERIES)}
     alive = np.arange(size)  # the run of each batch row (rows leave as their runs fail)
     errors: dict[int, Exception] = {}
     ended = np.full(size, steps)  # the plant steps each run made
@@ -174,16 +170,11 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
             plant.step(tau, d, dt)
             if on_step is not None:
                 on_step(k)
-    effort = np.asarray(plant.model.effortLimit)[6:]
     runs = []
     for r, scenario in enumerate(scenarios):
         samples = int(ended[r]) + (0 if r in errors else 1)
         own = {name: np.ascontiguousarray(values[:samples, r])
                for name, values in recorded.items()}
-        metrics = None
-        if r not in errors:
-            metrics = compute_metrics(own['t'], own['e1'], own['e2'], own['tau'],
-                                      base_quat_xyzw=own['base_quaternion'],
-                                      effort_limit=effort)
+        metrics = None if r in errors else series_metrics(own, plant.model)
         runs.append(BatchRun(scenario, own, metrics, errors.get(r), int(ended[r])))
     return runs
