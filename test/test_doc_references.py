@@ -54,12 +54,12 @@ def test_every_referenced_document_is_in_the_repository() -> None:
 
 def test_the_check_sees_a_missing_document(tmp_path: Path) -> None:
     """The patterns catch what they are meant to (so the test above can fail)."""
-    line = 'see DESIGN.md "Metrics", [law](control_law.md) and docs/nowhere.md'
-    assert DOC.findall(line) == ['DESIGN.md', 'control_law.md', 'docs/nowhere.md']
+    line = 'see NOWHERE.md "Metrics", [law](control_law.md) and docs/nowhere.md'
+    assert DOC.findall(line) == ['NOWHERE.md', 'control_law.md', 'docs/nowhere.md']
     assert LINK.findall(line) == ['control_law.md']
-    assert not _exists('DESIGN.md', tmp_path) and not _exists('docs/nowhere.md', tmp_path)
+    assert not _exists('NOWHERE.md', tmp_path) and not _exists('docs/nowhere.md', tmp_path)
     assert _exists('control_law.md', tmp_path) and _exists('docs/design.md', tmp_path)
-    assert OUTSIDE.search('read ../shared/CONTROL_LAW.md') is not None
+    assert OUTSIDE.search('read ../shared/nowhere.md') is not None
 
 
 def test_the_architecture_lists_every_module_with_a_sentence() -> None:
