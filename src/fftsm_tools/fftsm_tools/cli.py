@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     'run': 'fftsm_tools.commands.run',
     'record': 'fftsm_tools.commands.record',
     'sweep': 'fftsm_tools.commands.sweep',
+    'tune': 'fftsm_tools.commands.tune',
     'bag': 'fftsm_tools.commands.bag',
     'report': 'fftsm_tools.commands.report',
     'param': 'fftsm_tools.commands.param',

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, Generic, NamedTuple, TypeAlias, TypeVar
 
 import numpy as np
@@ -36,7 +36,7 @@ from fftsm_controller.law.control import (
     regressor,
 )
 from fftsm_controller.law.errors import LawError
-from fftsm_controller.law.gains import Gains
+from fftsm_controller.law.gains import Gains, SearchRange
 from fftsm_controller.law.surface import scalar_array, switch_coefficients
 
 Vector = NDArray[np.float64]
@@ -224,6 +224,11 @@ def cao_surface(gains: Gains) -> PowerSumSurface:
 # -- model-based baselines ---------------------------------------------------------------------
 
 
+def _search(low: float, high: float) -> dict[str, SearchRange]:
+    """A baseline gain's search range for ``fftsm tune`` (log scale, tuned), as field metadata."""
+    return {'search': SearchRange(low, high, tuned=True)}
+
+
 def _positive(law: str, name: str, value: Any) -> float:
     """``value`` as a finite float > 0, else a LawError naming the law and the option."""
     if isinstance(value, bool) or not isinstance(value, int | float) or \
@@ -245,9 +250,10 @@ class LinearBoundaryLayerGains:
     and leaves ``|s| <~ phi * 1/K = 4e-3 rad/s``, i.e. ``|e1| <~ 5e-4 rad``.
     """
 
-    lam: float = 8.0  #: surface slope lambda (1/s)
-    K: float = 5.0  #: switching gain (rad/s^2)
-    phi: float = 0.02  #: boundary-layer half-width (rad/s)
+    lam: float = field(default=8.0, metadata=_search(0.1, 1000.0))  #: surface slope lambda (1/s)
+    K: float = field(default=5.0, metadata=_search(0.01, 1e5))  #: switching gain (rad/s^2)
+    #: boundary-layer half-width (rad/s)
+    phi: float = field(default=0.02, metadata=_search(1e-4, 10.0))
 
     def replace(self, changes: Mapping[str, Any]) -> LinearBoundaryLayerGains:
         """A validated copy with ``changes`` (option names ``lam``, ``K``, ``phi``)."""
@@ -335,8 +341,8 @@ class ComputedTorquePdGains:
     1e-3 rad in about 0.75 s, the proposed law's settling time (docs/comparison.md).
     """
 
-    kp: float = 100.0  #: position gain (1/s^2)
-    kd: float = 20.0  #: velocity gain (1/s)
+    kp: float = field(default=100.0, metadata=_search(1.0, 1e6))  #: position gain (1/s^2)
+    kd: float = field(default=20.0, metadata=_search(1.0, 5000.0))  #: velocity gain (1/s)
 
     def replace(self, changes: Mapping[str, Any]) -> ComputedTorquePdGains:
         """A validated copy with ``changes`` (option names ``kp``, ``kd``, or ``omega`` alone

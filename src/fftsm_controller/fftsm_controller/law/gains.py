@@ -12,7 +12,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from fftsm_controller.law.errors import LawError
 
@@ -25,6 +25,17 @@ class GainsError(LawError):
         self.problems = problems
 
 
+class SearchRange(NamedTuple):
+    """Where a tuner looks for a gain (``fftsm tune``, docs/tuning.md): ``low <= x <= high``,
+    inside the admissible range, on a log scale where the gain spans decades. ``tuned``: searched
+    unless the user's space says otherwise (the others keep their value)."""
+
+    low: float
+    high: float
+    log: bool = True
+    tuned: bool = False
+
+
 @dataclass(frozen=True)
 class GainSpec:
     """One gain of the schema.
@@ -32,6 +43,7 @@ class GainSpec:
     ``length`` is ``None`` for a real scalar and the array length for a real vector. The
     admissible set is ``lower < x < upper`` (``>=``/``<=`` where ``*_closed``); every element of
     a vector must satisfy it. ``why`` is appended to a rejection to say why the rule exists.
+    ``search`` is the range a tuner explores (every element of a vector alike).
     """
 
     name: str
@@ -43,6 +55,7 @@ class GainSpec:
     upper_closed: bool = False
     length: int | None = None
     why: str = ''
+    search: SearchRange | None = None
 
     @property
     def rule(self) -> str:
@@ -71,41 +84,60 @@ _MISPRINT_5 = ('the reaching-law exponent 4*beta2 - 3 must be positive, otherwis
 
 #: The schema: every gain of the paper's section 4, with the paper's values as defaults.
 GAIN_SPECS: tuple[GainSpec, ...] = (
-    GainSpec('k_a', 0.8, 'Surface gain k_a on Sc, eq. (7) (1/s).', lower=0.0),
-    GainSpec('k_b', 0.6, 'Surface gain k_b on Sz, eq. (7) (1/s).', lower=0.0),
-    GainSpec('s_m', 0.5, 'Amplitude s_m of the surface factor N(e1), eq. (7) (-).', lower=0.0),
+    GainSpec('k_a', 0.8, 'Surface gain k_a on Sc, eq. (7) (1/s).', lower=0.0,
+             search=SearchRange(0.05, 500.0, tuned=True)),
+    GainSpec('k_b', 0.6, 'Surface gain k_b on Sz, eq. (7) (1/s).', lower=0.0,
+             search=SearchRange(0.05, 500.0, tuned=True)),
+    GainSpec('s_m', 0.5, 'Amplitude s_m of the surface factor N(e1), eq. (7) (-).', lower=0.0,
+             search=SearchRange(0.01, 10.0)),
     GainSpec('s_n', 0.5, 'Scale s_n of the surface factor N(e1), eq. (7) (rad^-s_r).',
-             lower=0.0),
-    GainSpec('s_r', 1.0, 'Exponent s_r of the surface factor N(e1), eq. (7) (-).', lower=0.0),
+             lower=0.0,
+             search=SearchRange(0.01, 100.0, tuned=True)),
+    GainSpec('s_r', 1.0, 'Exponent s_r of the surface factor N(e1), eq. (7) (-).', lower=0.0,
+             search=SearchRange(0.25, 4.0, log=False)),
     GainSpec('delta', 0.001, 'Half-width delta of the singularity-free switch region of '
-             'Sc, Sz, eqs. (8)-(9) (rad).', lower=0.0, upper=1.0),
+             'Sc, Sz, eqs. (8)-(9) (rad).', lower=0.0, upper=1.0,
+             search=SearchRange(1e-4, 0.1)),
     GainSpec('alpha1', 9 / 7, 'Surface exponent alpha1 (large errors), eqs. (8)-(9) (-).',
-             lower=1.0),
+             lower=1.0,
+             search=SearchRange(1.01, 3.0, log=False)),
     GainSpec('beta1', 15 / 17, 'Surface exponent beta1 (small errors), eqs. (8)-(9) (-).',
              lower=0.75, upper=1.0,
-             why='the paper requires 3/4 < beta1 < 1 so that 4*beta1 - 3 > 0'),
+             why='the paper requires 3/4 < beta1 < 1 so that 4*beta1 - 3 > 0',
+             search=SearchRange(0.76, 0.99, log=False)),
     GainSpec('alpha2', 9 / 7, 'Reaching-law exponent alpha2 (large errors), eq. (22) (-).',
-             lower=1.0),
+             lower=1.0,
+             search=SearchRange(1.01, 3.0, log=False)),
     GainSpec('beta2', 15 / 17, 'Reaching-law exponent beta2 (small errors), eq. (22) (-).',
-             lower=0.75, upper=1.0, why=_MISPRINT_5),
+             lower=0.75, upper=1.0, why=_MISPRINT_5,
+             search=SearchRange(0.76, 0.99, log=False)),
     GainSpec('gamma1', 0.8, 'Reaching-law gain gamma1 on sig^(1+2 sigma2)(s), eq. (22) (1/s).',
-             lower=0.0),
+             lower=0.0,
+             search=SearchRange(0.01, 5000.0, tuned=True)),
     GainSpec('gamma2', 0.6, 'Reaching-law gain gamma2 on sig^(2 lambda2 - 1)(s), eq. (22) '
-             '(1/s).', lower=0.0),
-    GainSpec('gamma3', 0.4, 'Reaching-law gain gamma3 on s, eq. (22) (1/s).', lower=0.0),
+             '(1/s).', lower=0.0,
+             search=SearchRange(0.01, 5000.0, tuned=True)),
+    GainSpec('gamma3', 0.4, 'Reaching-law gain gamma3 on s, eq. (22) (1/s).', lower=0.0,
+             search=SearchRange(0.01, 5000.0, tuned=True)),
     GainSpec('ss_m', 0.5, 'Amplitude ss_m of the reaching-law factor N(s), eq. (22) (-).',
-             lower=0.0),
+             lower=0.0,
+             search=SearchRange(0.01, 10.0)),
     GainSpec('ss_n', 1.2, 'Scale ss_n of the reaching-law factor N(s), eq. (22) '
-             '((rad/s)^-ss_r).', lower=0.0),
+             '((rad/s)^-ss_r).', lower=0.0,
+             search=SearchRange(0.01, 100.0)),
     GainSpec('ss_r', 2.0, 'Exponent ss_r of the reaching-law factor N(s), eq. (22) (-).',
-             lower=0.0),
+             lower=0.0,
+             search=SearchRange(0.25, 4.0, log=False)),
     GainSpec('eta', (0.8, 0.3, 2.0), 'Adaptation rates eta = diag(eta1, eta2, eta3), eq. (24) '
-             '(-).', length=3, lower=0.0),
+             '(-).', length=3, lower=0.0,
+             search=SearchRange(1e-3, 100.0)),
     GainSpec('eps_n', 0.1, 'Adaptive-term constant epsilon_N, eqs. (23)-(24); eps_n^2 has the '
              'units of c_d^T theta ||s|| in eq. (27) (rad*s^-1.5).',
-             lower=0.0),
+             lower=0.0,
+             search=SearchRange(1e-3, 10.0, tuned=True)),
     GainSpec('upsilon', (0.01, 0.01, 0.01), 'Leakage upsilon = diag(upsilon1, upsilon2, '
-             'upsilon3) of the adaptive law, eq. (24) (-).', length=3, lower=0.0),
+             'upsilon3) of the adaptive law, eq. (24) (-).', length=3, lower=0.0,
+             search=SearchRange(1e-4, 1.0)),
 )
 
 SPECS_BY_NAME: dict[str, GainSpec] = {spec.name: spec for spec in GAIN_SPECS}

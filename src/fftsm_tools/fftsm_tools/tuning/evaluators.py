@@ -1,0 +1,127 @@
+"""Where ``fftsm tune`` runs its trials: this process, local worker processes, or a Dask
+cluster, behind one small protocol.
+
+The study asks its sampler for a round of trials, an evaluator computes them (each worker a
+share of the round, stepped together) and returns their outcomes in the round's order, and
+the study tells the sampler. So a study gives the same trials whatever the evaluator and the
+number of workers (docs/tuning.md).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, ClassVar, Protocol
+
+from fftsm_tools.errors import ToolsError
+from fftsm_tools.tuning.trials import TrialTask, evaluate_trials
+
+
+class Evaluator(Protocol):
+    """Computes a round of trials; the outcomes come back in the order of the tasks."""
+
+    name: ClassVar[str]
+
+    def evaluate(self, tasks: Sequence[TrialTask]) -> list[dict[str, Any]]: ...
+
+    def close(self) -> None: ...
+
+
+def _shares(tasks: Sequence[TrialTask], parts: int) -> list[list[TrialTask]]:
+    """``tasks`` in at most ``parts`` consecutive shares of (nearly) equal size."""
+    size = max(1, math.ceil(len(tasks) / max(1, parts)))
+    return [list(tasks[i:i + size]) for i in range(0, len(tasks), size)]
+
+
+class InProcessEvaluator:
+    """Every trial in this process; the plants' accelerations on every CPU (``abaInParallel``)."""
+
+    name: ClassVar[str] = 'process'
+
+    def __init__(self) -> None:
+        self.threads = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else 1
+
+    def evaluate(self, tasks: Sequence[TrialTask]) -> list[dict[str, Any]]:
+        return evaluate_trials(tasks, self.threads)
+
+    def close(self) -> None:
+        return None
+
+
+def _context() -> multiprocessing.context.BaseContext:
+    """forkserver where there is one (the workers fork from a server that imported the run's
+    modules once), else spawn; never a plain fork of a process that may hold threads."""
+    if 'forkserver' in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context('forkserver')
+        context.set_forkserver_preload(['fftsm_tools.tuning.trials', 'fftsm_tools.headless_batch'])
+        return context
+    return multiprocessing.get_context('spawn')
+
+
+def _warm() -> int:
+    """Import the run's modules in a fresh worker (so the first round does not pay for it)."""
+    import fftsm_tools.headless_batch  # noqa: F401
+
+    return os.getpid()
+
+
+class PoolEvaluator:
+    """``workers`` local worker processes, kept for the whole study: a round is split into a
+    share a worker."""
+
+    name: ClassVar[str] = 'pool'
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context())
+        for future in [self._pool.submit(_warm) for _ in range(workers)]:
+            future.result()
+
+    def evaluate(self, tasks: Sequence[TrialTask]) -> list[dict[str, Any]]:
+        futures = [self._pool.submit(evaluate_trials, share)
+                   for share in _shares(tasks, self.workers)]
+        return [outcome for future in futures for outcome in future.result()]
+
+    def close(self) -> None:
+        self._pool.shutdown(cancel_futures=True)
+
+
+class DaskEvaluator:
+    """The workers of a Dask distributed scheduler at ``address``: a share of each round a
+    worker."""
+
+    name: ClassVar[str] = 'dask'
+
+    def __init__(self, address: str) -> None:
+        import distributed
+
+        try:
+            self._client = distributed.Client(  # type: ignore[no-untyped-call]
+                address, timeout='10s', set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as err:
+            raise ToolsError(f'--dask {address!r}: cannot connect to the scheduler: {err}'
+                             ) from err
+        self.address = address
+
+    def evaluate(self, tasks: Sequence[TrialTask]) -> list[dict[str, Any]]:
+        workers = max(1, len(self._client.scheduler_info()['workers']))
+        shares = _shares(tasks, workers)
+        futures = self._client.map(evaluate_trials, shares, pure=False)
+        results: list[list[dict[str, Any]]] = self._client.gather(  # type: ignore[no-untyped-call]
+            futures)
+        return [outcome for share in results for outcome in share]
+
+    def close(self) -> None:
+        self._client.close()  # type: ignore[no-untyped-call]
+
+
+def evaluator_for(workers: int, dask_address: str | None) -> Evaluator:
+    """The evaluator of ``fftsm tune``'s options."""
+    if dask_address is not None:
+        return DaskEvaluator(dask_address)
+    if workers > 1:
+        return PoolEvaluator(workers)
+    return InProcessEvaluator()

@@ -1,0 +1,278 @@
+"""The search space of ``fftsm tune``: each law's gains, with the ranges of their own schema
+(docs/tuning.md).
+
+The NFSMS gains and the comparison laws that share them take their ranges from
+:data:`~fftsm_controller.law.gains.GAIN_SPECS` (``GainSpec.search``); the two model-based
+baselines from their gains records' field metadata. A vector gain is searched element by
+element (``eta[0]``, ``eta[1]``, ...). A user narrows the space, or fixes gains, with a small
+YAML file (:func:`load_space_file`); every sampled set is then validated by the law's own
+checks, so the rules between gains (the exponent conditions of eqs. (7)-(24)) always hold in
+a run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from fftsm_controller.law.comparison import (
+    COMPARISON_LAWS,
+    ComputedTorquePdGains,
+    LinearBoundaryLayerGains,
+)
+from fftsm_controller.law.gains import SPECS_BY_NAME, GainSpec, SearchRange
+from fftsm_tools.errors import ToolsError
+
+#: Every law ``fftsm tune`` (and ``fftsm compare``) knows, the proposed one first.
+LAWS: tuple[str, ...] = ('nfsms', *COMPARISON_LAWS)
+
+#: The gains of the shared schema each surface law uses (the others do not act on it).
+_SURFACE_GAINS = ('k_a', 'k_b', 'delta', 'alpha1', 'beta1')
+_REACHING_GAINS = ('alpha2', 'beta2', 'gamma1', 'gamma2', 'gamma3', 'ss_m', 'ss_n', 'ss_r')
+_ADAPTIVE_GAINS = ('eta', 'eps_n', 'upsilon')
+_NFSMS_FACTOR = ('s_m', 's_n', 's_r')
+
+#: Law -> the gains it reads: ``('gains', names)`` of the shared schema, or
+#: ``('law_options', record type)`` for a baseline with a gains record of its own.
+_LAW_GAINS: dict[str, tuple[str, tuple[str, ...]]] = {
+    'nfsms': ('gains', _SURFACE_GAINS + _NFSMS_FACTOR + _REACHING_GAINS + _ADAPTIVE_GAINS),
+    'nfsms_no_adaptive': ('gains', _SURFACE_GAINS + _NFSMS_FACTOR + _REACHING_GAINS),
+    'classic_fixed_time': ('gains', _SURFACE_GAINS + _REACHING_GAINS + _ADAPTIVE_GAINS),
+    'ni': ('gains', _SURFACE_GAINS + _REACHING_GAINS + _ADAPTIVE_GAINS),
+    'cao': ('gains', _SURFACE_GAINS + _REACHING_GAINS + _ADAPTIVE_GAINS),
+    'linear_boundary_layer': ('law_options',
+                              tuple(f.name for f in fields(LinearBoundaryLayerGains))),
+    'computed_torque_pd': ('law_options', tuple(f.name for f in fields(ComputedTorquePdGains))),
+}
+_RECORDS: dict[str, Any] = {'linear_boundary_layer': LinearBoundaryLayerGains,
+                            'computed_torque_pd': ComputedTorquePdGains}
+assert set(_LAW_GAINS) == set(LAWS), 'every law has its gains listed'
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One searched value: a scalar gain, or one element of a vector gain."""
+
+    name: str  #: as shown and stored: ``gamma3``, ``eta[1]``, ``lam``
+    gain: str  #: the gain it belongs to
+    index: int | None  #: the element of a vector gain, None for a scalar
+    low: float
+    high: float
+    log: bool
+    default: float  #: the law's default value (the paper's, for the shared gains)
+    description: str
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """The dimensions searched for ``law`` and the values held fixed (gain -> value)."""
+
+    law: str
+    target: str  #: where the values go in a scenario's controller section
+    dimensions: tuple[Dimension, ...]
+    fixed: Mapping[str, Any]
+
+    def controller_values(self, params: Mapping[str, float]) -> dict[str, Any]:
+        """The gain values of one sampled point (``Dimension.name -> value``), vectors
+        assembled, with the fixed values: what goes under ``controller.<target>``."""
+        values: dict[str, Any] = dict(self.fixed)
+        vectors: dict[str, list[float]] = {}
+        for dim in self.dimensions:
+            if dim.index is None:
+                values[dim.gain] = float(params[dim.name])
+            else:
+                vector = vectors.setdefault(dim.gain, list(_vector_default(dim.gain)))
+                vector[dim.index] = float(params[dim.name])
+        values.update(vectors)
+        return values
+
+    def defaults(self) -> dict[str, float]:
+        """The law's default point (the paper's gains for the NFSMS laws)."""
+        return {dim.name: dim.default for dim in self.dimensions}
+
+    def describe(self) -> list[str]:
+        """The space as lines of a table (``fftsm tune --list-space``)."""
+        lines = [f'search space of law {self.law} ({self.target}):',
+                 f'  {"name":<12} {"low":>10} {"high":>10}  {"scale":<6} {"default":>10}  '
+                 'description']
+        for dim in self.dimensions:
+            lines.append(f'  {dim.name:<12} {dim.low:>10.4g} {dim.high:>10.4g}  '
+                         f'{"log" if dim.log else "linear":<6} {dim.default:>10.4g}  '
+                         f'{dim.description}')
+        if self.fixed:
+            lines.append('  fixed: ' + ', '.join(f'{k}={v!r}' for k, v in self.fixed.items()))
+        return lines
+
+
+def _vector_default(gain: str) -> tuple[float, ...]:
+    default = SPECS_BY_NAME[gain].default
+    return default if isinstance(default, tuple) else (default,)
+
+
+def _candidates(law: str) -> dict[str, tuple[Dimension, ...]]:
+    """Gain -> its dimensions (with the schema's ranges), every gain ``law`` reads."""
+    target, names = _LAW_GAINS[law]
+    table: dict[str, tuple[Dimension, ...]] = {}
+    if target == 'gains':
+        for name in names:
+            spec = SPECS_BY_NAME[name]
+            if spec.search is None:
+                continue
+            table[name] = _spec_dimensions(spec, spec.search)
+        return table
+    record = _RECORDS[law]
+    defaults = record()
+    for f in fields(record):
+        search: SearchRange = f.metadata['search']
+        table[f.name] = (Dimension(f.name, f.name, None, search.low, search.high, search.log,
+                                   float(getattr(defaults, f.name)),
+                                   f'{law} option {f.name}'),)
+    return table
+
+
+def _spec_dimensions(spec: GainSpec, search: SearchRange) -> tuple[Dimension, ...]:
+    description = spec.description.split(',')[0].split(' eq')[0].rstrip('.')
+    if spec.length is None:
+        assert isinstance(spec.default, float | int)
+        return (Dimension(spec.name, spec.name, None, search.low, search.high, search.log,
+                          float(spec.default), description),)
+    defaults = _vector_default(spec.name)
+    return tuple(Dimension(f'{spec.name}[{i}]', spec.name, i, search.low, search.high,
+                           search.log, defaults[i], f'{description}, element {i}')
+                 for i in range(spec.length))
+
+
+def _tuned_by_default(law: str, gain: str) -> bool:
+    target, _ = _LAW_GAINS[law]
+    if target == 'law_options':
+        return True
+    search = SPECS_BY_NAME[gain].search
+    return search is not None and search.tuned
+
+
+def search_space(law: str, user: Mapping[str, Any] | None = None) -> SearchSpace:
+    """The space of ``law``, narrowed by a user's space mapping (:func:`load_space_file`'s).
+
+    Raises:
+        ToolsError: an unknown law, or a space mapping that names a gain the law does not
+            read, a range outside the schema's admissible range, or a bad value.
+    """
+    if law not in _LAW_GAINS:
+        raise ToolsError(f'--law {law!r}: unknown law; known: {", ".join(LAWS)}')
+    candidates = _candidates(law)
+    user = dict(user or {})
+    unknown = sorted(set(user) - {'search', 'fixed'})
+    if unknown:
+        raise ToolsError(f'space: unknown key(s) {unknown}; expected search, fixed')
+    search = user.get('search')
+    fixed = user.get('fixed') or {}
+    if search is not None and not isinstance(search, Mapping | list):
+        raise ToolsError(f'space.search: expected a mapping gain -> [low, high] (or a list of '
+                         f'gains), got {search!r}')
+    if not isinstance(fixed, Mapping):
+        raise ToolsError(f'space.fixed: expected a mapping gain -> value, got {fixed!r}')
+    reads = ', '.join(candidates)
+    for gain in (*(search or ()), *fixed):
+        if gain not in candidates:
+            raise ToolsError(f'space: law {law} does not read a gain {gain!r} that can be '
+                             f'searched; it reads {reads}')
+    both = sorted(set(search or ()) & set(fixed))
+    if both:
+        raise ToolsError(f'space: {both} both searched and fixed')
+    if search is None:
+        chosen: dict[str, Any] = {g: None for g in candidates
+                                  if _tuned_by_default(law, g) and g not in fixed}
+    elif isinstance(search, list):
+        chosen = {str(g): None for g in search}
+    else:
+        chosen = dict(search)
+    dims: list[Dimension] = []
+    for gain, bounds in chosen.items():
+        for dim in candidates[gain]:
+            dims.append(_narrowed(law, dim, bounds))
+    if not dims:
+        raise ToolsError(f'space: nothing left to search for law {law}')
+    _check_fixed(law, fixed)
+    target = _LAW_GAINS[law][0]
+    return SearchSpace(law, target, tuple(dims), dict(fixed))
+
+
+def _narrowed(law: str, dim: Dimension, bounds: Any) -> Dimension:
+    """``dim`` with the user's ``[low, high]`` (or ``{low, high, log}``), checked."""
+    if bounds is None or bounds == 'default':
+        return dim
+    log = dim.log
+    if isinstance(bounds, Mapping):
+        log = bounds.get('log', log)
+        bounds = [bounds.get('low', dim.low), bounds.get('high', dim.high)]
+    if not isinstance(bounds, list | tuple) or len(bounds) != 2 or not all(
+            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+            for x in bounds) or not isinstance(log, bool):
+        raise ToolsError(f'space.search.{dim.gain}: expected [low, high] (finite numbers) or '
+                         f'{{low, high, log}}, got {bounds!r}')
+    low, high = float(bounds[0]), float(bounds[1])
+    if not low < high:
+        raise ToolsError(f'space.search.{dim.gain}: low={low!r} must be below high={high!r}')
+    if log and low <= 0.0:
+        raise ToolsError(f'space.search.{dim.gain}: a log scale needs low > 0, got {low!r}')
+    for value in (low, high):
+        reason = _admissible(law, dim.gain, value)
+        if reason is not None:
+            raise ToolsError(f'space.search.{dim.gain}: [{low!r}, {high!r}] leaves the '
+                             f'admissible range: {reason}')
+    return Dimension(dim.name, dim.gain, dim.index, low, high, log, dim.default,
+                     dim.description)
+
+
+def _admissible(law: str, gain: str, value: float) -> str | None:
+    """Why ``value`` is not admissible for ``gain`` on its own (the schema's rule), or None."""
+    if _LAW_GAINS[law][0] == 'gains':
+        spec = SPECS_BY_NAME[gain]
+        if spec.check(value):
+            return None
+        return f'{gain}={value!r} violates {spec.rule}' + (f' ({spec.why})' if spec.why else '')
+    return None if value > 0.0 else f'{gain}={value!r}: must be > 0'
+
+
+def _check_fixed(law: str, fixed: Mapping[str, Any]) -> None:
+    from fftsm_controller.law.errors import LawError
+    from fftsm_controller.law.gains import Gains
+
+    try:
+        if _LAW_GAINS[law][0] == 'gains':
+            Gains.paper().replace(fixed)
+        else:
+            _RECORDS[law]().replace(fixed)
+    except LawError as err:
+        raise ToolsError(f'space.fixed: {err}') from err
+
+
+def load_space_file(path: Path) -> dict[str, Any]:
+    """A user's space file: ``{search: {gain: [low, high] | default, ...}, fixed: {gain:
+    value}}`` (both optional; without ``search`` the law's default gains are searched).
+
+    Raises:
+        ToolsError: the file cannot be read, is not UTF-8 YAML, or is not such a mapping.
+    """
+    import yaml
+
+    try:
+        doc = yaml.safe_load(path.read_text(encoding='utf-8'))
+    except FileNotFoundError as err:
+        raise ToolsError(f'--space: no file at {str(path)!r}') from err
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        raise ToolsError(f'--space {str(path)!r}: cannot read it as UTF-8 YAML ({err})') from err
+    if doc is None:
+        return {}
+    if not isinstance(doc, Mapping):
+        raise ToolsError(f'--space {str(path)!r}: expected a mapping with search and/or fixed, '
+                         f'got {doc!r}')
+    return dict(doc)
+
+
+def all_spaces() -> Sequence[SearchSpace]:
+    """The default space of every law (the docs' table and ``--list-space`` without a law)."""
+    return [search_space(law) for law in LAWS]
