@@ -22,6 +22,8 @@ controller_node:
     eta: [0.8, 0.3, 2.0]
     eps_n: 0.1
     upsilon: [0.01, 0.01, 0.01]
+    k_joint: [1.0]
+    gamma_joint: [1.0]
     joints: []
     urdf_path: ''
     scenario: ''

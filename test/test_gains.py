@@ -115,7 +115,8 @@ DOCUMENTED_RANGES: dict[str, tuple[float, float | None]] = {
     's_r': (0.0, None), 'delta': (0.0, 1.0), 'alpha1': (1.0, None), 'beta1': (0.75, 1.0),
     'alpha2': (1.0, None), 'beta2': (0.75, 1.0), 'gamma1': (0.0, None), 'gamma2': (0.0, None),
     'gamma3': (0.0, None), 'ss_m': (0.0, None), 'ss_n': (0.0, None), 'ss_r': (0.0, None),
-    'eta': (0.0, None), 'eps_n': (0.0, None), 'upsilon': (0.0, None)}
+    'eta': (0.0, None), 'eps_n': (0.0, None), 'upsilon': (0.0, None),
+    'k_joint': (0.0, None), 'gamma_joint': (0.0, None)}
 
 
 def test_the_ranges_cover_every_gain() -> None:
@@ -128,6 +129,8 @@ def test_each_gain_is_refused_at_and_beyond_its_bounds_and_taken_inside(name: st
     spec = next(s for s in GAIN_SPECS if s.name == name)
 
     def value(x: float) -> float | tuple[float, ...]:
+        if spec.per_joint:  # (a per-joint gain: here, one of three joints)
+            return (1.0, 1.0, x)
         return x if spec.length is None else (1.0,) * (spec.length - 1) + (x,)
 
     outside = [lo, lo - 0.25, lo - 5.0] + ([] if hi is None else [hi, hi + 0.25, hi + 5.0])
@@ -176,3 +179,14 @@ def test_a_refused_gain_does_not_hide_the_problems_after_it(k_a: object) -> None
     with pytest.raises(GainsError) as info:
         make_gains({'k_a': k_a, 'delta': 2.0, 'eta': [1.0]})
     assert [p.split('=')[0] for p in info.value.problems] == ['k_a', 'delta', 'eta']
+
+
+@pytest.mark.parametrize('name', ['k_joint', 'gamma_joint'])
+def test_a_per_joint_gain_takes_one_entry_or_any_number_and_refuses_none(name: str) -> None:
+    assert getattr(make_gains({name: [2.0]}), name) == (2.0,)
+    assert getattr(make_gains({name: [1, 2, 3, 4, 5, 6]}), name) == (1.0, 2.0, 3.0, 4.0, 5.0,
+                                                                      6.0)
+    with pytest.raises(GainsError, match=f'{name}=\\[\\]: expected a list of one or n'):
+        make_gains({name: []})
+    with pytest.raises(GainsError, match=f'{name}=2.0: expected a list of one or n'):
+        make_gains({name: 2.0})

@@ -98,7 +98,7 @@ def _gain_param(spec: GainSpec) -> ParamSpec:
     """A gain as a node parameter: always dynamic; its rules (and their messages) are the
     gains record's (:func:`check_gain_value`); the cross-field rules run on the whole set."""
     default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-    return ParamSpec(spec.name, default, 'double' if spec.length is None else 'double_array',
+    return ParamSpec(spec.name, default, 'double' if not spec.is_vector else 'double_array',
                      spec.description, dynamic=True,
                      rule=lambda value: check_gain_value(spec.name, value),
                      rule_text=spec.rule + (f' ({spec.why})' if spec.why else ''),

@@ -37,7 +37,7 @@ from fftsm_controller.law.control import (
 )
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains, SearchRange
-from fftsm_controller.law.surface import scalar_array, switch_coefficients
+from fftsm_controller.law.surface import per_joint, scalar_array, switch_coefficients
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
@@ -118,7 +118,8 @@ class PowerSumSurface:
     ``e1_i = 0`` (so ``e2_i = 0``) contributes 0 to ``phi_dot``.
     """
 
-    def __init__(self, terms: tuple[PowerTerm, ...], delta: float, name: str) -> None:
+    def __init__(self, terms: tuple[PowerTerm, ...], delta: float, name: str,
+                 kappa: tuple[float, ...] = (1.0,)) -> None:
         if not terms:
             raise LawError(f'{name}: a surface needs at least one term')
         if not (math.isfinite(delta) and 0.0 < delta < 1.0):
@@ -133,6 +134,9 @@ class PowerSumSurface:
         self.delta = delta
         self._terms = tuple(_Term(term, delta) for term in terms)
         self._any_switch = any(t.switch for t in self._terms)
+        #: Per-joint scales of every term's gain (``k_joint``: one entry, or one a joint).
+        self.kappa = kappa
+        self._scaled = any(k != 1.0 for k in kappa)
 
     def evaluate(self, e1: Vector, e2: Vector) -> PowerSurfaceTerms:
         """The surface, its unswitched value and ``phi_dot`` at ``(e1 rad, e2 rad/s)``."""
@@ -148,7 +152,9 @@ class PowerSumSurface:
             sig_p = abs_e ** p * sign_e
             phi_bar = phi_bar + term.gain * sig_p
             powers.append((term, p, sig_p))
-        s_bar = e2 + phi_bar
+        # joint i's terms take kappa_i times their gains (k_joint)
+        scale = per_joint(self.kappa, e1.shape[0], 'k_joint') if self._scaled else None
+        s_bar = e2 + phi_bar if scale is None else e2 + phi_bar * scale
         if self._any_switch and min(abs_list) < self.delta:
             switched = (s_bar != 0.0) & (abs_e < self.delta)
         else:
@@ -172,6 +178,8 @@ class PowerSumSurface:
                 S = sig_p
             phi = phi + term.gain * S
             rate = rate + term.gain * slope
+        if scale is not None:
+            phi, rate = phi * scale, rate * scale
         s: Vector = e2 + phi
         phi_dot: Vector = rate * e2
         return PowerSurfaceTerms(s, s_bar, phi_dot, switched)
@@ -192,7 +200,7 @@ def classic_fixed_time_surface(gains: Gains) -> PowerSumSurface:
     k1, k2, alpha, beta = _surface_gains(gains)
     a, b = 2.0 * alpha - 1.0, 2.0 * beta - 1.0
     return PowerSumSurface((PowerTerm(k1, a, a), PowerTerm(k2, b, b)), gains.delta,
-                           'classic_fixed_time')
+                           'classic_fixed_time', gains.k_joint)
 
 
 def ni_surface(gains: Gains) -> PowerSumSurface:
@@ -205,7 +213,7 @@ def ni_surface(gains: Gains) -> PowerSumSurface:
     k1, k2, alpha, beta = _surface_gains(gains)
     b = 2.0 * beta - 1.0
     return PowerSumSurface((PowerTerm(k1, 2.0 * alpha - 1.0, 1.0), PowerTerm(k2, b, b)),
-                           gains.delta, 'ni')
+                           gains.delta, 'ni', gains.k_joint)
 
 
 def cao_surface(gains: Gains) -> PowerSumSurface:
@@ -218,7 +226,7 @@ def cao_surface(gains: Gains) -> PowerSumSurface:
     k1, k2, alpha, beta = _surface_gains(gains)
     b = 2.0 * beta - 1.0
     return PowerSumSurface((PowerTerm(k1, 1.0 + 2.0 * alpha, 1.0), PowerTerm(k2, b, b)),
-                           gains.delta, 'cao')
+                           gains.delta, 'cao', gains.k_joint)
 
 
 # -- model-based baselines ---------------------------------------------------------------------

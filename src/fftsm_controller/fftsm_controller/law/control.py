@@ -30,6 +30,7 @@ from fftsm_controller.law.surface import (
     _nfsms_kernel,
     exponent_table,
     n_factor,
+    per_joint,
     sig,
     switched_exponents,
 )
@@ -108,10 +109,12 @@ _TAU, _U_EQ, _U_SW, _U_AD = range(4)
 def _reaching_adaptive_kernel(q: Vector, qdot: Vector, qddot_d: Vector, H0: Matrix,
                               C0qdot: Vector, e1: Vector, e2: Vector, s: Vector,
                               phi_dot: Vector, c_hat: Vector, decay: Vector, adaptive: bool,
-                              c: Vector, out: Matrix, c_new: Vector, Theta: Vector) -> float:
+                              c: Vector, rho: Vector, out: Matrix, c_new: Vector,
+                              Theta: Vector) -> float:
     """Eqs. (20)-(24) for a surface value ``s`` and rate ``phi_dot``: fills ``out`` (rows
     _TAU, _U_EQ, _U_SW, _U_AD), ``c_new`` (the advanced estimates) and ``Theta``. ``decay`` is
-    ``1 - exp(-eta upsilon dt)``; ``c`` holds the constants (_PS_LARGE ... _TARGET_DEN).
+    ``1 - exp(-eta upsilon dt)``; ``c`` holds the constants (_PS_LARGE ... _TARGET_DEN); joint
+    j's reaching law is scaled by ``rho_j`` (``gamma_joint``, one entry a joint).
     Returns the sum of the squares of every input vector and matrix (finite when they are)."""
     n = s.shape[0]
     s_norm2 = 0.0
@@ -157,7 +160,7 @@ def _reaching_adaptive_kernel(q: Vector, qdot: Vector, qddot_d: Vector, H0: Matr
     for j in range(n):
         sj = s[j]
         w[0, j] = qddot_d[j] - phi_dot[j]
-        w[1, j] = Ns * (gamma1 * sig(sj, ps) + gamma2 * sig(sj, pw) + gamma3 * sj)
+        w[1, j] = Ns * rho[j] * (gamma1 * sig(sj, ps) + gamma2 * sig(sj, pw) + gamma3 * sj)
         w[2, j] = ad_gain * sj
     for i in range(n):
         acc_eq = 0.0
@@ -187,35 +190,38 @@ _LAW_ROWS = _SURFACE + 7
 @kernel
 def _nfsms_law_kernel(q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
                       H0: Matrix, C0qdot: Vector, c_hat: Vector, decay: Vector, adaptive: bool,
-                      c: Vector, c_surface: Vector, out: Matrix, switched: NDArray[np.bool_],
-                      c_new: Vector, Theta: Vector) -> float:
+                      c: Vector, c_surface: Vector, kappa: Vector, rho: Vector, out: Matrix,
+                      switched: NDArray[np.bool_], c_new: Vector, Theta: Vector) -> float:
     """One step of the NFSMS controller in one call: ``e1 = q - q_d``, ``e2 = qdot - qdot_d``
     (rows _E1, _E2 of ``out``), the surface of eqs. (7)-(19) (``_nfsms_kernel``, rows from
-    _SURFACE, constants ``c_surface``), then eqs. (20)-(24) (:func:`_reaching_adaptive_kernel`,
-    rows _TAU ... _U_AD, constants ``c``). Returns that kernel's sum of squares."""
+    _SURFACE, constants ``c_surface``, per-joint scales ``kappa``), then eqs. (20)-(24)
+    (:func:`_reaching_adaptive_kernel`, rows _TAU ... _U_AD, constants ``c``, per-joint scales
+    ``rho``). Returns that kernel's sum of squares."""
     for i in range(q.shape[0]):
         out[_E1, i] = q[i] - q_d[i]
         out[_E2, i] = qdot[i] - qdot_d[i]
     e1, e2 = out[_E1], out[_E2]
     surface = out[_SURFACE:]
-    _nfsms_kernel(e1, e2, c_surface, surface, switched)
+    _nfsms_kernel(e1, e2, c_surface, kappa, surface, switched)
     return _reaching_adaptive_kernel(q, qdot, qddot_d, H0, C0qdot, e1, e2, surface[_S],
-                                     surface[_PHI_DOT], c_hat, decay, adaptive, c, out[:_E1],
-                                     c_new, Theta)
+                                     surface[_PHI_DOT], c_hat, decay, adaptive, c, rho,
+                                     out[:_E1], c_new, Theta)
 
 
 @kernel
 def _nfsms_law_rows(q: Matrix, qdot: Matrix, q_d: Matrix, qdot_d: Matrix, qddot_d: Matrix,
                     H0: NDArray[np.float64], C0qdot: Matrix, c_hat: Matrix, decay: Matrix,
                     adaptive: NDArray[np.bool_], c: Matrix, c_surface: Matrix,
-                    out: NDArray[np.float64], switched: NDArray[np.bool_], c_new: Matrix,
-                    Theta: Matrix, norms: Vector) -> None:
+                    kappa: Matrix, rho: Matrix, out: NDArray[np.float64],
+                    switched: NDArray[np.bool_], c_new: Matrix, Theta: Matrix,
+                    norms: Vector) -> None:
     """:func:`_nfsms_law_kernel` for every row of a batch (row r of each array is run r;
     ``norms[r]`` is its return value)."""
     for r in range(q.shape[0]):
         norms[r] = _nfsms_law_kernel(q[r], qdot[r], q_d[r], qdot_d[r], qddot_d[r], H0[r],
                                      C0qdot[r], c_hat[r], decay[r], adaptive[r], c[r],
-                                     c_surface[r], out[r], switched[r], c_new[r], Theta[r])
+                                     c_surface[r], kappa[r], rho[r], out[r], switched[r],
+                                     c_new[r], Theta[r])
 
 
 def check_step_shapes(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector,
@@ -315,12 +321,13 @@ class AdaptiveSlidingModeController:
             surf = self._surface.evaluate(z, z)
             _reaching_adaptive_kernel(z, z, z, np.eye(self.n), z, z, z, surf.s, surf.phi_dot,
                                       self._c_hat.copy(), np.zeros(3), self.adaptive,
-                                      self._constants, np.empty((4, self.n)), np.empty(3),
-                                      np.empty(3))
+                                      self._constants, self._rho, np.empty((4, self.n)),
+                                      np.empty(3), np.empty(3))
             if self._nfsms_constants is not None:
                 _nfsms_law_kernel(z, z, z, z, z, np.eye(self.n), z, self._c_hat.copy(),
                                   np.zeros(3), self.adaptive, self._constants,
-                                  self._nfsms_constants, np.empty((_LAW_ROWS, self.n)),
+                                  self._nfsms_constants, self._kappa, self._rho,
+                                  np.empty((_LAW_ROWS, self.n)),
                                   np.empty(self.n, dtype=np.bool_), np.empty(3), np.empty(3))
         except ArithmeticError:  # gains the law cannot evaluate: step says so, with the state
             pass
@@ -336,6 +343,9 @@ class AdaptiveSlidingModeController:
             raise LawError(f'gains must be a Gains record, got {type(gains).__name__}')
         g = gains
         surface = self._surface_factory(g)
+        # The per-joint scales (one entry for every joint, or n): refused here, with n.
+        self._kappa = per_joint(g.k_joint, self.n, 'k_joint')
+        self._rho = per_joint(g.gamma_joint, self.n, 'gamma_joint')
         # Derived constants of eqs. (22)-(24) (each the same expression the equations give).
         k = np.empty(_N_CONSTANTS)
         # The exponents (ps, pw) of eq. (22) for ||e1|| > 1, < 1 and == 1.
@@ -406,12 +416,15 @@ class AdaptiveSlidingModeController:
             \dot\phi = N(e_1)(k_a\dot S_c + k_b\dot S_z) + \dot N(e_1)(k_a S_c + k_b S_z)
             \qquad \text{eq. (21)}
 
-            u_{sw} = -H_0 N_s(s)\left(\gamma_1 \mathrm{sig}^{p_s}(s)
+            u_{sw} = -H_0 N_s(s) R\left(\gamma_1 \mathrm{sig}^{p_s}(s)
                      + \gamma_2 \mathrm{sig}^{p_w}(s) + \gamma_3 s\right) \qquad \text{eq. (22)}
 
             u_{ad} = -H_0 \frac{\hat c_m^T\Theta}{2\varepsilon_N^2} s \qquad \text{eq. (23)}
 
         (``phi_dot`` is the surface's: the NFSMS form above for :class:`NfsmsController`.)
+        ``R = diag(rho)`` holds the per-joint reaching scales of ``gamma_joint`` (the identity
+        for the paper's law; docs/control_law.md, "Per-joint gains"), and the surface's
+        ``k_a, k_b`` are scaled per joint by ``k_joint`` alike.
         ``(p_s, p_w)`` switch on ``||e1||`` as printed (misprint 6). The adaptive estimates are
         first advanced over the step that ends now (``dt`` since the previous step, with this
         step's ``Theta`` and ``||s||`` held), and ``u_ad`` uses the advanced value; ``dt = 0``
@@ -444,7 +457,8 @@ class AdaptiveSlidingModeController:
             out = np.empty((_LAW_ROWS, n))
             inputs_norm2 = _nfsms_law_kernel(
                 q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, self._c_hat, decay, self.adaptive,
-                self._constants, self._nfsms_constants, out, self._switched, c_hat, Theta)
+                self._constants, self._nfsms_constants, self._kappa, self._rho, out,
+                self._switched, c_hat, Theta)
             e1, e2, s, s_bar = out[_E1], out[_E2], out[_SURFACE + _S], out[_SURFACE + _S_BAR]
         else:
             e1 = q - q_d
@@ -453,7 +467,7 @@ class AdaptiveSlidingModeController:
             out = np.empty((4, n))
             inputs_norm2 = _reaching_adaptive_kernel(
                 q, qdot, qddot_d, H0, C0qdot, e1, e2, surf.s, surf.phi_dot, self._c_hat,
-                decay, self.adaptive, self._constants, out, c_hat, Theta)
+                decay, self.adaptive, self._constants, self._rho, out, c_hat, Theta)
             s, s_bar = surf.s, surf.s_bar
         if not math.isfinite(inputs_norm2):
             check_step_finite(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot)
@@ -518,6 +532,8 @@ class LawBatch:
         self._laws = tuple(laws)
         self._constants = np.stack([law._constants for law in laws])
         self._surface_constants = np.stack([surface.constants for surface in surfaces])
+        self._kappa = np.stack([law._kappa for law in laws])
+        self._rho = np.stack([law._rho for law in laws])
         self._adaptive = np.array([law.adaptive for law in laws], dtype=np.bool_)
         self._neg_rate = np.stack([law._neg_rate for law in laws])
         self._c_hat = np.stack([law._c_hat for law in laws])
@@ -560,7 +576,8 @@ class LawBatch:
         failed: dict[int, LawError] = {}
         try:
             _nfsms_law_rows(*args, self._c_hat, self._decay, self._adaptive, self._constants,
-                            self._surface_constants, out, switched, c_new, Theta, norms)
+                            self._surface_constants, self._kappa, self._rho, out, switched,
+                            c_new, Theta, norms)
         except ArithmeticError:  # some row's gains cannot evaluate its state: find which
             for r in range(size):
                 one = slice(r, r + 1)
@@ -569,8 +586,8 @@ class LawBatch:
                                     H0[one], C0qdot[one], self._c_hat[one],
                                     self._decay[one], self._adaptive[one],
                                     self._constants[one], self._surface_constants[one],
-                                    out[one], switched[one], c_new[one], Theta[one],
-                                    norms[one])
+                                    self._kappa[one], self._rho[one], out[one],
+                                    switched[one], c_new[one], Theta[one], norms[one])
                 except ArithmeticError as err:
                     e1 = q[r] - q_d[r]
                     failed[r] = LawError(f'the law cannot be evaluated with these gains '
@@ -601,8 +618,8 @@ class LawBatch:
         """Keep only ``rows`` (in this order): the batch goes on without the others."""
         index = np.asarray(rows, dtype=np.intp)
         self._laws = tuple(self._laws[i] for i in index)
-        for name in ('_constants', '_surface_constants', '_adaptive', '_neg_rate', '_c_hat',
-                     '_decay'):
+        for name in ('_constants', '_surface_constants', '_kappa', '_rho', '_adaptive',
+                     '_neg_rate', '_c_hat', '_decay'):
             setattr(self, name, getattr(self, name)[index])
 
 

@@ -43,7 +43,9 @@ class GainSpec:
     ``length`` is ``None`` for a real scalar and the array length for a real vector. The
     admissible set is ``lower < x < upper`` (``>=``/``<=`` where ``*_closed``); every element of
     a vector must satisfy it. ``why`` is appended to a rejection to say why the rule exists.
-    ``search`` is the range a tuner explores (every element of a vector alike).
+    ``search`` is the range a tuner explores (every element of a vector alike). A
+    ``per_joint`` gain is a vector of one entry (the same for every joint) or of n entries,
+    one per joint (its length is checked when the law is built for n joints).
     """
 
     name: str
@@ -56,13 +58,19 @@ class GainSpec:
     length: int | None = None
     why: str = ''
     search: SearchRange | None = None
+    per_joint: bool = False
+
+    @property
+    def is_vector(self) -> bool:
+        """True for a vector gain (of fixed length, or per joint)."""
+        return self.length is not None or self.per_joint
 
     @property
     def rule(self) -> str:
         """The admissible range as a person reads it, e.g. ``0.75 < beta1 < 1``."""
         lo = '' if self.lower is None else f'{self.lower:g} {"<=" if self.lower_closed else "<"} '
         hi = '' if self.upper is None else f' {"<=" if self.upper_closed else "<"} {self.upper:g}'
-        subject = self.name if self.length is None else f'each element of {self.name}'
+        subject = self.name if not self.is_vector else f'each element of {self.name}'
         return f'{lo}{subject}{hi}'
 
     def check(self, value: float) -> bool:
@@ -138,6 +146,13 @@ GAIN_SPECS: tuple[GainSpec, ...] = (
     GainSpec('upsilon', (0.01, 0.01, 0.01), 'Leakage upsilon = diag(upsilon1, upsilon2, '
              'upsilon3) of the adaptive law, eq. (24) (-).', length=3, lower=0.0,
              search=SearchRange(1e-4, 1.0)),
+    GainSpec('k_joint', (1.0,), 'Per-joint scale kappa_i of the surface gains: joint i uses '
+             'kappa_i k_a and kappa_i k_b in eq. (7); one entry for every joint, or one per '
+             'joint (-).', lower=0.0, per_joint=True, search=SearchRange(1e-2, 1e2)),
+    GainSpec('gamma_joint', (1.0,), 'Per-joint scale rho_i of the reaching law: joint i uses '
+             'rho_i gamma1, rho_i gamma2, rho_i gamma3 in eq. (22); one entry for every '
+             'joint, or one per joint (-).', lower=0.0, per_joint=True,
+             search=SearchRange(1e-2, 1e2)),
 )
 
 SPECS_BY_NAME: dict[str, GainSpec] = {spec.name: spec for spec in GAIN_SPECS}
@@ -166,6 +181,8 @@ class Gains:
     eta: tuple[float, float, float]
     eps_n: float
     upsilon: tuple[float, float, float]
+    k_joint: tuple[float, ...]
+    gamma_joint: tuple[float, ...]
 
     @classmethod
     def paper(cls) -> Gains:
@@ -189,18 +206,20 @@ def _coerce(spec: GainSpec, value: Any, problems: list[str]) -> float | tuple[fl
             return None
         return float(x)
 
-    if spec.length is None:
+    if not spec.is_vector:
         number = real(value)
         if number is None:
             problems.append(f'{spec.name}={value!r}: expected a real number ({spec.description})')
             return None
         return number
+    size = 'one or n (one per joint)' if spec.per_joint else str(spec.length)
     if isinstance(value, str | bytes) or not hasattr(value, '__len__'):
-        problems.append(f'{spec.name}={value!r}: expected a list of {spec.length} real numbers')
+        problems.append(f'{spec.name}={value!r}: expected a list of {size} real numbers')
         return None
     items = [real(x) for x in value]
-    if len(items) != spec.length or any(x is None for x in items):
-        problems.append(f'{spec.name}={list(value)!r}: expected a list of {spec.length} real '
+    if (len(items) != spec.length if not spec.per_joint else not items) or \
+            any(x is None for x in items):
+        problems.append(f'{spec.name}={list(value)!r}: expected a list of {size} real '
                         'numbers')
         return None
     return tuple(x for x in items if x is not None)
@@ -234,7 +253,7 @@ def make_gains(values: Mapping[str, Any]) -> Gains:
             continue
         elements = value if isinstance(value, tuple) else (value,)
         if not all(math.isfinite(x) for x in elements):
-            what = 'a finite number' if spec.length is None else f'{spec.length} finite numbers'
+            what = 'a finite number' if not spec.is_vector else 'finite numbers'
             problems.append(f'{spec.name}={value!r}: must be {what} ({spec.rule})')
             continue
         if not all(spec.check(x) for x in elements):

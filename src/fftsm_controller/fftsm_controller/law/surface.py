@@ -12,6 +12,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
 from fftsm_msgs_py.jit import kernel, power
 
@@ -174,6 +175,20 @@ class SurfaceTerms(NamedTuple):
     phi_dot: Vector  #: N (k_a Sc_dot + k_b Sz_dot) + N_dot (k_a Sc + k_b Sz) (rad/s^2)
 
 
+def per_joint(values: tuple[float, ...], n: int, name: str) -> Vector:
+    """A per-joint gain (one entry for every joint, or ``n``) as ``n`` values (read-only).
+
+    Raises:
+        LawError: neither one entry nor ``n``.
+    """
+    if len(values) not in (1, n):
+        raise LawError(f'{name}={list(values)!r}: expected one entry (every joint) or n = {n} '
+                       '(one per joint)')
+    vector = np.array(values * n if len(values) == 1 else values, dtype=np.float64)
+    vector.flags.writeable = False
+    return vector
+
+
 def scalar_array(x: float) -> Vector:
     """``x`` as a read-only 0-d float64 array.
 
@@ -194,10 +209,12 @@ _S, _S_BAR, _SC, _SZ, _SC_DOT, _SZ_DOT, _PHI_DOT = range(7)
 
 
 @kernel
-def _nfsms_kernel(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDArray[np.bool_]
-                  ) -> tuple[float, float]:
+def _nfsms_kernel(e1: Vector, e2: Vector, c: Vector, kappa: Vector, out: Vector,
+                  switched: NDArray[np.bool_]) -> tuple[float, float]:
     """Eqs. (7)-(19) element by element: fills ``out`` (rows _S ... _PHI_DOT) and
-    ``switched``, returns ``(N, N_dot)``. ``c`` holds the constants (_K_A ... _G3)."""
+    ``switched``, returns ``(N, N_dot)``. ``c`` holds the constants (_K_A ... _G3); joint i
+    uses the surface gains ``kappa_i k_a`` and ``kappa_i k_b`` (``kappa``: one entry a joint,
+    :func:`per_joint`)."""
     n = e1.shape[0]
     norm2 = 0.0
     e1e2 = 0.0
@@ -215,8 +232,10 @@ def _nfsms_kernel(e1: Vector, e2: Vector, c: Vector, out: Vector, switched: NDAr
                  / (1.0 + c[_SN2] * power(norm, c[_TWO_SR])))
     else:
         N_dot = 0.0
-    k_a, k_b, delta = c[_K_A], c[_K_B], c[_DELTA]
+    delta = c[_DELTA]
     for i in range(n):
+        k_a = c[_K_A] * kappa[i]
+        k_b = c[_K_B] * kappa[i]
         x, v = e1[i], e2[i]
         a = abs(x)
         sig_c = sig(x, pc)
@@ -269,6 +288,18 @@ class NfsmsSurface:
         # The switch coefficients of eqs. (10)-(15).
         k[_L1], k[_L2], k[_L3], k[_G1], k[_G2], k[_G3] = c
         self._constants = k
+        self._kappa: dict[int, Vector] = {}
+
+    def kappa(self, n: int) -> Vector:
+        """The per-joint surface scales ``kappa`` of ``k_joint`` for ``n`` joints (read-only).
+
+        Raises:
+            LawError: ``k_joint`` has neither one entry nor ``n``.
+        """
+        kappa = self._kappa.get(n)
+        if kappa is None:
+            kappa = self._kappa[n] = per_joint(self._gains.k_joint, n, 'k_joint')
+        return kappa
 
     @property
     def gains(self) -> Gains:
@@ -305,6 +336,6 @@ class NfsmsSurface:
         n = e1.shape[0]
         out = np.empty((7, n))
         switched = np.empty(n, dtype=np.bool_)
-        N, N_dot = _nfsms_kernel(e1, e2, self._constants, out, switched)
+        N, N_dot = _nfsms_kernel(e1, e2, self._constants, self.kappa(n), out, switched)
         return SurfaceTerms(out[_S], out[_S_BAR], out[_SC], out[_SZ], out[_SC_DOT],
                             out[_SZ_DOT], N, N_dot, switched, out[_PHI_DOT])
