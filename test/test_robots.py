@@ -99,6 +99,98 @@ def test_locked_fingers_are_fixed_at_their_value_and_carried_by_the_hand() -> No
     assert hand.mass == pytest.approx(1.2 + 0.2 + 0.2, rel=1e-14)
 
 
+# --- mimic joints: fixed with a locked leader ------------------------------------------------
+
+MIMIC = (ROBOTS / 'arm7_mimic_gripper.urdf').read_text()
+
+
+def _finger_placements(urdf: str) -> dict[str, pin.SE3]:
+    """Each finger's placement in the hand's frame, in the plant built from ``urdf``."""
+    model = free_flyer(urdf)
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    hand = data.oMf[model.getFrameId('hand')].inverse()
+    return {f: hand * data.oMf[model.getFrameId(f)] for f in ('finger_left', 'finger_right')}
+
+
+def _fixed_origin(urdf: str, joint: str) -> tuple[list[float], list[float]]:
+    """The (xyz, rpy) of a fixed joint of a composed description."""
+    import xml.etree.ElementTree as ET
+
+    el = next(j for j in ET.fromstring(urdf).findall('joint') if j.get('name') == joint)
+    assert el.get('type') == 'fixed' and el.find('mimic') is None
+    origin = el.find('origin')
+    assert origin is not None
+    return ([float(v) for v in origin.get('xyz', '').split()],
+            [float(v) for v in origin.get('rpy', '').split()])
+
+
+@pytest.mark.parametrize(('multiplier', 'offset'), [(None, None), ('1', '0'), ('-0.5', '0.01')])
+def test_a_locked_leader_fixes_its_mimic_at_multiplier_times_leader_plus_offset(
+        multiplier: str | None, offset: str | None) -> None:
+    attrs = ''.join(f' {k}="{v}"' for k, v in (('multiplier', multiplier), ('offset', offset))
+                    if v is not None)
+    text = MIMIC.replace('<mimic joint="finger_left_joint" multiplier="1" offset="0"/>',
+                         f'<mimic joint="finger_left_joint"{attrs}/>')
+    assert text != MIMIC or multiplier == '1'
+    leader = 0.015  # m
+    follower = float(multiplier or 1) * leader + float(offset or 0)  # the URDF's rule, m
+    urdf, joints = compose(text, {'finger_left_joint': leader}, None, None, 'mimic.urdf')
+    assert joints == tuple(f'arm7_joint_{i}' for i in range(1, 8))
+    # By hand: each finger slides along its axis from its origin in the hand's frame, the
+    # left along +y from (0.12, 0.02, 0), the right along -y from (0.12, -0.02, 0).
+    left, right = [0.12, 0.02 + leader, 0.0], [0.12, -0.02 - follower, 0.0]
+    for joint, xyz in (('finger_left_joint', left), ('finger_right_joint', right)):
+        origin, rpy = _fixed_origin(urdf, joint)
+        np.testing.assert_allclose(origin, xyz, rtol=0, atol=1e-15, err_msg=joint)
+        np.testing.assert_array_equal(rpy, [0.0, 0.0, 0.0])
+    placed = _finger_placements(urdf)
+    for frame, xyz in (('finger_left', left), ('finger_right', right)):
+        np.testing.assert_allclose(placed[frame].translation, xyz, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(placed[frame].rotation, np.eye(3), rtol=0, atol=1e-15)
+
+
+def test_the_mimic_gripper_locked_by_its_first_finger_is_the_gripper_with_both_locked() -> None:
+    mimic = parse_robot(scenario_doc('arm7_mimic_gripper')['robot'], ROBOTS)
+    both = parse_robot(scenario_doc('arm7_gripper')['robot'], ROBOTS)
+    assert mimic.joints == both.joints
+    a, b = free_flyer(mimic.urdf), free_flyer(both.urdf)
+    x = pin.randomConfiguration(a, -np.ones(a.nq), np.ones(a.nq))
+    x[3:7] /= np.linalg.norm(x[3:7])
+    np.testing.assert_array_equal(pin.crba(a, a.createData(), x), pin.crba(b, b.createData(), x))
+    for frame, placement in _finger_placements(mimic.urdf).items():
+        np.testing.assert_array_equal(placement.homogeneous,
+                                      _finger_placements(both.urdf)[frame].homogeneous)
+
+
+def test_a_locked_mimic_joint_leaves_its_leader_controlled() -> None:
+    urdf, joints = compose(MIMIC, {'finger_right_joint': 0.01}, None, None, 'mimic.urdf')
+    assert joints[-1] == 'finger_left_joint' and len(joints) == 8
+    origin, _ = _fixed_origin(urdf, 'finger_right_joint')
+    np.testing.assert_allclose(origin, [0.12, -0.03, 0.0], rtol=0, atol=1e-15)
+    model = free_flyer(urdf)
+    assert model.joints[model.getJointId('finger_left_joint')].nv == 1
+
+
+def test_a_mimic_joint_locked_against_its_locked_leader_is_refused_with_both_values() -> None:
+    compose(MIMIC, {'finger_left_joint': 0.02, 'finger_right_joint': 0.02}, None, None, 'm')
+    with pytest.raises(SimError, match=r"locked joint 'finger_right_joint' = 0\.03 contradicts "
+                                       r"its mimic of 'finger_left_joint' = 0\.02 "):
+        compose(MIMIC, {'finger_left_joint': 0.02, 'finger_right_joint': 0.03}, None, None, 'm')
+
+
+def test_an_unlocked_mimic_pair_and_a_missing_leader_are_refused_by_name() -> None:
+    with pytest.raises(SimError, match=r"arm7_mimic_gripper.urdf: joint 'finger_right_joint' "
+                                       r"mimics 'finger_left_joint' and neither is locked; the "
+                                       r"plant has no mimic joints: lock 'finger_right_joint' or "
+                                       r"its leader 'finger_left_joint'"):
+        compose(MIMIC, {}, None, None, 'arm7_mimic_gripper.urdf')
+    missing = MIMIC.replace('<mimic joint="finger_left_joint"', '<mimic joint="thumb_joint"')
+    with pytest.raises(SimError, match=r"joint 'finger_right_joint' mimics 'thumb_joint', which "
+                                       r"is not another movable joint of the URDF"):
+        compose(missing, {'finger_left_joint': 0.02}, None, None, 'm')
+
+
 def test_the_spacecraft_base_is_the_floating_body_with_the_arm_at_its_mount() -> None:
     section = scenario_doc('arm7_gripper')['robot']
     robot = parse_robot(section, ROBOTS)
@@ -186,7 +278,15 @@ def _arm6(**change: str) -> str:
      r"joint 'arm6_joint_1' is 'floating'"),
     (_arm6(**{'type="revolute"': 'type="planar"'}), {}, None, r"joint 'arm6_joint_1' is 'planar'"),
     (_arm6(**{'<axis xyz="0 0 1"/>': '<axis xyz="0 0 1"/><mimic joint="arm6_joint_2"/>'}), {},
-     None, r"joint 'arm6_joint_1' is a mimic joint"),
+     None, r"joint 'arm6_joint_1' mimics 'arm6_joint_2' and neither is locked; .* lock "
+           r"'arm6_joint_1' or its leader 'arm6_joint_2'"),
+    (_arm6(**{'<axis xyz="0 0 1"/>': '<axis xyz="0 0 1"/><mimic joint="arm6_joint_9"/>'}),
+     {'arm6_joint_1': 0.1}, None,
+     r"joint 'arm6_joint_1' mimics 'arm6_joint_9', which is not another movable joint"),
+    (_arm6(**{'<axis xyz="0 0 1"/>': '<axis xyz="0 0 1"/>'
+                                     '<mimic joint="arm6_joint_2" multiplier="two"/>'}),
+     {'arm6_joint_2': 0.1}, None, r"<mimic> multiplier and offset must be finite numbers, got "
+                                  r"'two' and '0'"),
     (_arm6(**{'<mass value="4.0"/>': ''}), {}, None,
      r"link 'shoulder', moved by joint 'arm6_joint_1', has no <inertial>"),
     (_arm6(**{'<mass value="2.0"/>': '<mass value="0"/>'}), {}, None,
@@ -218,7 +318,7 @@ def test_a_missing_urdf_and_an_unknown_key_are_refused_with_the_key() -> None:
 
 # --- through the nodes ------------------------------------------------------------------------
 
-@pytest.mark.parametrize('name', ARMS)
+@pytest.mark.parametrize('name', [*ARMS, 'arm7_mimic_gripper'])
 def test_a_lockstep_run_of_each_arm_equals_its_headless_run(name: str, tmp_path: Path) -> None:
     from bag_helpers import read_rosbags
 

@@ -3,7 +3,8 @@
 
 :func:`compose` turns the section into one URDF text, the *robot description* that the plant
 (with its uncertainty), the nominal model and ``/robot_description`` all use: locked joints
-become fixed joints at their value, continuous joints revolute ones, and a ``base`` adds a
+become fixed joints at their value (a mimic joint whose leader is locked too, at
+``multiplier * leader + offset``), continuous joints revolute ones, and a ``base`` adds a
 root link ``spacecraft`` with a fixed joint ``spacecraft_mount`` to the arm's root. Without a
 ``robot`` section the shipped arm's URDF is used unmodified.
 """
@@ -179,11 +180,64 @@ def _lock(joint: ET.Element, kind: str, value: float) -> None:
         xyz = xyz + R @ (unit * value)
     else:
         R = R @ pin.exp3(unit * value)  # the rotation about the axis by the value
-    for tag in ('origin', 'axis', 'limit', 'dynamics', 'safety_controller', 'calibration'):
+    for tag in ('origin', 'axis', 'limit', 'dynamics', 'safety_controller', 'calibration',
+                'mimic'):
         for el in joint.findall(tag):
             joint.remove(el)
     joint.set('type', 'fixed')
     ET.SubElement(joint, 'origin', xyz=_text(xyz), rpy=_text(pin.rpy.matrixToRpy(R)))
+
+
+def _with_mimics(joints: Sequence[ET.Element], locked: Mapping[str, float], where: str
+                 ) -> dict[str, float]:
+    """``locked`` and the mimic joints it fixes (rad or m). A mimic joint that is not locked
+    itself stays at ``multiplier * leader + offset`` (URDF semantics, defaults 1 and 0) once
+    its leader is locked (a chain of them in turn). A mimic joint neither locked nor led by a
+    locked joint is refused: the plant has no mimic constraint.
+
+    Raises:
+        SimError: naming the mimic joint and its leader.
+    """
+    movable = {j.get('name', '') for j in joints if j.get('type') in _MOVABLE}
+    mimics: dict[str, tuple[str, float, float]] = {}  # follower -> (leader, multiplier, offset)
+    for joint in joints:
+        mimic = joint.find('mimic')
+        if mimic is None:
+            continue
+        name, leader = joint.get('name', ''), mimic.get('joint', '')
+        if leader not in movable or leader == name:
+            raise SimError(f'{where}: joint {name!r} mimics {leader!r}, which is not another '
+                           f'movable joint of the URDF (those are {sorted(movable)})')
+        factors = (mimic.get('multiplier', '1'), mimic.get('offset', '0'))
+        try:
+            multiplier, offset = (float(x) for x in factors)
+        except ValueError:
+            multiplier = offset = float('nan')
+        if not (np.isfinite(multiplier) and np.isfinite(offset)):
+            raise SimError(f'{where}: joint {name!r}: <mimic> multiplier and offset must be '
+                           f'finite numbers, got {factors[0]!r} and {factors[1]!r}')
+        mimics[name] = (leader, multiplier, offset)
+    values = dict(locked)
+    pending = {name: m for name, m in mimics.items() if name not in values}
+    while ready := [name for name, (leader, _, _) in pending.items() if leader in values]:
+        for name in ready:
+            leader, multiplier, offset = pending.pop(name)
+            values[name] = multiplier * values[leader] + offset
+    if pending:
+        name, (leader, _, _) = next(iter(pending.items()))
+        raise SimError(f'{where}: joint {name!r} mimics {leader!r} and neither is locked; the '
+                       f'plant has no mimic joints: lock {name!r} or its leader {leader!r} '
+                       '(robot.locked)')
+    for name in locked:
+        if name in mimics and mimics[name][0] in values:
+            leader, multiplier, offset = mimics[name]
+            follows = multiplier * values[leader] + offset
+            if not np.isclose(locked[name], follows, rtol=1e-12, atol=1e-12):
+                raise SimError(f'{where}: locked joint {name!r} = {locked[name]!r} contradicts '
+                               f'its mimic of {leader!r} = {values[leader]!r} (multiplier '
+                               f'{multiplier!r}, offset {offset!r}: {follows!r}); lock one of '
+                               'them, or both consistently')
+    return values
 
 
 def _has_mass(link: ET.Element) -> bool:
@@ -214,9 +268,6 @@ def compose(text: str, locked: Mapping[str, float], base: Base | None,
     for joint in all_joints:
         name = joint.get('name', '')
         kind = joint.get('type', '')
-        if joint.find('mimic') is not None:
-            raise SimError(f'{where}: joint {name!r} is a mimic joint; the plant has none '
-                           '(lock it, or give it its own actuator)')
         if kind not in (*_MOVABLE, 'fixed'):
             raise SimError(f'{where}: joint {name!r} is {kind!r}; the plant supports revolute, '
                            'continuous, prismatic and fixed joints (the only floating joint is '
@@ -229,12 +280,14 @@ def compose(text: str, locked: Mapping[str, float], base: Base | None,
     if len(roots) != 1:
         raise SimError(f'{where}: expected one root link (a link no joint moves), got {roots}')
     by_name = {joint.get('name', ''): joint for joint in all_joints}
-    for name, value in locked.items():
+    for name in locked:
         target = by_name.get(name)
         if target is None or target.get('type') not in _MOVABLE:
             names = [j.get('name') for j in all_joints if j.get('type') in _MOVABLE]
             raise SimError(f'{where}: locked joint {name!r} is not a movable joint of the URDF '
                            f'(those are {names})')
+    for name, value in _with_mimics(all_joints, locked, where).items():
+        target = by_name[name]
         _lock(target, str(target.get('type')), value)
     for joint in all_joints:
         if joint.get('type') == 'continuous':  # an unbounded revolute joint: limits are ignored
