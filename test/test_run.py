@@ -267,3 +267,26 @@ def test_a_run_whose_simulator_never_starts_stops_with_the_reason(tmp_path: Path
     assert 'has not started stepping after 4 s' in out
     assert 'waiting for 9 subscriber(s)' in out  # the simulator's own words, from its log
     assert time.monotonic() - start < 40
+
+
+@pytest.mark.parametrize(('node', 'setting', 'reason'), [
+    ('sim', 'sim_node.cpu_affinity=7',
+     'sim_node: cpu_affinity 7: CPUs [7] are not available to this process'),
+    ('controller', 'controller_node.joints=[joint_1, thumb]',
+     "controller_node: robot description rejected: the robot description lacks the joints "
+     "['thumb']"),
+])
+def test_a_node_that_refuses_its_configuration_ends_the_run_at_once_with_its_reason(
+        tmp_path: Path, node: str, setting: str, reason: str) -> None:
+    """The launcher accepts these values (their rules hold), the node refuses them at start:
+    the simulator exits (CPU 7 is not there), the controller waits for a description that fits
+    its joints, which the simulator's never will. Either way the run ends with the node's own
+    reason in one line, exit code 2, long before its start timeout; nothing was stepped, so
+    neither /tf nor a report is attempted."""
+    code, out = finish(launch(tmp_path, '--scenario', 'paper_case1', '--duration', '1',
+                              '--set', setting, '--start-timeout', '600'), 300.0)
+    lines = out.splitlines()
+    assert code == 2, out
+    assert len(lines) == 2 and lines[0].startswith('fftsm run: lockstep run of'), out
+    assert lines[1].startswith(f'fftsm run: the {node} refused its configuration: {reason}'), out
+    assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file()  # the recorder finalised it

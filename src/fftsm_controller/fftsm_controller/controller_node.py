@@ -99,6 +99,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         self._state_watchdog = Watchdog(math.inf, expired_unfed=False)
         self._resumed_after_gap = False  # the first state after such a gap is not used yet
         self._core: ControllerCore | None = None
+        self._description_refusal = ''  # why the last robot description was refused
         self._command_pub: Any = None
         # Registered before anything is declared, so YAML and -p values are validated too.
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -266,7 +267,8 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
                 self._build_core(msg.data, contract.ROBOT_DESCRIPTION)
             except FftsmControllerError as err:
                 self.counters['rejected_descriptions'] += 1
-                self.get_logger().error(f'robot description rejected, still waiting for a '
+                self._description_refusal = f'{contract.DESCRIPTION_REJECTED}: {err}'
+                self.get_logger().error(f'{contract.DESCRIPTION_REJECTED}, still waiting for a '
                                         f'usable one: {err}')
 
     def _build_core(self, urdf: str, source: str) -> None:
@@ -483,7 +485,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
 
     def _publish_diagnostics(self) -> None:
         if self._core is None:
-            warn = 'waiting for the nominal model'
+            warn = self._description_refusal or 'waiting for the nominal model'
         elif self._state_watchdog.tripped:
             warn = f'no joint state for {self._state_watchdog.silence(time.monotonic()):.1f} s'
         else:

@@ -35,6 +35,9 @@ SIM_NODE = 'sim_node'
 CONTROLLER_NODE = 'controller_node'
 #: What the simulator logs (INFO) as it starts stepping: the launcher's start check reads it.
 SIM_STEPPING_LOG = 'consumers matched: stepping'
+#: How the controller's /diagnostics message begins while it has no model because it refused
+#: the robot description (the reason follows): the launcher ends a run that cannot start.
+DESCRIPTION_REJECTED = 'robot description rejected'
 
 # Frames of the base odometry.
 WORLD_FRAME = 'world'  # inertial frame; the base starts at its origin unless a scenario says

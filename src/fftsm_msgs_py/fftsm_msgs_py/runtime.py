@@ -18,6 +18,8 @@ from fftsm_msgs_py.errors import InterfaceError
 
 #: Longest blocking slice of the executor (s): bounds the reaction time to a signal.
 SPIN_SLICE_S = 0.1
+#: The exit code of a node that refused its configuration (after one line on stderr).
+REFUSED_EXIT = 2
 
 
 def parse_cpu_list(spec: int | str) -> frozenset[int]:
@@ -194,7 +196,7 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
         # Our packages' errors, and rclpy's refusals of a start-up value (wrong type, value
         # outside a rule, undeclared): one line, exit code 2.
         print(f'{prog}: {err}', file=sys.stderr)
-        code = 2
+        code = REFUSED_EXIT
     finally:
         if node is not None:
             node.destroy_node()

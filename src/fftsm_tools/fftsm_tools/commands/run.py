@@ -125,6 +125,11 @@ def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: floa
     from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
     from fftsm_sim.params import SIM_PARAMS, check_sim_value
 
+    for node in (CONTROLLER_NODE, SIM_NODE):  # one scenario for both nodes: --scenario's
+        if 'scenario' in sets[node]:
+            raise ToolsError(f'--set {node}.scenario={sets[node]["scenario"]!r}: both nodes run '
+                             f'the scenario of --scenario ({scenario_name!r}); give --scenario '
+                             'instead')
     controller_sets = dict(sets[CONTROLLER_NODE])
     known = {p.name for p in NODE_PARAMS} | set(scenario.controller.gains.as_dict())
     unknown = sorted(set(controller_sets) - known - {'use_sim_time'})
@@ -194,6 +199,7 @@ class Progress:
         self._live: Any = None
         self.sim_time = 0.0
         self.stepping = False  # the simulator's diagnostics say it has begun stepping
+        self.refusal = ''  # the controller's diagnostics say why it refused its robot
         self.enabled = enabled
         self._relay_domain = relay_domain  # serve fftsm param calls of this domain
         self._relay: Any = None
@@ -207,6 +213,7 @@ class Progress:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
 
+        from fftsm_msgs_py.contract import CONTROLLER_NODE, DESCRIPTION_REJECTED
         from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_from_message
 
         rclpy.init(args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -219,6 +226,10 @@ class Progress:
             if counters and 'sim_time_s' in counters:
                 self.sim_time = float(counters['sim_time_s'])
                 self.stepping = self.stepping or 'wall_time_s' in counters
+            for status in msg.status:  # (a model it refused: the simulator never starts)
+                if status.name == f'/{CONTROLLER_NODE}' and \
+                        status.message.startswith(DESCRIPTION_REJECTED):
+                    self.refusal = f'{CONTROLLER_NODE}: {status.message}'
 
         self._node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, 10)
         self._executor = EventsExecutor()
@@ -335,6 +346,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
     """Start, supervise and stop the three processes; add /tf to the bag (``transforms``);
     write the report. The exit code."""
     from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
+    from fftsm_msgs_py.runtime import REFUSED_EXIT
     from fftsm_tools.procenv import fftsm_argv
     from fftsm_tools.processes import ChildProcess, node_argv
 
@@ -355,6 +367,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     bar = Progress(duration, progress, relay_domain=domain, live_port=live_port)
     failed: list[str] = []
+    refused = False  # a node refused its configuration at start: its one line says why
     try:
         if record:
             argv = fftsm_argv('record', '--out', str(out / 'bag'))
@@ -372,6 +385,12 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         while not interrupted:
             bar.poll(0.2)
             if sim.returncode is not None:
+                break
+            if bar.refusal and not bar.stepping:
+                failed.append('start')
+                refused = True
+                print(f'fftsm run: the controller refused its configuration: {bar.refusal}',
+                      file=sys.stderr)
                 break
             dead = [c for c in children if c.returncode is not None]
             if dead:
@@ -393,9 +412,16 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         # controller, the recorder last so that it keeps all the others published.
         early = [c for c in children if c.returncode is not None
                  and not (c is sim and c.returncode == 0)]
+        stepped = bar.stepping or (sim is not None and logged_stepping(sim.log_path))
         for child in reversed(children):
             code = child.stop()
-            if child in early or code != 0:
+            if child in early and code == REFUSED_EXIT and not stepped:
+                failed.append('start')
+                refused = True
+                last = [line for line in child.tail(5).splitlines() if line.strip()]
+                print(f'fftsm run: the {child.name} refused its configuration: '
+                      f'{last[-1] if last else "(its log is empty)"}', file=sys.stderr)
+            elif child in early or code != 0:
                 failed.append(child.name)
                 print(f'fftsm run: {child.name} exited with code {code}; last log lines '
                       f'({child.log_path}):\n{child.tail(15)}', file=sys.stderr)
@@ -405,9 +431,9 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         print('fftsm run: interrupted; the bag is finalised', file=sys.stderr)
     if record and transforms and 'start' not in failed:  # (nothing was stepped)
         add_transforms(out / 'bag', progress)
-    if record and report:
+    if record and report and 'start' not in failed:
         write_report(out)
-    return 1 if failed else (130 if interrupted else 0)
+    return REFUSED_EXIT if refused else 1 if failed else (130 if interrupted else 0)
 
 
 def add_transforms(bag: Path, progress: bool) -> None:
