@@ -37,6 +37,10 @@ def _refused(argv: list[str], *expect: str, cwd: Path | None = None) -> str:
     (['--set', 'sim_node.recorder_window=12'], ['recorder_window=12', 'from 0 to 9']),
     (['--duration', '-1'], ['--duration', '> 0']),
     (['--set', 'controller_node.k_zz=1'], ["unknown controller_node parameter(s) ['k_zz']"]),
+    (['--set', 'controller_node.scenario=paper_case2'],
+     ["--set controller_node.scenario='paper_case2'", "--scenario ('paper_case1')"]),
+    (['--set', 'sim_node.scenario=paper_case2'],
+     ["--set sim_node.scenario='paper_case2'", 'give --scenario instead']),
 ])
 def test_fftsm_run_refuses_what_a_node_would_refuse_before_anything_starts(
         tmp_path: Path, args: list[str], expect: list[str]) -> None:
@@ -56,6 +60,17 @@ def test_scenarios_that_are_not_files_or_not_text_are_one_line(tmp_path: Path) -
         assert not (tmp_path / command).exists()
 
 
+def test_a_study_file_that_is_not_text_is_the_line_a_scenario_file_gives(tmp_path: Path
+                                                                          ) -> None:
+    bad = tmp_path / 'latin1.yaml'
+    bad.write_bytes(b'study: caf\xe9\n')
+    scenario = _refused(fftsm_argv('simulate', '--scenario', str(bad), '--out',
+                                   str(tmp_path / 'sim')), 'not UTF-8')
+    study = _refused(fftsm_argv('sweep', str(bad), '--out', str(tmp_path / 'study')))
+    assert study.removeprefix('fftsm sweep: ') == scenario.removeprefix('fftsm simulate: ')
+    assert not (tmp_path / 'study').exists()
+
+
 def test_report_into_a_file_or_an_impossible_place_is_one_line(tmp_path: Path) -> None:
     from test_report import _Run
 
@@ -65,7 +80,65 @@ def test_report_into_a_file_or_an_impossible_place_is_one_line(tmp_path: Path) -
     _refused(fftsm_argv('report', str(tmp_path / 'bag'), '--out', str(file), '--quiet'),
              str(file), 'is a file')
     _refused(fftsm_argv('report', str(tmp_path / 'bag'), '--out', str(file / 'sub'),
-                        '--quiet'), 'cannot write the report', 'Not a directory')
+                        '--quiet'), f'cannot create --out {str(file / "sub")!r}: '
+                                    f'{str(file)!r} is not a directory')
+
+
+#: Every command that writes into --out, with arguments it would otherwise run with (long runs:
+#: a command that computed before it looked at --out would not end within _refused's timeout).
+WRITERS = {
+    'simulate': ['--scenario', 'paper_case1', '--duration', '1000'],
+    'reproduce': ['--duration', '1000'],
+    'compare': ['--duration', '1000'],
+    'fixed-time': ['--points', '100000'],
+    'report': ['BAG'],
+    'run': ['--duration', '1000'],
+    'record': ['--duration', '1000'],
+    'sweep': [str(Path(__file__).resolve().parents[1] / 'config' / 'studies'
+                  / 'initial_error_step.yaml')],
+}
+
+
+def test_every_command_that_writes_is_one_of_writers() -> None:
+    from fftsm_tools.cli import WRITES_OUT
+
+    assert set(WRITERS) == WRITES_OUT
+
+
+@pytest.mark.parametrize('command', WRITERS)
+def test_an_output_directory_that_cannot_be_created_is_refused_before_any_computation(
+        command: str, tmp_path: Path) -> None:
+    if command == 'report':
+        from test_report import _Run
+
+        _Run().write(tmp_path / 'bag')
+    args = [str(tmp_path / 'bag') if a == 'BAG' else a for a in WRITERS[command]]
+    file = tmp_path / 'a_file'
+    file.write_text('x')
+    for out, ancestor in (('/dev/null/x', '/dev/null'), (str(file / 'sub' / 'dir'), str(file))):
+        _refused(fftsm_argv(command, *args, '--out', out),
+                 f'fftsm {command}: cannot create --out {out!r}: {ancestor!r} is not a '
+                 'directory')
+    assert file.read_text() == 'x'
+
+
+def test_check_writable_creates_nothing_and_accepts_a_new_or_existing_directory(
+        tmp_path: Path) -> None:
+    from fftsm_tools.errors import ToolsError
+    from fftsm_tools.outputs import check_writable
+
+    check_writable(tmp_path)
+    check_writable(tmp_path / 'new' / 'deeper')
+    check_writable(Path('relative_dir_that_is_not_there'))
+    assert list(tmp_path.iterdir()) == []
+    (tmp_path / 'f').write_text('x')
+    with pytest.raises(ToolsError, match=r"--out '.*/f' is a file, not a directory"):
+        check_writable(tmp_path / 'f')
+    with pytest.raises(ToolsError, match=r"cannot create --out '.*/f/g': '.*/f' is not a "):
+        check_writable(tmp_path / 'f' / 'g')
+    (tmp_path / 'dangling').symlink_to(tmp_path / 'nowhere')
+    with pytest.raises(ToolsError, match=r"'.*/dangling' is not a directory"):
+        check_writable(tmp_path / 'dangling' / 'x')
 
 
 def test_record_refuses_a_type_that_cannot_be_recorded(tmp_path: Path) -> None:

@@ -54,13 +54,23 @@ def scenario_path(name_or_path: str | Path) -> Path:
     return candidate
 
 
-def read_scenario(name_or_path: str | Path) -> tuple[Path, Any]:
-    """The path and the parsed YAML document of a scenario (unvalidated)."""
-    path = scenario_path(name_or_path)
+def read_text(path: Path) -> str:
+    """The text of a YAML input file (a scenario, a study spec); InterfaceError in one line if
+    it cannot be read or is not UTF-8."""
     try:
-        return path, yaml.safe_load(path.read_text(encoding='utf-8'))
+        return path.read_text(encoding='utf-8')
     except UnicodeDecodeError as err:
         raise InterfaceError(f'{path}: cannot read: not UTF-8 text (byte {err.start}: '
                              f'{err.object[err.start:err.start + 1]!r})') from err
-    except (OSError, yaml.YAMLError) as err:
+    except OSError as err:
+        raise InterfaceError(f'{path}: cannot read: {err}') from err
+
+
+def read_scenario(name_or_path: str | Path) -> tuple[Path, Any]:
+    """The path and the parsed YAML document of a scenario (unvalidated)."""
+    path = scenario_path(name_or_path)
+    text = read_text(path)
+    try:
+        return path, yaml.safe_load(text)
+    except yaml.YAMLError as err:
         raise InterfaceError(f'{path}: cannot read: {err}') from err

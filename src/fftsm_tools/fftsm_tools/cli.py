@@ -47,6 +47,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 #: Commands whose --out directory holds exactly one invocation's output (fftsm_tools.outputs).
 CLAIMS_OUT = frozenset({'simulate', 'reproduce', 'compare', 'fixed-time', 'report'})
+#: Every command that writes into its --out: a place it cannot write is refused before it
+#: computes anything (outputs.check_writable; claim checks it for CLAIMS_OUT).
+WRITES_OUT = CLAIMS_OUT | {'run', 'record', 'sweep'}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -62,6 +65,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(words)
     command = getattr(args, 'command', None)
     try:
+        if command in WRITES_OUT - CLAIMS_OUT and getattr(args, 'out', None) is not None:
+            from fftsm_tools import outputs
+            from fftsm_tools.errors import ToolsError
+
+            try:
+                outputs.check_writable(args.out)
+            except ToolsError as err:
+                print(f'fftsm {command}: {err}', file=sys.stderr)
+                return 2
         if command in CLAIMS_OUT and getattr(args, 'out', None) is not None:
             from fftsm_tools import outputs
             from fftsm_tools.errors import ToolsError

@@ -1,5 +1,7 @@
 """What a command leaves in its ``--out`` directory describes one invocation (docs/faults.md).
 
+Every command that writes checks first that its ``--out`` can be written at all
+(:func:`check_writable`), so that an impossible place is refused before any computation.
 A command that writes a directory (``simulate``, ``reproduce``, ``compare``, ``fixed-time``,
 ``report``) first claims it: a new or empty directory, or one that the same command wrote
 before, whose contents are then removed; a directory something else wrote is refused, so that
@@ -11,6 +13,7 @@ directory with ``.fftsm-output.json`` (``complete: true``); one that fails leave
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -20,10 +23,28 @@ from fftsm_tools.errors import ToolsError
 MARKER = '.fftsm-output.json'
 
 
-def claim(out: Path, command: str) -> None:
-    """Make ``out`` an empty directory for ``command``, or raise ToolsError saying why not."""
+def check_writable(out: Path | str) -> None:
+    """Raise ToolsError (one line) unless ``out`` is a directory this process may write in, or
+    a path it may create one at: its nearest existing ancestor is a writable directory.
+    Nothing is created."""
+    out = Path(out)
     if out.exists() and not out.is_dir():
         raise ToolsError(f'--out {str(out)!r} is a file, not a directory')
+    ancestor = out
+    while not ancestor.exists() and not ancestor.is_symlink() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ToolsError(f'cannot create --out {str(out)!r}: {str(ancestor)!r} is not a '
+                         'directory')
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        verb = 'write in' if ancestor == out else 'create'
+        raise ToolsError(f'cannot {verb} --out {str(out)!r}: {str(ancestor)!r} is not '
+                         'writable')
+
+
+def claim(out: Path, command: str) -> None:
+    """Make ``out`` an empty directory for ``command``, or raise ToolsError saying why not."""
+    check_writable(out)
     if out.is_dir():
         entries = sorted(out.iterdir())
         if entries:

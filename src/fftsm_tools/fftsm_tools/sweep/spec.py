@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
+from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.scenario_files import read_text
 from fftsm_msgs_py.values import ValueChecks
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.metrics import flatten_metrics
@@ -361,15 +363,18 @@ def _conflicts(paths: Sequence[tuple[str, tuple[str | int, ...]]]) -> None:
 def load_study(path: str | Path) -> Study:
     """Read and validate a study spec file (the base scenario path is relative to it)."""
     path = Path(path)
+    try:  # (the words of a scenario file that cannot be read or is not UTF-8)
+        text = read_text(path)
+    except InterfaceError as err:
+        raise SweepError(str(err)) from err
     try:
-        doc = yaml.load(path.read_text(encoding='utf-8'), Loader=_SpecLoader)
-    except (OSError, yaml.YAMLError) as err:
+        doc = yaml.load(text, Loader=_SpecLoader)
+    except yaml.YAMLError as err:
         raise SweepError(f'{path}: cannot read the study spec: {err}') from err
     return parse_study(doc, path)
 
 
 def _base_document(base: Any, source: Path | None) -> tuple[Path, dict[str, Any]]:
-    from fftsm_msgs_py.errors import InterfaceError
     from fftsm_msgs_py.scenario_files import read_scenario
 
     if not isinstance(base, str) or not base:
