@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fftsm_msgs_py.divergence import Divergence, DivergenceCheck
 from fftsm_msgs_py.jit import kernel
 from fftsm_tools.metrics import compute_metrics
 from fftsm_tools.scenario import Scenario
@@ -48,7 +49,36 @@ def series_metrics(series: Mapping[str, NDArray[np.float64]], model: Any) -> dic
     limits from the plant's Pinocchio ``model`` (past its 6 free-flyer entries)."""
     return compute_metrics(series['t'], series['e1'], series['e2'], series['tau'],
                            base_quat_xyzw=series['base_quaternion'],
-                           effort_limit=np.asarray(model.effortLimit)[6:])
+                           effort_limit=effort_limit(model))
+
+
+def effort_limit(model: Any) -> NDArray[np.float64]:
+    """The arm's effort limits (N*m) in the plant's Pinocchio ``model`` (past its 6
+    free-flyer entries)."""
+    return np.asarray(model.effortLimit, dtype=np.float64)[6:]
+
+
+def run_metrics(series: Mapping[str, NDArray[np.float64]], model: Any,
+                divergence: Divergence | None) -> dict[str, Any]:
+    """:func:`series_metrics` of a run; for one that diverged, over the samples before the
+    divergence (the series end with the sample that tripped the check), with settling times
+    that say ``'diverged'``, no RMS after settling and the divergence under ``divergence``
+    (docs/design.md "Metrics")."""
+    if divergence is None:
+        return series_metrics(series, model)
+    before = {name: values[:-1] for name, values in series.items()}
+    if before['t'].size:
+        metrics = series_metrics(before, model)
+    else:  # (diverged at the first sample: nothing before it to measure)
+        first = series_metrics({name: values[:1] for name, values in series.items()}, model)
+        metrics = {key: value if key == 'tolerances' else
+                   {k: None for k in value} if isinstance(value, dict) else None
+                   for key, value in first.items()}
+        metrics['samples'] = 0
+    metrics['settling_time_s'] = {'position': 'diverged', 'velocity': 'diverged'}
+    metrics['rms_after_settling'] = {'position': None, 'velocity': None}
+    metrics['divergence'] = divergence.as_dict()
+    return metrics
 
 
 def _widths(n: int) -> dict[str, int]:
@@ -81,9 +111,13 @@ def allocate_series(samples: int, n: int) -> Record:
 
 @dataclass
 class RunResult:
+    """A run's series (up to and with the sample that tripped the divergence check, if one
+    did), its metrics, and its divergence (None: it ran to its end)."""
+
     scenario: Scenario
     series: dict[str, NDArray[np.float64]]
     metrics: dict[str, Any]
+    divergence: Divergence | None = None
 
 
 def build_cores(scenario: Scenario, urdf: str | None = None) -> tuple[Any, Any]:
@@ -151,10 +185,31 @@ def record_sample(record: Record, k: int, t: float, q: NDArray[np.float64],
                 out.e2, out.tau, out.u_eq, out.u_sw, out.u_ad, out.s, out.c_hat, pose, twist)
 
 
+def record_refused(record: Record, k: int, t: float, q: NDArray[np.float64],
+                   qdot: NDArray[np.float64], ref: Any, plant: Any) -> None:
+    """Sample ``k`` of a state the law gave no command for (the run diverged there): the
+    state, the reference, ``e1 = q - q_d``, ``e2 = qdot - qdot_d`` and the base; NaN for
+    what the law would have given (torques, ``s``, ``c_hat``)."""
+    series = record.series
+    record.block[k] = np.nan
+    series['t'][k] = t
+    pose, twist = plant.state_views()
+    for name, value in (('q', q), ('qdot', qdot), ('q_d', ref.q_d), ('qdot_d', ref.qdot_d),
+                        ('qddot_d', ref.qddot_d), ('e1', q - ref.q_d),
+                        ('e2', qdot - ref.qdot_d), ('base_position', pose[:3]),
+                        ('base_quaternion', pose[3:7]), ('base_twist', twist[:6])):
+        series[name][k] = value
+
+
 def run_headless(scenario: Scenario, progress: bool = False,
                  on_step: Callable[[int], None] | None = None,
                  gain_schedule: Mapping[int, Mapping[str, Any]] | None = None) -> RunResult:
-    """Run ``scenario`` to its end and return the time series and the metrics.
+    """Run ``scenario`` to its end, or to the sample that trips the divergence check
+    (``fftsm_msgs_py.divergence``: the run stops there), and return the time series, the
+    metrics and the divergence.
+
+    A state the law refuses is a divergence when the check says so (it is not finite, or its
+    position error is beyond the bound); otherwise its error is raised, as before.
 
     ``gain_schedule`` maps a step index k to gain changes applied before the command of step k
     is computed (what a runtime parameter change does to the ROS controller).
@@ -171,13 +226,32 @@ def run_headless(scenario: Scenario, progress: bool = False,
 
         bar = tqdm(total=steps, desc=scenario.name, unit='step', unit_scale=True,
                    mininterval=0.5, leave=False, disable=None)  # None: off a terminal
+    from fftsm_controller.errors import FftsmControllerError
+    from fftsm_controller.law.errors import LawError
+
+    check = DivergenceCheck(controller.nominal.joint_names, effort_limit(plant.model),
+                            scenario.divergence)
+    divergence = None
     for k in range(steps + 1):
         t = sim.time
         q, qdot = plant.q, plant.qdot
         if k in schedule:
             controller.law.gains = controller.law.gains.replace(schedule[k])
-        ref, out = controller.update(t, q, qdot)
-        record_sample(record, k, t, q, qdot, ref, out, plant)
+        try:
+            ref, out = controller.update(t, q, qdot)
+        except (FftsmControllerError, LawError):
+            ref = controller.trajectory.sample(t)
+            divergence = check.state(t, q, qdot, ref.q_d)
+            if divergence is None:
+                raise
+            record_refused(record, k, t, q, qdot, ref, plant)
+        else:
+            record_sample(record, k, t, q, qdot, ref, out, plant)
+            divergence = check.sample(t, out.e1, out.tau)
+        if divergence is not None:
+            series['disturbance'][k] = scenario.plant.disturbance(t)
+            series = {name: values[:k + 1] for name, values in series.items()}
+            break
         if k < steps:
             sim.step(out.tau)
             series['disturbance'][k] = sim.last_disturbance
@@ -185,11 +259,12 @@ def run_headless(scenario: Scenario, progress: bool = False,
                 bar.update(100)
             if on_step is not None:
                 on_step(k)
-    series['disturbance'][steps] = scenario.plant.disturbance(sim.time)
+    else:
+        series['disturbance'][steps] = scenario.plant.disturbance(sim.time)
     if bar is not None:
         bar.close()
-    metrics = series_metrics(series, plant.model)
-    return RunResult(scenario, series, metrics)
+    return RunResult(scenario, series, run_metrics(series, plant.model, divergence),
+                     divergence)
 
 
 def write_run(result: RunResult, out: Path, plots: bool = True) -> None:

@@ -15,6 +15,7 @@ from typing import Any
 
 from fftsm_controller.core import ControllerConfig, parse_controller_config
 from fftsm_controller.law.gains import Gains, load_gains_yaml
+from fftsm_msgs_py.divergence import DivergenceBounds, parse_bounds
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.scenario_files import config_dir, list_scenarios, read_scenario
 from fftsm_msgs_py.values import ValueChecks
@@ -22,7 +23,8 @@ from fftsm_sim.errors import SimError
 from fftsm_sim.plant_config import PlantConfig, parse_plant_config
 from fftsm_sim.robot import Robot, parse_robot
 
-_TOP_KEYS = ('name', 'description', 'duration', 'dt', 'robot', 'controller', 'plant')
+_TOP_KEYS = ('name', 'description', 'duration', 'dt', 'robot', 'controller', 'plant',
+             'divergence')
 
 
 class ScenarioError(ValueError):
@@ -40,6 +42,8 @@ class Scenario:
     source: Path | None
     document: Mapping[str, Any]
     robot: Robot  #: the robot description and the controlled joints (the shipped arm by default)
+    #: where the run counts as diverged (the ``divergence`` section; docs/faults.md)
+    divergence: DivergenceBounds = DivergenceBounds()
 
     @property
     def steps(self) -> int:
@@ -88,8 +92,12 @@ def parse_scenario(doc: Any, source: Path | None = None,
         hint = '' if 'robot' not in doc else \
             f' (the robot has n = {n} joints: {", ".join(robot.joints)}, from robot.urdf)'
         raise ScenarioError(f'{where}{err}{hint}') from err
+    try:
+        divergence = parse_bounds(doc.get('divergence'))
+    except InterfaceError as err:
+        raise ScenarioError(f'{where}{err}') from err
     return Scenario(str(doc['name']), str(doc.get('description', '')), duration, dt,
-                    controller, plant, source, dict(doc), robot)
+                    controller, plant, source, dict(doc), robot, divergence)
 
 
 def load_scenario(name_or_path: str | Path, duration: float | None = None) -> Scenario:
