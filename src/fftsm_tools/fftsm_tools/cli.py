@@ -74,11 +74,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                     f'cannot use --out {str(args.out)!r}: {err.strerror or err}'
                 print(f'fftsm {command}: {text}', file=sys.stderr)
                 return 2
+            from fftsm_msgs_py.divergence import EXIT_DIVERGED
+
             code = 1
             try:
                 code = int(args.func(args))
             finally:
-                if code == 0:
+                if code in (0, EXIT_DIVERGED):  # (a run that diverged is a result)
                     outputs.seal(args.out, command)
                 else:
                     outputs.abandon(args.out, command, existed)

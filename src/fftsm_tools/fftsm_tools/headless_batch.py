@@ -7,7 +7,8 @@ the same cores (``PlantBatch`` on the plant's stepper, ``NominalModel.batch_term
 (``test_headless_batch.py``). Runs can share a batch when :func:`batch_key` is equal: one
 robot, step, duration, plant model (uncertainty), integrator, and an NFSMS law; they may differ
 in gains, initial state, reference and disturbance. A run that fails leaves the batch with the
-error its single run would raise, at the same step; the others go on.
+error its single run would raise, at the same step, and one that diverges with its single run's
+divergence and series; the others go on.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_tools.headless import build_cores, sample_shape, series_metrics
+from fftsm_msgs_py.divergence import Divergence, DivergenceCheck
+from fftsm_tools.headless import build_cores, effort_limit, run_metrics, sample_shape
 from fftsm_tools.scenario import Scenario
 
 #: The series a batched run keeps (the metrics' inputs and the state), with their
@@ -33,14 +35,16 @@ _METRIC_SERIES: tuple[str, ...] = ('t', 'e1', 'e2', 'tau', 'base_quaternion')
 
 @dataclass
 class BatchRun:
-    """One run of a batch: its series (:data:`BATCH_SERIES`, up to the failing step), its
-    metrics (None if it failed), and the error and the number of plant steps made."""
+    """One run of a batch: its series (:data:`BATCH_SERIES`, up to the failing step, or with
+    the sample it diverged at), its metrics (None if it failed), the error and the number of
+    plant steps made, and its divergence (as its single run gives them)."""
 
     scenario: Scenario
     series: dict[str, NDArray[np.float64]]
     metrics: dict[str, Any] | None
     error: Exception | None
     steps_done: int
+    divergence: Divergence | None = None
 
 
 def batch_key(scenario: Scenario) -> Hashable | None:
@@ -110,43 +114,73 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
                 for name in (BATCH_SERIES if series else _METRIC_SERIES)}
     alive = np.arange(size)  # the run of each batch row (rows leave as their runs fail)
     errors: dict[int, Exception] = {}
+    diverged: dict[int, Divergence] = {}
     ended = np.full(size, steps)  # the plant steps each run made
     t_prev: float | None = None
+    checks = [DivergenceCheck(nominal.joint_names, effort_limit(plant.model), s.divergence)
+              for s in scenarios]
+    max_e1 = np.array([c.bounds.max_position_error for c in checks])
+    tau_bound = np.array([c.tau_bound for c in checks])
 
-    def drop(failed: Mapping[int, Exception], k: int) -> None:
-        """The runs of the batch rows ``failed`` end at step ``k`` with their errors."""
+    def drop(failed: Mapping[int, Exception | Divergence], k: int) -> None:
+        """The runs of the batch rows ``failed`` end at step ``k`` with their errors or
+        divergences."""
         nonlocal alive
-        for row, err in failed.items():
-            errors[int(alive[row])] = err
+        for row, why in failed.items():
+            (diverged if isinstance(why, Divergence) else errors)[int(alive[row])] = why
             ended[alive[row]] = k
         rows = [r for r in range(len(alive)) if r not in failed]
         alive = alive[rows]
         plant.keep(rows)
         law.keep(rows)
 
+    def refused(row: int, k: int, t: float, q: NDArray[np.float64],
+                qdot: NDArray[np.float64], q_d: NDArray[np.float64],
+                qdot_d: NDArray[np.float64]) -> None:
+        """Sample ``k`` of the run of batch row ``row``, whose state the law gave no command
+        for, as :func:`~fftsm_tools.headless.record_refused` records it."""
+        r = int(alive[row])
+        for name, values in recorded.items():
+            values[k, r] = np.nan
+        recorded['t'][k, r] = t
+        own = {'e1': q[row] - q_d[row], 'e2': qdot[row] - qdot_d[row],
+               'base_quaternion': plant.X[row, 3:7], 'q': q[row], 'qdot': qdot[row]}
+        for name, value in own.items():
+            if name in recorded:
+                recorded[name][k, r] = value
+
     for k in range(steps + 1):
         if not len(alive):
             break
         t = k * dt_ns / 1e9
         q, qdot = plant.q, plant.qdot
-        if not (np.isfinite(q).all() and np.isfinite(qdot).all()):
-            bad: dict[int, Exception] = {}
-            for row in np.flatnonzero(~(np.isfinite(q).all(axis=1)
-                                        & np.isfinite(qdot).all(axis=1))):
-                try:
-                    nominal.check_state(q[row], qdot[row])
-                except FftsmControllerError as err:
-                    bad[int(row)] = err
-            drop(bad, k)
-            if not len(alive):
-                break
-            q, qdot = plant.q, plant.qdot
         rows_now = len(alive)
         q_d, qdot_d, qddot_d = (np.empty((rows_now, n)) for _ in range(3))
         for i, trajectory in enumerate(trajectories):
             mine = traj_of[alive] == i
             ref = trajectory.sample(t)
             q_d[mine], qdot_d[mine], qddot_d[mine] = ref.q_d, ref.qdot_d, ref.qddot_d
+        if not (np.isfinite(q).all() and np.isfinite(qdot).all()):
+            bad: dict[int, Exception | Divergence] = {}
+            for row in np.flatnonzero(~(np.isfinite(q).all(axis=1)
+                                        & np.isfinite(qdot).all(axis=1))):
+                i = int(row)
+                divergence = checks[alive[i]].state(t, q[i], qdot[i], q_d[i])
+                if divergence is not None:  # (always: the state is not finite)
+                    refused(i, k, t, q, qdot, q_d, qdot_d)
+                    bad[i] = divergence
+                    continue
+                try:
+                    nominal.check_state(q[i], qdot[i])
+                except FftsmControllerError as err:
+                    bad[i] = err
+            keep = [r for r in range(rows_now) if r not in bad]
+            drop(bad, k)
+            if not len(alive):
+                break
+            q, qdot = plant.q, plant.qdot
+            q_d, qdot_d, qddot_d = q_d[keep], qdot_d[keep], qddot_d[keep]
+            rows_now = len(alive)
         H0, C0qdot = nominal.batch_terms(q, qdot)
         out = law.step(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot,
                        0.0 if t_prev is None else t - t_prev)
@@ -159,10 +193,26 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
         if series:
             for name, value in (('q', q), ('qdot', qdot), ('s', out.s), ('c_hat', out.c_hat)):
                 recorded[name][k, cols] = value
+        ends: dict[int, Exception | Divergence] = {}
+        for row, err in out.failed.items():
+            divergence = checks[alive[row]].state(t, q[row], qdot[row], q_d[row])
+            if divergence is not None:
+                refused(row, k, t, q, qdot, q_d, qdot_d)
+            ends[row] = err if divergence is None else divergence
+        r_alive = alive
+        with np.errstate(invalid='ignore'):
+            beyond = (np.abs(out.e1) > max_e1[r_alive, None]).any(axis=1) | \
+                (np.abs(out.tau) > tau_bound[r_alive]).any(axis=1)
+        for row in np.flatnonzero(beyond):
+            i = int(row)
+            if i not in ends:
+                divergence = checks[alive[i]].sample(t, out.e1[i], out.tau[i])
+                if divergence is not None:
+                    ends[i] = divergence
         tau = out.tau
-        if out.failed:
-            drop(out.failed, k)
-            tau = np.delete(tau, list(out.failed), axis=0)
+        if ends:
+            drop(ends, k)
+            tau = np.delete(tau, list(ends), axis=0)
         if k < steps and len(alive):
             d = np.empty((len(alive), n))
             for i, disturbance in enumerate(disturbances):
@@ -175,6 +225,7 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
         samples = int(ended[r]) + (0 if r in errors else 1)
         own = {name: np.ascontiguousarray(values[:samples, r])
                for name, values in recorded.items()}
-        metrics = None if r in errors else series_metrics(own, plant.model)
-        runs.append(BatchRun(scenario, own, metrics, errors.get(r), int(ended[r])))
+        metrics = None if r in errors else run_metrics(own, plant.model, diverged.get(r))
+        runs.append(BatchRun(scenario, own, metrics, errors.get(r), int(ended[r]),
+                             diverged.get(r)))
     return runs

@@ -28,7 +28,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         'without adaptation, classic fixed-time, Ni- and Cao-type surfaces, a linear '
         'boundary-layer SMC, computed-torque PD) headless on the same plant and scenario. '
         'Writes DIR/comparison.json, DIR/comparison.md (a Markdown table) and overlay plots '
-        '(position and velocity error norms on log axes, torque).')
+        '(position and velocity error norms on log axes, torque). A law whose run diverges '
+        '(docs/faults.md) is in the table as diverged, with one line on stderr. Exit status: '
+        '0, 3 when a run diverged, 2 on bad input.')
     parser.add_argument('--out', required=True, type=Path, help='output directory')
     parser.add_argument('--scenario', default='paper_case1',
                         help='scenario name in config/scenarios or a YAML path '
@@ -70,7 +72,12 @@ def law_summary(series: Mapping[str, NDArray[np.float64]], metrics: Mapping[str,
     """
     from fftsm_tools.metrics import chattering_index, rms_after
 
+    if 'divergence' in metrics:  # (the series end with the sample that tripped the check)
+        series = {name: values[:-1] for name, values in series.items()}
     t = series['t']
+    if not t.size:
+        return {**metrics, 'second_half': {'from_s': None, 'rms_error': {
+            'position': None, 'velocity': None}, 'chattering_index': None}}
     half = float(t[0] + (t[-1] - t[0]) / 2.0)
     return {
         **metrics,
@@ -83,8 +90,9 @@ def law_summary(series: Mapping[str, NDArray[np.float64]], metrics: Mapping[str,
     }
 
 
-def _fmt(x: float | None, spec: str) -> str:
-    return 'never' if x is None else format(x, spec)
+def _fmt(x: float | str | None, spec: str, none: str = 'never') -> str:
+    """``x`` in ``spec``; ``none`` for None, a text (``'diverged'``) as it is."""
+    return none if x is None else x if isinstance(x, str) else format(x, spec)
 
 
 def comparison_markdown(laws: Mapping[str, Mapping[str, Any]],
@@ -98,12 +106,16 @@ def comparison_markdown(laws: Mapping[str, Mapping[str, Any]],
         ts, fe, half = m['settling_time_s'], m['final_abs_error'], m['second_half']
         lines.append(
             f'| {name} | {_fmt(ts["position"], ".3f")} | {_fmt(ts["velocity"], ".3f")} | '
-            f'{fe["position"]:.2e} | {fe["velocity"]:.2e} | '
+            f'{_fmt(fe["position"], ".2e", "n/a")} | {_fmt(fe["velocity"], ".2e", "n/a")} | '
             f'{_fmt(half["rms_error"]["position"], ".2e")} | '
-            f'{_fmt(half["rms_error"]["velocity"], ".2e")} | {m["peak_torque_Nm"]:.0f} | '
-            f'{m["torque_total_variation_Nm"]:.0f} | {half["chattering_index"]:.1f} |')
+            f'{_fmt(half["rms_error"]["velocity"], ".2e")} | '
+            f'{_fmt(m["peak_torque_Nm"], ".0f", "n/a")} | '
+            f'{_fmt(m["torque_total_variation_Nm"], ".0f", "n/a")} | '
+            f'{_fmt(half["chattering_index"], ".1f", "n/a")} |')
     lines.append('')
     lines += [f'- `{name}`: {descriptions[name]}' for name in laws]
+    lines += [f'- `{name}` {m["divergence"]["reason"]}' for name, m in laws.items()
+              if 'divergence' in m]
     return '\n'.join(lines) + '\n'
 
 
@@ -140,6 +152,7 @@ def run_comparison(scenario: Any, laws: Sequence[str], progress: bool = False
 
 
 def run(args: argparse.Namespace) -> int:
+    from fftsm_msgs_py.divergence import EXIT_DIVERGED
     from fftsm_tools.headless import write_run
     from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL
     from fftsm_tools.scenario import ScenarioError, load_scenario
@@ -186,4 +199,7 @@ def run(args: argparse.Namespace) -> int:
                           f'Velocity error, {scenario.name}', out / 'velocity_error_norm.png')
         plot_torque_overlay(runs, out / 'torque_norm.png')
     print(table, end='')
-    return 0
+    diverged = {name: r.divergence for name, r in results.items() if r.divergence is not None}
+    for name, divergence in diverged.items():
+        print(f'fftsm compare: {name}: {divergence.line()}', file=sys.stderr)
+    return EXIT_DIVERGED if diverged else 0

@@ -18,15 +18,21 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         'reproduce', help="reproduce the paper's four cases and figures 1-6",
         description="Run the paper's four initial states headless and write figures 1-6 "
         '(errors, torques, adaptive estimates, four-case overlays), DIR/summary.json and '
-        "DIR/summary.md (a table beside the paper's 0.793 s / 0.912 s).")
+        "DIR/summary.md (a table beside the paper's 0.793 s / 0.912 s). A case that diverges "
+        '(docs/faults.md) is in the table as diverged, with one line on stderr. Exit status: '
+        '0, 3 when a case diverged, 2 on bad input.')
     parser.add_argument('--out', required=True, type=Path, help='output directory')
     parser.add_argument('--duration', type=float, help='override the scenario duration (s)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.set_defaults(func=run)
 
 
-def _fmt(x: float | None, digits: int = 3) -> str:
-    return 'never' if x is None else f'{x:.{digits}f}'
+def _fmt(x: float | str | None, digits: int = 3) -> str:
+    return 'never' if x is None else x if isinstance(x, str) else f'{x:.{digits}f}'
+
+
+def _number(x: float | None, spec: str) -> str:
+    return 'n/a' if x is None else format(x, spec)
 
 
 def summary_markdown(cases: dict[str, dict[str, Any]]) -> str:
@@ -37,8 +43,8 @@ def summary_markdown(cases: dict[str, dict[str, Any]]) -> str:
         ts = m['settling_time_s']
         fe = m['final_abs_error']
         lines.append(f'| {name} | {_fmt(ts["position"])} | {_fmt(ts["velocity"])} | '
-                     f'{fe["position"]:.2e} | {fe["velocity"]:.2e} | '
-                     f'{m["peak_torque_Nm"]:.0f} |')
+                     f'{_number(fe["position"], ".2e")} | {_number(fe["velocity"], ".2e")} | '
+                     f'{_number(m["peak_torque_Nm"], ".0f")} |')
     lines.append(f'| paper (section 4) | {PAPER_SETTLING_S["position"]} | '
                  f'{PAPER_SETTLING_S["velocity"]} | | | |')
     return '\n'.join(lines) + '\n'
@@ -46,6 +52,7 @@ def summary_markdown(cases: dict[str, dict[str, Any]]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from fftsm_msgs_py.contract import C_HAT_LABELS
+    from fftsm_msgs_py.divergence import EXIT_DIVERGED
     from fftsm_tools.headless import run_headless, write_run
     from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL
     from fftsm_tools.plots import TORQUE_LINTHRESH, plot_joints, plot_overlay_norm
@@ -87,13 +94,17 @@ def run(args: argparse.Namespace) -> int:
     spread = {}
     for key in ('position', 'velocity'):
         values = [s[key] for s in settled]
-        spread[key] = None if None in values else {'min': min(values), 'max': max(values)}
+        spread[key] = None if not all(isinstance(v, float) for v in values) else \
+            {'min': min(values), 'max': max(values)}
     summary = {'cases': cases, 'spread_s': spread, 'paper_settling_time_s': PAPER_SETTLING_S,
-               'all_within_1s': all(s[k] is not None and s[k] < 1.0 for s in settled
+               'all_within_1s': all(isinstance(s[k], float) and s[k] < 1.0 for s in settled
                                     for k in ('position', 'velocity'))}
     (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
     table = summary_markdown(cases)
     (out / 'summary.md').write_text('# fftsm reproduce: the paper scenario\n\n' + table,
                                     encoding='utf-8')
     print(table, end='')
-    return 0
+    diverged = {name: r.divergence for name, r in results.items() if r.divergence is not None}
+    for name, divergence in diverged.items():
+        print(f'fftsm reproduce: {name}: {divergence.line()}', file=sys.stderr)
+    return EXIT_DIVERGED if diverged else 0

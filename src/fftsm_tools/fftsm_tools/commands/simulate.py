@@ -12,7 +12,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         'simulate', help='run one scenario headless and write its time series, metrics, plots',
         description='Run a scenario headless at its fixed step (deterministic: the same numbers '
         'on every run). Writes DIR/timeseries.npz, DIR/metrics.json, DIR/scenario.yaml and '
-        'plots (PNG).')
+        'plots (PNG). A run that diverges (docs/faults.md) stops there, keeps what it wrote '
+        'and says so in one line. Exit status: 0, 3 when the run diverged, 2 on bad input.')
     parser.add_argument('--scenario', required=True,
                         help='scenario name in config/scenarios (e.g. paper_case1) or a YAML path')
     parser.add_argument('--out', required=True, type=Path, help='output directory')
@@ -25,6 +26,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from fftsm_msgs_py.divergence import EXIT_DIVERGED
     from fftsm_tools.headless import run_headless, write_run
     from fftsm_tools.scenario import ScenarioError, load_scenario
 
@@ -36,7 +38,11 @@ def run(args: argparse.Namespace) -> int:
     result = run_headless(scenario, progress=not args.quiet)
     write_run(result, args.out, plots=not args.no_plots)
     m = result.metrics
+    peak = m['peak_torque_Nm']
     print(json.dumps({'scenario': scenario.name, 'out': str(args.out),
                       'settling_time_s': m['settling_time_s'],
-                      'peak_torque_Nm': round(m['peak_torque_Nm'], 1)}))
+                      'peak_torque_Nm': None if peak is None else round(peak, 1)}))
+    if result.divergence is not None:
+        print(f'fftsm simulate: {result.divergence.line()}', file=sys.stderr)
+        return EXIT_DIVERGED
     return 0

@@ -19,7 +19,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         'before any starts, run the pending ones headless and write DIR/results.csv (one row '
         'per run), DIR/runs/<id>.json (one per completed run: a second invocation recomputes '
         'nothing), DIR/spec.yaml (the resolved spec), DIR/summary.json and plots. A failed run '
-        'is recorded with its error; the study goes on.')
+        'is recorded with its error, a run that diverges with its divergence (status '
+        'diverged); the study goes on. Exit status: 0 when the study ran (whatever its runs '
+        'gave), 2 on a bad spec.')
     parser.add_argument('spec', type=Path, metavar='SPEC.yaml', help='the study spec')
     parser.add_argument('--out', required=True, type=Path, metavar='DIR',
                         help='output directory (re-use it to resume)')
@@ -60,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     theorem1 = outcome.summary['theorem1']
     print(json.dumps({'study': study.name, 'out': str(args.out), 'runs': outcome.runs,
-                      'ok': outcome.ok, 'failed': outcome.failed, 'executed': outcome.executed,
+                      'ok': outcome.ok, 'failed': outcome.failed, 'diverged': outcome.diverged,
+                      'executed': outcome.executed,
                       'reused': outcome.reused, 'wall_s': round(outcome.wall_s, 2),
                       'max_settling_time_s': theorem1['max_settling_time_s.position'],
                       'theorem1_sliding_bound_s': theorem1['sliding_bound_s']}))

@@ -36,10 +36,11 @@ class StudyOutcome:
     executed: int
     reused: int
     ok: int
-    failed: int
+    failed: int  #: runs with status error (or not computed)
     wall_s: float
     rows: list[dict[str, Any]] = field(default_factory=list)
     summary: dict[str, Any] = field(default_factory=dict)
+    diverged: int = 0  #: runs with status diverged
 
 
 def write_json(path: Path, data: Any) -> None:
@@ -55,7 +56,8 @@ def read_record(path: Path, expected_id: str) -> dict[str, Any] | None:
     except (OSError, ValueError):
         return None
     if not isinstance(record, dict) or record.get('id') != expected_id or \
-            record.get('format') != RUN_FORMAT or record.get('status') not in ('ok', 'error'):
+            record.get('format') != RUN_FORMAT or \
+            record.get('status') not in ('ok', 'error', 'diverged'):
         return None
     return record
 
@@ -95,7 +97,7 @@ def table_rows(study: Study, records: Mapping[str, Mapping[str, Any]]) -> list[d
                                'theorem1_sliding_bound_s': run.sliding_bound,
                                'theorem1_reaching_bound_s': run.reaching_bound}
         row.update({name: metrics.get(name) for name in names})
-        row['status'] = 'ok' if record is not None and record['status'] == 'ok' else 'error'
+        row['status'] = 'error' if record is None else record['status']
         row['error_time_s'] = None if record is None else record.get('error_time_s')
         row['error'] = error
         rows.append(row)
@@ -177,14 +179,15 @@ def summarize(study: Study, rows: Sequence[Mapping[str, Any]], outcome: StudyOut
               and r['theorem1_reaching_bound_s'] is not None]
     errors: dict[str, int] = {}
     for row in rows:
-        if row['status'] != 'ok':
+        if row['status'] == 'error':
             text = ' '.join(str(row['error']).split())
             first = re.split(r', got | for |array\(|\[', text)[0].strip()
             errors[first] = errors.get(first, 0) + 1
     e1_0 = [r['e1_0_norm_rad'] for r in rows]
     return {
         'study': study.name, 'base': study.base, 'runs': outcome.runs, 'ok': outcome.ok,
-        'failed': outcome.failed, 'executed': outcome.executed, 'reused': outcome.reused,
+        'failed': outcome.failed, 'diverged': outcome.diverged, 'executed': outcome.executed,
+        'reused': outcome.reused,
         'wall_s': outcome.wall_s,
         'never_settled': {key: sum(r[key] is None for r in ok) for key in (positions,
                                                                            velocities)},

@@ -106,7 +106,8 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
     wall = time.perf_counter() - start
     outcome = StudyOutcome(out, len(study.runs), executed, reused,
                            sum(row['status'] == 'ok' for row in rows),
-                           sum(row['status'] != 'ok' for row in rows), wall, rows)
+                           sum(row['status'] == 'error' for row in rows), wall, rows,
+                           diverged=sum(row['status'] == 'diverged' for row in rows))
     outcome.summary = summarize(study, rows, outcome)
     if plots:
         from fftsm_tools.sweep_plots import plot_study

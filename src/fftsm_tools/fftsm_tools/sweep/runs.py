@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from fftsm_controller.law.fixed_time import theorem1_bounds
+from fftsm_msgs_py.divergence import Divergence
 from fftsm_tools.metrics import flatten_metrics
 from fftsm_tools.sweep.spec import (
     INITIAL_ERROR,
@@ -142,14 +143,38 @@ def run_id(document: Mapping[str, Any], base_gains: Gains) -> str:
     return hashlib.sha256(text.encode('utf-8')).hexdigest()[:16]
 
 
+def run_record(run_id: str, metrics: Mapping[str, Any] | None, error: str | None,
+               error_time: float | None, divergence: Divergence | None, wall: float,
+               notes: Sequence[str]) -> dict[str, Any]:
+    """The record of one run: status ``ok``, ``error`` or ``diverged`` (then ``divergence``
+    holds its record, ``error`` its line and ``error_time_s`` its time, and the metrics are
+    those the samples before it give; docs/sweeps.md)."""
+    flat: dict[str, Any] = {}
+    if metrics is not None:
+        flat = {name: None if isinstance(value, float) and not math.isfinite(value) else value
+                for name, value in flatten_metrics(metrics).items()
+                if not name.startswith('divergence.')}
+    record: dict[str, Any] = {
+        'id': run_id, 'status': 'ok' if error is None else 'error', 'error': error,
+        'error_time_s': error_time, 'metrics': flat, 'wall_s': wall,
+        'warnings': list(notes)[:5]}
+    if divergence is not None:
+        record.update({'status': 'diverged', 'error': divergence.line(),
+                       'error_time_s': round(divergence.t, 9),
+                       'divergence': divergence.as_dict()})
+    return record
+
+
 def execute_run(task: RunTask) -> dict[str, Any]:
     """Compute one run headless (runs in a worker). Any failure of the run is returned as an
-    ``error`` record, never raised: one bad run must not stop a study."""
+    ``error`` record, and a divergence as a ``diverged`` one, never raised: one bad run must
+    not stop a study."""
     from fftsm_tools.headless import run_headless
     from fftsm_tools.scenario import parse_scenario
 
     start = time.perf_counter()
-    metrics: dict[str, Any] = {}
+    metrics: dict[str, Any] | None = None
+    divergence = None
     error = None
     error_time = None
     reached = [0]  # index of the latest state: the plant has made that many steps
@@ -164,15 +189,13 @@ def execute_run(task: RunTask) -> dict[str, Any]:
             source = None if task.source is None else Path(task.source)
             scenario = parse_scenario(task.document, source, task.base_gains)
             result = run_headless(scenario, on_step=on_step)
-            metrics = {name: None if isinstance(value, float) and not math.isfinite(value)
-                       else value for name, value in flatten_metrics(result.metrics).items()}
+            metrics, divergence = result.metrics, result.divergence
         except Exception as err:  # recorded with the run, by design
             error = f'{type(err).__name__}: {err}'
             error_time = None if scenario is None else round(reached[0] * scenario.dt, 9)
     notes = list(dict.fromkeys(f'{w.category.__name__}: {w.message}' for w in caught))
-    return {'id': task.run_id, 'status': 'ok' if error is None else 'error', 'error': error,
-            'error_time_s': error_time, 'metrics': metrics,
-            'wall_s': time.perf_counter() - start, 'warnings': notes[:5]}
+    return run_record(task.run_id, metrics, error, error_time, divergence,
+                      time.perf_counter() - start, notes)
 
 
 def batch_group(scenario: Scenario) -> str | None:
@@ -252,14 +275,10 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1,
     records = []
     for task, run, scenario in zip(tasks, runs, scenarios, strict=True):
         error = None if run.error is None else f'{type(run.error).__name__}: {run.error}'
-        metrics: dict[str, Any] = {}
-        if run.metrics is not None:
-            metrics = {name: None if isinstance(value, float) and not math.isfinite(value)
-                       else value for name, value in flatten_metrics(run.metrics).items()}
-        records.append({
-            'id': task.run_id, 'status': 'ok' if error is None else 'error', 'error': error,
-            'error_time_s': None if error is None else round(run.steps_done * scenario.dt, 9),
-            'metrics': metrics, 'wall_s': wall, 'warnings': shared[:5]})
+        records.append(run_record(
+            task.run_id, run.metrics, error,
+            None if error is None else round(run.steps_done * scenario.dt, 9),
+            run.divergence, wall, shared))
     return records
 
 
