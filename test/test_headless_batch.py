@@ -76,19 +76,40 @@ def _raised(scenario: Scenario) -> tuple[BaseException, int]:
     return caught.value, reached[0]
 
 
-def test_a_run_that_blows_up_leaves_the_batch_with_its_own_error_at_its_own_step() -> None:
-    blowing = [_variant(8.0), _variant(-9.5, gains__gamma1=3.0)]
-    batch = [VARIANTS[0], blowing[0], VARIANTS[1], blowing[1]]
+def test_a_run_that_diverges_leaves_the_batch_with_the_series_and_divergence_of_its_single_run(
+        ) -> None:
+    # At the first sample (a position error beyond the bound), the second (a torque beyond
+    # it) and mid-run (a disturbance growing from 0 that the gains cannot hold).
+    blowing = [_variant(8.0), _variant(1.2, gains__gamma1=3.0),
+               _variant(0.0, plant__disturbance={'type': 'sinusoid', 'amplitude': 3e3,
+                                                 'omega': 1.0, 'phase_step': 0.0})]
+    batch = [VARIANTS[0], blowing[0], VARIANTS[1], blowing[1], blowing[2]]
     runs = run_batch(batch)
-    for scenario, run in zip(blowing, (runs[1], runs[3]), strict=True):
-        error, steps = _raised(scenario)
-        assert run.error is not None and run.metrics is None
-        assert (type(run.error), str(run.error)) == (type(error), str(error))
-        assert run.steps_done == steps
+    for scenario, run in zip(blowing, (runs[1], runs[3], runs[4]), strict=True):
+        single = run_headless(scenario)
+        assert single.divergence is not None and run.error is None
+        assert run.divergence == single.divergence
+        assert run.steps_done == single.series['t'].size - 1
+        for name in BATCH_SERIES:  # (NaN where the law gave nothing, in both)
+            np.testing.assert_array_equal(run.series[name], single.series[name])
+        assert run.metrics == single.metrics
+    assert {run.divergence.t for run in (runs[1], runs[3], runs[4])
+            if run.divergence is not None} == {0.0, 0.001, 0.149}
     for scenario, run in zip(VARIANTS[:2], (runs[0], runs[2]), strict=True):
         single = run_headless(scenario)
         np.testing.assert_array_equal(run.series['q'], single.series['q'])
-        assert run.metrics == single.metrics
+        assert run.metrics == single.metrics and run.divergence is None
+
+
+def test_a_run_whose_gains_break_the_law_leaves_the_batch_with_its_own_error() -> None:
+    broken = _variant(0.1, gains__eps_n=1e-200)  # (admissible; 2 eps_n^2 underflows to 0)
+    runs = run_batch([VARIANTS[0], broken])
+    error, steps = _raised(broken)
+    run = runs[1]
+    assert run.error is not None and run.metrics is None and run.divergence is None
+    assert (type(run.error), str(run.error)) == (type(error), str(error))
+    assert run.steps_done == steps
+    assert runs[0].metrics == run_headless(VARIANTS[0]).metrics
 
 
 def test_what_can_share_a_batch() -> None:

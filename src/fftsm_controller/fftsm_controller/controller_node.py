@@ -8,7 +8,10 @@ Faults (docs/faults.md): a command is only ever sent in answer to a valid joint 
 the states stop (the simulator died) the commands stop too; a steady-clock watchdog then warns
 (``no joint state for X s``) and counts ``state_timeouts`` in /diagnostics. A state whose time
 went back (to 0, or to anything earlier after such a gap: a new or reset simulator) resets the
-adaptive state and the step clock. Every refused input (joint state, trajectory, robot
+adaptive state and the step clock. A state that trips the divergence check
+(``fftsm_msgs_py.divergence``) stops the commands: the node logs why and says it on
+/diagnostics (level ERROR, ``diverged_*`` values), until a new run (time back to 0) or ``~/reset``.
+Every refused input (joint state, trajectory, robot
 description, parameter change) is logged with its reason, counted in /diagnostics and changes
 nothing.
 
@@ -56,6 +59,13 @@ from fftsm_msgs_py import contract
 from fftsm_msgs_py.cdr import Float64ArrayWriter, JointStateReader, JointStateWriter
 from fftsm_msgs_py.codecs import TrajectoryArrays, joint_trajectory_to_arrays
 from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
+from fftsm_msgs_py.divergence import (
+    Divergence,
+    DivergenceBounds,
+    DivergenceCheck,
+    effort_limits,
+    parse_bounds,
+)
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import (
     INTROSPECTION_QOS,
@@ -100,6 +110,9 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         self._resumed_after_gap = False  # the first state after such a gap is not used yet
         self._core: ControllerCore | None = None
         self._command_pub: Any = None
+        self._bounds = DivergenceBounds()  # (the scenario's, once read)
+        self._check: DivergenceCheck | None = None  # made with the core
+        self._divergence: Divergence | None = None  # set: no command until a new run
         # Registered before anything is declared, so YAML and -p values are validated too.
         self.add_on_set_parameters_callback(self._on_set_parameters)
         keep_reals_real(self, *real_parameters())
@@ -189,6 +202,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
                 config = parse_controller_config(
                     doc['controller'], base,
                     n=None if self._scenario_joints is None else len(self._scenario_joints))
+                self._bounds = parse_bounds(doc.get('divergence'))
             except (InterfaceError, FftsmControllerError, KeyError, TypeError) as err:
                 raise FftsmControllerError(f'scenario {scenario!r}: {err}') from err
             self.get_logger().info(f'scenario {path}')
@@ -281,6 +295,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
             raise FftsmControllerError(f'the scenario does not fit the {n} joints {list(joints)}'
                                        f' of the robot description: {err}') from err
         self.joints = joints
+        self._check = DivergenceCheck(joints, effort_limits(nominal.model, joints), self._bounds)
         self._make_codecs(joints)
         if self._pending_gains is not None:
             core.law.gains = self._pending_gains
@@ -335,6 +350,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
             response.success, response.message = False, 'no nominal model yet'
             return response
         self._core.reset()
+        self._divergence = None
         response.success, response.message = True, 'adaptive state and time reset'
         return response
 
@@ -407,19 +423,32 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
                                    'reset simulator): resetting the adaptive state')
             self.counters['time_resets'] += 1
             core.reset()
+            self._divergence = None
             last = None
         self._resumed_after_gap = False
         if self._pending_trajectory is not None:
             self._apply_trajectory(self._pending_trajectory, t)
             self._pending_trajectory = None
+        if self._divergence is not None:
+            return  # (the run diverged: no command until a new run)
+        check = self._check
+        assert check is not None  # (made with the core)
         try:
             ref, out = core.update(t, q, qdot)
         except (FftsmControllerError, LawError) as err:
-            self._reject_state(str(err))
+            divergence = check.state(t, q, qdot, core.trajectory.sample(t).q_d)
+            if divergence is not None:
+                self._diverged(divergence)
+            else:
+                self._reject_state(str(err))
             return
         except ArithmeticError as err:  # a law-core defect must not take the node down
             self._reject_state(f'the law failed at t = {t!r} s with the gains in use '
                                f'({type(err).__name__}: {err})')
+            return
+        divergence = check.sample(t, out.e1, out.tau)
+        if divergence is not None:
+            self._diverged(divergence)
             return
         assert self._command_writer is not None  # (made with the core)
         try:
@@ -442,6 +471,14 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
             self._introspect(stamp_ns, ref, out, (compute, dt, t,
                                                   float(self.counters['overruns'])),
                              (self.counters['commands'] - 1) % self._introspection_every == 0)
+
+    def _diverged(self, divergence: Divergence) -> None:
+        """Stop commanding (the simulator's command timeout then applies zero torque); say
+        why on the log and, at once, on /diagnostics."""
+        self._divergence = divergence
+        self.get_logger().error(f'{divergence.line()}: no command from now on (the '
+                                "simulator's command timeout then applies zero torque)")
+        self._publish_diagnostics()
 
     def _apply_trajectory(self, points: TrajectoryArrays, t: float) -> None:
         """Follow ``points`` from the current reference (ros2_control JTC semantics: times from
@@ -482,6 +519,13 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
                                   throttle_duration_sec=_THROTTLE_S)
 
     def _publish_diagnostics(self) -> None:
+        divergence = self._divergence
+        if divergence is not None:
+            self._diag_pub.publish(counters_message(
+                self.get_fully_qualified_name(), 'fftsm_controller',
+                {**self.counters, **divergence.fields()}, divergence.line(),
+                self.get_clock().now().to_msg(), error=True))
+            return
         if self._core is None:
             warn = 'waiting for the nominal model'
         elif self._state_watchdog.tripped:

@@ -13,13 +13,16 @@ __all__ = ['DIAGNOSTICS', 'counters_from_message', 'counters_message']
 
 
 def counters_message(name: str, hardware_id: str, counters: Mapping[str, object],
-                     warn: str = '', stamp: object | None = None) -> DiagnosticArray:
-    """One status named ``name`` with every counter; level WARN with message ``warn`` if set."""
+                     warn: str = '', stamp: object | None = None,
+                     error: bool = False) -> DiagnosticArray:
+    """One status named ``name`` with every counter; level WARN with message ``warn`` if set
+    (ERROR with ``error``)."""
     msg = DiagnosticArray()
     if stamp is not None:
         msg.header.stamp = stamp
     status = DiagnosticStatus(name=name, hardware_id=hardware_id)
-    status.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
+    status.level = DiagnosticStatus.ERROR if error else \
+        DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
     status.message = warn or 'running'
     status.values = [KeyValue(key=k, value=str(v)) for k, v in counters.items()]
     msg.status = [status]

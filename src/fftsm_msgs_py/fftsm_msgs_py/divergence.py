@@ -129,6 +129,13 @@ class Divergence:
                               if k.startswith(prefix)})
 
 
+def effort_limits(model: Any, joints: Sequence[str]) -> Vector:
+    """The effort limits (N*m) of ``joints`` in a Pinocchio ``model`` (read by attribute: no
+    Pinocchio import here)."""
+    return np.array([float(model.effortLimit[model.joints[model.getJointId(name)].idx_v])
+                     for name in joints], dtype=np.float64)
+
+
 def torque_bounds(effort_limit: Vector | None, bounds: DivergenceBounds, n: int) -> Vector:
     """|tau_i| bound per joint (N*m): ``torque_factor`` times the effort limit, inf where the
     limit is not a finite number > 0 (or not known)."""
@@ -175,7 +182,7 @@ class DivergenceCheck:
     def sample(self, t: float, e1: Vector, tau: Vector) -> Divergence | None:
         """Checks 2 and 3 (for a sample the law gave ``e1`` and ``tau`` for: its state is
         finite). One compiled loop: this runs every step."""
-        j = _first_trip(e1, tau, self.bounds.max_position_error, self.tau_bound)
+        j = int(_first_trip(e1, tau, self.bounds.max_position_error, self.tau_bound))
         if j < 0:
             return None
         n = len(self.joints)
@@ -195,7 +202,8 @@ def check_series(t: Vector, q: Vector, qdot: Vector, e1: Vector, tau: Vector,
     sample where the law gave none), which trips nothing; ``q`` and ``qdot`` are always
     known, so there NaN is a value that is not finite."""
     check = DivergenceCheck(joints, effort_limit, bounds)
-    state_bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(qdot).all(axis=1))
+    state_bad = np.asarray(~(np.isfinite(q).all(axis=1) & np.isfinite(qdot).all(axis=1)),
+                           dtype=np.bool_)
     with np.errstate(invalid='ignore'):
         beyond = (np.abs(e1) > check.bounds.max_position_error).any(axis=1) | \
             (np.abs(tau) > check.tau_bound).any(axis=1)

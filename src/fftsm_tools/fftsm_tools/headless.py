@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_msgs_py.divergence import Divergence, DivergenceCheck
+from fftsm_msgs_py.divergence import Divergence, DivergenceCheck, effort_limits
 from fftsm_msgs_py.jit import kernel
 from fftsm_tools.metrics import compute_metrics
 from fftsm_tools.scenario import Scenario
@@ -229,7 +229,8 @@ def run_headless(scenario: Scenario, progress: bool = False,
     from fftsm_controller.errors import FftsmControllerError
     from fftsm_controller.law.errors import LawError
 
-    check = DivergenceCheck(controller.nominal.joint_names, effort_limit(plant.model),
+    joints = controller.nominal.joint_names
+    check = DivergenceCheck(joints, effort_limits(controller.nominal.model, joints),
                             scenario.divergence)
     divergence = None
     for k in range(steps + 1):

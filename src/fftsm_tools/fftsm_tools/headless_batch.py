@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_msgs_py.divergence import Divergence, DivergenceCheck
-from fftsm_tools.headless import build_cores, effort_limit, run_metrics, sample_shape
+from fftsm_msgs_py.divergence import Divergence, DivergenceCheck, effort_limits
+from fftsm_tools.headless import build_cores, run_metrics, sample_shape
 from fftsm_tools.scenario import Scenario
 
 #: The series a batched run keeps (the metrics' inputs and the state), with their
@@ -117,8 +117,8 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
     diverged: dict[int, Divergence] = {}
     ended = np.full(size, steps)  # the plant steps each run made
     t_prev: float | None = None
-    checks = [DivergenceCheck(nominal.joint_names, effort_limit(plant.model), s.divergence)
-              for s in scenarios]
+    limits = effort_limits(nominal.model, nominal.joint_names)
+    checks = [DivergenceCheck(nominal.joint_names, limits, s.divergence) for s in scenarios]
     max_e1 = np.array([c.bounds.max_position_error for c in checks])
     tau_bound = np.array([c.tau_bound for c in checks])
 
@@ -127,7 +127,10 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
         divergences."""
         nonlocal alive
         for row, why in failed.items():
-            (diverged if isinstance(why, Divergence) else errors)[int(alive[row])] = why
+            if isinstance(why, Divergence):
+                diverged[int(alive[row])] = why
+            else:
+                errors[int(alive[row])] = why
             ended[alive[row]] = k
         rows = [r for r in range(len(alive)) if r not in failed]
         alive = alive[rows]
@@ -140,7 +143,7 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
         """Sample ``k`` of the run of batch row ``row``, whose state the law gave no command
         for, as :func:`~fftsm_tools.headless.record_refused` records it."""
         r = int(alive[row])
-        for name, values in recorded.items():
+        for values in recorded.values():
             values[k, r] = np.nan
         recorded['t'][k, r] = t
         own = {'e1': q[row] - q_d[row], 'e2': qdot[row] - qdot_d[row],
@@ -194,17 +197,16 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
             for name, value in (('q', q), ('qdot', qdot), ('s', out.s), ('c_hat', out.c_hat)):
                 recorded[name][k, cols] = value
         ends: dict[int, Exception | Divergence] = {}
-        for row, err in out.failed.items():
+        for row, failure in out.failed.items():
             divergence = checks[alive[row]].state(t, q[row], qdot[row], q_d[row])
             if divergence is not None:
                 refused(row, k, t, q, qdot, q_d, qdot_d)
-            ends[row] = err if divergence is None else divergence
-        r_alive = alive
+            ends[row] = failure if divergence is None else divergence
         with np.errstate(invalid='ignore'):
-            beyond = (np.abs(out.e1) > max_e1[r_alive, None]).any(axis=1) | \
-                (np.abs(out.tau) > tau_bound[r_alive]).any(axis=1)
-        for row in np.flatnonzero(beyond):
-            i = int(row)
+            beyond = (np.abs(out.e1) > max_e1[alive, None]).any(axis=1) | \
+                (np.abs(out.tau) > tau_bound[alive]).any(axis=1)
+        for hit in np.flatnonzero(beyond):
+            i = int(hit)
             if i not in ends:
                 divergence = checks[alive[i]].sample(t, out.e1[i], out.tau[i])
                 if divergence is not None:

@@ -188,6 +188,7 @@ class _Collected:
     scenario: str | None = None
     missed: int | None = None
     sim_counters: dict[str, str] | None = None  # the simulator's latest /diagnostics status
+    controller_counters: dict[str, str] | None = None  # and the controller's
     urdf: str | None = None
 
     def put(self, key: str, stamp: int, value: Array) -> None:
@@ -255,6 +256,8 @@ def _read_message(c: _Collected, kind: str, msg: Any, log_ns: int, controller: s
                 c.sim_counters = counters
                 if MISSED_COUNTER in counters:
                     c.missed = int(counters[MISSED_COUNTER])
+            elif _is_node(str(status.name), controller):
+                c.controller_counters = {str(kv.key): str(kv.value) for kv in status.values}
     elif kind == ROBOT_DESCRIPTION:
         c.urdf = str(msg.data)
 
@@ -329,7 +332,10 @@ def read_bag(path: Path | str, controller_node: str = CONTROLLER_NODE,
     collected = _Collected()
     for kind, msg, log_ns in messages:
         _read_message(collected, kind, msg, log_ns, controller_node)
-    return _assemble(path, collected, counts, controller_node)
+    from fftsm_tools.report_divergence import with_divergence
+
+    return with_divergence(_assemble(path, collected, counts, controller_node),
+                           collected.controller_counters, collected.sim_counters)
 
 
 # --- series and metrics -----------------------------------------------------------------------

@@ -29,7 +29,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         description='Launch the stack on a scenario: the recorder, the controller and the '
         'simulator as separate processes (loopback DDS, a domain id of their own), with '
         'parameter files generated from the scenario. Writes DIR/bag (rosbag2, MCAP), '
-        'DIR/params/*.yaml, DIR/logs/*.log and DIR/report/. Ctrl-C stops the run cleanly.')
+        'DIR/params/*.yaml, DIR/logs/*.log and DIR/report/. Ctrl-C stops the run cleanly. '
+        'When the controller finds that the run diverged (docs/faults.md), the run stops and '
+        'ends with that line. Exit status: 0, 1 when a node failed, 2 on bad input, 3 when '
+        'the run diverged, 130 when interrupted.')
     parser.add_argument('--scenario', default='paper_case1',
                         help='scenario name or YAML path (default: %(default)s)')
     parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
@@ -194,6 +197,7 @@ class Progress:
         self._live: Any = None
         self.sim_time = 0.0
         self.stepping = False  # the simulator's diagnostics say it has begun stepping
+        self.divergence: Any = None  # the controller's, once its diagnostics say it diverged
         self.enabled = enabled
         self._relay_domain = relay_domain  # serve fftsm param calls of this domain
         self._relay: Any = None
@@ -214,7 +218,12 @@ class Progress:
 
         self._node = rclpy.create_node('fftsm_run_progress')
 
+        from fftsm_msgs_py.divergence import Divergence
+
         def on_diag(msg: DiagnosticArray) -> None:
+            controller = counters_from_message(msg, '/controller_node')
+            if controller and self.divergence is None:
+                self.divergence = Divergence.from_fields(controller)
             counters = counters_from_message(msg, '/sim_node')
             if counters and 'sim_time_s' in counters:
                 self.sim_time = float(counters['sim_time_s'])
@@ -371,7 +380,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         started = time.monotonic()
         while not interrupted:
             bar.poll(0.2)
-            if sim.returncode is not None:
+            if sim.returncode is not None or bar.divergence is not None:
                 break
             dead = [c for c in children if c.returncode is not None]
             if dead:
@@ -407,6 +416,11 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         add_transforms(out / 'bag', progress)
     if record and report:
         write_report(out)
+    if bar.divergence is not None and not failed:
+        from fftsm_msgs_py.divergence import EXIT_DIVERGED
+
+        print(f'fftsm run: {bar.divergence.line()}', file=sys.stderr)
+        return EXIT_DIVERGED
     return 1 if failed else (130 if interrupted else 0)
 
 
@@ -465,6 +479,8 @@ def summary_line(metrics: Mapping[str, Any]) -> str:
         if key in blank:
             return f'{kind} not computable ({blank[key]})'
         value = metrics['settling_time_s'][kind]
+        if isinstance(value, str):  # ('diverged')
+            return f'{kind} {value}'
         if value is None:
             tol = tolerances.get(f'{kind}_{unit}')
             return f'{kind} did not settle (tolerance {tol:g} {unit.replace("_", "/")})' \
