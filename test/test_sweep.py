@@ -2,7 +2,7 @@
 failed runs recorded, the Theorem 1 bounds of the surface.
 
 The study of 24 short runs (0.3 s) is computed once per mode; its largest initial error
-(10 rad) makes the sampled loop blow up, so every mode also records failed runs.
+(10 rad) makes the sampled loop blow up, so every mode also records diverged runs.
 """
 
 from __future__ import annotations
@@ -281,33 +281,35 @@ def test_local_workers_and_a_dask_cluster_give_the_same_table(in_process: StudyO
 def test_runs_stepped_together_give_the_table_of_runs_stepped_alone(in_process: StudyOutcome,
                                                                     tmp_path: Path) -> None:
     """The fixture steps its runs in batches (the default); one at a time gives the same
-    table, failed runs, their errors and error times included."""
+    table, diverged runs, their divergences and times included."""
     alone = run_study(parse_study(STUDY), tmp_path / 'alone', progress=False, plots=False,
                       batch=1)
-    assert alone.executed == N_RUNS and alone.failed == in_process.failed > 0
+    assert alone.executed == N_RUNS and alone.diverged == in_process.diverged > 0
     assert (tmp_path / 'alone' / RESULTS_CSV).read_text(encoding='utf-8') == \
         (in_process.out / RESULTS_CSV).read_text(encoding='utf-8')
     with pytest.raises(SweepError, match='--batch: expected an integer >= 1, got 0'):
         run_study(parse_study(STUDY), tmp_path / 'zero', batch=0)
 
 
-def test_a_run_that_blows_up_is_recorded_with_its_error_and_the_study_completes(
+def test_a_run_that_blows_up_is_recorded_as_diverged_and_the_study_completes(
         in_process: StudyOutcome) -> None:
     rows = read_results(in_process.out / RESULTS_CSV)
-    failed = [r for r in rows if r['status'] == 'error']
-    assert in_process.failed == len(failed) == 6
-    assert {float(r['initial_error.magnitude']) for r in failed} == {10.0}
-    assert all(r['error'].startswith('LawError: ') for r in failed)
-    assert all(r['peak_torque_Nm'] == '' for r in failed)
-    assert all(0.0 < float(r['error_time_s']) < 0.3 for r in failed)  # when it blew up (s)
+    diverged = [r for r in rows if r['status'] == 'diverged']
+    assert in_process.diverged == len(diverged) == 6 and in_process.failed == 0
+    assert {float(r['initial_error.magnitude']) for r in diverged} == {10.0}
+    assert all(r['error'].startswith('diverged at t = ') for r in diverged)
+    assert all(r['settling_time_s.position'] == 'diverged' for r in diverged)
+    assert all(0.0 <= float(r['error_time_s']) < 0.3 for r in diverged)  # when (s)
     ok = [r for r in rows if r['status'] == 'ok']
     assert len(ok) == N_RUNS - 6 and all(r['error'] == '' for r in ok)
-    stored = json.loads((in_process.out / RUNS_DIR / f'{failed[0]["id"]}.json').read_text(
+    stored = json.loads((in_process.out / RUNS_DIR / f'{diverged[0]["id"]}.json').read_text(
         encoding='utf-8'))
-    assert stored['status'] == 'error' and stored['error'].startswith('LawError: ')
+    assert stored['status'] == 'diverged'
+    assert stored['error'] == stored['divergence']['reason']
+    assert stored['divergence']['t_s'] == float(diverged[0]['error_time_s'])
     summary = json.loads((in_process.out / SUMMARY_JSON).read_text(encoding='utf-8'))
-    assert summary['runs'] == N_RUNS and summary['failed'] == 6
-    assert sum(summary['errors'].values()) == 6
+    assert summary['runs'] == N_RUNS and summary['failed'] == 0 and summary['diverged'] == 6
+    assert summary['errors'] == {}
 
 
 def test_a_second_invocation_recomputes_nothing(in_process: StudyOutcome) -> None:
@@ -335,8 +337,13 @@ def test_a_missing_run_file_is_recomputed_alone_and_retry_errors_reruns_the_fail
     assert (partial.executed, partial.reused) == (2, N_RUNS - 2)
     assert (out / RESULTS_CSV).read_text(encoding='utf-8') == \
         (in_process.out / RESULTS_CSV).read_text(encoding='utf-8')
+    # A diverged run is a result: --retry-errors recomputes only the runs stored as errors.
+    assert run_study(study, out, progress=False, plots=False, retry_errors=True).executed == 0
+    path = out / RUNS_DIR / f'{study.runs[2].run_id}.json'
+    record = json.loads(path.read_text(encoding='utf-8'))
+    path.write_text(json.dumps({**record, 'status': 'error'}), encoding='utf-8')
     retried = run_study(study, out, progress=False, plots=False, retry_errors=True)
-    assert retried.executed == 6
+    assert retried.executed == 1
 
 
 def test_a_directory_of_another_study_or_of_no_study_is_refused(

@@ -150,7 +150,7 @@ def torque_bounds(effort_limit: Vector | None, bounds: DivergenceBounds, n: int)
 def _first_trip(e1: Vector, tau: Vector, max_e1: float, tau_bound: Vector) -> int:
     """-1, or the first joint j whose ``e1`` trips the check (j) or else whose ``tau`` does
     (n + j). A NaN (a value not known) trips nothing; an infinite value trips."""
-    n = e1.shape[0]
+    n: int = e1.shape[0]
     for j in range(n):
         if abs(e1[j]) > max_e1:
             return j

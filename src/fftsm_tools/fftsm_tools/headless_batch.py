@@ -197,11 +197,12 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
             for name, value in (('q', q), ('qdot', qdot), ('s', out.s), ('c_hat', out.c_hat)):
                 recorded[name][k, cols] = value
         ends: dict[int, Exception | Divergence] = {}
-        for row, failure in out.failed.items():
-            divergence = checks[alive[row]].state(t, q[row], qdot[row], q_d[row])
+        for failed_row, failure in out.failed.items():
+            i = failed_row
+            divergence = checks[alive[i]].state(t, q[i], qdot[i], q_d[i])
             if divergence is not None:
-                refused(row, k, t, q, qdot, q_d, qdot_d)
-            ends[row] = failure if divergence is None else divergence
+                refused(i, k, t, q, qdot, q_d, qdot_d)
+            ends[i] = failure if divergence is None else divergence
         with np.errstate(invalid='ignore'):
             beyond = (np.abs(out.e1) > max_e1[alive, None]).any(axis=1) | \
                 (np.abs(out.tau) > tau_bound[alive]).any(axis=1)
