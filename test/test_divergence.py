@@ -81,7 +81,7 @@ def test_the_first_bound_crossed_stops_the_run_and_the_metrics_are_those_of_the_
     np.testing.assert_array_equal(tight.series['q'], default.series['q'][:k])
 
 
-def test_a_state_that_is_not_finite_or_too_far_out_trips_and_a_joint_without_limit_has_no_torque_bound(
+def test_a_state_not_finite_or_far_out_trips_and_a_joint_without_limit_has_no_torque_bound(
         ) -> None:
     check = DivergenceCheck(('a', 'b'), np.array([10.0, 0.0]), DivergenceBounds(1.0, 2.0))
     zero = np.zeros(2)
