@@ -225,7 +225,7 @@ def test_a_lockstep_run_that_diverges_ends_with_the_headless_line_and_its_report
     assert f'{divergence.line()}: no command from now on' in log
 
 
-def test_a_bag_report_without_the_controller_status_checks_the_rows(tmp_path: Path) -> None:
+def test_a_bag_report_takes_the_divergence_from_the_controller_status(tmp_path: Path) -> None:
     from fftsm_tools.report import BagReport
     from fftsm_tools.report_divergence import with_divergence
 
@@ -236,7 +236,8 @@ def test_a_bag_report_without_the_controller_status_checks_the_rows(tmp_path: Pa
     joints = tuple(build_cores(result.scenario)[0].nominal.joint_names)
     report = BagReport(tmp_path, s, copy.deepcopy(result.metrics), (), {}, {}, (),
                        joint_names=joints)
-    diverged = with_divergence(report, None, None)
+    assert with_divergence(report, None, {'finished': '0'}) is report  # (no status: as it is)
+    diverged = with_divergence(report, divergence.fields(), {'finished': '0'})
     assert diverged.metrics['divergence'] == divergence.as_dict()
     assert diverged.metrics['peak_torque_Nm'] == result.metrics['peak_torque_Nm']
     assert divergence.line() in diverged.notes

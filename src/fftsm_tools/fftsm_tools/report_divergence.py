@@ -3,8 +3,7 @@ reason where an interrupted run's report says only that it was interrupted, and 
 that the states before the divergence can give.
 
 The divergence is the controller's own (its last ``/diagnostics`` status in the bag, the
-``diverged_*`` values of ``fftsm_msgs_py.divergence``); a bag without that status is checked
-with :func:`~fftsm_msgs_py.divergence.check_series` over its rows (the default bounds).
+``diverged_*`` values of ``fftsm_msgs_py.divergence``).
 """
 
 from __future__ import annotations
@@ -15,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from fftsm_msgs_py.divergence import Divergence, check_series
+from fftsm_msgs_py.divergence import Divergence
 from fftsm_tools.coverage import RunFacts, assess, blank_metrics
 from fftsm_tools.metrics import compute_metrics
 
@@ -23,19 +22,13 @@ if TYPE_CHECKING:
     from fftsm_tools.report import BagReport
 
 
-def bag_divergence(report: BagReport, controller_counters: Mapping[str, str] | None
-                   ) -> Divergence | None:
-    """The run's divergence: the controller's status, else the check of the bag's rows."""
-    from fftsm_tools.report import effort_limits
+def bag_divergence(controller_counters: Mapping[str, str] | None) -> Divergence | None:
+    """The run's divergence, as the controller's last status in the bag records it.
 
-    if controller_counters:
-        recorded = Divergence.from_fields(controller_counters)
-        if recorded is not None:
-            return recorded
-    s = report.series
-    limits = effort_limits(report.urdf, report.joint_names) if report.urdf else None
-    return check_series(s['t'], s['q'], s['qdot'], s['e1'], s['tau'], report.joint_names,
-                        limits)
+    (The rows of a bag are not checked with ``check_series`` here: after the controller stops,
+    the simulator steps on with held and then zero torque, so the torque of a bag's row is not
+    the one the controller refused to send; the controller's own record is exact.)"""
+    return Divergence.from_fields(controller_counters) if controller_counters else None
 
 
 def with_divergence(report: BagReport, controller_counters: Mapping[str, str] | None,
@@ -47,7 +40,7 @@ def with_divergence(report: BagReport, controller_counters: Mapping[str, str] | 
     the divergence line among its notes."""
     from fftsm_tools.report import effort_limits
 
-    divergence = bag_divergence(report, controller_counters)
+    divergence = bag_divergence(controller_counters)
     if divergence is None:
         return report
     s = report.series
