@@ -15,6 +15,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-jinja2</exec_depend>
   <!-- fftsm sweep --dask also needs dask and distributed (pip: requirements.txt). -->
 
   <test_depend>python3-pytest</test_depend>

@@ -406,7 +406,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
     if record and transforms and 'start' not in failed:  # (nothing was stepped)
         add_transforms(out / 'bag', progress)
     if record and report:
-        write_report(out)
+        write_report(out, str(params[SIM_NODE]['scenario']))
     return 1 if failed else (130 if interrupted else 0)
 
 
@@ -435,8 +435,9 @@ def logged_stepping(log: Path) -> bool:
         return False
 
 
-def write_report(out: Path) -> None:
-    """``fftsm report out/bag --out out/report`` (in process)."""
+def write_report(out: Path, scenario: str | None = None) -> None:
+    """``fftsm report out/bag --out out/report`` (in process); ``scenario``: the name its
+    ``metrics.json`` gives (the bag does not record it)."""
     try:
         from fftsm_tools import report
     except ImportError:
@@ -445,7 +446,7 @@ def write_report(out: Path) -> None:
         return
     try:
         print(f'fftsm run: writing the report of {out / "bag"} ...', file=sys.stderr)
-        report.write_report([out / 'bag'], out / 'report')
+        report.write_report([out / 'bag'], out / 'report', scenario=scenario)
         metrics = json.loads((out / 'report' / 'metrics.json').read_text(encoding='utf-8'))
         print(f'fftsm run: {summary_line(metrics)}; report in {out / "report"}/index.html',
               file=sys.stderr)

@@ -1,0 +1,207 @@
+"""A bag's arrays (:class:`~fftsm_tools.report.reading.Collected`) as the headless time series,
+their metrics and the parameter changes on the run's time axis (docs/reports.md "How the
+series are rebuilt": one row per state stamp, ``tau_k = effort_{k+1}``, ``c_hat`` by message
+order). A row that a topic lacks is NaN, and coverage (:mod:`fftsm_tools.coverage`) decides
+which metrics the data can give.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fftsm_msgs_py.contract import (
+    COMMANDS,
+    E1,
+    E2,
+    JOINT_STATES,
+    REFERENCE,
+    expand_private,
+)
+from fftsm_tools.coverage import RunFacts, assess, blank_metrics
+from fftsm_tools.errors import ToolsError
+from fftsm_tools.metrics import compute_metrics
+from fftsm_tools.report.model import Array, BagReport, ParameterChange
+from fftsm_tools.report.reading import Collected
+
+Int64 = NDArray[np.int64]
+
+
+def _unique_states(path: Path, c: Collected) -> NDArray[np.intp]:
+    """Indices of the first state of each distinct stamp, in stamp order; two different states
+    with one stamp are refused."""
+    s = c.states
+    stamps, first, inverse = np.unique(s.stamp_ns, return_index=True, return_inverse=True)
+    of = first[inverse.ravel()]
+    differs = ~((s.q == s.q[of]).all(axis=1) & (s.qdot == s.qdot[of]).all(axis=1))
+    if differs.any():
+        raise ToolsError(f'bag {str(path)!r} has two different states at t = '
+                         f'{int(s.stamp_ns[int(np.flatnonzero(differs)[0])]) / 1e9!r} s: it '
+                         'holds more than one run (a simulator restart?); record one run per '
+                         'bag')
+    return first
+
+
+def _rows(stamps: Int64, at: Int64, values: Array) -> Array:
+    """``values`` (rows stamped ``at``; the first of a stamp counts) on the rows of ``stamps``,
+    NaN where no value has that row's stamp."""
+    out = np.full((stamps.size, values.shape[1]), np.nan)
+    if at.size == 0:
+        return out
+    unique, first = np.unique(at, return_index=True)
+    row = np.searchsorted(stamps, unique)
+    hit = row < stamps.size
+    hit[hit] = stamps[row[hit]] == unique[hit]
+    out[row[hit]] = values[first[hit]]
+    return out
+
+
+def _torque(c: Collected, keep: NDArray[np.intp], stamps: Int64, log_ns: Int64,
+            series: dict[str, Array], notes: list[str]) -> Array:
+    K, n = stamps.size, len(c.joints)
+    parts = [series[k] for k in ('u_eq', 'u_sw', 'u_ad') if k in series]
+    u_sum = parts[0] + parts[1] + parts[2] if len(parts) == 3 else np.full((K, n), np.nan)
+    count = c.command_valid.size
+    valid = np.flatnonzero(c.command_valid)
+    if valid.size != count:
+        notes.append(f'{count - valid.size} of {count} {COMMANDS} messages are not {n} finite '
+                     'values; ignored')
+    if c.states.has_effort[keep].all():
+        tau = np.full((K, n), np.nan)
+        tau[:-1] = c.states.effort[keep][1:]
+        steps = np.diff(stamps)
+        gaps = np.flatnonzero(steps > 1.5 * np.median(steps)) if K > 1 else steps
+        tau[gaps] = np.nan
+        if gaps.size:
+            notes.append(f'{gaps.size} gap(s) between states: no torque for the rows before '
+                         f'them (first at t = {int(stamps[int(gaps[0])]) / 1e9!r} s)')
+        # The last command answers the last state if it came after it.
+        last = int(valid[-1]) if valid.size else None
+        tau[-1] = c.commands[last] if last is not None and \
+            c.command_log_ns[last] >= log_ns[-1] else u_sum[-1]
+        return tau
+    if valid.size == K:
+        return c.commands[valid].copy()
+    notes.append(f'{JOINT_STATES} carries no efforts and {valid.size} commands do not pair '
+                 f'with {K} states: tau = u_eq + u_sw + u_ad')
+    return u_sum
+
+
+def _c_hat_stamps(c: Collected, stamps: Int64, notes: list[str]) -> Int64 | None:
+    n = c.c_hat.shape[0]
+    for candidate in (c.reference_stamps, c.timing_stamps, stamps):
+        if candidate.size == n:
+            return candidate
+    notes.append(f'{n} c_hat messages pair with neither the {c.reference_stamps.size} '
+                 f'reference nor the {c.timing_stamps.size} timing messages nor the '
+                 f'{stamps.size} states (messages dropped): c_hat left out')
+    return None
+
+
+def effort_limits(urdf: str, joints: Sequence[str]) -> Array | None:
+    """``<limit effort>`` (N*m) of ``joints`` in a URDF; None if any is missing."""
+    try:
+        root = ET.fromstring(urdf)
+    except ET.ParseError:
+        return None
+    limits = {}
+    for joint in root.iter('joint'):
+        limit = joint.find('limit')
+        if limit is not None and limit.get('effort') is not None:
+            limits[joint.get('name')] = float(limit.get('effort', 'nan'))
+    if not all(j in limits for j in joints):
+        return None
+    return np.array([limits[j] for j in joints], dtype=np.float64)
+
+
+def assemble(path: Path, c: Collected, controller_node: str) -> BagReport:
+    """The series, metrics, notes and parameter changes of one bag's arrays."""
+    keep = _unique_states(path, c)
+    notes: list[str] = []
+    total = c.states.stamp_ns.size
+    if keep.size < total:
+        notes.append(f'{total - keep.size} repeated state(s) (lockstep re-sends) counted once')
+    stamps = c.states.stamp_ns[keep]
+    log_ns = np.maximum.accumulate(c.states.log_ns[keep])
+    K = stamps.size
+    series: dict[str, Array] = {'t': stamps / 1e9, 'q': c.states.q[keep],
+                                'qdot': c.states.qdot[keep]}
+    for key, (at, values) in c.stamped.items():
+        series[key] = _rows(stamps, at, values)
+    if 'q_d' in series:
+        for key, x, x_d in (('e1', 'q', 'q_d'), ('e2', 'qdot', 'qdot_d')):
+            derived = series[x] - series[x_d]
+            series[key] = np.where(np.isnan(series[key]), derived, series[key]) \
+                if key in series else derived
+    for key in ('e1', 'e2'):
+        if key not in series:
+            raise ToolsError(f'bag {str(path)!r} has neither '
+                             f'{expand_private(REFERENCE, controller_node)} nor '
+                             f'{expand_private(E1 if key == "e1" else E2, controller_node)}: '
+                             f'{key} cannot be computed')
+    tau = _torque(c, keep, stamps, log_ns, series, notes)
+    series['tau'] = tau
+    c_hat_stamps = _c_hat_stamps(c, stamps, notes) if c.c_hat.shape[0] else None
+    if c_hat_stamps is not None:
+        series['c_hat'] = _rows(stamps, c_hat_stamps, c.c_hat)
+    if c.odom_stamps.size:
+        for key, cols in (('base_position', slice(0, 3)), ('base_quaternion', slice(3, 7)),
+                          ('base_twist', slice(7, 13))):
+            series[key] = _rows(stamps, c.odom_stamps, c.odom[:, cols])
+    coverage = {key: int(np.count_nonzero(np.all(np.isfinite(v.reshape(K, -1)), axis=1)))
+                for key, v in series.items()}
+    for key, rows in coverage.items():
+        if rows < K and not key.startswith('base_'):
+            notes.append(f'{key}: {rows} of {K} rows (the rest NaN)')
+    if c.odom_stamps.size and coverage['base_quaternion'] < K:
+        notes.append(f'base pose on {coverage["base_quaternion"]} of {K} rows (/base/odom '
+                     'comes every odom_every steps)')
+
+    rows = np.all(np.isfinite(series['e1']) & np.isfinite(series['e2']) & np.isfinite(tau),
+                  axis=1)
+    used = int(np.count_nonzero(rows))
+    if used < 2:
+        raise ToolsError(f'bag {str(path)!r}: fewer than 2 states with e1, e2 and tau known; '
+                         'no metrics')
+    if not rows.all():
+        notes.append(f'metrics over the {used} of {K} rows where e1, e2 and tau are all known')
+    quat = None
+    if 'base_quaternion' in series:
+        q_rows = series['base_quaternion']
+        quat = q_rows[np.all(np.isfinite(q_rows), axis=1)]
+    limits = effort_limits(c.urdf, c.joints) if c.urdf is not None else None
+    metrics = compute_metrics(series['t'][rows], series['e1'][rows], series['e2'][rows],
+                              tau[rows], base_quat_xyzw=quat, effort_limit=limits,
+                              missed_steps=c.missed)
+    facts = RunFacts.from_counters(c.sim_counters)
+    completeness = assess(stamps.tolist(), facts)
+    notes += completeness.sentences()
+    metrics = blank_metrics(metrics, completeness.not_computable)
+    for metric, reason in completeness.not_computable.items():
+        notes.append(f'{metric}: not computable ({reason})')
+    state_rows = f'{used} of {K} states in the bag (those with e1, e2 and tau known)'
+    metric_rows = {key: state_rows for key in metrics
+                   if key not in ('tolerances', 'not_computable', 'base_attitude_drift_rad',
+                                  'missed_steps')}
+    if quat is not None:
+        metric_rows['base_attitude_drift_rad'] = (f'the first and last of the {len(quat)} '
+                                                  'states with a base pose (/base/odom)')
+    metric_rows['missed_steps'] = "the simulator's last /diagnostics status"
+    changes = _changes(c, series['t'], stamps, log_ns)
+    return BagReport(path, series, metrics, changes, c.counts, coverage, tuple(notes),
+                     c.scenario, completeness, metric_rows, c.urdf, c.joints, facts.steps)
+
+
+def _changes(c: Collected, t: Array, stamps: Int64, log_ns: Int64
+             ) -> tuple[ParameterChange, ...]:
+    out = []
+    for event_ns, event_stamp, node, name, value in c.events:
+        on_axis = stamps.size > 0 and stamps[0] <= event_stamp <= stamps[-1]
+        times, at = (stamps, event_stamp) if on_axis else (log_ns, event_ns)
+        row = max(int(np.searchsorted(times, at, side='right')) - 1, 0)
+        out.append(ParameterChange(float(t[row]), event_ns, node, name, value))
+    return tuple(out)
