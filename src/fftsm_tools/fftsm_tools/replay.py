@@ -9,7 +9,7 @@ samples is the latest one.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -73,8 +73,6 @@ def write_replay(series: Mapping[str, Array], urdf: str, joints: Sequence[str], 
                  title: str = '') -> Path | None:
     """Write the replay of a run's ``series`` to ``path`` (GIF); None when the series has no
     states."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
-
     from fftsm_tools.plotting import pyplot
 
     t, q = np.asarray(series['t']), np.asarray(series['q'])
@@ -110,23 +108,57 @@ def write_replay(series: Mapping[str, Array], urdf: str, joints: Sequence[str], 
     view.set_xlabel('x (m)')
     view.set_ylabel('y (m)')
     view.set_zlabel('z (m)')
-    lines = [view.plot([], [], [], color=ARM_COLOUR, lw=3)[0] for _ in segments]
+    arm = view.plot([], [], [], color=ARM_COLOUR, lw=3)[0]  # every segment, NaN between
     joints_dots = view.plot([], [], [], 'o', color='k', ms=3)[0]
     label = fig.suptitle('')
-    fig.tight_layout()
-
-    def draw(frame: int) -> list[Any]:
-        p = points[frame]
-        for line, (a, b) in zip(lines, segments, strict=True):
-            line.set_data_3d([p[a, 0], p[b, 0]], [p[a, 1], p[b, 1]], [p[a, 2], p[b, 2]])
-        joints_dots.set_data_3d(p[:, 0], p[:, 1], p[:, 2])
-        for cursor in cursors:
-            cursor.set_xdata([t[rows[frame]]] * 2)
-        label.set_text(f'{title}  t = {t[rows[frame]]:.3f} s'.strip())
-        return [*lines, joints_dots, *cursors, label]
-
-    animation = FuncAnimation(fig, draw, frames=len(rows), blit=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    animation.save(str(path), writer=PillowWriter(fps=FPS))
+    # A fixed layout (what tight_layout gives these labels), not one measured by a draw.
+    fig.subplots_adjust(left=0.0, right=0.98, bottom=0.11, top=0.92, wspace=0.4, hspace=0.15)
+    moving = [arm, joints_dots, *cursors, label]
+    ends = np.array(segments, dtype=np.intp).reshape(-1, 2)
+    frames = _blitted_frames(fig, moving, len(rows), lambda frame: _move(
+        points[frame], ends, arm, joints_dots, cursors, label, float(t[rows[frame]]), title))
     plt.close(fig)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    frames[0].save(path, format='GIF', save_all=True, append_images=frames[1:],
+                   duration=int(1000 / FPS), loop=0)
     return path
+
+
+def _move(p: Array, ends: NDArray[np.intp], arm: Any, joints_dots: Any,
+          cursors: Sequence[Any], label: Any, t: float, title: str) -> None:
+    """Put the arm (``ends``: the segments' (parent, child) rows of ``p``), the time cursors
+    and the title at one frame's state."""
+    path = np.full((ends.shape[0], 3, 3), np.nan)  # per segment: parent, child, a break
+    path[:, 0], path[:, 1] = p[ends[:, 0]], p[ends[:, 1]]
+    xyz = path.reshape(-1, 3)
+    arm.set_data_3d(xyz[:, 0], xyz[:, 1], xyz[:, 2])
+    joints_dots.set_data_3d(p[:, 0], p[:, 1], p[:, 2])
+    for cursor in cursors:
+        cursor.set_xdata([t] * 2)
+    label.set_text(f'{title}  t = {t:.3f} s'.strip())
+
+
+def _blitted_frames(fig: Any, moving: Sequence[Any], count: int,
+                    move: Callable[[int], None]) -> list[Any]:
+    """The ``count`` frames of ``fig`` as palette images: everything but the ``moving``
+    artists drawn once, then per frame that background restored and only the moving artists
+    drawn on it (blitting: the axes, ticks and curves are not laid out and drawn again). Every
+    frame takes the first frame's palette (the colours are the same throughout)."""
+    from PIL import Image
+
+    for artist in moving:
+        artist.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    frames = []
+    for frame in range(count):
+        move(frame)
+        canvas.restore_region(background)
+        for artist in moving:
+            fig.draw_artist(artist)
+        rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy(), 'RGB')
+        if not frames:
+            palette = rgb.quantize(256)
+        frames.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
+    return frames
