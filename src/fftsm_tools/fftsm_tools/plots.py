@@ -21,6 +21,10 @@ from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL, attitude_angle
 from fftsm_tools.plotting import pyplot
 
 Series = Mapping[str, NDArray[np.float64]]
+#: PNG encoding of the figures: zlib's fastest level (the files are a few percent larger).
+PNG = {'dpi': 120, 'pil_kwargs': {'compress_level': 1}}
+#: Fixed margins (figure fractions) instead of a layout engine measuring every label.
+_MARGINS = {'left': 0.09, 'right': 0.98, 'bottom': 0.12, 'top': 0.91}
 #: What a figure shows: line label -> (t, y) of the points drawn.
 Drawn = dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
 
@@ -53,7 +57,8 @@ def plot_joints(series: Series, key: str, ylabel: str, title: str, path: Path,
     figures 1-3 style). ``linthresh``: a symlog axis, linear within +-linthresh (torques:
     kN*m at the start beside tens of N*m after)."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    fig.subplots_adjust(**_MARGINS)
     t = series['t']
     x = series[key]
     drawn: Drawn = {}
@@ -72,7 +77,47 @@ def plot_joints(series: Series, key: str, ylabel: str, title: str, path: Path,
     ax.grid(True, alpha=0.3)
     ax.legend(ncol=4, fontsize=8)
     _mark_events(ax, events)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, **PNG)
+    plt.close(fig)
+    return drawn
+
+
+def plot_joint_panels(series: Series, key: str, unit: str, title: str, path: Path,
+                      events: Sequence[tuple[float, str]] = ()) -> Drawn:
+    """``||x||`` of ``series[key]`` on a log axis beside one small panel per joint (no joint
+    hidden under another): drawn lines ``norm`` and ``joint i``."""
+    plt = pyplot()
+    t, x = series['t'], series[key]
+    n = x.shape[1]
+    fig = plt.figure(figsize=(10, 5.2))
+    grid = fig.add_gridspec(n, 2, width_ratios=(1.3, 1.0), left=0.08, right=0.98,
+                            bottom=0.1, top=0.91, wspace=0.22, hspace=0.12)
+    drawn: Drawn = {}
+    norm_ax = fig.add_subplot(grid[:, 0])
+    known = np.isfinite(x).all(axis=1)
+    norm = np.where(known, np.linalg.norm(np.where(known[:, None], x, 0.0), axis=1), np.nan)
+    _draw(norm_ax, t, np.maximum(norm, 1e-12), 'norm', drawn, log=True, color='k', lw=1.0)
+    norm_ax.set_xlabel('t (s)')
+    norm_ax.set_ylabel(f'||{key}|| ({unit}, log)')
+    norm_ax.grid(True, which='both', alpha=0.3)
+    _mark_events(norm_ax, events)
+    first = None
+    for i in range(n):
+        ax = fig.add_subplot(grid[i, 1], sharex=first)
+        first = first or ax
+        label = f'joint {i + 1}'
+        _draw(ax, t, x[:, i], label, drawn, lw=0.9, color=f'C{i % 10}')
+        ax.text(0.99, 0.9, label, transform=ax.transAxes, ha='right', va='top', fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.yaxis.set_major_locator(plt.MaxNLocator(3))
+        ax.grid(True, alpha=0.3)
+        if i < n - 1:
+            ax.tick_params(labelbottom=False)
+        for at, _ in events:
+            ax.axvline(at, color='tab:red', lw=0.8, ls=':')
+    ax.set_xlabel(f't (s); {key} per joint ({unit})', fontsize=8)
+    fig.suptitle(title)
+    fig.savefig(path, **PNG)
     plt.close(fig)
     return drawn
 
@@ -82,7 +127,8 @@ def plot_overlay_norm(runs: Mapping[str, Series], key: str, tol: float, ylabel: 
                       ) -> Drawn:
     """``max_i |x_i|`` of several runs on a log axis with the settling band (figures 5-6)."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    fig.subplots_adjust(**{**_MARGINS, 'right': 0.76})  # the legend beside, not on, the curves
     drawn: Drawn = {}
     for i, (label, series) in enumerate(runs.items()):
         x = np.abs(series[key])
@@ -96,9 +142,9 @@ def plot_overlay_norm(runs: Mapping[str, Series], key: str, tol: float, ylabel: 
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, which='both', alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     _mark_events(ax, events)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, **PNG)
     plt.close(fig)
     return drawn
 
@@ -106,7 +152,8 @@ def plot_overlay_norm(runs: Mapping[str, Series], key: str, tol: float, ylabel: 
 def plot_base(runs: Mapping[str, Series], path: Path) -> Drawn:
     """Base attitude angle from the identity (rad): the free-floating signature."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 3.5), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    fig.subplots_adjust(**{**_MARGINS, 'bottom': 0.14})
     drawn: Drawn = {}
     for label, series in runs.items():
         if 'base_quaternion' in series:
@@ -119,7 +166,7 @@ def plot_base(runs: Mapping[str, Series], path: Path) -> Drawn:
     ax.set_title('Base rotation caused by the arm (free-floating base)')
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, **PNG)
     plt.close(fig)
     return drawn
 
@@ -141,9 +188,14 @@ def plot_run(runs: Mapping[str, Series], out: Path,
     written: list[Path] = []
     figures: dict[str, Drawn] = {}
     first_label, first = next(iter(runs.items()))
-    panels = [('e1', 'e1 = q - q_d (rad)', 'position_error.png', None, None),
-              ('e2', 'e2 = qdot - qdot_d (rad/s)', 'velocity_error.png', None, None),
-              ('tau', 'tau (N*m)', 'torque.png', None, TORQUE_LINTHRESH),
+    for key, unit, name, what in (('e1', 'rad', 'position_error.png', 'q - q_d'),
+                                  ('e2', 'rad/s', 'velocity_error.png', 'qdot - qdot_d')):
+        if key in first:
+            figures[name] = plot_joint_panels(first, key, unit,
+                                              f'{first_label}: {key} = {what}', out / name,
+                                              events)
+            written.append(out / name)
+    panels = [('tau', 'tau (N*m)', 'torque.png', None, TORQUE_LINTHRESH),
               ('s', 's (rad/s)', 'sliding_variable.png', None, None),
               ('c_hat', 'c_hat (-)', 'adaptive_estimates.png', C_HAT_LABELS, None)]
     for key, ylabel, name, labels, linthresh in panels:
