@@ -309,6 +309,39 @@ def test_the_report_directory_holds_metrics_plots_and_a_page_that_shows_them(
     assert details['parameter_changes'][0]['name'] == 'k_a'
     series = np.load(out / 'timeseries.npz')
     np.testing.assert_array_equal(series['tau'], run.tau)
+    # The error figures draw every joint of the series on a panel of its own, beside the norm.
+    from fftsm_tools.plots import FIGURE_DATA
+
+    drawn = np.load(out / FIGURE_DATA)
+    for figure, key in (('position_error', 'e1'), ('velocity_error', 'e2')):
+        for i in range(7):
+            np.testing.assert_array_equal(drawn[f'{figure}|joint {i + 1}|y'], series[key][:, i])
+        np.testing.assert_allclose(drawn[f'{figure}|norm|y'],
+                                   np.linalg.norm(series[key], axis=1), rtol=1e-15)
+        np.testing.assert_array_equal(drawn[f'{figure}|norm|t'], run.t)
+
+
+def test_the_page_says_what_did_not_settle_and_the_missed_steps_beside_the_verdict(
+        tmp_path: Path) -> None:
+    run = _Run()  # random errors: neither the position nor the velocity settles
+    run.write(tmp_path / 'bag', sim=_FINISHED, missed=3)
+    out = tmp_path / 'report'
+    write_report([tmp_path / 'bag'], out, plots=False, scenario='paper_case1')
+    metrics = json.loads((out / 'metrics.json').read_text(encoding='utf-8'))
+    assert metrics['settling_time_s'] == {'position': None, 'velocity': None}
+    assert metrics['scenario'] == 'paper_case1'
+    page = (out / 'index.html').read_text(encoding='utf-8')
+    tol = metrics['tolerances']
+    assert (f'<td class="ns">did not settle (tolerance {tol["position_rad"]:g} rad)</td>'
+            in page)
+    assert (f'<td class="ns">did not settle (tolerance {tol["velocity_rad_s"]:g} rad/s)</td>'
+            in page)
+    steps = run.K - 1  # the simulator's count, in its last /diagnostics status
+    verdict = re.search(r'<li><b>bag: complete</b>: the bag holds (.*)</li>', page)
+    assert verdict is not None, page
+    assert verdict.group(1).endswith(
+        f'; <b>3 missed control step(s) of {steps} ({100 * 3 / steps:.2f} %)</b>')
+    assert '<td>paper_case1</td>' in page
 
 
 def test_several_bags_give_one_metrics_mapping_per_bag(tmp_path: Path) -> None:
