@@ -94,7 +94,7 @@ def plot_joint_panels(series: Series, key: str, unit: str, title: str, path: Pat
                             bottom=0.1, top=0.91, wspace=0.22, hspace=0.12)
     drawn: Drawn = {}
     norm_ax = fig.add_subplot(grid[:, 0])
-    known = np.isfinite(x).all(axis=1)
+    known: NDArray[np.bool_] = np.asarray(np.isfinite(x).all(axis=1))
     norm = np.where(known, np.linalg.norm(np.where(known[:, None], x, 0.0), axis=1), np.nan)
     _draw(norm_ax, t, np.maximum(norm, 1e-12), 'norm', drawn, log=True, color='k', lw=1.0)
     norm_ax.set_xlabel('t (s)')

@@ -115,11 +115,11 @@ def write_replay(series: Mapping[str, Array], urdf: str, joints: Sequence[str], 
     fig.subplots_adjust(left=0.0, right=0.98, bottom=0.11, top=0.92, wspace=0.4, hspace=0.15)
     moving = [arm, joints_dots, *cursors, label]
     ends = np.array(segments, dtype=np.intp).reshape(-1, 2)
-    frames = _blitted_frames(fig, moving, len(rows), lambda frame: _move(
+    images = _blitted_frames(fig, moving, len(rows), lambda frame: _move(
         points[frame], ends, arm, joints_dots, cursors, label, float(t[rows[frame]]), title))
     plt.close(fig)
     path.parent.mkdir(parents=True, exist_ok=True)
-    frames[0].save(path, format='GIF', save_all=True, append_images=frames[1:],
+    images[0].save(path, format='GIF', save_all=True, append_images=images[1:],
                    duration=int(1000 / FPS), loop=0)
     return path
 
@@ -151,7 +151,7 @@ def _blitted_frames(fig: Any, moving: Sequence[Any], count: int,
     canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
-    frames = []
+    frames: list[Any] = []
     for frame in range(count):
         move(frame)
         canvas.restore_region(background)
