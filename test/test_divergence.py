@@ -227,7 +227,7 @@ def test_a_lockstep_run_that_diverges_ends_with_the_headless_line_and_its_report
 
 def test_a_bag_report_takes_the_divergence_from_the_controller_status(tmp_path: Path) -> None:
     from fftsm_tools.report import BagReport
-    from fftsm_tools.report_divergence import with_divergence
+    from fftsm_tools.report.divergence import with_divergence
 
     result = run_headless(_scenario(disturbance={'amplitude': 20.0}))
     divergence = result.divergence

@@ -19,7 +19,7 @@ from fftsm_tools.coverage import RunFacts, assess, blank_metrics
 from fftsm_tools.metrics import compute_metrics
 
 if TYPE_CHECKING:
-    from fftsm_tools.report import BagReport
+    from fftsm_tools.report.model import BagReport
 
 
 def bag_divergence(controller_counters: Mapping[str, str] | None) -> Divergence | None:
