@@ -50,7 +50,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 CLAIMS_OUT = frozenset({'simulate', 'reproduce', 'compare', 'fixed-time', 'report'})
 #: Every command that writes into its --out: a place it cannot write is refused before it
 #: computes anything (outputs.check_writable; claim checks it for CLAIMS_OUT).
-WRITES_OUT = CLAIMS_OUT | {'run', 'record', 'sweep'}
+WRITES_OUT = CLAIMS_OUT | {'run', 'record', 'sweep', 'tune'}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -343,9 +343,10 @@ class AdaptiveSlidingModeController:
             raise LawError(f'gains must be a Gains record, got {type(gains).__name__}')
         g = gains
         surface = self._surface_factory(g)
-        # The per-joint scales (one entry for every joint, or n): refused here, with n.
-        self._kappa = per_joint(g.k_joint, self.n, 'k_joint')
-        self._rho = per_joint(g.gamma_joint, self.n, 'gamma_joint')
+        # The per-joint scales (one entry for every joint, or n): refused here, with n, before
+        # anything of the law changes.
+        kappa = per_joint(g.k_joint, self.n, 'k_joint')
+        rho = per_joint(g.gamma_joint, self.n, 'gamma_joint')
         # Derived constants of eqs. (22)-(24) (each the same expression the equations give).
         k = np.empty(_N_CONSTANTS)
         # The exponents (ps, pw) of eq. (22) for ||e1|| > 1, < 1 and == 1.
@@ -360,6 +361,7 @@ class AdaptiveSlidingModeController:
         self._decay = np.zeros(3)
         self._gains = g
         self._surface = surface
+        self._kappa, self._rho = kappa, rho
         # The NFSMS surface's constants: its steps take the one-call kernel.
         self._nfsms_constants = surface.constants if isinstance(surface, NfsmsSurface) \
             else None

@@ -148,11 +148,12 @@ GAIN_SPECS: tuple[GainSpec, ...] = (
              search=SearchRange(1e-4, 1.0)),
     GainSpec('k_joint', (1.0,), 'Per-joint scale kappa_i of the surface gains: joint i uses '
              'kappa_i k_a and kappa_i k_b in eq. (7); one entry for every joint, or one per '
-             'joint (-).', lower=0.0, per_joint=True, search=SearchRange(1e-2, 1e2)),
+             'joint (-).', lower=0.0, per_joint=True,
+             search=SearchRange(1e-2, 1e2, tuned=True)),
     GainSpec('gamma_joint', (1.0,), 'Per-joint scale rho_i of the reaching law: joint i uses '
              'rho_i gamma1, rho_i gamma2, rho_i gamma3 in eq. (22); one entry for every '
              'joint, or one per joint (-).', lower=0.0, per_joint=True,
-             search=SearchRange(1e-2, 1e2)),
+             search=SearchRange(1e-2, 1e2, tuned=True)),
 )
 
 SPECS_BY_NAME: dict[str, GainSpec] = {spec.name: spec for spec in GAIN_SPECS}

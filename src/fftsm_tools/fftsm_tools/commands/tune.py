@@ -97,24 +97,24 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         user = None if args.space is None else load_space_file(args.space)
-        space = search_space(args.law, user)
-    except ToolsError as err:
+        scenario = None if args.scenario is None else load_scenario(args.scenario)
+        space = search_space(args.law, user, None if scenario is None else scenario.robot.n)
+    except (ScenarioError, ToolsError) as err:
         return _fail(str(err))
     if args.list_space:
         print('\n'.join(space.describe()))
         return 0
-    if args.scenario is None or args.out is None:
+    if scenario is None or args.out is None:
         return _fail('give a SCENARIO and --out DIR (or --list-space)')
     for name in ('trials', 'workers', 'round'):
         value = getattr(args, name)
         if value < 1:
             return _fail(f'--{name}: expected an integer >= 1, got {value!r}')
     try:
-        scenario = load_scenario(args.scenario)
         limit = _torque_limit(args.torque_limit, scenario.robot.effort_limits(),
                               scenario.robot.n)
         _check_out(args.out)
-    except (ScenarioError, ToolsError) as err:
+    except ToolsError as err:
         return _fail(str(err))
     return _tune(args, scenario, space, limit)
 

@@ -34,15 +34,19 @@ _SURFACE_GAINS = ('k_a', 'k_b', 'delta', 'alpha1', 'beta1')
 _REACHING_GAINS = ('alpha2', 'beta2', 'gamma1', 'gamma2', 'gamma3', 'ss_m', 'ss_n', 'ss_r')
 _ADAPTIVE_GAINS = ('eta', 'eps_n', 'upsilon')
 _NFSMS_FACTOR = ('s_m', 's_n', 's_r')
+_PER_JOINT = ('k_joint', 'gamma_joint')
 
 #: Law -> the gains it reads: ``('gains', names)`` of the shared schema, or
 #: ``('law_options', record type)`` for a baseline with a gains record of its own.
 _LAW_GAINS: dict[str, tuple[str, tuple[str, ...]]] = {
-    'nfsms': ('gains', _SURFACE_GAINS + _NFSMS_FACTOR + _REACHING_GAINS + _ADAPTIVE_GAINS),
-    'nfsms_no_adaptive': ('gains', _SURFACE_GAINS + _NFSMS_FACTOR + _REACHING_GAINS),
-    'classic_fixed_time': ('gains', _SURFACE_GAINS + _REACHING_GAINS + _ADAPTIVE_GAINS),
-    'ni': ('gains', _SURFACE_GAINS + _REACHING_GAINS + _ADAPTIVE_GAINS),
-    'cao': ('gains', _SURFACE_GAINS + _REACHING_GAINS + _ADAPTIVE_GAINS),
+    'nfsms': ('gains', _SURFACE_GAINS + _NFSMS_FACTOR + _REACHING_GAINS + _ADAPTIVE_GAINS
+              + _PER_JOINT),
+    'nfsms_no_adaptive': ('gains', _SURFACE_GAINS + _NFSMS_FACTOR + _REACHING_GAINS
+                          + _PER_JOINT),
+    'classic_fixed_time': ('gains', _SURFACE_GAINS + _REACHING_GAINS + _ADAPTIVE_GAINS
+                           + _PER_JOINT),
+    'ni': ('gains', _SURFACE_GAINS + _REACHING_GAINS + _ADAPTIVE_GAINS + _PER_JOINT),
+    'cao': ('gains', _SURFACE_GAINS + _REACHING_GAINS + _ADAPTIVE_GAINS + _PER_JOINT),
     'linear_boundary_layer': ('law_options',
                               tuple(f.name for f in fields(LinearBoundaryLayerGains))),
     'computed_torque_pd': ('law_options', tuple(f.name for f in fields(ComputedTorquePdGains))),
@@ -74,6 +78,7 @@ class SearchSpace:
     target: str  #: where the values go in a scenario's controller section
     dimensions: tuple[Dimension, ...]
     fixed: Mapping[str, Any]
+    n: int | None = None  #: the robot's joints (the per-joint gains' length)
 
     def controller_values(self, params: Mapping[str, float]) -> dict[str, Any]:
         """The gain values of one sampled point (``Dimension.name -> value``), vectors
@@ -84,7 +89,10 @@ class SearchSpace:
             if dim.index is None:
                 values[dim.gain] = float(params[dim.name])
             else:
-                vector = vectors.setdefault(dim.gain, list(_vector_default(dim.gain)))
+                default = _vector_default(dim.gain)
+                if SPECS_BY_NAME[dim.gain].per_joint and self.n is not None:
+                    default = default * self.n if len(default) == 1 else default
+                vector = vectors.setdefault(dim.gain, list(default))
                 vector[dim.index] = float(params[dim.name])
         values.update(vectors)
         return values
@@ -112,8 +120,10 @@ def _vector_default(gain: str) -> tuple[float, ...]:
     return default if isinstance(default, tuple) else (default,)
 
 
-def _candidates(law: str) -> dict[str, tuple[Dimension, ...]]:
-    """Gain -> its dimensions (with the schema's ranges), every gain ``law`` reads."""
+def _candidates(law: str, n: int | None) -> dict[str, tuple[Dimension, ...]]:
+    """Gain -> its dimensions (with the schema's ranges), every gain ``law`` reads, for a
+    robot of ``n`` joints (None: not known, a per-joint gain is one dimension ``name[*]``,
+    to be shown)."""
     target, names = _LAW_GAINS[law]
     table: dict[str, tuple[Dimension, ...]] = {}
     if target == 'gains':
@@ -121,7 +131,7 @@ def _candidates(law: str) -> dict[str, tuple[Dimension, ...]]:
             spec = SPECS_BY_NAME[name]
             if spec.search is None:
                 continue
-            table[name] = _spec_dimensions(spec, spec.search)
+            table[name] = _spec_dimensions(spec, spec.search, n)
         return table
     record = _RECORDS[law]
     defaults = record()
@@ -133,8 +143,16 @@ def _candidates(law: str) -> dict[str, tuple[Dimension, ...]]:
     return table
 
 
-def _spec_dimensions(spec: GainSpec, search: SearchRange) -> tuple[Dimension, ...]:
-    description = spec.description.split(',')[0].split(' eq')[0].rstrip('.')
+def _spec_dimensions(spec: GainSpec, search: SearchRange, n: int | None
+                     ) -> tuple[Dimension, ...]:
+    description = spec.description.split(',')[0].split(' eq')[0].split(':')[0].rstrip('.')
+    if spec.per_joint:
+        if n is None:
+            return (Dimension(f'{spec.name}[*]', spec.name, None, search.low, search.high,
+                              search.log, 1.0, f'{description}, one per joint'),)
+        return tuple(Dimension(f'{spec.name}[{i}]', spec.name, i, search.low, search.high,
+                               search.log, 1.0, f'{description}, joint {i}')
+                     for i in range(n))
     if spec.length is None:
         assert isinstance(spec.default, float | int)
         return (Dimension(spec.name, spec.name, None, search.low, search.high, search.log,
@@ -153,8 +171,11 @@ def _tuned_by_default(law: str, gain: str) -> bool:
     return search is not None and search.tuned
 
 
-def search_space(law: str, user: Mapping[str, Any] | None = None) -> SearchSpace:
-    """The space of ``law``, narrowed by a user's space mapping (:func:`load_space_file`'s).
+def search_space(law: str, user: Mapping[str, Any] | None = None, n: int | None = None
+                 ) -> SearchSpace:
+    """The space of ``law`` for a robot of ``n`` joints, narrowed by a user's space mapping
+    (:func:`load_space_file`'s). Without ``n`` (``--list-space`` alone) a per-joint gain
+    shows as one row.
 
     Raises:
         ToolsError: an unknown law, or a space mapping that names a gain the law does not
@@ -162,7 +183,7 @@ def search_space(law: str, user: Mapping[str, Any] | None = None) -> SearchSpace
     """
     if law not in _LAW_GAINS:
         raise ToolsError(f'--law {law!r}: unknown law; known: {", ".join(LAWS)}')
-    candidates = _candidates(law)
+    candidates = _candidates(law, n)
     user = dict(user or {})
     unknown = sorted(set(user) - {'search', 'fixed'})
     if unknown:
@@ -196,8 +217,13 @@ def search_space(law: str, user: Mapping[str, Any] | None = None) -> SearchSpace
     if not dims:
         raise ToolsError(f'space: nothing left to search for law {law}')
     _check_fixed(law, fixed)
+    for gain in _PER_JOINT:
+        value = fixed.get(gain)
+        if n is not None and isinstance(value, list | tuple) and len(value) not in (1, n):
+            raise ToolsError(f'space.fixed.{gain}: expected one entry or n = {n}, got '
+                             f'{list(value)!r}')
     target = _LAW_GAINS[law][0]
-    return SearchSpace(law, target, tuple(dims), dict(fixed))
+    return SearchSpace(law, target, tuple(dims), dict(fixed), n)
 
 
 def _narrowed(law: str, dim: Dimension, bounds: Any) -> Dimension:

@@ -37,9 +37,16 @@ class TrialTask:
 def _outcome(t: NDArray[np.float64], e1: NDArray[np.float64], e2: NDArray[np.float64],
              tau: NDArray[np.float64], limit: NDArray[np.float64], duration: float,
              stop: str | None) -> dict[str, Any]:
-    """A trial's outcome from its series (up to the stop, if it stopped early)."""
+    """A trial's outcome from its series (up to the stop, if it stopped early: the sample
+    that tripped the divergence check may hold no torque, NaN)."""
+    if stop is not None:  # the samples before the stop
+        keep = np.isfinite(tau).all(axis=1) & np.isfinite(e1).all(axis=1)
+        t, e1, e2, tau = t[keep], e1[keep], e2[keep], tau[keep]
+    if not len(t):
+        return {'status': 'diverged', 'reason': stop, 'duration_s': duration,
+                'stopped_at_s': 0.0}
     m = compute_metrics(t, e1, e2, tau)
-    peak = np.max(np.abs(tau), axis=0) if len(tau) else np.zeros(limit.shape)
+    peak = np.max(np.abs(tau), axis=0)
     ratio = float(np.max(peak / limit))
     settled = m['settling_time_s']['position'] if stop is None else None
     return {
@@ -82,22 +89,30 @@ def evaluate_trials(tasks: Sequence[TrialTask], threads: int = 1) -> list[dict[s
         for i, run in zip(todo, runs, strict=True):
             task = tasks[i]
             s = run.series
-            stop = None if run.error is None else f'{type(run.error).__name__}: {run.error}'
-            outcomes[i] = _outcome(s['t'], s['e1'], s['e2'], s['tau'],
-                                   np.asarray(task.torque_limit), run.scenario.duration, stop)
+            stop = None
+            if run.divergence is not None:
+                stop = run.divergence.line()
+            elif run.error is not None:
+                stop = f'{type(run.error).__name__}: {run.error}'
+            outcome = _outcome(s['t'], s['e1'], s['e2'], s['tau'],
+                               np.asarray(task.torque_limit), run.scenario.duration, stop)
+            if run.divergence is None and run.error is not None:
+                outcome['status'] = 'error'  # (the law refused: not diverged)
+            outcomes[i] = outcome
     else:
         for i in todo:
             scenario = scenarios[i]
             assert scenario is not None
             try:
                 result = run_headless(scenario)
-            except Exception as err:  # the run blew up: the series are lost with it
-                outcomes[i] = {'status': 'diverged', 'reason': f'{type(err).__name__}: {err}',
+            except Exception as err:  # the law refused (e.g. gains it cannot evaluate)
+                outcomes[i] = {'status': 'error', 'reason': f'{type(err).__name__}: {err}',
                                'duration_s': scenario.duration}
                 continue
             s = result.series
+            stop = None if result.divergence is None else result.divergence.line()
             outcomes[i] = _outcome(s['t'], s['e1'], s['e2'], s['tau'],
-                                   np.asarray(tasks[i].torque_limit), scenario.duration, None)
+                                   np.asarray(tasks[i].torque_limit), scenario.duration, stop)
     return [o for o in outcomes if o is not None]
 
 
