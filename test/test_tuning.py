@@ -38,16 +38,21 @@ ROBOTS = Path(__file__).resolve().parent / 'data' / 'robots'
 
 def test_the_default_space_of_the_proposed_law_is_the_schemas_tuned_gains_with_their_ranges(
         ) -> None:
-    space = search_space('nfsms')
+    space = search_space('nfsms', n=6)
     tuned = [spec for spec in GAIN_SPECS if spec.search is not None and spec.search.tuned]
-    assert [d.name for d in space.dimensions] == [spec.name for spec in tuned]
-    for dim, spec in zip(space.dimensions, tuned, strict=True):
+    expected = [spec.name if not spec.per_joint else f'{spec.name}[{i}]'
+                for spec in tuned for i in range(6 if spec.per_joint else 1)]
+    assert [d.name for d in space.dimensions] == expected
+    for dim in space.dimensions:
+        spec = SPECS_BY_NAME[dim.gain]
         assert spec.search is not None
         assert (dim.low, dim.high, dim.log) == (spec.search.low, spec.search.high,
                                                 spec.search.log)
-        assert dim.default == spec.default
+        assert dim.default == (1.0 if spec.per_joint else spec.default)
         # every point of the range is admissible by the schema's own rule
         assert spec.check(dim.low) and spec.check(dim.high)
+    assert [d.name for d in search_space('nfsms').dimensions][-2:] == ['k_joint[*]',
+                                                                       'gamma_joint[*]']
 
 
 def test_every_search_range_of_the_schema_lies_inside_its_admissible_range() -> None:
@@ -97,9 +102,13 @@ def test_a_trial_document_puts_the_gains_where_the_law_reads_them() -> None:
     assert doc['controller']['law'] == 'linear_boundary_layer'
     scenario = parse_scenario(doc)
     assert scenario.controller.make_law(7).gains == LinearBoundaryLayerGains(3.0, 2.0, 0.1)
-    nfsms = trial_document(base, search_space('nfsms'), {d.name: d.default * 2 for d in
-                                                         search_space('nfsms').dimensions})
-    assert parse_scenario(nfsms).controller.gains.gamma3 == 2 * SPECS_BY_NAME['gamma3'].default
+    space7 = search_space('nfsms', n=7)
+    point = {d.name: d.default * 2 for d in space7.dimensions}
+    point['gamma_joint[3]'] = 5.0
+    gains = parse_scenario(trial_document(base, space7, point)).controller.gains
+    assert gains.gamma3 == 2 * SPECS_BY_NAME['gamma3'].default
+    assert gains.gamma_joint == (2.0, 2.0, 2.0, 5.0, 2.0, 2.0, 2.0)
+    assert gains.k_joint == (2.0,) * 7
 
 
 # --- a trial ----------------------------------------------------------------------------------
@@ -112,7 +121,7 @@ def _short(name: str = 'paper_case1', duration: float = 0.3) -> dict:
 
 def test_a_trials_outcome_is_the_metrics_of_its_headless_run() -> None:
     base = _short()
-    space = search_space('nfsms')
+    space = search_space('nfsms', n=7)
     params = space.defaults()
     doc = trial_document(base, space, params)
     limit = (1e4,) * 7
@@ -130,7 +139,7 @@ def test_a_trials_outcome_is_the_metrics_of_its_headless_run() -> None:
 
 def test_trials_stepped_together_give_their_single_outcomes() -> None:
     base = _short(duration=0.2)
-    space = search_space('nfsms')
+    space = search_space('nfsms', n=7)
     rng = np.random.default_rng(0)
     tasks = []
     for i in range(3):
@@ -151,7 +160,11 @@ def test_a_trial_that_blows_up_is_a_diverged_outcome_and_infeasible() -> None:
     assert outcome['status'] == 'diverged'
     judged = TrialOutcome(outcome)
     assert not judged.feasible
-    assert judged.constraints()[0] == DIVERGED_VIOLATION
+    late = outcome['stopped_at_s'] / outcome['duration_s']
+    assert 0.0 <= late < 1.0
+    assert judged.constraints()[0] == DIVERGED_VIOLATION * (2.0 - late)
+    later = TrialOutcome({**outcome, 'stopped_at_s': outcome['duration_s'] * (late + 1) / 2})
+    assert DIVERGED_VIOLATION < later.violation < judged.violation  # later is closer
 
 
 def test_the_constraints_say_what_makes_a_trial_infeasible() -> None:
@@ -169,7 +182,7 @@ def test_the_constraints_say_what_makes_a_trial_infeasible() -> None:
 # --- the study ---------------------------------------------------------------------------------
 
 def _settings(scenario_doc: dict, sampler: str = 'tpe', seed: int = 3) -> TuneSettings:
-    space = search_space('nfsms')
+    space = search_space('nfsms', n=7)
     return TuneSettings('short', document_digest(scenario_doc), space, (1e4,) * 7,
                         OBJECTIVES[:1], sampler, seed, 4)
 
@@ -189,6 +202,7 @@ def test_a_seeded_study_is_repeatable_and_the_same_on_workers(tmp_path: Path) ->
     finally:
         pool.close()
     assert len(first.trials) == 10
+    assert first.trials[0].params == settings.space.defaults()  # trial 0: the law's gains
     assert _summary(first) == _summary(again) == _summary(pooled)
     other = run_tune(_settings(base, seed=4), base, None, tmp_path / 'd', 10,
                      InProcessEvaluator(), 4)

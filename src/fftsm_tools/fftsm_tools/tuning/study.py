@@ -131,7 +131,20 @@ def open_study(out: Path, settings: TuneSettings) -> Any:
     study = optuna.create_study(study_name=STUDY_NAME, storage=storage, directions=directions,
                                 sampler=_sampler(settings))
     study.set_user_attr('identity', identity)
+    start = starting_point(settings.space)
+    if start is not None:  # trial 0: the law's own gains (the paper's), where they are inside
+        study.enqueue_trial(start)
     return study
+
+
+def starting_point(space: SearchSpace) -> dict[str, float] | None:
+    """The law's default gains as a point of ``space`` (trial 0 of a new study: a search
+    then never does worse than the defaults), None when a default lies outside a range the
+    user narrowed."""
+    point = space.defaults()
+    if all(d.low <= point[d.name] <= d.high for d in space.dimensions):
+        return point
+    return None
 
 
 def _distributions(space: SearchSpace) -> dict[str, Any]:

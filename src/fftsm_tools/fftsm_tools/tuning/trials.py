@@ -116,7 +116,8 @@ def evaluate_trials(tasks: Sequence[TrialTask], threads: int = 1) -> list[dict[s
     return [o for o in outcomes if o is not None]
 
 
-#: A diverged (or failed) trial's violation of "does not diverge", larger than any other.
+#: A diverged (or failed) trial's violation of "does not diverge" is at least this, larger
+#: than any other violation, and up to twice it for a run that stopped at once.
 DIVERGED_VIOLATION = 100.0
 
 
@@ -138,10 +139,14 @@ class TrialOutcome:
 
     def constraints(self, tolerance: float = POSITION_TOL) -> tuple[float, float, float]:
         """``(diverged, settled, torque)`` violations, each feasible when <= 0: a diverged or
-        failed run gives :data:`DIVERGED_VIOLATION`; a run that does not settle
-        ``log10(final error / tolerance)``; the peak torque ``max_i peak_i / limit_i - 1``."""
+        failed run gives :data:`DIVERGED_VIOLATION` times ``2 - t_stop / duration`` (a run
+        that diverges later is closer); a run that does not settle ``log10(final error /
+        tolerance)``; the peak torque ``max_i peak_i / limit_i - 1``."""
         if self.status != 'ok':
-            return (DIVERGED_VIOLATION, 0.0, 0.0)
+            duration = float(self.values.get('duration_s') or 0.0)
+            stopped = float(self.values.get('stopped_at_s') or 0.0)
+            late = min(max(stopped / duration, 0.0), 1.0) if duration > 0 else 0.0
+            return (DIVERGED_VIOLATION * (2.0 - late), 0.0, 0.0)
         settle = 0.0
         if self.settling is None:
             final = float(self.values['final_error_rad'])
