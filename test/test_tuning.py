@@ -173,7 +173,7 @@ def test_the_constraints_say_what_makes_a_trial_infeasible() -> None:
           'torque_total_variation_Nm': 10.0}
     assert TrialOutcome(ok).feasible and TrialOutcome(ok).violation == 0.0
     over = {**ok, 'peak_torque_ratio': 1.25}
-    assert TrialOutcome(over).constraints() == (0.0, 0.0, 0.25)
+    assert TrialOutcome(over).constraints() == (0.0, 0.0, pytest.approx(np.log10(1.25)))
     unsettled = {**ok, 'settling_time_s': None, 'final_error_rad': 1e-1}
     assert TrialOutcome(unsettled).constraints()[1] == pytest.approx(2.0)
     assert TrialOutcome(unsettled).objectives(OBJECTIVES) == [3.0, 80.0, 10.0]

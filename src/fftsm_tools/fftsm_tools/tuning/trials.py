@@ -141,7 +141,8 @@ class TrialOutcome:
         """``(diverged, settled, torque)`` violations, each feasible when <= 0: a diverged or
         failed run gives :data:`DIVERGED_VIOLATION` times ``2 - t_stop / duration`` (a run
         that diverges later is closer); a run that does not settle ``log10(final error /
-        tolerance)``; the peak torque ``max_i peak_i / limit_i - 1``."""
+        tolerance)``; the peak torque ``log10(max_i peak_i / limit_i)`` (decades, like the
+        error's, so that neither swamps the other in the sum)."""
         if self.status != 'ok':
             duration = float(self.values.get('duration_s') or 0.0)
             stopped = float(self.values.get('stopped_at_s') or 0.0)
@@ -151,7 +152,8 @@ class TrialOutcome:
         if self.settling is None:
             final = float(self.values['final_error_rad'])
             settle = max(math.log10(max(final, 1e-300) / tolerance), 1e-6)
-        return (0.0, settle, float(self.values['peak_torque_ratio']) - 1.0)
+        ratio = max(float(self.values['peak_torque_ratio']), 1e-300)
+        return (0.0, settle, math.log10(ratio))
 
     @property
     def feasible(self) -> bool:
