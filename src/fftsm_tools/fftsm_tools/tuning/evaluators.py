@@ -37,12 +37,14 @@ def _shares(tasks: Sequence[TrialTask], parts: int) -> list[list[TrialTask]]:
 
 
 class InProcessEvaluator:
-    """Every trial in this process; the plants' accelerations on every CPU (``abaInParallel``)."""
+    """Every trial in this process, on one thread. (``abaInParallel`` on two threads was 15
+    times slower than on one while the machine had more runnable processes than CPUs: its
+    threads wait for each other; ``--workers 2`` uses both CPUs instead, docs/tuning.md.)"""
 
     name: ClassVar[str] = 'process'
 
     def __init__(self) -> None:
-        self.threads = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else 1
+        self.threads = 1
 
     def evaluate(self, tasks: Sequence[TrialTask]) -> list[dict[str, Any]]:
         return evaluate_trials(tasks, self.threads)

@@ -111,10 +111,11 @@ def open_study(out: Path, settings: TuneSettings) -> Any:
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     out.mkdir(parents=True, exist_ok=True)
-    storage = f'sqlite:///{out / STUDY_DB}'
+    existed = (out / STUDY_DB).exists()
+    storage = _storage(out / STUDY_DB)
     directions: list[Literal['minimize', 'maximize']] = ['minimize'] * len(settings.objectives)
     identity = settings.identity()
-    if (out / STUDY_DB).exists():
+    if existed:
         try:
             study = optuna.load_study(study_name=STUDY_NAME, storage=storage,
                                       sampler=_sampler(settings))
@@ -145,6 +146,27 @@ def starting_point(space: SearchSpace) -> dict[str, float] | None:
     if all(d.low <= point[d.name] <= d.high for d in space.dimensions):
         return point
     return None
+
+
+def _storage(path: Path) -> Any:
+    """Optuna's SQLite storage at ``path``, in write-ahead-log mode without a sync at every
+    commit: Optuna commits each sampled value, and a synchronous commit took 15 ms here (a
+    study of 200 trials spent most of a minute in them). A commit still survives the process
+    being killed (Ctrl-C, a crash); only a power cut may lose the last trials."""
+    import optuna
+    import sqlalchemy
+
+    storage = optuna.storages.RDBStorage(f'sqlite:///{path}')
+
+    def pragmas(connection: Any, _record: Any) -> None:
+        cursor = connection.cursor()
+        cursor.execute('PRAGMA journal_mode=WAL')
+        cursor.execute('PRAGMA synchronous=NORMAL')
+        cursor.close()
+
+    sqlalchemy.event.listen(storage.engine, 'connect', pragmas)
+    storage.engine.dispose()  # (connections made before the listener: none are kept)
+    return storage
 
 
 def _distributions(space: SearchSpace) -> dict[str, Any]:
