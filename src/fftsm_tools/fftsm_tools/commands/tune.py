@@ -43,6 +43,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.add_argument('--space', type=Path, metavar='FILE',
                         help='YAML narrowing the search space: {search: {gain: [low, high]}, '
                         'fixed: {gain: value}} (docs/tuning.md)')
+    parser.add_argument('--per-joint', choices=('inertia', 'free', 'none'), default='inertia',
+                        help='how the per-joint gains k_joint, gamma_joint are searched: '
+                        "inertia (default): one exponent p each, joint i scaled by (m_i / "
+                        "m_max)^-p of the joints' nominal inertias; free: one dimension a "
+                        "joint; none: not at all (the paper's scalar gains)")
     parser.add_argument('--list-space', action='store_true',
                         help="print the law's search space (after --space) and exit")
     parser.add_argument('--sampler', choices=('tpe', 'random'), default='tpe',
@@ -93,12 +98,15 @@ def _torque_limit(text: str | None, urdf_limits: tuple[float, ...] | None, n: in
 def run(args: argparse.Namespace) -> int:
     from fftsm_tools.errors import ToolsError
     from fftsm_tools.scenario import ScenarioError, load_scenario
-    from fftsm_tools.tuning.space import load_space_file, search_space
+    from fftsm_tools.tuning.space import joint_inertias, load_space_file, search_space
 
     try:
         user = None if args.space is None else load_space_file(args.space)
         scenario = None if args.scenario is None else load_scenario(args.scenario)
-        space = search_space(args.law, user, None if scenario is None else scenario.robot.n)
+        inertia = None if scenario is None or args.per_joint != 'inertia' else \
+            joint_inertias(scenario)
+        space = search_space(args.law, user, None if scenario is None else scenario.robot.n,
+                             args.per_joint, inertia)
     except (ScenarioError, ToolsError) as err:
         return _fail(str(err))
     if args.list_space:

@@ -16,7 +16,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fftsm_controller.law.comparison import (
     COMPARISON_LAWS,
@@ -25,6 +25,9 @@ from fftsm_controller.law.comparison import (
 )
 from fftsm_controller.law.gains import SPECS_BY_NAME, GainSpec, SearchRange
 from fftsm_tools.errors import ToolsError
+
+if TYPE_CHECKING:
+    from fftsm_tools.scenario import Scenario
 
 #: Every law ``fftsm tune`` (and ``fftsm compare``) knows, the proposed one first.
 LAWS: tuple[str, ...] = ('nfsms', *COMPARISON_LAWS)
@@ -68,6 +71,16 @@ class Dimension:
     log: bool
     default: float  #: the law's default value (the paper's, for the shared gains)
     description: str
+    #: ``value``: the gain (element) itself; ``inertia_power``: the exponent p of a per-joint
+    #: gain set from the joints' inertias, ``(m_i / m_max)^-p`` (:data:`PER_JOINT_MODES`)
+    kind: str = 'value'
+
+
+#: How the per-joint gains are searched (``fftsm tune --per-joint``): ``inertia`` one exponent
+#: a gain, each joint's scale ``(m_i / m_max)^-p`` from its nominal inertia ``m_i = H0_ii(q0)``
+#: (a light joint gets the higher bandwidth it needs; p = 0 is the paper's law); ``free`` one
+#: dimension a joint; ``none`` not searched (scalar gains, the paper's form).
+PER_JOINT_MODES: tuple[str, ...] = ('inertia', 'free', 'none')
 
 
 @dataclass(frozen=True)
@@ -79,6 +92,8 @@ class SearchSpace:
     dimensions: tuple[Dimension, ...]
     fixed: Mapping[str, Any]
     n: int | None = None  #: the robot's joints (the per-joint gains' length)
+    #: the joints' nominal inertias ``H0_ii(q0)`` (kg m^2) for ``inertia_power`` dimensions
+    inertia: tuple[float, ...] | None = None
 
     def controller_values(self, params: Mapping[str, float]) -> dict[str, Any]:
         """The gain values of one sampled point (``Dimension.name -> value``), vectors
@@ -86,7 +101,9 @@ class SearchSpace:
         values: dict[str, Any] = dict(self.fixed)
         vectors: dict[str, list[float]] = {}
         for dim in self.dimensions:
-            if dim.index is None:
+            if dim.kind == 'inertia_power':
+                values[dim.gain] = inertia_scales(self.inertia, float(params[dim.name]))
+            elif dim.index is None:
                 values[dim.gain] = float(params[dim.name])
             else:
                 default = _vector_default(dim.gain)
@@ -112,7 +129,18 @@ class SearchSpace:
                          f'{dim.description}')
         if self.fixed:
             lines.append('  fixed: ' + ', '.join(f'{k}={v!r}' for k, v in self.fixed.items()))
+        if self.inertia is not None:
+            lines.append('  joint inertias m_i = H0_ii(q0) (kg m^2): '
+                         + ', '.join(f'{m:.3g}' for m in self.inertia))
         return lines
+
+
+def inertia_scales(inertia: Sequence[float] | None, power: float) -> list[float]:
+    """Per-joint scales ``(m_i / m_max)^-power`` of the joints' inertias ``m_i``."""
+    if inertia is None:
+        raise ToolsError("an inertia-scaled per-joint gain needs the joints' inertias")
+    top = max(inertia)
+    return [float((m / top) ** -power) for m in inertia]
 
 
 def _vector_default(gain: str) -> tuple[float, ...]:
@@ -171,11 +199,13 @@ def _tuned_by_default(law: str, gain: str) -> bool:
     return search is not None and search.tuned
 
 
-def search_space(law: str, user: Mapping[str, Any] | None = None, n: int | None = None
+def search_space(law: str, user: Mapping[str, Any] | None = None, n: int | None = None,
+                 per_joint: str = 'free', inertia: Sequence[float] | None = None
                  ) -> SearchSpace:
     """The space of ``law`` for a robot of ``n`` joints, narrowed by a user's space mapping
-    (:func:`load_space_file`'s). Without ``n`` (``--list-space`` alone) a per-joint gain
-    shows as one row.
+    (:func:`load_space_file`'s), its per-joint gains searched as ``per_joint`` says
+    (:data:`PER_JOINT_MODES`; ``inertia`` needs the joints' ``inertia``). Without ``n``
+    (``--list-space`` alone) a per-joint gain shows as one row.
 
     Raises:
         ToolsError: an unknown law, or a space mapping that names a gain the law does not
@@ -183,7 +213,21 @@ def search_space(law: str, user: Mapping[str, Any] | None = None, n: int | None 
     """
     if law not in _LAW_GAINS:
         raise ToolsError(f'--law {law!r}: unknown law; known: {", ".join(LAWS)}')
+    if per_joint not in PER_JOINT_MODES:
+        raise ToolsError(f'--per-joint {per_joint!r}: expected one of '
+                         f'{", ".join(PER_JOINT_MODES)}')
     candidates = _candidates(law, n)
+    for gain in _PER_JOINT:
+        if gain not in candidates:
+            continue
+        if per_joint == 'none':
+            del candidates[gain]
+        elif per_joint == 'inertia' and n is not None:
+            if inertia is None or len(inertia) != n or not all(m > 0 for m in inertia):
+                raise ToolsError(f'--per-joint inertia needs {n} inertias > 0, got {inertia!r}')
+            candidates[gain] = (Dimension(
+                f'{gain}^p', gain, None, 0.0, 1.0, False, 0.0,
+                'exponent p: joint i scaled by (m_i / m_max)^-p', 'inertia_power'),)
     user = dict(user or {})
     unknown = sorted(set(user) - {'search', 'fixed'})
     if unknown:
@@ -223,7 +267,8 @@ def search_space(law: str, user: Mapping[str, Any] | None = None, n: int | None 
             raise ToolsError(f'space.fixed.{gain}: expected one entry or n = {n}, got '
                              f'{list(value)!r}')
     target = _LAW_GAINS[law][0]
-    return SearchSpace(law, target, tuple(dims), dict(fixed), n)
+    shown = None if inertia is None else tuple(float(m) for m in inertia)
+    return SearchSpace(law, target, tuple(dims), dict(fixed), n, shown)
 
 
 def _narrowed(law: str, dim: Dimension, bounds: Any) -> Dimension:
@@ -244,13 +289,13 @@ def _narrowed(law: str, dim: Dimension, bounds: Any) -> Dimension:
         raise ToolsError(f'space.search.{dim.gain}: low={low!r} must be below high={high!r}')
     if log and low <= 0.0:
         raise ToolsError(f'space.search.{dim.gain}: a log scale needs low > 0, got {low!r}')
-    for value in (low, high):
+    for value in (low, high) if dim.kind == 'value' else ():  # (any exponent is admissible)
         reason = _admissible(law, dim.gain, value)
         if reason is not None:
             raise ToolsError(f'space.search.{dim.gain}: [{low!r}, {high!r}] leaves the '
                              f'admissible range: {reason}')
     return Dimension(dim.name, dim.gain, dim.index, low, high, log, dim.default,
-                     dim.description)
+                     dim.description, dim.kind)
 
 
 def _admissible(law: str, gain: str, value: float) -> str | None:
@@ -297,6 +342,20 @@ def load_space_file(path: Path) -> dict[str, Any]:
         raise ToolsError(f'--space {str(path)!r}: expected a mapping with search and/or fixed, '
                          f'got {doc!r}')
     return dict(doc)
+
+
+def joint_inertias(scenario: Scenario) -> tuple[float, ...]:
+    """Each controlled joint's inertia in the nominal model at the initial state,
+    ``H0_ii(q0)`` (kg m^2; kg for a prismatic joint): what sets the bandwidth a light joint
+    needs against a disturbance torque, and the torque a heavy one asks for."""
+    import numpy as np
+
+    from fftsm_controller.nominal import NominalModel
+
+    robot = scenario.robot
+    model = NominalModel.from_urdf_string(robot.urdf, robot.joints)
+    H0, _ = model.terms(np.asarray(scenario.plant.q0, dtype=np.float64), np.zeros(robot.n))
+    return tuple(float(x) for x in np.diag(H0))
 
 
 def all_spaces() -> Sequence[SearchSpace]:
