@@ -358,3 +358,26 @@ def test_a_lockstep_run_of_a_tuned_scenario_equals_its_headless_run(tmp_path: Pa
     q = np.array([m['position'] for m in states])
     assert q.shape == headless.series['q'].shape
     assert np.abs(q - headless.series['q']).max() <= 1e-9
+
+
+def test_inertia_scaled_per_joint_gains_give_the_lighter_joints_the_larger_scales() -> None:
+    from fftsm_tools.tuning.space import inertia_scales, joint_inertias
+
+    scenario = load_scenario(ROBOTS / 'arm6_disturbed.yaml')
+    m = joint_inertias(scenario)
+    assert len(m) == 6 and all(x > 0 for x in m)
+    space = search_space('nfsms', n=6, per_joint='inertia', inertia=m)
+    names = [d.name for d in space.dimensions]
+    assert names[-2:] == ['k_joint^p', 'gamma_joint^p']
+    point = {**space.defaults(), 'k_joint^p': 0.5, 'gamma_joint^p': 0.25}
+    values = space.controller_values(point)
+    top = max(m)
+    assert values['k_joint'] == pytest.approx([(top / x) ** 0.5 for x in m], rel=1e-15)
+    assert values['gamma_joint'] == pytest.approx([(top / x) ** 0.25 for x in m], rel=1e-15)
+    assert inertia_scales(m, 0.0) == [1.0] * 6  # p = 0: the paper's scalar law
+    order = np.argsort(m)
+    assert list(np.argsort(values['k_joint'])) == list(order[::-1])
+    none = search_space('nfsms', n=6, per_joint='none')
+    assert not any(d.gain in ('k_joint', 'gamma_joint') for d in none.dimensions)
+    with pytest.raises(ToolsError, match='needs 6 inertias'):
+        search_space('nfsms', n=6, per_joint='inertia', inertia=m[:3])
