@@ -211,3 +211,23 @@ def test_the_state_watchdog_trips_within_one_check_period_of_the_timeout(
         harness.spin(0.005)
     silent = time.monotonic() - sent
     assert timeout <= silent <= timeout + _WATCHDOG_PERIOD_S + 0.05, silent
+
+
+def test_diagnostics_carry_the_state_period_and_the_update_time_of_every_answered_state(
+        harness: Harness) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from fftsm_msgs_py.diagnostics import counters_from_message
+
+    seen: list[dict[str, str]] = []
+    harness.driver.create_subscription(
+        DiagnosticArray, contract.DIAGNOSTICS,
+        lambda m: seen.extend(filter(None, [counters_from_message(m, '/controller_node')])), 10)
+    for k in range(5):
+        harness.state(1.0 + k * 1e-3, Q)
+    harness.spin_until(lambda: bool(seen) and seen[-1]['commands'] == '5', 5.0)
+    values = seen[-1]
+    assert (values['periodicity.sample_count'], values['execution_time.sample_count']) == \
+        ('4', '5')
+    assert float(values['execution_time.min_us']) <= float(values['execution_time.max_us'])
+    assert sum(int(b.split(':')[1]) for b in values['periodicity.histogram_us'].split()) == 4

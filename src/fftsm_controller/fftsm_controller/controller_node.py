@@ -67,6 +67,7 @@ from fftsm_msgs_py.divergence import (
     parse_bounds,
 )
 from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.loop_timing import LoopTiming
 from fftsm_msgs_py.qos import (
     INTROSPECTION_QOS,
     LATEST_STATE_QOS,
@@ -114,6 +115,8 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         self._bounds = DivergenceBounds()  # (the scenario's, once read)
         self._check: DivergenceCheck | None = None  # made with the core
         self._divergence: Divergence | None = None  # set: no command until a new run
+        #: The state period and the update's execution time, on /diagnostics.
+        self.timing = LoopTiming()
         # Registered before anything is declared, so YAML and -p values are validated too.
         self.add_on_set_parameters_callback(self._on_set_parameters)
         keep_reals_real(self, *real_parameters())
@@ -413,6 +416,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
     # --- the one update path ------------------------------------------------------------------
 
     def _update(self, stamp_ns: int, q: np.ndarray, qdot: np.ndarray, received: float) -> None:
+        started = time.perf_counter()  # (the update's execution time runs from here)
         core = self._core
         assert core is not None
         t = stamp_ns / 1e9
@@ -427,6 +431,9 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
             core.reset()
             self._divergence = None
             last = None
+        if self._resumed_after_gap:
+            self.timing.restart()  # (a gap is not a period of the loop)
+        self.timing.tick(received)
         self._resumed_after_gap = False
         if self._pending_trajectory is not None:
             self._apply_trajectory(self._pending_trajectory, t)
@@ -462,6 +469,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         self._command_pub.publish(command)
         self._recorder.published(contract.COMMANDS)
         self.counters['commands'] += 1
+        self.timing.execution_time.add(time.perf_counter() - started)
         if last is None:
             self.get_logger().info(f'first state, t = {t!r} s: the law starts from c_hat = '
                                    f'{self._config.c_hat0!r} with dt = 0')
@@ -535,8 +543,9 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         else:
             warn = ''
         self._diag_pub.publish(counters_message(self.get_fully_qualified_name(),
-                                                'fftsm_controller', self.counters, warn,
-                                                self.get_clock().now().to_msg()))
+                                                'fftsm_controller',
+                                                {**self.counters, **self.timing.fields()},
+                                                warn, self.get_clock().now().to_msg()))
 
     def _introspect(self, stamp_ns: int, ref: Any, out: Any,
                     timing: tuple[float, float, float, float], every_topic: bool) -> None:

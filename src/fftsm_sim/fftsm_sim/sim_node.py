@@ -49,6 +49,7 @@ from fftsm_msgs_py.cdr import (
 )
 from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
+from fftsm_msgs_py.loop_timing import LoopTiming
 from fftsm_msgs_py.param_spec import real_names
 from fftsm_msgs_py.qos import (
     CLOCK_QOS,
@@ -138,6 +139,8 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
             round(p['command_timeout'] * 1e9), p['lockstep_timeout'], p['lockstep_retries'])
         self._counters = {'steps': 0, 'rejected_commands': 0, 'recorder_holds': 0,
                           'recorder_stalls': 0}
+        #: The step period and the step's execution time (wall s), on /diagnostics.
+        self.timing = LoopTiming()
         self._failure = ''  # why the simulation stopped early (diverged), '' while it runs
         self._started = False
         self._ready_since: float | None = None
@@ -325,6 +328,8 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         if self.end_step is not None and self.core.step_index >= self.end_step:
             self._finish()
             return
+        started = time.perf_counter()
+        self.timing.tick(started)
         protocol = self.protocol
         if not self.lockstep:
             protocol.realtime_tick(time.monotonic(), self.core.dt)
@@ -335,6 +340,7 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         self.core.step(applied)
         self._counters['steps'] += 1
         self._publish_next()
+        self.timing.execution_time.add(time.perf_counter() - started)
 
     def _publish_next(self) -> None:
         """Publish the state just reached, unless the recorder is too far behind: then hold
@@ -413,6 +419,7 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
             values = ring.percentiles((50, 99), absolute=name == 'jitter')
             for pct, value in zip((50, 99), values or (None, None), strict=True):
                 counters[f'{name}_p{pct}_us'] = 'nan' if value is None else f'{value * 1e6:.1f}'
+        counters.update(self.timing.fields())
         self._diag_pub.publish(counters_message(
             self.get_fully_qualified_name(), 'fftsm_sim', counters,
             self._failure or ('watchdog: zero torque' if self.protocol.zero_torque else ''),
