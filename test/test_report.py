@@ -138,14 +138,15 @@ class _Run:
     def write(self, path: Path, event_between: int = 20, missed: int = 3,
               event_log_delay_ns: int = 0, event_stamp_ns: int | None = None,
               drop: range = range(0), sim: dict[str, int | str] | None = None,
-              urdf: str = URDF) -> None:
+              urdf: str = URDF, custom: dict[str, str] | None = None) -> None:
         """``event_log_delay_ns``: the parameter event is logged that much later than it was
         stamped (a recorder working through a queue); ``event_stamp_ns``: its own stamp
         (default: halfway between the states ``event_between`` and the next); ``drop``: the
         steps whose messages the bag lacks (a lossy recording); ``sim``: more counters of the
-        simulator's last /diagnostics status."""
+        simulator's last /diagnostics status; ``custom``: the bag's custom_data."""
         cdr = _Cdr()
         bag = BagWriter(path)
+        bag.describe(custom or {})
         try:
             conns = {topic: bag.add_topic(topic, msgtype) for topic, msgtype in (
                 (ROBOT_DESCRIPTION, 'std_msgs/msg/String'),
@@ -357,6 +358,31 @@ def test_several_bags_give_one_metrics_mapping_per_bag(tmp_path: Path) -> None:
         expected = json.loads(json.dumps(run.metrics()))
         assert {k: metrics[name][k] for k in expected} == expected
     assert (out / 'timeseries_a.npz').is_file() and (out / 'index.html').is_file()
+
+
+def test_the_page_says_what_the_bags_say_of_their_runs_how_they_differ_and_their_timing(
+        tmp_path: Path) -> None:
+    from fftsm_msgs_py.loop_timing import LoopTiming
+    from fftsm_tools.bag_description import describe
+
+    timing = LoopTiming(window=50)
+    for t in np.cumsum(np.random.default_rng(3).uniform(0.9e-3, 1.2e-3, size=80)):
+        timing.tick(float(t))
+        timing.execution_time.add(float(t) * 1e-3)
+    fields = timing.fields()
+    for name, k_a in (('a', 0.8), ('b', 1.2)):
+        _Run().write(tmp_path / name, sim={**fields}, custom=describe(
+            {'controller_node': {'scenario': 'paper_case1', 'k_a': k_a}}, {}))
+    out = tmp_path / 'report'
+    reports = write_report([tmp_path / 'a', tmp_path / 'b'], out)
+    assert [r.scenario for r in reports] == ['paper_case1', 'paper_case1']
+    page = (out / 'index.html').read_text(encoding='utf-8')
+    assert '<li><code>controller_node.k_a: a 0.8, b 1.2</code></li>' in page
+    assert f'<td>{fields["periodicity.average_us"]}</td>' in page
+    assert '<img src="timing.png"' in page and (out / 'timing.png').is_file()
+    details = json.loads((out / 'report.json').read_text(encoding='utf-8'))
+    assert details['b']['description']['parameters']['controller_node']['k_a'] == 1.2
+    assert details['a']['timing']['sim_node']['periodicity']['sample_count'] == '50'
 
 
 def test_what_is_not_a_bag_or_has_no_joint_states_is_refused(tmp_path: Path) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import signal
@@ -118,6 +119,20 @@ def test_a_lockstep_run_writes_a_bag_both_readers_agree_on_and_the_headless_numb
     counts = {e['topic_metadata']['name']: e['message_count']
               for e in info['topics_with_message_count']}
     steps = round(duration / 1e-3)
+    # The bag describes its run (kept through the /tf rewrite), and its report shows it.
+    from fftsm_msgs_py.scenario_files import scenario_path
+
+    custom = info['custom_data']
+    assert (custom['fftsm.scenario'], custom['fftsm.mode']) == ('paper_case1', 'lockstep')
+    assert custom['fftsm.scenario_sha256'] == hashlib.sha256(
+        scenario_path('paper_case1').read_bytes()).hexdigest()
+    assert json.loads(custom['fftsm.parameters.controller_node'])['k_a'] == 0.8
+    assert json.loads(custom['fftsm.parameters.sim_node'])['duration'] == duration
+    page = (tmp_path / 'run' / 'report' / 'index.html').read_text(encoding='utf-8')
+    assert '<tr><td>mode</td><td><code>lockstep</code></td></tr>' in page
+    timing = json.loads((tmp_path / 'run' / 'report' / 'report.json').read_text())['timing']
+    assert int(timing['sim_node']['periodicity']['sample_count']) > 0
+    assert int(timing['controller_node']['execution_time']['sample_count']) > 0
     assert counts['/joint_states'] == steps + 1
     assert counts['/effort_controller/commands'] == steps + 1
     assert counts['/controller_node/e1'] == steps + 1

@@ -7,6 +7,8 @@ stopped at any moment:
   in an in-memory chunk until it reaches 1 MiB and offers no flush of its own, so this calls the
   MCAP storage writer's ``close_chunk()``; after ``kill -9`` the file holds every flushed chunk
   (no summary or footer: ``fftsm bag repair`` rebuilds them).
+- ``describe()`` sets entries of ``metadata.yaml``'s ``custom_data`` (what the bag says of its
+  run: :mod:`fftsm_tools.bag_description`), written when the bag is closed.
 - ``close()`` finalises the bag (MCAP summary and footer, ``metadata.yaml`` with the message
   counts) and is idempotent. rosbags' context manager *aborts* on an exception (no footer, no
   metadata), so callers use ``try/finally: close()`` instead.
@@ -18,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol
 
 from rosbags.interfaces import (
     Connection,
@@ -55,6 +57,13 @@ def typestore() -> Typestore:
 def known_type(msgtype: str) -> bool:
     """Whether the typestore has a definition for ``msgtype`` (e.g. 'std_msgs/msg/String')."""
     return msgtype in typestore().fielddefs
+
+
+def custom_data(reader: Any) -> dict[str, str]:
+    """The ``custom_data`` of an open ``rosbags.rosbag2.Reader`` (empty when the bag has none,
+    or is an MCAP file read without its ``metadata.yaml``)."""
+    custom = getattr(reader.storage.metadata, 'custom', None)
+    return {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}
 
 
 class _Duration(Protocol):
@@ -173,6 +182,17 @@ class BagWriter:
             raise ToolsError(f'bag {str(self.path)!r} is closed; cannot write {conn.topic!r}')
         self._writer.write(conn, log_time_ns, data)
         self._counts[conn.topic] += 1
+
+    def describe(self, entries: Mapping[str, str]) -> None:
+        """Set ``custom_data`` entries (string keys and values, as rosbag2 keeps them); they
+        are written by :meth:`close`."""
+        if self._closed:
+            raise ToolsError(f'bag {str(self.path)!r} is closed; cannot describe it')
+        for key, value in entries.items():
+            try:
+                self._writer.set_custom_data(key, value)
+            except WriterError as err:
+                raise ToolsError(f'custom data {key!r}: {err}') from err
 
     def flush(self) -> None:
         """Close the pending chunk (if it holds messages) and push the file to the OS."""

@@ -187,7 +187,7 @@ def add_tf(path: Path | str, progress: bool = False, keep_original: bool = True
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
 
-    from fftsm_tools.bag import BagWriter, typestore
+    from fftsm_tools.bag import BagWriter, custom_data, typestore
 
     path = Path(path)
     store = typestore()
@@ -234,6 +234,7 @@ def add_tf(path: Path | str, progress: bool = False, keep_original: bool = True
             shutil.rmtree(scratch)  # left by an interrupted add-tf: ours to remove
         new_dir = scratch / mcap_path.stem
         bag = BagWriter(new_dir)
+        bag.describe(custom_data(reader))  # (what the bag says of its run, kept)
         counts = {'tf': 0, 'no_pose': 0}
         bar = None
         try:

@@ -7,7 +7,9 @@ shows a publisher, with QoS adapted to the publishers as rosbag2 does. Log times
 node's clock (wall, or simulation time with ``use_sim_time``). The bag is flushed every
 ``flush_period_s`` of steady time; closing it is the caller's job. The recorder publishes its
 progress on ``/fftsm_recorder/status``, which lockstep nodes wait on
-(:mod:`fftsm_msgs_py.recorder_link`).
+(:mod:`fftsm_msgs_py.recorder_link`). It asks the controller and the simulator for their
+parameters when it first sees them (the start of a run): :meth:`Recorder.description` is what
+the bag then says of its run (:mod:`fftsm_tools.bag_description`).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from fftsm_msgs_py.contract import (
     FIELDS,
     PARAMETER_EVENTS,
     QOS,
+    SIM_NODE,
     QosSpec,
     expand_private,
 )
@@ -175,6 +178,14 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         self._known = _known_topics(controller_node)
         self._subs: dict[str, _Sub] = {}
         self._warned: set[tuple[str, str]] = set()
+        #: node -> its parameters when first seen, or why they are not known (yet).
+        self._parameters: dict[str, dict[str, Any] | str] = {
+            node: 'not seen by the recorder' for node in (controller_node, SIM_NODE)}
+        self._parameter_clients: dict[str, Any] = {}
+        from fftsm_tools.bag_description import code_facts
+
+        self._facts = code_facts()  # (and the scenario's, once a node names it)
+        self._scenario_known = False
         for request in self._requests.values():
             known = self._known.get(request.name)
             if known is not None and request.msgtype in (None, known[0]):
@@ -224,7 +235,55 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         self._status_wall = time.monotonic()
         self._status_pub.publish(status_bytes(self._status_name, self.progress()))
 
+    def description(self, extra: Mapping[str, str] | None = None) -> dict[str, str]:
+        """The bag's ``custom_data`` entries (:func:`fftsm_tools.bag_description.describe`)
+        with the parameters learnt so far; ``extra``: the user's own entries."""
+        from fftsm_tools.bag_description import describe
+
+        return describe(self._parameters, self._facts, extra)
+
     # -- discovery ------------------------------------------------------------------------------
+
+    def _ask_parameters(self) -> None:
+        """Ask every node of the stack that has appeared for all its parameters, once."""
+        from rclpy.parameter_client import AsyncParameterClient
+
+        present = {f'{ns.rstrip("/")}/{name}' for name, ns in
+                   self.get_node_names_and_namespaces()}
+        for node, known in self._parameters.items():
+            if not isinstance(known, str) or f'/{node}' not in present:
+                continue
+            client = self._parameter_clients.get(node)
+            if client is None:
+                client = self._parameter_clients[node] = AsyncParameterClient(self, node)
+                self._parameters[node] = 'seen, its parameter services not answering'
+            if known.startswith('asked') or not client.services_are_ready():
+                continue
+            self._parameters[node] = 'asked, no answer before the bag was closed'
+            client.list_parameters(callback=lambda f, n=node, c=client: self._on_names(n, c, f))
+
+    def _on_names(self, node: str, client: Any, future: Any) -> None:
+        if future.exception() is not None or future.result() is None:
+            self._parameters[node] = f'its parameters could not be listed: {future.exception()}'
+            return
+        names = sorted(future.result().result.names)
+        client.get_parameters(names, callback=lambda f: self._on_values(node, names, f))
+
+    def _on_values(self, node: str, names: list[str], future: Any) -> None:
+        from rclpy.parameter import parameter_value_to_python
+
+        if future.exception() is not None or future.result() is None:
+            self._parameters[node] = f'its parameters could not be read: {future.exception()}'
+            return
+        values = future.result().values
+        self._parameters[node] = {name: parameter_value_to_python(v)
+                                  for name, v in zip(names, values, strict=True)}
+        from fftsm_tools.bag_description import scenario_facts, scenario_name
+
+        name = scenario_name(self._parameters)
+        if name is not None and not self._scenario_known:  # its file as the run starts
+            self._facts.update(scenario_facts(name))
+            self._scenario_known = True
 
     def discover(self) -> None:
         """Subscribe newly published topics; re-subscribe where a publisher cannot serve us.
@@ -232,6 +291,7 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         The graph says which requested topics exist; their publishers (not subscribers, such as
         our own) give the types and QoS.
         """
+        self._ask_parameters()
         graph = dict(self.get_topic_names_and_types())
         for name, request in self._requests.items():
             if name not in graph:

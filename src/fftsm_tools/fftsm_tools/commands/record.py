@@ -30,7 +30,10 @@ def register(subparsers: Any) -> None:
         description='Record topics into a rosbag2 bag (format version 9, MCAP storage) from the '
         'raw bytes on the wire. Without TOPIC arguments: every contract topic, the controller '
         'introspection topics, /diagnostics, /parameter_events and /rosout. Stop with Ctrl-C, '
-        'SIGTERM or --duration; the bag is finalised in every case. See docs/recording.md.',
+        'SIGTERM or --duration; the bag is finalised in every case. The bag describes its run in '
+        "metadata.yaml's custom_data: the scenario and its digest, both nodes' parameters at "
+        'the start, the mode, the seeds, the package versions and the git commit. See '
+        'docs/recording.md.',
     )
     parser.add_argument('--out', required=True, help='bag directory to create (must not exist)')
     parser.add_argument(
@@ -45,6 +48,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--controller-node', default=None,
                         help='node name whose ~/ introspection topics are recorded '
                         '(default: controller_node)')
+    parser.add_argument('--custom-data', action='append', default=[], metavar='KEY=VALUE',
+                        help="one more entry of metadata.yaml's custom_data, as ros2 bag "
+                        'record --custom-data; repeatable')
     parser.add_argument('--progress-period', type=float, default=PROGRESS_PERIOD_S,
                         help='seconds between message-count lines on stderr (0: none)')
     # Test hook: the recorder callback raises after N messages (the bag must still finalise).
@@ -52,6 +58,24 @@ def register(subparsers: Any) -> None:
     # Test hook: the recorder takes this long (us) over each message (a slow disk, a busy CPU).
     parser.add_argument('--inject-delay-us', type=int, default=0, help=argparse.SUPPRESS)
     parser.set_defaults(func=_run)
+
+
+def parse_custom_data(items: list[str]) -> dict[str, str]:
+    """``['KEY=VALUE', ...]`` as custom_data entries; the keys of fftsm's own description
+    are refused."""
+    from fftsm_tools.bag_description import PREFIX
+    from fftsm_tools.errors import ToolsError
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition('=')
+        if not sep or not key:
+            raise ToolsError(f'--custom-data {item!r}: expected KEY=VALUE')
+        if key.startswith(PREFIX):
+            raise ToolsError(f'--custom-data {item!r}: keys beginning {PREFIX!r} are the '
+                             "recorder's own")
+        out[key] = value
+    return out
 
 
 def _progress_line(elapsed_s: float, counts: Mapping[str, int]) -> str:
@@ -92,6 +116,7 @@ def _run(args: argparse.Namespace) -> int:
                 raise ToolsError(f'{request.name}: type {request.msgtype!r} is not in the ROS 2 '
                                  'Jazzy type store, so it cannot be recorded (check the name: '
                                  'pkg/msg/Type)')
+        custom = parse_custom_data(args.custom_data)
         if args.duration is not None and not args.duration > 0:
             raise ToolsError(f'--duration must be > 0 s, got {args.duration!r}')
         bag = BagWriter(args.out)
@@ -107,6 +132,15 @@ def _run(args: argparse.Namespace) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     start = time.monotonic()
     node: Recorder | None = None
+
+    def finalise() -> None:
+        try:
+            if node is not None and not bag.closed:  # (what the bag says of its run)
+                bag.describe(node.description(custom))
+        except Exception as err:  # the bag is closed whatever happens
+            print(f'fftsm record: the bag does not describe its run: {err}', file=sys.stderr)
+        finally:
+            bag.close()
     try:
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         node = Recorder(
@@ -132,11 +166,11 @@ def _run(args: argparse.Namespace) -> int:
         else:
             _drain(executor, node)
     except BaseException:
-        bag.close()
+        finalise()
         print(f'fftsm record: failed; bag finalised at {args.out}', file=sys.stderr)
         raise
     finally:
-        bag.close()
+        finalise()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

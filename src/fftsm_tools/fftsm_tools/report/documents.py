@@ -38,6 +38,8 @@ def details_document(report: BagReport) -> dict[str, Any]:
         'completeness': (report.completeness.as_dict() if report.completeness is not None
                          else None),
         'metric_rows': report.metric_rows,
+        'description': report.description.as_dict(),
+        'timing': {node: t.statistics for node, t in report.timing.items()},
         'parameter_changes': [{'t': ch.t, 'log_time_ns': ch.log_time_ns, 'node': ch.node,
                                'name': ch.name, 'value': ch.value} for ch in report.changes],
     }

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fftsm_tools.bag_description import BagDescription
 from fftsm_tools.coverage import Completeness
 
 Array = NDArray[np.float64]
@@ -57,6 +58,10 @@ class BagReport:
     urdf: str | None = None  #: the bag's /robot_description, if it has one
     joint_names: tuple[str, ...] = ()  #: the order of every joint column of the series
     sim_steps: int | None = None  #: control steps the simulator counted (its last status)
+    #: What the bag's custom_data says of its run (fftsm_tools.bag_description).
+    description: BagDescription = field(default_factory=BagDescription)
+    #: node -> its loop timing from its last /diagnostics status (report.timing.NodeTiming).
+    timing: dict[str, Any] = field(default_factory=dict)
 
 
 def format_value(value: Any) -> str:

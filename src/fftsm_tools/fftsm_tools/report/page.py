@@ -10,9 +10,11 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from fftsm_tools.bag_description import differences
 from fftsm_tools.metrics import flatten_metrics
 from fftsm_tools.report.documents import metrics_document
 from fftsm_tools.report.model import REPLAY, BagReport, format_value
+from fftsm_tools.report.timing import STATISTICS, TIMING_FIGURE
 
 TEMPLATES = Path(__file__).resolve().parent / 'templates'
 #: Settling times and the tolerance (in ``tolerances``) they settle to, with its unit.
@@ -61,6 +63,24 @@ def missed_text(report: BagReport) -> str | None:
     return f'{missed} missed control step(s) of {steps} ({100.0 * missed / steps:.2f} %)'
 
 
+def _run_facts(name: str, report: BagReport) -> dict[str, Any]:
+    """What one bag says of its run, for the page."""
+    d = report.description
+    return {'name': name, 'facts': sorted(d.facts.items()),
+            'versions': ', '.join(f'{k} {v}' for k, v in sorted(d.versions.items())),
+            'parameters': [{'node': node, 'rows': [(k, format_value(v))
+                                                    for k, v in sorted(p.items())]}
+                           for node, p in sorted(d.parameters.items())],
+            'unknown': sorted(d.unknown_parameters.items()), 'other': sorted(d.other.items())}
+
+
+def _timing_rows(reports: Mapping[str, BagReport]) -> list[dict[str, Any]]:
+    return [{'bag': n, 'node': node, 'quantity': q,
+             'cells': [stats.get(s, 'n/a') for s in STATISTICS]}
+            for n, r in reports.items() for node, t in r.timing.items()
+            for q, stats in t.statistics.items()]
+
+
 def index_html(reports: Mapping[str, BagReport], images: Sequence[str]) -> str:
     """The report page of ``reports`` (bag name -> report) showing ``images`` (file names)."""
     names = list(reports)
@@ -81,6 +101,7 @@ def index_html(reports: Mapping[str, BagReport], images: Sequence[str]) -> str:
     changes = sorted(((ch, n) for n, r in reports.items() for ch in r.changes),
                      key=lambda x: x[0].t)
     topics = sorted({t for r in reports.values() for t in r.topics})
+
     return str(_template().render(
         bags=bags,
         replay=REPLAY if REPLAY in images else None,
@@ -93,4 +114,12 @@ def index_html(reports: Mapping[str, BagReport], images: Sequence[str]) -> str:
         topic_rows=[{'topic': t, 'counts': [reports[n].topics.get(t, 0) for n in names]}
                     for t in topics],
         notes=[{'name': n, 'text': note} for n, r in reports.items() for note in r.notes],
-        figures=[src for src in images if src != REPLAY]))
+        runs=[_run_facts(n, r) for n, r in reports.items() if not r.description.empty],
+        differences=differences({n: r.description for n, r in reports.items()}),
+        several=len(reports) > 1,
+        timing_columns=[s.replace('_us', ' (us)').replace('_', ' ') for s in STATISTICS],
+        timing_rows=_timing_rows(reports),
+        timing_figure=TIMING_FIGURE if TIMING_FIGURE in images else None,
+        missed=[{'name': n, 'text': missed_text(r) or 'missed control steps not known (no '
+                 'simulator status in the bag)'} for n, r in reports.items()],
+        figures=[src for src in images if src not in (REPLAY, TIMING_FIGURE)]))

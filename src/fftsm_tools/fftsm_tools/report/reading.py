@@ -87,6 +87,7 @@ class Collected:
     sim_counters: dict[str, str] | None = None  # the simulator's latest /diagnostics status
     controller_counters: dict[str, str] | None = None  # and the controller's
     urdf: str | None = None
+    custom_data: dict[str, str] = field(default_factory=dict)  #: metadata.yaml's
 
 
 def topic_names(controller_node: str) -> dict[str, str]:
@@ -114,10 +115,13 @@ class _Raw:
 
 
 def _read_raw(path: Path, topics: Mapping[str, str], progress: bool
-              ) -> tuple[dict[str, int], dict[str, _Raw]]:
-    """The bag's message counts per topic and the raw messages of ``topics``, by kind."""
+              ) -> tuple[dict[str, int], dict[str, _Raw], dict[str, str]]:
+    """The bag's message counts per topic, the raw messages of ``topics``, by kind, and its
+    ``custom_data``."""
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
+
+    from fftsm_tools.bag import custom_data
 
     if not path.exists():
         raise ToolsError(f'{str(path)!r} is not a readable rosbag2 bag: no such file or '
@@ -135,6 +139,7 @@ def _read_raw(path: Path, topics: Mapping[str, str], progress: bool
         raise ToolsError(f'{str(path)!r} is not a readable rosbag2 bag: {err}{hint}') from err
     try:
         counts = {name: info.msgcount for name, info in reader.topics.items()}
+        custom = custom_data(reader)
         if JOINT_STATES not in counts:
             raise ToolsError(f'bag {str(path)!r} has no {JOINT_STATES} topic; its topics: '
                              f'{sorted(counts)!r}')
@@ -169,7 +174,7 @@ def _read_raw(path: Path, topics: Mapping[str, str], progress: bool
                 bar.close()
     finally:
         reader.close()
-    return counts, raw
+    return counts, raw, custom
 
 
 def _finite(topic: str, stamps: Int64 | None, what: str, rows: Array) -> None:
@@ -280,7 +285,7 @@ def _decode_objects(c: Collected, kind: str, r: _Raw, controller: str) -> None:
 
 def collect(path: Path, controller_node: str, progress: bool) -> Collected:
     """Read the bag at ``path`` (a rosbag2 directory or an .mcap file) into arrays."""
-    counts, raw = _read_raw(path, topic_names(controller_node), progress)
+    counts, raw, custom = _read_raw(path, topic_names(controller_node), progress)
     states_raw = raw.get(JOINT_STATES)
     if states_raw is None or not states_raw.data:
         raise ToolsError(f'bag {str(path)!r} has no {JOINT_STATES} messages')
@@ -297,7 +302,7 @@ def collect(path: Path, controller_node: str, progress: bool) -> Collected:
         _finite(JOINT_STATES, batch.stamp_ns[has_effort], 'effort', batch.effort[has_effort])
         states = States(batch.stamp_ns, np.array(states_raw.log_ns, dtype=np.int64),
                         batch.position, batch.velocity, batch.effort, has_effort)
-        collected = Collected(joints, states, counts)
+        collected = Collected(joints, states, counts, custom_data=custom)
         for kind, r in raw.items():
             if kind != JOINT_STATES:
                 _decode(collected, kind, r, controller_node)

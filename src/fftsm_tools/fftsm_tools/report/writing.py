@@ -30,12 +30,19 @@ from fftsm_tools.report.series import assemble
 def read_bag(path: Path | str, controller_node: str = CONTROLLER_NODE,
              progress: bool = False) -> BagReport:
     """Read one bag (a rosbag2 directory or an .mcap file) into series and metrics."""
+    from fftsm_tools.bag_description import read_description
     from fftsm_tools.report.divergence import with_divergence
+    from fftsm_tools.report.timing import bag_timing
 
     path = Path(path)
     collected = collect(path, controller_node, progress)
-    return with_divergence(assemble(path, collected, controller_node),
-                           collected.controller_counters, collected.sim_counters)
+    report = with_divergence(assemble(path, collected, controller_node),
+                             collected.controller_counters, collected.sim_counters)
+    description = read_description(collected.custom_data)
+    scenario = report.scenario or description.scenario
+    return dataclasses.replace(
+        report, description=description, scenario=scenario,
+        timing=bag_timing(collected.sim_counters, collected.controller_counters))
 
 
 def write_replay_of(report: BagReport, path: Path) -> Path | None:
@@ -101,6 +108,12 @@ def write_reports(reports: Sequence[BagReport], out: Path, plots: bool = True) -
         if replay is not None:
             images.append(replay)
             written.append(replay)
+        from fftsm_tools.report.timing import TIMING_FIGURE, plot_timing
+
+        timing = plot_timing({n: r.timing for n, r in by_name.items()}, out / TIMING_FIGURE)
+        if timing is not None:
+            images.append(timing)
+            written.append(timing)
     (out / 'index.html').write_text(index_html(by_name, [p.name for p in images]),
                                     encoding='utf-8')
     written.append(out / 'index.html')
