@@ -16,6 +16,7 @@ setup(
         ('share/' + package_name + '/config', glob('../../config/*.yaml')),
         ('share/' + package_name + '/config/scenarios', glob('../../config/scenarios/*.yaml')),
         ('share/' + package_name + '/config/studies', glob('../../config/studies/*.yaml')),
+        ('share/' + package_name + '/config/layouts', glob('../../config/layouts/*')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
