@@ -25,9 +25,11 @@ from fftsm_msgs_py.errors import InterfaceError
 WINDOW = 10000
 #: Histogram bins a decade (bins of a factor 10 ** 0.1, about 26 %).
 BINS_PER_DECADE = 10
-#: The histogram's edges (us): 1 us to 1 s; below and above them, one open bin each.
-EDGES_US: tuple[float, ...] = tuple(10.0 ** (k / BINS_PER_DECADE)
-                                    for k in range(6 * BINS_PER_DECADE + 1))
+#: The histogram's edges (us), from 0.89 us to 1.12 s, so that 1, 10, 100 us ... 1 s are the
+#: middles of bins (a 1 kHz loop's 1000 us period is not split by an edge); below and above
+#: them, one open bin each.
+EDGES_US: tuple[float, ...] = tuple(10.0 ** ((k - 0.5) / BINS_PER_DECADE)
+                                    for k in range(6 * BINS_PER_DECADE + 2))
 #: The two quantities of a loop, as the /diagnostics keys begin.
 PERIODICITY = 'periodicity'
 EXECUTION_TIME = 'execution_time'
@@ -81,7 +83,7 @@ class TimingStatistics:
         elif us >= EDGES_US[-1]:
             self.counts[-1] += 1
         else:  # (the log of an edge can round below its integer: bisect the neighbours)
-            k = min(int(math.log10(us) * BINS_PER_DECADE), len(EDGES_US) - 2)
+            k = min(max(int(math.log10(us) * BINS_PER_DECADE + 0.5), 0), len(EDGES_US) - 2)
             k -= us < EDGES_US[k]
             k += us >= EDGES_US[k + 1]
             self.counts[k + 1] += 1
