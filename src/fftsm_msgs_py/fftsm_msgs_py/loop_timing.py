@@ -59,6 +59,7 @@ class TimingStatistics:
         if window < 1:
             raise InterfaceError(f'the timing window must hold >= 1 sample, got {window!r}')
         self._ring = np.zeros(window)
+        self._scratch = np.empty(window)  # (the deviations, for the standard deviation)
         self._count = 0
         self.counts = [0] * (len(EDGES_US) + 1)  #: per bin: below EDGES_US[0], ..., above
 
@@ -93,8 +94,11 @@ class TimingStatistics:
         n = min(self._count, self._ring.size)
         if n == 0:
             return Summary(0, math.nan, math.nan, math.nan, math.nan)
-        w = self._ring[:n]
-        return Summary(n, float(w.mean()), float(w.min()), float(w.max()), float(w.std()))
+        w, d = self._ring[:n], self._scratch[:n]
+        mean = float(w.mean())
+        np.subtract(w, mean, out=d)  # (two passes, as np.std, without its temporaries)
+        std = math.sqrt(float(np.dot(d, d)) / n)
+        return Summary(n, mean, float(w.min()), float(w.max()), std)
 
 
 class LoopTiming:
