@@ -3,7 +3,7 @@ scenario measured in the same minutes.
 
     .venv/bin/python benchmarks/bench_tune.py                       # arm6_disturbed, 200 trials
     .venv/bin/python benchmarks/bench_tune.py --trials 60 --workers 2
-    .venv/bin/python benchmarks/bench_tune.py --scenario test/data/robots/arm7_gripper_disturbed.yaml
+    .venv/bin/python benchmarks/bench_tune.py --scenario PATH/TO/SCENARIO.yaml
 
 Prints, for ``--pairs`` alternating pairs, the wall time of ``fftsm tune SCENARIO --trials N``
 (the CLI as a user runs it, in a child process, a new study each time) and of one
