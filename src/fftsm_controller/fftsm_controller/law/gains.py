@@ -142,7 +142,7 @@ GAIN_SPECS: tuple[GainSpec, ...] = (
     GainSpec('eps_n', 0.1, 'Adaptive-term constant epsilon_N, eqs. (23)-(24); eps_n^2 has the '
              'units of c_d^T theta ||s|| in eq. (27) (rad*s^-1.5).',
              lower=0.0,
-             search=SearchRange(1e-3, 10.0, tuned=True)),
+             search=SearchRange(1e-3, 1e3, tuned=True)),
     GainSpec('upsilon', (0.01, 0.01, 0.01), 'Leakage upsilon = diag(upsilon1, upsilon2, '
              'upsilon3) of the adaptive law, eq. (24) (-).', length=3, lower=0.0,
              search=SearchRange(1e-4, 1.0)),
