@@ -22,6 +22,7 @@ from fftsm_msgs_py.cdr import (
     JointStateWriter,
     OdometryWriter,
     clock_bytes,
+    clock_from_bytes,
     float64_array_from_bytes,
 )
 from fftsm_msgs_py.contract import JOINT_NAMES
@@ -226,6 +227,16 @@ def test_clock_bytes_are_a_clock_message() -> None:
     for t_ns in (0, 1, 999_999_999, 1_000_000_000, 12_345_678_901_234):
         msg = deserialize_message(clock_bytes(t_ns), Clock)
         assert (msg.clock.sec, msg.clock.nanosec) == divmod(t_ns, 10**9)
+
+
+def test_clock_from_bytes_reads_rclpys_clock_messages_and_refuses_cut_ones() -> None:
+    from builtin_interfaces.msg import Time
+
+    for sec, nanosec in ((0, 0), (0, 1), (1, 999_999_999), (2_000_000, 5)):
+        data = serialize_message(Clock(clock=Time(sec=sec, nanosec=nanosec)))
+        assert clock_from_bytes(data) == sec * 10**9 + nanosec
+    with pytest.raises(InterfaceError, match='clock'):
+        clock_from_bytes(clock_bytes(5)[:8])
 
 
 def test_bytes_off_the_wire_decode_and_our_bytes_arrive_as_messages() -> None:

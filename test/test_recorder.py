@@ -157,6 +157,35 @@ def test_bag_writer_flush_puts_complete_chunks_on_disk_before_close(tmp_path: Pa
         bag.write(conn, 6, b'')
 
 
+def test_the_bag_writer_writes_the_bytes_rosbags_own_writer_writes(tmp_path: Path) -> None:
+    """Its own write path against ``rosbags.rosbag2.Writer.write``: the same messages (times in
+    any order, sizes across the 1 MiB chunk limit, a flush in between) give the same files."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    rng = np.random.default_rng(0)
+    topics = list(default_topics())[:6]
+    messages = [(int(rng.integers(len(topics))), int(rng.integers(0, 10**12)),
+                 rng.bytes(int(rng.integers(0, 4000)))) for _ in range(1500)]
+    ours = BagWriter(tmp_path / 'a' / 'bag')
+    theirs = Writer(tmp_path / 'b' / 'bag', version=9, storage_plugin=StoragePlugin.MCAP)
+    theirs.open()
+    conns = [(ours.add_topic(t.name, t.msgtype or ''),
+              theirs.add_connection(t.name, t.msgtype or '', typestore=typestore(),
+                                    serialization_format='cdr', offered_qos_profiles=[]))
+             for t in topics]
+    for k, (i, log_time, data) in enumerate(messages):
+        ours.write(conns[i][0], log_time, memoryview(data) if k % 2 else data)
+        theirs.write(conns[i][1], log_time, data)
+        if k == 700:
+            ours.flush()
+            theirs.storage.close_chunk()  # (what BagWriter.flush does)
+    ours.close()
+    theirs.close()
+    for name in ('bag.mcap', 'metadata.yaml'):
+        assert (tmp_path / 'a' / 'bag' / name).read_bytes() == \
+            (tmp_path / 'b' / 'bag' / name).read_bytes(), name
+
+
 def test_an_empty_bag_is_finalised_with_a_zero_start_time(tmp_path: Path) -> None:
     BagWriter(tmp_path / 'bag').close()
     info = bag_metadata(tmp_path / 'bag')

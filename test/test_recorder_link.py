@@ -3,6 +3,7 @@ bytes against the rosbags (de)serializer, and the gate's decisions step by step.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from fftsm_msgs_py.errors import InterfaceError
@@ -198,3 +199,26 @@ def test_a_recorder_less_than_window_behind_at_its_first_status_keeps_its_lag() 
     assert gate.lag() == {A: 2} and not gate.blocked(0.1)
     gate.published(A)
     assert gate.blocked(0.2)
+
+
+def test_the_fast_status_reader_agrees_with_the_checked_one_on_every_cut_and_flip() -> None:
+    from fftsm_msgs_py.recorder_link import _status_checked
+
+    rng = np.random.default_rng(0)
+    progress = {f'/t{"x" * k}': TopicProgress(int(rng.integers(0, 10**6)), k % 3)
+                for k in range(9)}
+    raw = status_bytes('/fftsm_recorder', progress)
+    assert status_from_bytes(raw) == _status_checked(raw) == progress
+    for cut in range(len(raw)):
+        variants = [raw[:cut], raw[:cut] + bytes([raw[cut] ^ (1 << int(rng.integers(8)))])
+                    + raw[cut + 1:]]
+        for data in variants:
+            try:
+                want: dict[str, TopicProgress] | str = _status_checked(data)
+            except InterfaceError as err:
+                want = str(err)
+            try:
+                got: dict[str, TopicProgress] | str = status_from_bytes(data)
+            except InterfaceError as err:
+                got = str(err)
+            assert got == want, (cut, data)

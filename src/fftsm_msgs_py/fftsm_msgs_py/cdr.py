@@ -206,6 +206,11 @@ def _leading_stamp_ns(data: bytes, what: str) -> int:
     return int(sec) * _NS_PER_S + int(nanosec)
 
 
+def clock_from_bytes(data: bytes) -> int:
+    """The time (integer ns) of rosgraph_msgs/Clock bytes, checked (InterfaceError)."""
+    return _leading_stamp_ns(data, 'clock')
+
+
 class _Cursor:
     """Sequential CDR reads with bounds checks (InterfaceError on truncation)."""
 

@@ -16,10 +16,12 @@ the time and the status, and answers.
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable, Iterable, Mapping
+from functools import lru_cache
 from typing import NamedTuple
 
-from fftsm_msgs_py.cdr import _Cursor, _Template
+from fftsm_msgs_py.cdr import ENCAPSULATION, _Cursor, _Template
 from fftsm_msgs_py.errors import InterfaceError
 
 #: The recorder's progress topic (diagnostic_msgs/msg/DiagnosticStatus).
@@ -38,22 +40,82 @@ class TopicProgress(NamedTuple):
     matched: int
 
 
+_U32 = struct.Struct('<I')
+_PADS = (b'', b'\x00', b'\x00\x00', b'\x00\x00\x00')
+
+
+@lru_cache(maxsize=256)
+def _cdr_string(text: str) -> bytes:
+    """A CDR string without its alignment: length (with the NUL), UTF-8 bytes, NUL."""
+    raw = text.encode('utf-8') + b'\x00'
+    return _U32.pack(len(raw)) + raw
+
+
 def status_bytes(name: str, progress: Mapping[str, TopicProgress]) -> bytes:
-    """DiagnosticStatus CDR of the recorder ``name`` with ``progress`` per topic."""
+    """DiagnosticStatus CDR of the recorder ``name`` with ``progress`` per topic (the recorder
+    sends one every few messages: the strings are joined, not written field by field)."""
     t = _Template()
     t.buf += b'\x00'  # level OK
     t.string(name)
     t.string('recording')
     t.string('fftsm_recorder')
     t.u32(len(progress))
+    parts = [bytes(t.buf)]
+    size = len(parts[0])  # (every string starts 4-aligned after the header: pad to it)
     for topic, p in progress.items():
-        t.string(topic)
-        t.string(f'{int(p.recorded)} {int(p.matched)}')
-    return bytes(t.buf)
+        for text in (topic, f'{int(p.recorded)} {int(p.matched)}'):
+            pad = _PADS[-size % 4]
+            encoded = _cdr_string(text)
+            parts += (pad, encoded)
+            size += len(pad) + len(encoded)
+    return b''.join(parts)
 
 
 def status_from_bytes(data: bytes) -> dict[str, TopicProgress]:
-    """The progress per topic of a status message (InterfaceError if malformed)."""
+    """The progress per topic of a status message (InterfaceError if malformed).
+
+    Both lockstep nodes read every status: a well-formed one is read in one pass of slices
+    here; anything unusual goes to the checked reader, which names what is wrong."""
+    fast = _status_fast(data)
+    return fast if fast is not None else _status_checked(data)
+
+
+def _status_fast(data: bytes) -> dict[str, TopicProgress] | None:
+    """The progress of a well-formed status, None where the checked reader must look."""
+    size = len(data)
+    if size < 5 or data[:2] != ENCAPSULATION[:2]:
+        return None
+    unpack = _U32.unpack_from
+    pos = 5  # after the level
+    strings: list[bytes] = []
+    try:
+        for _ in range(3):  # name, message, hardware_id
+            pos += -(pos - 4) % 4
+            (n,) = unpack(data, pos)
+            pos += 4 + n
+            if n < 1 or pos > size:
+                return None
+        pos += -(pos - 4) % 4
+        (count,) = unpack(data, pos)
+        pos += 4
+        for _ in range(2 * count):
+            pos += -(pos - 4) % 4
+            (n,) = unpack(data, pos)
+            start = pos + 4
+            pos = start + n
+            if n < 1 or pos > size or data[pos - 1] != 0:
+                return None
+            strings.append(data[start:pos - 1])
+        out: dict[str, TopicProgress] = {}
+        for key, value in zip(strings[::2], strings[1::2], strict=True):
+            recorded, matched = value.split(b' ')
+            out[key.decode('utf-8')] = TopicProgress(int(recorded), int(matched))
+    except (struct.error, ValueError):  # (UnicodeDecodeError is a ValueError)
+        return None
+    return out
+
+
+def _status_checked(data: bytes) -> dict[str, TopicProgress]:
     c = _Cursor(data, 'recorder status')
     c.pos += 1  # level (a message that ends here fails the next read's bounds check)
     for _ in range(3):  # name, message, hardware_id

@@ -3,8 +3,11 @@
 
 Subscriptions are ``raw=True``, so the bag holds the bytes the publisher sent. Contract topics
 are subscribed at once; any other topic when the discovery poll (``discovery_period_s``) first
-shows a publisher, with QoS adapted to the publishers as rosbag2 does. Log times are the
-node's clock (wall, or simulation time with ``use_sim_time``). The bag is flushed every
+shows a publisher, with QoS adapted to the publishers as rosbag2 does. Log times are the wall
+clock, or with ``use_sim_time`` the latest ``/clock`` the recorder has taken itself (0 before the
+first). Each message costs one callback and one append to the pending MCAP chunk
+(:meth:`~fftsm_tools.bag.BagWriter.write`), so that the recorder keeps a lockstep run going at
+more than twice real time (docs/performance.md). The bag is flushed every
 ``flush_period_s`` of steady time; closing it is the caller's job. The recorder publishes its
 progress on ``/fftsm_recorder/status``, which lockstep nodes wait on
 (:mod:`fftsm_msgs_py.recorder_link`).
@@ -20,11 +23,12 @@ from typing import Any, NamedTuple
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
+from fftsm_msgs_py.cdr import clock_from_bytes
 from fftsm_msgs_py.contract import (
+    CLOCK,
     CONTROLLER_NODE,
     DIAGNOSTICS,
     FIELDS,
@@ -33,6 +37,7 @@ from fftsm_msgs_py.contract import (
     QosSpec,
     expand_private,
 )
+from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import RECORDER_STATUS_QOS
 from fftsm_msgs_py.recorder_link import RECORDER_STATUS, TopicProgress, status_bytes
 from fftsm_tools.bag import BagWriter, known_type, rosbags_qos
@@ -44,8 +49,10 @@ from fftsm_tools.errors import ToolsError
 #: measured the same at 100 and 1000). Lockstep needs only the recorder window (8).
 RECORD_DEPTH = 5000
 ROSOUT = '/rosout'
-#: Status publishing: at most this often while messages arrive, and this often at least (s).
-STATUS_MIN_PERIOD_S = 0.001
+#: Status publishing: with use_sim_time, once any topic has had this many messages since the
+#: previous status (half the lockstep nodes' window of 8: a node held at the window always
+#: sees the recorder catch up); and this often at least (s).
+STATUS_EVERY = 4
 STATUS_PERIOD_S = 0.005
 
 #: Topics every rcl node publishes, with their type and publisher QoS (rcl defaults).
@@ -158,10 +165,9 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         fail_after: int | None = None,
         delay_us: int = 0,
     ) -> None:
-        super().__init__(
-            node_name,
-            parameter_overrides=[Parameter('use_sim_time', Parameter.Type.BOOL, use_sim_time)],
-        )
+        # Not rclpy's use_sim_time: its time source would take every /clock message again, as
+        # a message object, on a subscription of its own.
+        super().__init__(node_name)
         if discovery_period_s <= 0 or flush_period_s <= 0:
             raise ToolsError(
                 f'periods must be > 0 s, got discovery {discovery_period_s!r}, '
@@ -171,6 +177,9 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         self._fail_after = fail_after
         self._delay_s = delay_us / 1e6
         self._received = 0
+        self._use_sim_time = use_sim_time
+        self._sim_now_ns = 0  # the latest /clock taken (use_sim_time)
+        self._matched: dict[str, int] = {}  # publishers per subscription, as last counted
         self._requests = {t.name: t for t in (topics or default_topics(controller_node))}
         self._known = _known_topics(controller_node)
         self._subs: dict[str, _Sub] = {}
@@ -181,17 +190,22 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
                 spec = known[1]
                 self._subscribe(request.name, known[0], _record_qos(
                     spec.reliability == 'reliable', spec.durability == 'transient_local'))
+        if use_sim_time and CLOCK not in self._subs:  # the time, without recording /clock
+            from rosgraph_msgs.msg import Clock as ClockMessage
+
+            self.create_subscription(ClockMessage, CLOCK, self._on_clock,
+                                     _record_qos(False, False), raw=True)
         from diagnostic_msgs.msg import DiagnosticStatus
 
         self._status_pub = self.create_publisher(DiagnosticStatus, RECORDER_STATUS,
                                                  RECORDER_STATUS_QOS)
         self._status_name = self.get_fully_qualified_name()
-        self._status_wall = 0.0
         self._status_per_message = use_sim_time  # lockstep nodes wait for it
+        self._since_status: dict[str, int] = {}  # messages per topic since the last status
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period_s, self.discover, clock=steady)
         self.create_timer(flush_period_s, self._bag.flush, clock=steady)
-        self.create_timer(STATUS_PERIOD_S, self.publish_status, clock=steady)
+        self.create_timer(STATUS_PERIOD_S, self._publish_counted_status, clock=steady)
 
     # -- public state ---------------------------------------------------------------------------
 
@@ -209,20 +223,23 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         """Requested topics not subscribed yet (no publisher seen)."""
         return tuple(name for name in self._requests if name not in self._subs)
 
-    def progress(self) -> dict[str, TopicProgress]:
+    def progress(self, count_publishers: bool = True) -> dict[str, TopicProgress]:
         """Per requested topic: messages written and publishers matched (0 while not
-        subscribed)."""
-        counts = self._bag.counts
-        out: dict[str, TopicProgress] = {}
-        for name in self._requests:
-            sub = self._subs.get(name)
-            matched = sub.handle.get_publisher_count() if sub is not None else 0
-            out[name] = TopicProgress(counts.get(name, 0), matched)
-        return out
+        subscribed; as last counted unless ``count_publishers``)."""
+        if count_publishers:
+            self._matched = {name: sub.handle.get_publisher_count()
+                             for name, sub in self._subs.items()}
+        counts, matched = self._bag.counts, self._matched
+        return {name: TopicProgress(counts.get(name, 0), matched.get(name, 0))
+                for name in self._requests}
 
-    def publish_status(self) -> None:
-        self._status_wall = time.monotonic()
-        self._status_pub.publish(status_bytes(self._status_name, self.progress()))
+    def publish_status(self, count_publishers: bool = True) -> None:
+        self._since_status = dict.fromkeys(self._since_status, 0)
+        self._status_pub.publish(status_bytes(self._status_name,
+                                              self.progress(count_publishers)))
+
+    def _publish_counted_status(self) -> None:
+        self.publish_status()
 
     # -- discovery ------------------------------------------------------------------------------
 
@@ -281,8 +298,13 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
             self._warn_once(topic, 'import', f'{err}; skipped')
             return
 
-        def callback(raw: bytes) -> None:
-            self._on_message(topic, msgtype, raw)
+        if self._use_sim_time and topic == CLOCK:
+            def callback(raw: bytes) -> None:
+                self._on_clock(raw)  # so /clock k is logged at k
+                self._on_message(topic, msgtype, raw)
+        else:
+            def callback(raw: bytes) -> None:
+                self._on_message(topic, msgtype, raw)
 
         handle = self.create_subscription(cls, topic, callback, qos, raw=True)
         self._subs[topic] = _Sub(msgtype, qos, handle)
@@ -294,19 +316,29 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
 
     # -- the one write path ---------------------------------------------------------------------
 
+    def _on_clock(self, raw: bytes) -> None:
+        try:
+            self._sim_now_ns = clock_from_bytes(raw)
+        except InterfaceError as err:
+            self._warn_once(CLOCK, 'clock', f'{CLOCK}: a message that is not a time ({err}); '
+                            'log times stay at the previous one')
+
     def _on_message(self, topic: str, msgtype: str, raw: bytes) -> None:
         if self._fail_after is not None and self._received >= self._fail_after:
             raise RuntimeError(f'injected recorder fault after {self._received} messages')
         if self._delay_s:
             time.sleep(self._delay_s)
-        conn = self._bag.connection(topic)
+        bag = self._bag
+        conn = bag.connection(topic)
         if conn is None:
             infos = self.get_publishers_info_by_topic(topic)
             offered = [rosbags_qos(i.qos_profile) for i in infos]
-            conn = self._bag.add_topic(topic, msgtype, offered)
-        self._bag.write(conn, self.get_clock().now().nanoseconds, raw)
+            conn = bag.add_topic(topic, msgtype, offered)
+        bag.write(conn, self._sim_now_ns if self._use_sim_time else time.time_ns(), raw)
         self._received += 1
-        if self._status_per_message and \
-                time.monotonic() - self._status_wall >= STATUS_MIN_PERIOD_S:
-            self.publish_status()
+        if self._status_per_message:
+            since = self._since_status.get(topic, 0) + 1
+            self._since_status[topic] = since
+            if since >= STATUS_EVERY:
+                self.publish_status(count_publishers=False)
 

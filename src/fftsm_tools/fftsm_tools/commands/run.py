@@ -147,8 +147,11 @@ def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: floa
     unknown = sorted(set(sim_sets) - set(SIM_PARAMS))
     if unknown:
         raise ToolsError(f'--set: unknown sim_node parameter(s) {unknown}')
+    # start_delay: the simulator's start checks see its own side of each match; 0.1 s more lets
+    # the other side (the controller's command writer, say) see it too (docs/performance.md).
     sim = {'mode': mode, 'scenario': scenario_name, 'duration': duration,
-           'min_subscribers': 2 if record else 1, 'start_delay': 1.0, **tuning[0], **sim_sets}
+           'min_subscribers': 2 if record else 1, 'start_delay': START_DELAY_S, **tuning[0],
+           **sim_sets}
     # Every value against the nodes' own rules, so that nothing starts with a value a node
     # would refuse (the gains' cross-field rules ran in propose_gains above).
     for node, params, check in ((CONTROLLER_NODE, controller, check_node_value),
@@ -179,6 +182,8 @@ def pick_domain_id(explicit: int | None) -> int:
 
 #: Off a terminal: a progress line this often (wall s).
 PROGRESS_LINE_PERIOD_S = 5.0
+#: Wall seconds the simulator waits, once its start checks pass, before its first state.
+START_DELAY_S = 0.1
 #: Wall seconds the launcher waits for the simulator to start stepping (--start-timeout).
 START_TIMEOUT_S = 60.0
 
