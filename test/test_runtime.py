@@ -167,3 +167,57 @@ def test_the_kernel_keeps_the_request_only_while_it_is_held() -> None:
         return
     assert inside == 0, DEVICE
     assert current_limit_us() == before
+
+
+def test_the_timer_slack_of_the_calling_thread_and_of_the_threads_it_starts_is_1_ns() -> None:
+    """Read back with prctl's getter: the slack of a thread that set it, and of one that
+    thread starts afterwards (which inherits it), against the untouched main thread's."""
+    import ctypes
+    import threading
+
+    from fftsm_msgs_py.runtime import TIMER_SLACK_NS, set_timer_slack
+
+    libc = ctypes.CDLL(None, use_errno=True)
+
+    def slack() -> int:  # prctl(PR_GET_TIMERSLACK): the calling thread's
+        return int(libc.prctl(30, 0, 0, 0, 0))
+
+    seen: dict[str, int] = {}
+
+    def child() -> None:
+        seen['child'] = slack()
+
+    def worker() -> None:
+        seen['took'] = int(set_timer_slack())
+        seen['worker'] = slack()
+        started = threading.Thread(target=child)
+        started.start()
+        started.join()
+
+    before = slack()
+    thread = threading.Thread(target=worker)
+    thread.start()
+    thread.join()
+    assert seen == {'took': 1, 'worker': TIMER_SLACK_NS, 'child': TIMER_SLACK_NS}
+    assert slack() == before != TIMER_SLACK_NS
+
+
+def test_the_real_time_means_line_names_what_is_missing_and_what_it_costs() -> None:
+    from fftsm_tools.rt_means import (
+        MISSED_WITH_ALL,
+        MISSED_WITHOUT_PRIVILEGES,
+        fifo_refusal,
+        means_line,
+    )
+
+    policy = os.sched_getscheduler(0)
+    refusal = fifo_refusal()
+    assert os.sched_getscheduler(0) == policy  # put back
+    full = means_line(True, '', '')
+    assert full.startswith('real-time means: SCHED_FIFO, idle CPUs polling, timer slack')
+    assert 'not available' not in full and MISSED_WITH_ALL in full
+    bare = means_line(True, refusal or 'not allowed: Operation not permitted',
+                      'no CPU wake-up latency request')
+    assert 'not available: SCHED_FIFO (' in bare and 'idle CPUs polling (no CPU' in bare
+    assert f'expect {MISSED_WITHOUT_PRIVILEGES} missed steps instead of {MISSED_WITH_ALL}' in bare
+    assert 'none (--no-rt-tuning' in means_line(False, '', '')

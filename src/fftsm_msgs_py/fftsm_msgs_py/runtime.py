@@ -101,6 +101,26 @@ def set_thread_priority(priority: int) -> str:
     return ''
 
 
+#: prctl(2) option that sets the calling thread's timer slack (ns); threads it starts inherit it.
+_PR_SET_TIMERSLACK = 29
+#: The nodes' timer slack (ns): a normal thread's sleeps may end up to 50 us late by default.
+TIMER_SLACK_NS = 1
+
+
+def set_timer_slack(ns: int = TIMER_SLACK_NS) -> bool:
+    """Let the kernel end this thread's timed waits at most ``ns`` late (the default slack of a
+    normal thread is 50 us; a SCHED_FIFO thread has none). Needs no privilege; the threads
+    this one starts later inherit it, so call it before the executor exists. Whether it took
+    (False where prctl is not available)."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(_PR_SET_TIMERSLACK, ns, 0, 0, 0)) == 0
+    except (OSError, AttributeError):
+        return False
+
+
 def freeze_heap() -> None:
     """Collect once, then move every object alive into the collector's permanent generation
     (``gc.freeze``), at the end of a node's set-up. Python's full collections scan every
@@ -113,12 +133,14 @@ def freeze_heap() -> None:
 
 def tune_process(node: Any, cpu_affinity: int | str, thread_priority: int) -> None:
     """A node's ``cpu_affinity`` and ``thread_priority`` parameters applied to its process
-    (:func:`pin_process`, :func:`set_thread_priority`), with what came of it in ``node``'s log.
+    (:func:`pin_process`, :func:`set_thread_priority`), with what came of it in ``node``'s log;
+    and the timer slack of 1 ns (:func:`set_timer_slack`), which needs no privilege.
 
     Raises:
         InterfaceError: a malformed CPU list, unavailable CPUs or a priority outside 0-99.
     """
     cpus = pin_process(cpu_affinity)
+    set_timer_slack()  # (before the executor's threads: they inherit it)
     priority_warning = set_thread_priority(thread_priority)
     if priority_warning:
         node.get_logger().warning(priority_warning)

@@ -182,6 +182,8 @@ def pick_domain_id(explicit: int | None) -> int:
 
 #: Off a terminal: a progress line this often (wall s).
 PROGRESS_LINE_PERIOD_S = 5.0
+#: The recorder's nice value in real time (raising it needs no privilege).
+RECORDER_NICE = 10
 #: Wall seconds the simulator waits, once its start checks pass, before its first state.
 START_DELAY_S = 0.1
 #: Wall seconds the launcher waits for the simulator to start stepping (--start-timeout).
@@ -320,6 +322,10 @@ def run(args: argparse.Namespace) -> int:
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     if args.no_rt_tuning:
+        if args.mode == 'realtime':
+            from fftsm_tools.rt_means import means_line
+
+            print(f'fftsm run: {means_line(False, "", "")}', file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,
                       not args.no_report, not args.quiet, not args.no_tf, args.start_timeout,
                       args.foxglove)
@@ -329,6 +335,10 @@ def run(args: argparse.Namespace) -> int:
         if why_not:
             print(f'fftsm run: {why_not}; idle CPUs may halt, and wake up slower',
                   file=sys.stderr)
+        if args.mode == 'realtime':
+            from fftsm_tools.rt_means import fifo_refusal, means_line
+
+            print(f'fftsm run: {means_line(True, fifo_refusal(), why_not)}', file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,
                       not args.no_report, not args.quiet, not args.no_tf, args.start_timeout,
                       args.foxglove)
@@ -366,6 +376,8 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
             if mode == 'lockstep':
                 argv.append('--use-sim-time')
             children.append(ChildProcess('recorder', argv, logs / 'recorder.log', domain))
+            if mode == 'realtime':  # below the nodes: it catches up later (docs/performance.md)
+                os.setpriority(os.PRIO_PROCESS, children[-1].proc.pid, RECORDER_NICE)
         children.append(ChildProcess('controller', node_argv(
             'fftsm_controller', 'controller_node', '--params-file',
             str(files[CONTROLLER_NODE])), logs / 'controller.log', domain))
