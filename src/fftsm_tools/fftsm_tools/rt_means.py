@@ -3,17 +3,18 @@
 The means (docs/performance.md, "Real time without privileges"): SCHED_FIFO for both nodes
 (CAP_SYS_NICE or an rtprio limit), idle CPUs that poll (``/dev/cpu_dma_latency``, see
 :mod:`fftsm_tools.cpu_latency`), and what needs no privilege: CPU affinity, the recorder below
-the nodes (``nice``), timer slack 1 ns and the simulator's absolute-deadline wait. The line
-says what the missing ones cost in missed steps, as measured on the 2-core development VM.
+the nodes (``nice``) and timer slack 1 ns. The line says what the missing ones cost in missed
+steps, as measured on the 2-core development VM.
 """
 
 from __future__ import annotations
 
 import os
 
-#: Missed steps of a recorded 30 s real-time run on the 2-core VM (docs/performance.md).
-MISSED_WITH_ALL = '0.1-0.3 %'
-MISSED_WITHOUT_PRIVILEGES = '0.3-1 %'
+#: Missed steps of recorded real-time runs on the 2-core VM (docs/performance.md): with
+#: every means, and without SCHED_FIFO and idle polling (a quiet machine; many more under load).
+MISSED_WITH_ALL = '0.4-1.2 %'
+MISSED_WITHOUT_PRIVILEGES = '2-5 %'
 
 
 def fifo_refusal() -> str:
