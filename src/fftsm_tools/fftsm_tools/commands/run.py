@@ -155,8 +155,11 @@ def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: floa
     unknown = sorted(set(sim_sets) - set(SIM_PARAMS))
     if unknown:
         raise ToolsError(f'--set: unknown sim_node parameter(s) {unknown}')
+    # start_delay: the simulator's start checks see its own side of each match; 0.1 s more lets
+    # the other side (the controller's command writer, say) see it too (docs/performance.md).
     sim = {'mode': mode, 'scenario': scenario_name, 'duration': duration,
-           'min_subscribers': 2 if record else 1, 'start_delay': 1.0, **tuning[0], **sim_sets}
+           'min_subscribers': 2 if record else 1, 'start_delay': START_DELAY_S, **tuning[0],
+           **sim_sets}
     # Every value against the nodes' own rules, so that nothing starts with a value a node
     # would refuse (the gains' cross-field rules ran in propose_gains above).
     for node, params, check in ((CONTROLLER_NODE, controller, check_node_value),
@@ -187,6 +190,10 @@ def pick_domain_id(explicit: int | None) -> int:
 
 #: Off a terminal: a progress line this often (wall s).
 PROGRESS_LINE_PERIOD_S = 5.0
+#: The recorder's nice value in real time (raising it needs no privilege).
+RECORDER_NICE = 10
+#: Wall seconds the simulator waits, once its start checks pass, before its first state.
+START_DELAY_S = 0.1
 #: Wall seconds the launcher waits for the simulator to start stepping (--start-timeout).
 START_TIMEOUT_S = 60.0
 
@@ -335,6 +342,10 @@ def run(args: argparse.Namespace) -> int:
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     if args.no_rt_tuning:
+        if args.mode == 'realtime':
+            from fftsm_tools.rt_means import means_line
+
+            print(f'fftsm run: {means_line(False, "", "")}', file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,
                       not args.no_report, not args.quiet, not args.no_tf, args.start_timeout,
                       args.foxglove)
@@ -344,6 +355,10 @@ def run(args: argparse.Namespace) -> int:
         if why_not:
             print(f'fftsm run: {why_not}; idle CPUs may halt, and wake up slower',
                   file=sys.stderr)
+        if args.mode == 'realtime':
+            from fftsm_tools.rt_means import fifo_refusal, means_line
+
+            print(f'fftsm run: {means_line(True, fifo_refusal(), why_not)}', file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,
                       not args.no_report, not args.quiet, not args.no_tf, args.start_timeout,
                       args.foxglove)
@@ -383,6 +398,8 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
             if mode == 'lockstep':
                 argv.append('--use-sim-time')
             children.append(ChildProcess('recorder', argv, logs / 'recorder.log', domain))
+            if mode == 'realtime':  # below the nodes: it catches up later (docs/performance.md)
+                os.setpriority(os.PRIO_PROCESS, children[-1].proc.pid, RECORDER_NICE)
         children.append(ChildProcess('controller', node_argv(
             'fftsm_controller', 'controller_node', '--params-file',
             str(files[CONTROLLER_NODE])), logs / 'controller.log', domain))
