@@ -35,5 +35,6 @@ controller_node:
     introspection_every: 1
     publish_introspection: true
     recorder_window: 8
+    autostart: true
     # Without a scenario the reference is the sinusoid of the trajectory_* parameters
     # (docs/parameters.md); their defaults are the docs/design.md reference.

@@ -4,6 +4,13 @@ Callbacks check and store; :meth:`ControllerNode._update` is the one path that c
 publishes. The law, the nominal model and the reference live in
 :class:`~fftsm_controller.core.ControllerCore`, shared with the headless runner.
 
+A managed lifecycle node (``rclpy.lifecycle``; docs/interfaces.md, Lifecycle): configure reads
+the parameters and builds the model and the law, activate commands from the next state on (the
+law restarted there), deactivate sends one zero-torque command and stops commanding, cleanup and
+shutdown release. Every lifecycle decision is :class:`~fftsm_controller.lifecycle.
+ControllerLifecycle`'s; with ``autostart`` (the default) the node configures and activates
+itself as soon as it has a robot description.
+
 Faults (docs/faults.md): a command is only ever sent in answer to a valid joint state, so when
 the states stop (the simulator died) the commands stop too; a steady-clock watchdog then warns
 (``no joint state for X s``) and counts ``state_timeouts`` in /diagnostics. A state whose time
@@ -25,15 +32,16 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, ParamSpec
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -44,6 +52,7 @@ from fftsm_controller.core import ControllerConfig, ControllerCore, parse_contro
 from fftsm_controller.errors import FftsmControllerError
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains, GainsError, make_gains
+from fftsm_controller.lifecycle import ControllerLifecycle, Phase, StateAction
 from fftsm_controller.params import (
     CONTROLLER_PARAMS,
     GAIN_PARAMS,
@@ -89,9 +98,12 @@ _THROTTLE_S = 1.0
 #: A command computed slower than this (s) counts as an overrun of the 1 kHz step.
 _OVERRUN_S = 1e-3
 _WATCHDOG_PERIOD_S = 0.1
+_SUCCESS, _FAILURE, _ERROR = (TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE,
+                              TransitionCallbackReturn.ERROR)
+_P = ParamSpec('_P')
 
 
-class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.toml)
+class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as Any: pyproject)
     """Subscribes /joint_states, publishes /effort_controller/commands and introspection."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -100,7 +112,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
                          'rejected_trajectories': 0, 'rejected_descriptions': 0,
                          'rejected_parameter_changes': 0, 'state_timeouts': 0,
                          'time_resets': 0, 'overruns': 0, 'recorder_holds': 0,
-                         'recorder_stalls': 0}
+                         'recorder_stalls': 0, 'inactive_states': 0}
         self._declaring = True
         self._schema = set(CONTROLLER_PARAMS)
         self._pending_gains: Gains | None = None
@@ -109,24 +121,31 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         self._state_watchdog = Watchdog(math.inf, expired_unfed=False)
         self._resumed_after_gap = False  # the first state after such a gap is not used yet
         self._core: ControllerCore | None = None
-        self._description_refusal = ''  # why the last robot description was refused
+        self._config: ControllerConfig | None = None  # (read at configure)
+        self._refusal = ''  # why the last configure was refused
+        self._description: str | None = None  # the latest /robot_description
+        self._autostarting = False
         self._command_pub: Any = None
+        self._trajectory_sub: Any = None
         self._bounds = DivergenceBounds()  # (the scenario's, once read)
         self._check: DivergenceCheck | None = None  # made with the core
         self._divergence: Divergence | None = None  # set: no command until a new run
         # Registered before anything is declared, so YAML and -p values are validated too.
         self.add_on_set_parameters_callback(self._on_set_parameters)
         keep_reals_real(self, *real_parameters())
-        config = self._declare_parameters()
+        self._scenario_config = self._declare_parameters()
         unknown = unknown_overrides(self)
         if unknown:
             raise FftsmControllerError(f'unknown parameter(s) {unknown} (not declared by '
                                        f'{contract.CONTROLLER_NODE}; see docs/parameters.md)')
-        self._config = config
+        self._lifecycle = ControllerLifecycle(bool(self.get_parameter('autostart').value))
+        if self._lifecycle.autostart_pending:
+            self._read_config()  # refused at once, as a node without a lifecycle would
         # The controlled joints: the parameter, else the scenario's robot.joints, else (None
-        # until then) every movable joint of the robot description, in its tree order.
-        self.joints: tuple[str, ...] | None = \
+        # until configured) every movable joint of the robot description, in its tree order.
+        self._named_joints = \
             tuple(self.get_parameter('joints').value or ()) or self._scenario_joints
+        self.joints: tuple[str, ...] | None = self._named_joints
         try:
             tune_process(self, self.get_parameter('cpu_affinity').value,
                          self.get_parameter('thread_priority').value)
@@ -149,41 +168,180 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         # Only a lockstep controller waits, so only it reads the recorder's status (200 Hz):
         # in real time the callbacks would only interrupt the 1 kHz loop.
         self._status_sub = self.create_subscription(
-            DiagnosticStatus, RECORDER_STATUS, self._on_recorder_status, RECORDER_STATUS_QOS,
-            raw=True) if self._recorder.window else None
+            DiagnosticStatus, RECORDER_STATUS, self._guarded(self._on_recorder_status),
+            RECORDER_STATUS_QOS, raw=True) if self._recorder.window else None
 
         # The 1 kHz topics travel as CDR bytes (fftsm_msgs_py.cdr): no message objects per step.
-        # Their readers and writers are made with the nominal model (_build_core).
+        # Their readers and writers are made with the nominal model (_build_core). The node
+        # listens to the states in every state (unconfigured: not_ready, inactive:
+        # inactive_states); only an active node answers them.
         self._state_reader: JointStateReader | None = None
         self._state_sub = self.create_subscription(JointState, contract.JOINT_STATES,
-                                                   self._on_joint_state, LATEST_STATE_QOS,
-                                                   raw=True)
-        self.create_subscription(JointTrajectory, '~/joint_trajectory', self._on_trajectory,
-                                 STREAM_QOS)
+                                                   self._guarded(self._on_joint_state),
+                                                   LATEST_STATE_QOS, raw=True)
         self.create_service(Trigger, contract.RESET, self._on_reset)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         # Steady clock: with use_sim_time a dead simulator stops /clock, and these must not stop.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.5, self._publish_diagnostics, clock=steady)
-        self.create_timer(_WATCHDOG_PERIOD_S, self._watch_states, clock=steady)
+        self.create_timer(0.5, self._guarded(self._publish_diagnostics), clock=steady)
+        self.create_timer(_WATCHDOG_PERIOD_S, self._guarded(self._watch_states), clock=steady)
         self._intro = {name: self.create_publisher(
             Float64MultiArray if name in (contract.C_HAT, contract.TIMING) else JointState,
             name, INTROSPECTION_QOS) for name in contract.INTROSPECTION}
         self._command_writer: Float64ArrayWriter | None = None
         self._intro_writers: dict[str, JointStateWriter | Float64ArrayWriter] = {}
 
-        urdf_path = str(self.get_parameter('urdf_path').value)
-        if urdf_path:
-            try:
-                urdf = Path(urdf_path).read_text(encoding='utf-8')
-            except OSError as err:
-                raise FftsmControllerError(f'urdf_path {urdf_path!r}: {err}') from err
-            self._build_core(urdf, f'file {urdf_path}')
-        else:
-            self.create_subscription(String, contract.ROBOT_DESCRIPTION,
-                                     self._on_robot_description, ROBOT_DESCRIPTION_QOS)
+        self._urdf_path = str(self.get_parameter('urdf_path').value)
+        self._description_sub = None
+        if not self._urdf_path:
+            self._description_sub = self.create_subscription(
+                String, contract.ROBOT_DESCRIPTION, self._guarded(self._on_robot_description),
+                ROBOT_DESCRIPTION_QOS)
             self.get_logger().info(f'waiting for the nominal model on '
                                    f'{contract.ROBOT_DESCRIPTION}')
+        if self._lifecycle.autostart(bool(self._urdf_path)):
+            refusal = self._autostart()
+            if refusal:
+                raise FftsmControllerError(refusal)
+
+    # --- the lifecycle (fftsm_controller.lifecycle decides, these callbacks do) -------------
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._transition('configure', self._configure)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._transition('activate', self._activate)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._transition('deactivate', lambda: self.get_logger().info(
+            'inactive: no command until activated'))
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._transition('cleanup', self._release)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        return self._transition('shutdown', lambda: self._release(inputs=True))
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        reason = self._lifecycle.error or 'a transition failed'
+        try:
+            if self._lifecycle.error_processed():
+                self._send_zero()
+            self._release()
+        except Exception as err:  # (rclpy would swallow it: say it, and finalize)
+            self.get_logger().error(f'error processing failed ({type(err).__name__}: {err})')
+            return _ERROR
+        self.get_logger().error(f'error processing after {reason}: model and law released, '
+                                'unconfigured (configure to start again)')
+        return _SUCCESS
+
+    def _transition(self, name: str, body: Callable[[], None]) -> TransitionCallbackReturn:
+        """One transition: the lifecycle's checks, one zero command if it stops commanding,
+        ``body``; a refusal (FftsmControllerError) leaves the state as it was, any other
+        error goes to error processing. Both are logged with their reason (rclpy would
+        swallow the exception)."""
+        if self._lifecycle.error:
+            return _ERROR  # (the transition reports an error from a callback: _fail)
+        try:
+            if self._lifecycle.begin(name):
+                self._send_zero()
+            body()
+            self._lifecycle.finish(name)
+        except FftsmControllerError as err:
+            if name == 'configure':
+                self._release()
+            self._refusal = str(err)
+            if not self._autostarting:
+                self.get_logger().error(f'{name} refused, still {self._lifecycle.phase.value}: '
+                                        f'{err}')
+            return _FAILURE
+        except Exception as err:  # a defect: error processing releases everything
+            self._lifecycle.error = f'{name} failed ({type(err).__name__}: {err})'
+            self.get_logger().error(f'{self._lifecycle.error}: to error processing')
+            return _ERROR
+        self.get_logger().info(f'{name}: {self._lifecycle.phase.value}')
+        return _SUCCESS
+
+    def _autostart(self) -> str:
+        """Configure and activate; '' or why configure refused."""
+        self._autostarting = True
+        try:
+            if self.trigger_configure() != _SUCCESS:
+                return self._refusal or self._lifecycle.error or 'configure failed'
+        finally:
+            self._autostarting = False
+        if self.trigger_activate() != _SUCCESS:
+            return self._lifecycle.error or 'activate failed'
+        return ''
+
+    def _configure(self) -> None:
+        """Read and validate the parameters; build the nominal model and the law."""
+        config = self._read_config()
+        if self._urdf_path:
+            try:
+                urdf = Path(self._urdf_path).read_text(encoding='utf-8')
+            except OSError as err:
+                raise FftsmControllerError(f'urdf_path {self._urdf_path!r}: {err}') from err
+            self._build_core(config, urdf, f'file {self._urdf_path}')
+            return
+        if self._description is None:
+            raise FftsmControllerError(f'no robot description on {contract.ROBOT_DESCRIPTION} '
+                                       'yet (the nominal model is built from it)')
+        try:
+            self._build_core(config, self._description, contract.ROBOT_DESCRIPTION)
+        except FftsmControllerError as err:
+            self.counters['rejected_descriptions'] += 1
+            raise FftsmControllerError(f'{contract.DESCRIPTION_REJECTED}: {err}') from err
+
+    def _activate(self) -> None:
+        self._divergence = None  # (a new start: the law restarts at the next state)
+        self.get_logger().info('active: the law restarts from the next state it measures')
+
+    def _send_zero(self) -> None:
+        """One zero-torque command (the node stops commanding)."""
+        if self._command_pub is None or self._command_writer is None or self.joints is None:
+            return
+        self._command_pub.publish(self._command_writer.encode(np.zeros(len(self.joints))))
+        self._recorder.published(contract.COMMANDS)
+        self.get_logger().info(f'one zero-torque command on {contract.COMMANDS}')
+
+    def _release(self, inputs: bool = False) -> None:
+        """Forget the model, the law and what configure made (with ``inputs``: the state and
+        robot description subscriptions too)."""
+        if self._command_pub is not None:
+            self.destroy_publisher(self._command_pub)
+        if self._trajectory_sub is not None:
+            self.destroy_subscription(self._trajectory_sub)
+        self._command_pub = self._trajectory_sub = None
+        self._core = self._config = self._check = self._divergence = None
+        self._state_reader = self._command_writer = None
+        self._intro_writers = {}
+        self._pending_gains = self._pending_trajectory = None
+        self.joints = self._named_joints
+        if inputs:
+            for sub in (self._state_sub, self._description_sub, self._status_sub):
+                if sub is not None:
+                    self.destroy_subscription(sub)
+            self._state_sub = self._description_sub = self._status_sub = None
+
+    def _guarded(self, callback: Callable[_P, None]) -> Callable[_P, None]:
+        """``callback`` whose unexpected errors go to error processing (:meth:`_fail`)."""
+        def guarded(*args: _P.args, **kwargs: _P.kwargs) -> None:
+            try:
+                callback(*args, **kwargs)
+            except Exception as err:
+                if not self.context.ok():
+                    raise  # (the process is stopping: run_node's business)
+                self._fail(getattr(callback, '__name__', 'a callback'), err)
+        return guarded
+
+    def _fail(self, where: str, err: Exception) -> None:
+        reason = f'an error in {where} ({type(err).__name__}: {err})'
+        self.get_logger().error(f'{reason}: to error processing')
+        transition = self._lifecycle.fail(reason)
+        if transition is not None:
+            {'deactivate': self.trigger_deactivate, 'cleanup': self.trigger_cleanup,
+             'configure': self.trigger_configure}[transition]()
 
     # --- parameters -----------------------------------------------------------------------
 
@@ -220,13 +378,19 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         for p in params:
             self.declare_parameter(p.name, defaults.get(p.name, p.default), p.descriptor())
         self._declaring = False
+        return config
+
+    def _read_config(self) -> ControllerConfig:
+        """The controller configuration of the parameters' values now (configure)."""
         values = {spec.name: self.get_parameter(spec.name).value for spec in GAIN_SPECS}
         try:
             gains = make_gains(values)  # the cross-field rules, on the whole declared set
         except GainsError as err:
             raise FftsmControllerError(f'invalid start-up gains: {err}') from err
-        traj = config.trajectory_spec if scenario else trajectory_spec(
-            {p.name: self.get_parameter(p.name).value for p in TRAJECTORY_PARAMS})
+        config = self._scenario_config
+        traj = config.trajectory_spec if self.get_parameter('scenario').value else \
+            trajectory_spec({p.name: self.get_parameter(p.name).value
+                             for p in TRAJECTORY_PARAMS})
         c_hat0 = tuple(float(x) for x in self.get_parameter('c_hat0').value)
         if len(c_hat0) != 3:
             raise FftsmControllerError(f'c_hat0 must have 3 values, got {list(c_hat0)!r}')
@@ -246,9 +410,11 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
                 return self._reject_parameters(reason)
         if self._declaring:  # cross-field rules run once all are declared
             return SetParametersResult(successful=True)
-        current = self._pending_gains or self.active_gains
-        gains, reason = propose_gains(current, changes)
-        if gains is None:
+        if self._core is not None:
+            gains, reason = propose_gains(self._pending_gains or self._core.law.gains, changes)
+        else:  # unconfigured: the parameters' values are the set configure will read
+            gains, reason = _propose_declared(self, changes)
+        if reason:
             return self._reject_parameters(reason)
         for p in params:
             if p.name == 'publish_introspection':
@@ -257,7 +423,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
                 self._introspection_every = int(p.value)
             if p.name == 'state_timeout':
                 self._state_watchdog.timeout = float(p.value)
-        if changes:
+        if changes and self._core is not None:
             self._pending_gains = gains
             self.get_logger().info('accepted gains ' + ', '.join(
                 f'{k}={v!r}' for k, v in changes.items()) + ' (from the next control step)')
@@ -270,44 +436,47 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
 
     @property
     def active_gains(self) -> Gains:
-        """The gains the law uses now (an accepted change shows here from the next step)."""
-        return self._core.law.gains if self._core is not None else self._config.gains
+        """The gains the law uses now (an accepted change shows here from the next step);
+        unconfigured, those configure would read."""
+        if self._core is not None:
+            gains: Gains = self._core.law.gains
+            return gains
+        return self._read_config().gains
 
     # --- callbacks: check and store ---------------------------------------------------------
 
     def _on_robot_description(self, msg: String) -> None:
-        if self._core is None:
-            try:
-                self._build_core(msg.data, contract.ROBOT_DESCRIPTION)
-            except FftsmControllerError as err:
-                self.counters['rejected_descriptions'] += 1
-                self._description_refusal = f'{contract.DESCRIPTION_REJECTED}: {err}'
+        self._description = msg.data  # (the latest: what a later configure builds from)
+        if self._lifecycle.autostart(True):
+            refusal = self._autostart()
+            if refusal:
+                why = refusal.removeprefix(f'{contract.DESCRIPTION_REJECTED}: ')
                 self.get_logger().error(f'{contract.DESCRIPTION_REJECTED}, still waiting for a '
-                                        f'usable one: {err}')
+                                        f'usable one: {why}')
 
-    def _build_core(self, urdf: str, source: str) -> None:
+    def _build_core(self, config: ControllerConfig, urdf: str, source: str) -> None:
         from fftsm_controller.nominal import NominalModel
 
-        nominal = NominalModel.from_urdf_string(urdf, self.joints)
+        nominal = NominalModel.from_urdf_string(urdf, self._named_joints)
         joints = nominal.joint_names
         n = len(joints)
         try:
-            core = ControllerCore(nominal, self._config.make_law(n), self._config.trajectory(n))
+            core = ControllerCore(nominal, config.make_law(n), config.trajectory(n))
         except (LawError, TrajectoryError) as err:
             raise FftsmControllerError(f'the scenario does not fit the {n} joints {list(joints)}'
                                        f' of the robot description: {err}') from err
         self.joints = joints
         self._check = DivergenceCheck(joints, effort_limits(nominal.model, joints), self._bounds)
         self._make_codecs(joints)
-        if self._pending_gains is not None:
-            core.law.gains = self._pending_gains
-            self._pending_gains = None
-        self._core = core
+        self._core, self._config, self._refusal = core, config, ''
+        self._trajectory_sub = self.create_subscription(
+            JointTrajectory, '~/joint_trajectory', self._guarded(self._on_trajectory),
+            STREAM_QOS)
         # The command publisher appears once the controller can answer: simulators wait for it.
         self._command_pub = self.create_publisher(Float64MultiArray, contract.COMMANDS,
                                                   STREAM_QOS)
-        self.get_logger().info(f'nominal model from {source}; law {self._config.law}; '
-                               f'commanding {contract.COMMANDS}')
+        self.get_logger().info(f'nominal model from {source}; law {config.law}; '
+                               f'commanding {contract.COMMANDS} once active')
         freeze_heap()  # set up: no full collection of these objects while answering
 
     def _make_codecs(self, joints: tuple[str, ...]) -> None:
@@ -331,9 +500,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
                                        f'{sorted(self._intro_writers)!r}')
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
-        if self.joints is None:
-            self._reject_trajectory('no robot description yet: the joints are not known')
-            return
+        assert self.joints is not None  # (the subscription is made with the model)
         try:
             points = joint_trajectory_to_arrays(msg, self.joints)
         except InterfaceError as err:
@@ -391,7 +558,8 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         if gap is not None:
             self._resumed_after_gap = True
             self.get_logger().info(f'joint states resumed after {gap:.2f} s without any')
-        if self._core is None:
+        core = self._core
+        if core is None:
             self.counters['not_ready'] += 1
             self.get_logger().warning('joint state before the nominal model: no command',
                                       throttle_duration_sec=_THROTTLE_S)
@@ -402,6 +570,12 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         except InterfaceError as err:
             self._reject_state(str(err))
             return
+        action = self._lifecycle.on_state(stamp_ns / 1e9)
+        if action is StateAction.INACTIVE:
+            self.counters['inactive_states'] += 1
+            return
+        if action is StateAction.RESTART:  # bumpless: the law starts from this state
+            core.reset()
         self._update(stamp_ns, state.q, state.qdot, received)
 
     def _reject_state(self, reason: str) -> None:
@@ -463,6 +637,7 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
         self._recorder.published(contract.COMMANDS)
         self.counters['commands'] += 1
         if last is None:
+            assert self._config is not None  # (read with the core)
             self.get_logger().info(f'first state, t = {t!r} s: the law starts from c_hat = '
                                    f'{self._config.c_hat0!r} with dt = 0')
         compute = time.perf_counter() - received
@@ -528,8 +703,14 @@ class ControllerNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pypr
                 {**self.counters, **divergence.fields()}, divergence.line(),
                 self.get_clock().now().to_msg(), error=True))
             return
+        phase = self._lifecycle.phase
         if self._core is None:
-            warn = self._description_refusal or 'waiting for the nominal model'
+            warn = self._refusal or ('waiting for the nominal model'
+                                     if self._lifecycle.autostart_pending else
+                                     f'{phase.value}: no command until configured and '
+                                     'activated')
+        elif phase is not Phase.ACTIVE:
+            warn = f'{phase.value}: no command until activated'
         elif self._state_watchdog.tripped:
             warn = f'no joint state for {self._state_watchdog.silence(time.monotonic()):.1f} s'
         else:
@@ -575,6 +756,18 @@ def _robot_joints(doc: Any) -> tuple[str, ...] | None:
         raise FftsmControllerError(f'robot.joints: expected a list of joint names, got '
                                    f'{joints!r}')
     return tuple(joints)
+
+
+def _propose_declared(node: Any, changes: dict[str, Any]) -> tuple[Gains | None, str]:
+    """``changes`` over the gains the node's parameters hold (validated as one set), or the
+    reason; (None, '') without a gain in ``changes``."""
+    if not changes:
+        return None, ''
+    values = {spec.name: node.get_parameter(spec.name).value for spec in GAIN_SPECS}
+    try:
+        return make_gains({**values, **changes}), ''
+    except GainsError as err:
+        return None, '; '.join(err.problems)
 
 
 def main(args: list[str] | None = None) -> int:

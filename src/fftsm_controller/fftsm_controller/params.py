@@ -78,6 +78,10 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
              'With use_sim_time (lockstep) and a recorder (fftsm record): answer no new state '
              'while the recorder is this many messages behind on a topic of the controller; '
              '0: do not wait for a recorder. At most 9 (the writers keep 10).', 0, 9),
+    ParamSpec('autostart', True, 'bool',
+              'Configure and activate the managed lifecycle node at start (as soon as the '
+              'robot description is there); false: it waits unconfigured for the lifecycle '
+              'services (fftsm lifecycle controller_node set configure, then activate).'),
 )
 
 #: The sinusoid reference q_d = center + amplitude sin(omega t + phase), per joint.
