@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     'bag': 'fftsm_tools.commands.bag',
     'report': 'fftsm_tools.commands.report',
     'param': 'fftsm_tools.commands.param',
+    'lifecycle': 'fftsm_tools.commands.lifecycle',
 }
 SUBCOMMANDS: tuple[str, ...] = tuple(COMMANDS.values())
 

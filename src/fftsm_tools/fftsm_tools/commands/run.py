@@ -2,7 +2,8 @@
 
 Starts the recorder, the controller and the simulator as separate processes with parameter
 files generated from the scenario (plus ``--set`` overrides), shows the simulation progress,
-stops everything cleanly at the end or on Ctrl-C, and writes the report of the recorded bag.
+stops everything cleanly at the end or on Ctrl-C (the controller first deactivated through its
+lifecycle: one zero-torque command, then none), and writes the report of the recorded bag.
 """
 
 from __future__ import annotations
@@ -31,8 +32,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         'parameter files generated from the scenario. Writes DIR/bag (rosbag2, MCAP), '
         'DIR/params/*.yaml, DIR/logs/*.log and DIR/report/. Ctrl-C stops the run cleanly. '
         'When the controller finds that the run diverged (docs/faults.md), the run stops and '
-        'ends with that line. Exit status: 0, 1 when a node failed, 2 on bad input, 3 when '
-        'the run diverged, 130 when interrupted.')
+        'ends with that line. On Ctrl-C the controller is deactivated first (its managed '
+        'lifecycle: one zero-torque command). Exit status: 0, 1 when a node failed, 2 on '
+        'bad input, 3 when the run diverged, 130 when interrupted.')
     parser.add_argument('--scenario', default='paper_case1',
                         help='scenario name or YAML path (default: %(default)s)')
     parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
@@ -189,6 +191,8 @@ def pick_domain_id(explicit: int | None) -> int:
 PROGRESS_LINE_PERIOD_S = 5.0
 #: Wall seconds the launcher waits for the simulator to start stepping (--start-timeout).
 START_TIMEOUT_S = 60.0
+#: Wall seconds the launcher gives the controller to deactivate on Ctrl-C.
+DEACTIVATE_TIMEOUT_S = 3.0
 
 
 class Progress:
@@ -295,6 +299,27 @@ class Progress:
             self._next_line = time.monotonic() + PROGRESS_LINE_PERIOD_S
             print(f'fftsm run: t = {min(self.sim_time, self.duration):.2f} of '
                   f'{self.duration:g} sim s', file=sys.stderr, flush=True)
+
+    def deactivate_controller(self, timeout: float = DEACTIVATE_TIMEOUT_S) -> str:
+        """Deactivate the controller through its lifecycle services (it sends one zero-torque
+        command and stops commanding): what came of it, in words ('' when it was not
+        active)."""
+        if self._node is None:
+            return ''
+        from fftsm_msgs_py.contract import CONTROLLER_NODE
+        from fftsm_tools.lifecycle_client import LifecycleClient
+
+        client = LifecycleClient(self._node, self._executor, f'/{CONTROLLER_NODE}')
+        deadline = time.monotonic() + timeout
+        try:
+            label, _ = client.state(deadline)
+            if label != 'active':
+                return ''
+            if client.change('deactivate', deadline):
+                return 'the controller is deactivated (one zero-torque command)'
+            return 'the controller refused to deactivate (its log says why)'
+        except ToolsError as err:
+            return f'the controller was not deactivated: {err}'
 
     def close(self) -> None:
         import rclpy
@@ -415,6 +440,10 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
                           file=sys.stderr, end='')
                 break
     finally:
+        if interrupted:  # the controller stops commanding before the stack stops
+            said = bar.deactivate_controller()
+            if said:
+                print(f'fftsm run: {said}', file=sys.stderr)
         bar.close()
         # A child that ended on its own, other than the simulator at the end of its duration,
         # died; every child is then stopped in dependency order: the simulator, the
