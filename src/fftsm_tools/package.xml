@@ -11,6 +11,7 @@
   <exec_depend>fftsm_controller</exec_depend>
   <exec_depend>fftsm_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

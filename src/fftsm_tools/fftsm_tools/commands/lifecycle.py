@@ -30,8 +30,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         description="A managed node's lifecycle over the standard lifecycle_msgs services, "
         'like ros2 lifecycle (no ros2cli needed). The controller node is one '
         '(docs/interfaces.md, Lifecycle). Discovery and ROS_DOMAIN_ID as fftsm param.')
+    parser.add_argument('node', metavar='NODE', help='node name, with or without leading /')
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument('node', metavar='NODE', help='node name, with or without leading /')
     common.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT_S,
                         help=f'seconds to wait for the node (default {DEFAULT_TIMEOUT_S:g})')
     verbs = parser.add_subparsers(title='verbs', metavar='VERB', required=True)
