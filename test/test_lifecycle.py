@@ -43,6 +43,22 @@ def test_states_are_answered_only_while_active_and_each_activation_restarts_the_
     assert lc.restart_time == 8 * MS and lc.activations == 2
 
 
+def test_a_repeat_of_the_state_seen_while_inactive_waits_for_a_new_one_to_restart() -> None:
+    lc = ControllerLifecycle(autostart=False)
+    _through(lc, 'configure')
+    assert lc.on_state(5 * MS) is StateAction.INACTIVE
+    _through(lc, 'activate')
+    # A lockstep simulator re-sends the state it waits for (same time): measured before the
+    # activation, it gets no command; the next state restarts the law.
+    assert [lc.on_state(t) for t in (5 * MS, 5 * MS, 6 * MS, 7 * MS)] == [
+        StateAction.STALE, StateAction.STALE, StateAction.RESTART, StateAction.COMMAND]
+    assert lc.restart_time == 6 * MS
+    _through(lc, 'deactivate')
+    assert lc.on_state(9 * MS) is StateAction.INACTIVE
+    _through(lc, 'activate')
+    assert lc.on_state(0.0) is StateAction.RESTART  # (a new run: its time went back)
+
+
 def test_a_zero_torque_command_is_due_exactly_when_a_transition_leaves_the_active_state(
         ) -> None:
     lc = ControllerLifecycle(autostart=False)

@@ -571,7 +571,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
             self._reject_state(str(err))
             return
         action = self._lifecycle.on_state(stamp_ns / 1e9)
-        if action is StateAction.INACTIVE:
+        if action in (StateAction.INACTIVE, StateAction.STALE):
             self.counters['inactive_states'] += 1
             return
         if action is StateAction.RESTART:  # bumpless: the law starts from this state

@@ -9,9 +9,12 @@ to ``rclpy.lifecycle`` and does what it says:
   the standard state machine (configure, activate, deactivate, cleanup, shutdown); ``begin``
   says whether one zero-torque command is due first (the node was commanding).
 - :meth:`~ControllerLifecycle.on_state`: a joint state measured at ``t``: no command
-  (unconfigured, inactive), a command, or, for the first state since an activation, a restart
-  of the law from that state (bumpless: ``ControllerCore.reset``, so ``dt = 0`` and the
-  adaptive estimates from ``c_hat0``) and then a command.
+  (unconfigured, inactive), a command, or, for the first state measured since an activation,
+  a restart of the law from that state (bumpless: ``ControllerCore.reset``, so ``dt = 0`` and
+  the adaptive estimates from ``c_hat0``) and then a command. A lockstep simulator re-sends
+  the state it waits for; a re-send of the state the inactive node last saw was measured
+  before the activation and gets no command (the simulator may be giving that step up at that
+  moment, and an answer to it would be applied to the next: the run would depend on timing).
 - :meth:`~ControllerLifecycle.fail` / :meth:`~ControllerLifecycle.error_processed`: an error
   in a callback outside a transition leaves the current state through the transition that
   reports it (deactivate from active, cleanup from inactive, configure from unconfigured),
@@ -41,6 +44,8 @@ class StateAction(enum.Enum):
 
     NOT_READY = 'not_ready'  #: no model (unconfigured): counted, no command
     INACTIVE = 'inactive'  #: configured but not active: counted, no command
+    #: active, but a repeat of the state last seen before the activation: counted, no command
+    STALE = 'stale'
     RESTART = 'restart'  #: reset the law (ControllerCore.reset) at this state, then command
     COMMAND = 'command'  #: step the law and command
 
@@ -76,6 +81,7 @@ class ControllerLifecycle:
         #: The reason of the error being processed ('' when none is).
         self.error = ''
         self._restart_due = False
+        self._seen: float | None = None  # the time (s) of the newest state before activating
 
     @property
     def configured(self) -> bool:
@@ -119,8 +125,11 @@ class ControllerLifecycle:
         if not self.configured:
             return StateAction.NOT_READY
         if self.phase is Phase.INACTIVE:
+            self._seen = t
             return StateAction.INACTIVE
         if self._restart_due:
+            if t == self._seen:  # (a re-send repeats its state's time exactly)
+                return StateAction.STALE
             self._restart_due = False
             self.restart_time = t
             return StateAction.RESTART
