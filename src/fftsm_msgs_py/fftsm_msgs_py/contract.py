@@ -342,6 +342,47 @@ SERVICES: Mapping[str, ServiceSpec] = {
 }
 
 
+#: The controller's managed lifecycle (rclpy.lifecycle: rcl's standard state machine, its
+#: services and its event topic), as docs/interfaces.md says it.
+LIFECYCLE = (
+    'controller_node is a managed lifecycle node (`rclpy.lifecycle`), driven by the standard '
+    '`lifecycle_msgs` services `~/change_state`, `~/get_state`, `~/get_available_states`, '
+    '`~/get_available_transitions` and `~/get_transition_graph`; every transition is '
+    'published on `~/transition_event` (`lifecycle_msgs/msg/TransitionEvent`). `ros2 '
+    'lifecycle`, a plain rclpy client and `fftsm lifecycle NODE get|set TRANSITION` all work. '
+    'The decisions are `fftsm_controller.lifecycle.ControllerLifecycle`\'s (ROS-free).\n\n'
+    '| state or transition | what the controller does |\n'
+    '|---|---|\n'
+    '| unconfigured | No model. It listens to /joint_states (counted `not_ready`) and keeps '
+    'the latest /robot_description; no command, no command publisher. |\n'
+    '| configure | Reads and validates the parameters (the gains as one set), builds the '
+    'nominal model from `urdf_path` or the latest /robot_description, the law, the '
+    'reference, the command publisher and the `~/joint_trajectory` subscription. A refusal '
+    '(no description yet, one that does not fit, an invalid gain set) is logged with its '
+    'reason, said on /diagnostics, and leaves it unconfigured. |\n'
+    '| inactive | Model and law built; states are counted (`inactive_states`), none is '
+    'answered. Accepted gain changes wait for the next control step. |\n'
+    '| activate | Bumpless: the first state measured after it restarts the law '
+    '(`ControllerCore.reset`: dt = 0, c_hat from `c_hat0`) and is answered; then every '
+    'state is. A lockstep re-send of the state last seen while inactive is not answered. |\n'
+    '| deactivate | One zero-torque command on /effort_controller/commands, then none (the '
+    'simulator holds zero torque by its command timeout). Activate again resumes. |\n'
+    '| cleanup | Releases the model, the law, the command publisher and the trajectory '
+    'subscription: unconfigured. |\n'
+    '| shutdown | From any state: one zero-torque command if it was active, everything '
+    'released, the state and description subscriptions too: finalized. |\n'
+    '| error processing | An unexpected error in any callback (a transition, a message, a '
+    'timer) is logged with its reason and takes it, through the transition out of its state, '
+    'to error processing: one zero-torque command if it was active, everything released, '
+    'unconfigured. |\n\n'
+    'With `autostart` (the default) the node configures and activates itself as soon as it '
+    'has a robot description (at once with `urdf_path`), so `ros2 run` and `fftsm run` start '
+    'commanding as a node without a lifecycle would; a description it refuses leaves it '
+    'waiting for a usable one. `fftsm run` deactivates the controller on Ctrl-C before it '
+    'stops the stack.'
+)
+
+
 def _cell(text: str) -> str:
     return text.replace('|', '\\|')
 
@@ -395,6 +436,7 @@ def fields_markdown() -> str:
         f'| `{s.name}` | `{s.srvtype}` | {s.server} | {_cell(s.meaning)} |'
         for s in SERVICES.values()
     ]
+    lines += ['', '## Lifecycle', '', LIFECYCLE]
     return '\n'.join(lines) + '\n'
 
 
