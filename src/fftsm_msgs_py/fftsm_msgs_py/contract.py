@@ -350,7 +350,7 @@ LIFECYCLE = (
     '`~/get_available_transitions` and `~/get_transition_graph`; every transition is '
     'published on `~/transition_event` (`lifecycle_msgs/msg/TransitionEvent`). `ros2 '
     'lifecycle`, a plain rclpy client and `fftsm lifecycle NODE get|set TRANSITION` all work. '
-    'The decisions are `fftsm_controller.lifecycle.ControllerLifecycle`\'s (ROS-free).\n\n'
+    "The decisions are `fftsm_controller.lifecycle.ControllerLifecycle`'s (ROS-free).\n\n"
     '| state or transition | what the controller does |\n'
     '|---|---|\n'
     '| unconfigured | No model. It listens to /joint_states (counted `not_ready`) and keeps '
