@@ -579,6 +579,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
             return
         if action is StateAction.RESTART:  # bumpless: the law starts from this state
             core.reset()
+            self.timing.restart()  # (the pause is not a period of the loop)
         self._update(stamp_ns, state.q, state.qdot, received)
 
     def _reject_state(self, reason: str) -> None:
