@@ -93,9 +93,9 @@ _MISPRINT_5 = ('the reaching-law exponent 4*beta2 - 3 must be positive, otherwis
 #: The schema: every gain of the paper's section 4, with the paper's values as defaults.
 GAIN_SPECS: tuple[GainSpec, ...] = (
     GainSpec('k_a', 0.8, 'Surface gain k_a on Sc, eq. (7) (1/s).', lower=0.0,
-             search=SearchRange(0.05, 100.0, tuned=True)),
+             search=SearchRange(0.1, 30.0, tuned=True)),
     GainSpec('k_b', 0.6, 'Surface gain k_b on Sz, eq. (7) (1/s).', lower=0.0,
-             search=SearchRange(0.05, 100.0, tuned=True)),
+             search=SearchRange(0.1, 30.0, tuned=True)),
     GainSpec('s_m', 0.5, 'Amplitude s_m of the surface factor N(e1), eq. (7) (-).', lower=0.0,
              search=SearchRange(0.01, 10.0)),
     GainSpec('s_n', 0.5, 'Scale s_n of the surface factor N(e1), eq. (7) (rad^-s_r).',
@@ -121,12 +121,12 @@ GAIN_SPECS: tuple[GainSpec, ...] = (
              search=SearchRange(0.76, 0.99, log=False)),
     GainSpec('gamma1', 0.8, 'Reaching-law gain gamma1 on sig^(1+2 sigma2)(s), eq. (22) (1/s).',
              lower=0.0,
-             search=SearchRange(0.01, 1000.0, tuned=True)),
+             search=SearchRange(0.01, 10.0, tuned=True)),
     GainSpec('gamma2', 0.6, 'Reaching-law gain gamma2 on sig^(2 lambda2 - 1)(s), eq. (22) '
              '(1/s).', lower=0.0,
-             search=SearchRange(0.01, 1000.0, tuned=True)),
+             search=SearchRange(0.01, 10.0, tuned=True)),
     GainSpec('gamma3', 0.4, 'Reaching-law gain gamma3 on s, eq. (22) (1/s).', lower=0.0,
-             search=SearchRange(0.01, 1000.0, tuned=True)),
+             search=SearchRange(0.1, 100.0, tuned=True)),
     GainSpec('ss_m', 0.5, 'Amplitude ss_m of the reaching-law factor N(s), eq. (22) (-).',
              lower=0.0,
              search=SearchRange(0.01, 10.0)),
@@ -142,7 +142,7 @@ GAIN_SPECS: tuple[GainSpec, ...] = (
     GainSpec('eps_n', 0.1, 'Adaptive-term constant epsilon_N, eqs. (23)-(24); eps_n^2 has the '
              'units of c_d^T theta ||s|| in eq. (27) (rad*s^-1.5).',
              lower=0.0,
-             search=SearchRange(1e-3, 1e3, tuned=True)),
+             search=SearchRange(1e-2, 1e3, tuned=True)),
     GainSpec('upsilon', (0.01, 0.01, 0.01), 'Leakage upsilon = diag(upsilon1, upsilon2, '
              'upsilon3) of the adaptive law, eq. (24) (-).', length=3, lower=0.0,
              search=SearchRange(1e-4, 1.0)),
