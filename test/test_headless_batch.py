@@ -6,6 +6,7 @@ test_law_batch.py.)"""
 from __future__ import annotations
 
 import copy
+import math
 from typing import Any
 
 import numpy as np
@@ -103,7 +104,7 @@ def test_what_can_share_a_batch() -> None:
     assert run_batch([]) == []
 
 
-def test_the_batch_plan_groups_runs_by_key_and_gives_every_worker_a_batch() -> None:
+def test_the_batch_plan_groups_runs_by_key_and_cuts_each_group_into_even_batches() -> None:
     def task(i: int, scenario: Scenario) -> RunTask:
         return RunTask(f'run{i}', scenario.document, str(BASE.source), BASE.controller.gains)
 
@@ -113,11 +114,30 @@ def test_the_batch_plan_groups_runs_by_key_and_gives_every_worker_a_batch() -> N
     tasks = [same[0], other[0], *same[1:5], alone, *other[1:], *same[5:]]
     plan = batch_plan(tasks, batch=4, workers=1)
     assert [[t.run_id for t in b] for b in plan] == [
-        ['run0', 'run1', 'run2', 'run3'], ['run4', 'run5', 'run6', 'run7'], ['run8', 'run9'],
+        ['run0', 'run1', 'run2', 'run3'], ['run4', 'run5', 'run6'], ['run7', 'run8', 'run9'],
         ['run10', 'run11', 'run12'], ['run20']]
     two = batch_plan(same, batch=64, workers=2)
     assert [len(b) for b in two] == [5, 5]
     assert [len(b) for b in batch_plan(same, batch=1, workers=2)] == [1] * 10
+
+
+@pytest.mark.parametrize('workers', [1, 2, 3])
+def test_every_worker_gets_as_many_runs_in_the_fewest_batches_within_the_cap(
+        workers: int) -> None:
+    """Over group sizes and caps: every run once, in study order; no batch above the cap;
+    sizes within one of each other; as many batches as the smallest count (searched) that
+    keeps to the cap and is a multiple of the workers (or one run a batch)."""
+    gains = BASE.controller.gains
+    for runs in (1, 2, 5, 64, 130, 512):
+        tasks = [RunTask(f'run{i}', {}, None, gains, 'one group') for i in range(runs)]
+        for batch in (1, 2, 7, 64, 1000):
+            plan = batch_plan(tasks, batch, workers)
+            sizes = [len(b) for b in plan]
+            assert [t for b in plan for t in b] == tasks
+            assert max(sizes) <= batch and max(sizes) - min(sizes) <= 1
+            fewest = min(k for k in range(1, runs + 1) if k >= math.ceil(runs / batch)
+                         and (k % workers == 0 or k == runs))
+            assert len(plan) == fewest, (runs, batch, sizes)
 
 
 def test_nominal_batch_terms_are_its_terms_row_by_row() -> None:

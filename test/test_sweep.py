@@ -416,7 +416,7 @@ class _KillsTheWorker:
 def test_a_worker_that_dies_loses_its_batch_and_nothing_else_is_stored(tmp_path: Path) -> None:
     """Every run of the dead worker's batch comes back 'lost' (not stored: the next invocation
     computes it); with a pool broken by the death, so do the batches it had not finished."""
-    from fftsm_tools.sweep.runs import RunTask
+    from fftsm_tools.sweep.runs import RunTask, batch_plan
 
     study = parse_study(_spec(duration=0.05))
     tasks = [RunTask(r.run_id, r.document, str(study.base_path), study.base_gains,
@@ -426,10 +426,11 @@ def test_a_worker_that_dies_loses_its_batch_and_nothing_else_is_stored(tmp_path:
                        doomed.source, doomed.base_gains, doomed.batch_group)
     records = list(LocalPool(2, batch=4).run(tasks))
     assert sorted(r['id'] for r in records) == sorted(t.run_id for t in tasks)
-    lost = [r for r in records if r.get('lost')]
-    assert doomed.run_id in {r['id'] for r in lost}
-    assert all(r['error'].startswith('not computed: the worker failed') for r in lost)
-    assert len(lost) >= 4  # at least the dead worker's batch
+    lost = {r['id'] for r in records if r.get('lost')}
+    assert all(r['error'].startswith('not computed: the worker failed') for r in records
+               if r.get('lost'))
+    dead_batch = next(b for b in batch_plan(tasks, 4, 2) if b[0].run_id == doomed.run_id)
+    assert {task.run_id for task in dead_batch} <= lost  # at least the dead worker's batch
     assert all(r['metrics'] for r in records if not r.get('lost') and r['status'] == 'ok')
 
 

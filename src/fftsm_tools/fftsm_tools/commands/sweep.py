@@ -44,7 +44,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from fftsm_tools.sweep import SweepError, load_study, run_study
+    from fftsm_tools.sweep.executors import start_forkserver
 
+    if args.workers > 1 and not args.dry_run:
+        start_forkserver()  # the workers' imports on another CPU while the study is parsed
     try:
         study = load_study(args.spec)
         if args.dry_run:

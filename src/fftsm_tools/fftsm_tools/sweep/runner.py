@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from fftsm_tools.sweep.executors import DEFAULT_BATCH, InProcess, executor_for
+from fftsm_tools.sweep.executors import DEFAULT_BATCH, Executor, InProcess, executor_for
 from fftsm_tools.sweep.results import (
     RESULTS_CSV,
     RUNS_DIR,
@@ -32,7 +32,7 @@ from fftsm_tools.sweep.spec import Study, SweepError
 
 def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | None = None,
               progress: bool = True, retry_errors: bool = False, plots: bool = True,
-              batch: int = DEFAULT_BATCH) -> StudyOutcome:
+              batch: int = DEFAULT_BATCH, executor: Executor | None = None) -> StudyOutcome:
     """Run the study's pending runs and write ``out/``: results.csv, runs/<id>.json,
     spec.yaml, summary.json and the plots.
 
@@ -41,6 +41,8 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
     local worker processes; ``dask_address`` sends the runs to that Dask scheduler instead.
     Runs of one robot, step, duration and plant model are stepped together in batches of up
     to ``batch`` (1: one at a time); each run's result is the one it gives alone.
+    ``executor`` computes them instead of the one these options choose (e.g. a
+    :class:`~fftsm_tools.sweep.executors.LocalPool` started once for several studies).
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f'--workers: expected an integer >= 1, got {workers!r}')
@@ -66,7 +68,8 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
     tasks = [RunTask(run.run_id, run.document, source, study.base_gains, run.batch_group)
              for run in study.runs if run.run_id not in records]
     reused = len(study.runs) - len(tasks)
-    executor = executor_for(workers, dask_address, len(tasks), batch)
+    if executor is None:
+        executor = executor_for(workers, dask_address, len(tasks), batch)
     bar = None
     if progress and tasks:
         from tqdm import tqdm

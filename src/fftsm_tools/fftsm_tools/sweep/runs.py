@@ -188,10 +188,12 @@ def batch_group(scenario: Scenario) -> str | None:
 
 def batch_plan(tasks: Sequence[RunTask], batch: int, workers: int = 1) -> list[list[RunTask]]:
     """The tasks in batches that :func:`execute_batch` steps together: runs of one
-    :func:`~fftsm_tools.headless_batch.batch_key` (in study order), at most ``batch`` a batch,
-    and at least ``workers`` batches where there are enough runs, so that every worker gets
-    one. A run that cannot be batched (or does not parse: its record says why) is a batch of
-    its own."""
+    :func:`~fftsm_tools.headless_batch.batch_key` (in study order), at most ``batch`` a batch.
+    A group is cut into the fewest batches that keep to ``batch`` and that ``workers`` can
+    share evenly (a multiple of ``workers``, where there are enough runs), of sizes that
+    differ by one at most: every worker gets as many runs, and no batch is a small remainder
+    that costs a batch's fixed per-step work for a few runs. A run that cannot be batched (or
+    does not parse: its record says why) is a batch of its own."""
     from fftsm_tools.scenario import parse_scenario
 
     if batch <= 1:
@@ -212,8 +214,15 @@ def batch_plan(tasks: Sequence[RunTask], batch: int, workers: int = 1) -> list[l
             groups.setdefault(key, []).append(task)
     plan: list[list[RunTask]] = []
     for group in groups.values():
-        size = min(batch, max(1, math.ceil(len(group) / max(1, workers))))
-        plan.extend(group[i:i + size] for i in range(0, len(group), size))
+        count = math.ceil(len(group) / batch)
+        if workers > 1:
+            count = min(len(group), math.ceil(count / workers) * workers)
+        size, larger = divmod(len(group), count)  # the first `larger` take one run more
+        start = 0
+        for i in range(count):
+            end = start + size + (i < larger)
+            plan.append(group[start:end])
+            start = end
     return plan + alone
 
 
