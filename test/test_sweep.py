@@ -278,6 +278,33 @@ def test_local_workers_and_a_dask_cluster_give_the_same_table(in_process: StudyO
     assert rows[0]['settling_time_s.position'] != ''  # real numbers, not just empty cells
 
 
+def test_the_table_is_the_same_whatever_the_workers_and_the_batch_sizes(
+        in_process: StudyOutcome, tmp_path: Path) -> None:
+    """results.csv byte for byte against the fixture's (in process, batches of 64): one warm
+    pool of 2 workers kept for three studies, in batches of 64, 5 (uneven splits) and 1; 3
+    workers started by the study, in batches of 4; in process, in batches of 7."""
+    reference = (in_process.out / RESULTS_CSV).read_text(encoding='utf-8')
+    tables = {}
+    with LocalPool(2) as pool:
+        for batch in (64, 5, 1):
+            pool.batch = batch
+            out = tmp_path / f'kept{batch}'
+            done = run_study(parse_study(STUDY), out, executor=pool, progress=False,
+                             plots=False)
+            assert done.executed == N_RUNS
+            tables[f'kept pool of 2, batch {batch}'] = (out / RESULTS_CSV).read_text(
+                encoding='utf-8')
+    for workers, batch in ((3, 4), (1, 7)):
+        out = tmp_path / f'w{workers}b{batch}'
+        done = run_study(parse_study(STUDY), out, workers=workers, batch=batch,
+                         progress=False, plots=False)
+        assert done.executed == N_RUNS
+        tables[f'{workers} workers, batch {batch}'] = (out / RESULTS_CSV).read_text(
+            encoding='utf-8')
+    assert {name: table == reference for name, table in tables.items()} == \
+        dict.fromkeys(tables, True)
+
+
 def test_runs_stepped_together_give_the_table_of_runs_stepped_alone(in_process: StudyOutcome,
                                                                     tmp_path: Path) -> None:
     """The fixture steps its runs in batches (the default); one at a time gives the same
@@ -415,7 +442,8 @@ class _KillsTheWorker:
 
 def test_a_worker_that_dies_loses_its_batch_and_nothing_else_is_stored(tmp_path: Path) -> None:
     """Every run of the dead worker's batch comes back 'lost' (not stored: the next invocation
-    computes it); with a pool broken by the death, so do the batches it had not finished."""
+    computes it); with a pool broken by the death, so do the batches it had not finished. A
+    pool kept for several calls starts new workers for the next one."""
     from fftsm_tools.sweep.runs import RunTask, batch_plan
 
     study = parse_study(_spec(duration=0.05))
@@ -424,7 +452,11 @@ def test_a_worker_that_dies_loses_its_batch_and_nothing_else_is_stored(tmp_path:
     doomed = tasks[0]
     tasks[0] = RunTask(doomed.run_id, {**doomed.document, 'description': _KillsTheWorker()},
                        doomed.source, doomed.base_gains, doomed.batch_group)
-    records = list(LocalPool(2, batch=4).run(tasks))
+    with LocalPool(2, batch=4) as pool:
+        records = list(pool.run(tasks))
+        again = list(pool.run(tasks[1:]))  # the broken pool is replaced
+    assert sorted(r['id'] for r in again) == sorted(t.run_id for t in tasks[1:])
+    assert not any(r.get('lost') for r in again)
     assert sorted(r['id'] for r in records) == sorted(t.run_id for t in tasks)
     lost = {r['id'] for r in records if r.get('lost')}
     assert all(r['error'].startswith('not computed: the worker failed') for r in records
