@@ -19,7 +19,7 @@ from fftsm_tools.errors import ToolsError
 from fftsm_tools.headless import run_headless
 from fftsm_tools.procenv import fftsm_argv, ros_env
 from fftsm_tools.scenario import load_scenario, parse_scenario
-from fftsm_tools.tuning.evaluators import InProcessEvaluator, PoolEvaluator
+from fftsm_tools.tuning.evaluators import DaskEvaluator, InProcessEvaluator, PoolEvaluator
 from fftsm_tools.tuning.space import LAWS, search_space
 from fftsm_tools.tuning.study import (
     OBJECTIVES,
@@ -201,6 +201,18 @@ def test_a_seeded_study_is_repeatable_and_the_same_on_workers(tmp_path: Path) ->
         pooled = run_tune(settings, base, None, tmp_path / 'c', 10, pool, 4)
     finally:
         pool.close()
+    from distributed import LocalCluster
+
+    cluster = LocalCluster(  # type: ignore[no-untyped-call]
+        n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
+        dashboard_address=None)
+    with cluster:
+        dask = DaskEvaluator(cluster.scheduler_address)
+        try:
+            on_dask = run_tune(settings, base, None, tmp_path / 'e', 10, dask, 4)
+        finally:
+            dask.close()
+    assert _summary(on_dask) == _summary(first)
     assert len(first.trials) == 10
     assert first.trials[0].params == settings.space.defaults()  # trial 0: the law's gains
     assert _summary(first) == _summary(again) == _summary(pooled)
