@@ -96,6 +96,7 @@ WRITERS = {
     'record': ['--duration', '1000'],
     'sweep': [str(Path(__file__).resolve().parents[1] / 'config' / 'studies'
                   / 'initial_error_step.yaml')],
+    'tune': ['paper_case1', '--trials', '100000'],
 }
 
 

@@ -67,8 +67,11 @@ def _envelope_gains(draw: Any) -> Gains:
         hi = spec.upper if spec.upper is not None else 5.0
         element = st.floats(lo, hi, exclude_min=not spec.lower_closed and lo == spec.lower,
                             exclude_max=not spec.upper_closed and hi == spec.upper)
-        values[spec.name] = draw(element) if spec.length is None else tuple(
-            draw(element) for _ in range(spec.length))
+        if spec.per_joint:  # one entry for every joint, or one a joint
+            values[spec.name] = tuple(draw(element) for _ in range(draw(st.sampled_from((1, N)))))
+        else:
+            values[spec.name] = draw(element) if spec.length is None else tuple(
+                draw(element) for _ in range(spec.length))
     try:
         return make_gains(values)
     except GainsError:
@@ -281,6 +284,9 @@ def _admissible(spec: Any) -> Any:
     lo = spec.lower if spec.lower is not None else -3.0
     hi = spec.upper if spec.upper is not None else 3.0
     element = st.floats(lo, hi, exclude_min=True, exclude_max=True)
+    if spec.per_joint:  # one entry for every joint, or one a joint of the node's 7
+        return st.one_of(st.lists(element, min_size=1, max_size=1),
+                         st.lists(element, min_size=7, max_size=7))
     return element if spec.length is None else st.lists(element, min_size=spec.length,
                                                         max_size=spec.length)
 
@@ -297,10 +303,10 @@ def _stored(p: Any) -> str:
     from fftsm_controller.law.gains import SPECS_BY_NAME
 
     spec = SPECS_BY_NAME.get(p.name)
-    real = (spec is not None and spec.length is None) or p.name == 'state_timeout'
+    real = (spec is not None and not spec.is_vector) or p.name == 'state_timeout'
     if real and isinstance(p.value, int) and not isinstance(p.value, bool):
         return repr(float(p.value))
-    if spec is not None and spec.length is not None and isinstance(p.value, list | tuple) \
+    if spec is not None and spec.is_vector and isinstance(p.value, list | tuple) \
             and all(isinstance(x, int) and not isinstance(x, bool) for x in p.value):
         return repr([float(x) for x in p.value])
     return repr(p.value)

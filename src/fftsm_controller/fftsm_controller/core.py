@@ -135,7 +135,9 @@ def parse_controller_config(mapping: Mapping[str, Any], base_gains: Gains,
     if n is not None:
         config.trajectory(n)  # validate now, with the key path
     try:
-        config.make_law(1 if n is None else n)  # (the name and the options)
+        # (the name and the options; without n, as many joints as a per-joint gain has)
+        config.make_law(n if n is not None else
+                        max(len(gains.k_joint), len(gains.gamma_joint)))
     except LawError as err:
         raise FftsmControllerError(f'{path}.law: {err}') from err
     return config

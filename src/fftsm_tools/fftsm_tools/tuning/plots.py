@@ -90,6 +90,7 @@ def plot_convergence(result: TuneResult, path: Path) -> Path:
     np.savez(path.with_suffix('.npz'), **data)  # type: ignore[arg-type]
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.step(data['trial'], data['best_settling_time_s'], where='post', c='tab:blue')
+    ax.set_xlim(0, max(1, int(data['trial'].max(initial=0))))
     ax.set_xlabel('trial')
     ax.set_ylabel('best feasible settling time (s)')
     if np.isnan(data['best_settling_time_s']).all():
