@@ -21,8 +21,10 @@ from fftsm_msgs_py.cdr import (
     JointStateReader,
     JointStateWriter,
     OdometryWriter,
+    TFMessageWriter,
     clock_bytes,
     float64_array_from_bytes,
+    string_from_bytes,
 )
 from fftsm_msgs_py.contract import JOINT_NAMES
 from fftsm_msgs_py.errors import InterfaceError
@@ -331,3 +333,54 @@ def test_a_joint_state_with_an_invalid_stamp_is_refused() -> None:
     data[8:12] = (10**9).to_bytes(4, 'little')  # nanosec out of range
     with pytest.raises(InterfaceError, match='invalid joint state stamp'):
         JointStateReader(JOINT_NAMES).decode(bytes(data))
+
+
+def _tf_message(t_ns: int, frames: list[tuple[str, str]], values: np.ndarray) -> Any:
+    types = TYPESTORE.types
+    stamp = types['builtin_interfaces/msg/Time'](sec=t_ns // 10**9, nanosec=t_ns % 10**9)
+    return types['tf2_msgs/msg/TFMessage'](transforms=[
+        types['geometry_msgs/msg/TransformStamped'](
+            header=types['std_msgs/msg/Header'](stamp=stamp, frame_id=parent),
+            child_frame_id=child,
+            transform=types['geometry_msgs/msg/Transform'](
+                translation=types['geometry_msgs/msg/Vector3'](x=v[0], y=v[1], z=v[2]),
+                rotation=types['geometry_msgs/msg/Quaternion'](x=v[3], y=v[4], z=v[5],
+                                                               w=v[6])))
+        for (parent, child), v in zip(frames, values, strict=True)])
+
+
+@pytest.mark.parametrize('count', [0, 1, 5])
+def test_tf_message_bytes_are_rosbags_serialization_byte_for_byte(count: int) -> None:
+    rng = np.random.default_rng(count)
+    names = [(ODD_NAMES[k % 7], ODD_NAMES[(3 * k + 1) % 7] + str(k)) for k in range(count)]
+    writer = TFMessageWriter(names)
+    stamps = np.array([0, 1, 999_999_999, 1_000_000_000, 1_700_000_000_123_456_789])
+    values = rng.normal(size=(stamps.size, count, 7))
+    rows = writer.encode_many(stamps, values)
+    assert rows.shape == (stamps.size, writer.size)
+    for t_ns, row, v in zip(stamps.tolist(), rows, values, strict=True):
+        want = TYPESTORE.serialize_cdr(_tf_message(t_ns, names, v), 'tf2_msgs/msg/TFMessage')
+        assert row.tobytes() == bytes(want)
+        assert writer.encode(t_ns, v) == bytes(want)
+
+
+def test_tf_message_writing_refuses_what_no_message_can_carry() -> None:
+    writer = TFMessageWriter([('world', 'base_link')])
+    good = np.array([[[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]]])
+    with pytest.raises(InterfaceError, match=r'transforms of shape \(1, 1, 6\)'):
+        writer.encode_many([0], good[..., :6])
+    with pytest.raises(InterfaceError, match='at stamp 5 ns is not finite'):
+        writer.encode_many([5], np.where(np.arange(7) == 2, np.nan, good))
+    with pytest.raises(InterfaceError, match='do not fit builtin_interfaces/Time'):
+        writer.encode_many([-1], good)
+    with pytest.raises(InterfaceError, match='cannot contain NUL'):
+        TFMessageWriter([('a\x00', 'b')])
+
+
+def test_string_bytes_decode_to_rosbags_text() -> None:
+    text = 'a robot <description> ä'
+    data = bytes(TYPESTORE.serialize_cdr(TYPESTORE.types['std_msgs/msg/String'](data=text),
+                                         'std_msgs/msg/String'))
+    assert string_from_bytes(data) == text
+    with pytest.raises(InterfaceError, match='truncated'):
+        string_from_bytes(data[:-3])

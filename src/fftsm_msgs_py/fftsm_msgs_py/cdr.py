@@ -26,7 +26,7 @@ import struct
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from fftsm_msgs_py.checks import check_finite, index_map, unit_quaternion, vector
 from fftsm_msgs_py.codecs import JointArrays, Vector, split_ns
@@ -186,6 +186,74 @@ class OdometryWriter:
         return bytes(self._buf)
 
 
+class TFMessageWriter:
+    """tf2_msgs/TFMessage bytes for a fixed list of (parent, child) frame pairs: one
+    geometry_msgs/TransformStamped each, all with the message's stamp.
+
+    A transform's seven values are its translation x y z (m) and rotation x y z w (a unit
+    quaternion), as in geometry_msgs/Transform. :meth:`encode_many` writes the messages of many
+    stamps at once, as the rows of one array (``fftsm bag add-tf``).
+    """
+
+    def __init__(self, frames: Sequence[tuple[str, str]]) -> None:
+        t = _Template()
+        t.u32(len(frames))
+        stamps: list[int] = []
+        values: list[int] = []
+        for parent, child in frames:
+            t.pad(4)
+            stamps.append(len(t.buf))
+            t.buf += bytes(_STAMP.size)  # header.stamp, written per message
+            t.string(parent)  # header.frame_id
+            t.string(child)  # child_frame_id
+            t.pad(8)
+            values.append(len(t.buf))
+            t.buf += bytes(8 * 7)  # transform: translation (3), rotation (4)
+        self.frames = tuple((str(p), str(c)) for p, c in frames)
+        self._buf = bytes(t.buf)
+        self._stamps = stamps
+        self._values = values
+
+    @property
+    def size(self) -> int:
+        """Bytes of every message of this writer."""
+        return len(self._buf)
+
+    def encode(self, t_ns: int, transforms: ArrayLike) -> bytes:
+        """The message stamped ``t_ns`` (integer ns); ``transforms``: one row of seven values
+        per frame pair."""
+        return bytes(self.encode_many(np.array([t_ns], dtype=np.int64),
+                                      np.asarray(transforms, dtype=np.float64)[None])[0])
+
+    def encode_many(self, t_ns: ArrayLike, transforms: ArrayLike) -> NDArray[np.uint8]:
+        """The messages stamped ``t_ns`` (integer ns, one per row), each with its rows of
+        ``transforms`` (shape (stamps, frame pairs, 7)): one message's bytes per row."""
+        stamps = np.asarray(t_ns, dtype=np.int64)
+        values = np.asarray(transforms, dtype=np.float64)
+        k = len(self.frames)
+        if stamps.ndim != 1 or values.shape != (stamps.size, k, 7):
+            raise InterfaceError(f'transforms of shape {values.shape!r} for {stamps.shape!r} '
+                                 f'stamps; expected ({stamps.size}, {k}, 7)')
+        bad = np.flatnonzero(~np.isfinite(values).all(axis=(1, 2)))
+        if bad.size:
+            raise InterfaceError(f'a transform at stamp {int(stamps[bad[0]])!r} ns is not '
+                                 f'finite: {values[bad[0]].tolist()!r}')
+        if stamps.size and (stamps.min() < 0 or stamps.max() // _NS_PER_S > 2**31 - 1):
+            raise InterfaceError(f'stamps {int(stamps.min())!r}..{int(stamps.max())!r} ns do '
+                                 'not fit builtin_interfaces/Time')
+        rows = np.empty((stamps.size, len(self._buf)), dtype=np.uint8)
+        rows[:] = np.frombuffer(self._buf, dtype=np.uint8)
+        time = np.empty((stamps.size, 2), dtype='<u4')
+        time[:, 0], time[:, 1] = stamps // _NS_PER_S, stamps % _NS_PER_S
+        time_bytes = time.view(np.uint8)
+        as_bytes = np.ascontiguousarray(values, dtype='<f8').view(np.uint8)  # (stamps, k, 56)
+        for j, (stamp_at, values_at) in enumerate(zip(self._stamps, self._values,
+                                                      strict=True)):
+            rows[:, stamp_at:stamp_at + _STAMP.size] = time_bytes
+            rows[:, values_at:values_at + 56] = as_bytes[:, j]
+        return rows
+
+
 def clock_bytes(t_ns: int) -> bytes:
     """rosgraph_msgs/Clock bytes for the time ``t_ns`` (integer ns)."""
     return ENCAPSULATION + _stamp_bytes(t_ns)
@@ -342,3 +410,8 @@ def float64_array_from_bytes(data: bytes, n: int) -> Vector:
     if offset != 0:
         raise InterfaceError(f'Float64MultiArray data_offset must be 0, got {offset!r}')
     return vector(c.doubles(), n, 'Float64MultiArray data').copy()
+
+
+def string_from_bytes(data: bytes, what: str = 'String') -> str:
+    """std_msgs/String bytes -> the text."""
+    return _Cursor(data, what).string()

@@ -34,7 +34,9 @@ def register(subparsers: Any) -> None:
         'file and metadata are kept as <name>.mcap.orig and metadata.yaml.orig. See '
         'docs/recording.md.')
     add_tf.add_argument('dir', type=Path, metavar='DIR', help='the bag directory')
-    add_tf.add_argument('--quiet', action='store_true', help='no progress bar')
+    add_tf.add_argument('--quiet', action='store_true',
+                        help='accepted for scripts of older versions; add-tf shows no progress '
+                        'bar (it takes a fraction of a second)')
     add_tf.set_defaults(func=_add_tf)
 
 
@@ -67,7 +69,7 @@ def _add_tf(args: argparse.Namespace) -> int:
     from fftsm_tools.errors import ToolsError
 
     try:
-        result = add_tf(args.dir, progress=not args.quiet and sys.stderr.isatty())
+        result = add_tf(args.dir)
     except ToolsError as err:
         print(f'fftsm bag add-tf: {err}', file=sys.stderr)
         return 2

@@ -439,7 +439,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
     if interrupted:
         print('fftsm run: interrupted; the bag is finalised', file=sys.stderr)
     if record and transforms and 'start' not in failed:  # (nothing was stepped)
-        add_transforms(out / 'bag', progress)
+        add_transforms(out / 'bag')
     if record and report and 'start' not in failed:
         write_report(out, str(params[SIM_NODE]['scenario']))
     if refused:
@@ -452,13 +452,13 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
     return 1 if failed else (130 if interrupted else 0)
 
 
-def add_transforms(bag: Path, progress: bool) -> None:
+def add_transforms(bag: Path) -> None:
     """``fftsm bag add-tf`` on the bag just recorded (no original kept): a bag opened in a 3D
     view shows the arm. A bag it cannot extend is left as it is, with the reason."""
     from fftsm_tools.bag_tf import add_tf
 
     try:
-        result = add_tf(bag, progress=progress and sys.stderr.isatty(), keep_original=False)
+        result = add_tf(bag, keep_original=False)
     except ToolsError as err:
         print(f'fftsm run: no /tf added: {err}', file=sys.stderr)
         return
