@@ -144,7 +144,11 @@ def main() -> None:
                         help='also measure the code of this commit, in turn with this one')
     parser.add_argument('--pairs', type=int, default=2, help='rounds of measurements (default 2)')
     parser.add_argument('--skip-tf', action='store_true', help='leave out add-tf')
+    parser.add_argument('--skip-report', action='store_true',
+                        help='leave out the report (add-tf alone)')
     args = parser.parse_args()
+    if args.skip_tf and args.skip_report:
+        parser.error('--skip-tf and --skip-report leave nothing to measure')
     with tempfile.TemporaryDirectory(prefix='bench_report_') as tmp:
         root = Path(tmp)
         bag = args.bag if args.bag is not None else record(root)
@@ -156,7 +160,8 @@ def main() -> None:
         figures: dict[str, dict[str, list[float]]] = {name: {} for name in codes}
         for round_ in range(args.pairs):
             for name, env in codes.items():
-                kinds = ['report'] + ([] if args.skip_tf else ['add-tf'])
+                kinds = ([] if args.skip_report else ['report']) + \
+                    ([] if args.skip_tf else ['add-tf'])
                 for kind in kinds:
                     got = measure(env, kind, bag if kind == 'report' else plain,
                                   root / f'{name}-{kind}-{round_}')

@@ -5,16 +5,19 @@ quaternions. Each raises :class:`~fftsm_msgs_py.errors.InterfaceError` naming wh
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_msgs_py.finite import all_finite
 
 Vector = NDArray[np.float64]
+#: :func:`fftsm_msgs_py.finite.all_finite`, imported at the first check: the nodes import that
+#: module themselves (its kernels are compiled as it loads), and the bag tools, which decode
+#: without checking, load without it (half a second of numba here).
+_all_finite: Callable[[Vector], bool] | None = None
 
 #: Tolerance on | ||quaternion|| - 1 | for base orientations.
 QUATERNION_NORM_TOL = 1e-6
@@ -34,8 +37,16 @@ def vector(x: ArrayLike, n: int | None, what: str) -> Vector:
     return v
 
 
+def _load_all_finite() -> Callable[[Vector], bool]:
+    global _all_finite
+    from fftsm_msgs_py.finite import all_finite
+
+    _all_finite = all_finite
+    return all_finite
+
+
 def check_finite(v: Vector, what: str, names: Sequence[str] | None) -> None:
-    if all_finite(v):  # the hot path: one BLAS call, no index search
+    if (_all_finite or _load_all_finite())(v):  # the hot path: one compiled loop
         return
     bad = np.flatnonzero(~np.isfinite(v))
     if bad.size:
