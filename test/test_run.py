@@ -219,6 +219,29 @@ def test_sigint_mid_run_leaves_a_finalised_readable_bag(tmp_path: Path) -> None:
     assert report.metrics['final_abs_error']['position'] is None
     assert report.metrics['not_computable']['final_abs_error.position'] == \
         'the run was interrupted'
+    # Without a report, the run still ends with the summary line of the bag's metrics.
+    from fftsm_tools.commands.run import summary_line
+    from fftsm_tools.report import metrics_document
+
+    last = out.strip().splitlines()[-1]
+    assert last == f'fftsm run: {summary_line(metrics_document(report))}; no report (fftsm ' \
+        f'report {bag} writes it)', out
+
+
+def test_an_unrecorded_run_ends_with_the_simulators_missed_steps_and_says_what_it_cannot(
+        tmp_path: Path) -> None:
+    code, out = finish(launch(tmp_path, '--scenario', 'paper_case1', '--duration', '0.3',
+                              '--no-record'))
+    assert code == 0, out
+    assert not (tmp_path / 'run' / 'bag').exists()
+    import re
+
+    log = (tmp_path / 'run' / 'logs' / 'sim.log').read_text()
+    (missed,) = re.findall(r'duration reached at t = .*missed_commands (\d+)', log)
+    last = out.strip().splitlines()[-1]
+    assert last.startswith('fftsm run: settling time not computable, peak torque not '
+                           'computable (no bag: --no-record'), out
+    assert last.endswith(f'; missed steps {missed}'), out
 
 
 def test_the_run_summary_says_did_not_settle_and_not_computable_in_words() -> None:

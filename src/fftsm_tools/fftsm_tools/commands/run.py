@@ -21,6 +21,7 @@ from typing import Any
 from fftsm_tools.argtypes import int_at_least, positive_float
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.live_view import DEFAULT_PORT
+from fftsm_tools.run_summary import summary_line, unrecorded_summary
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -29,7 +30,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         description='Launch the stack on a scenario: the recorder, the controller and the '
         'simulator as separate processes (loopback DDS, a domain id of their own), with '
         'parameter files generated from the scenario. Writes DIR/bag (rosbag2, MCAP), '
-        'DIR/params/*.yaml, DIR/logs/*.log and DIR/report/. Ctrl-C stops the run cleanly. '
+        'DIR/params/*.yaml, DIR/logs/*.log and DIR/report/, and ends with one line of the '
+        "run's settling times, peak torque and missed steps (read from the bag with "
+        "--no-report; with --no-record, the simulator's count of missed steps and the reason "
+        'the rest cannot be given). Ctrl-C stops the run cleanly. '
         'When the controller finds that the run diverged (docs/faults.md), the run stops and '
         'ends with that line. Exit status: 0, 1 when a node failed, 2 on bad input, 3 when '
         'the run diverged, 130 when interrupted.')
@@ -201,6 +205,7 @@ class Progress:
         self._live_port = live_port  # serve a Foxglove live view on it (--foxglove)
         self._live: Any = None
         self.sim_time = 0.0
+        self.sim_counters: dict[str, str] | None = None  # the simulator's latest diagnostics
         self.stepping = False  # the simulator's diagnostics say it has begun stepping
         self.refusal = ''  # the controller's diagnostics say why it refused its robot
         self.divergence: Any = None  # the controller's, once its diagnostics say it diverged
@@ -232,6 +237,8 @@ class Progress:
             if controller and self.divergence is None:
                 self.divergence = Divergence.from_fields(controller)
             counters = counters_from_message(msg, '/sim_node')
+            if counters:
+                self.sim_counters = counters
             if counters and 'sim_time_s' in counters:
                 self.sim_time = float(counters['sim_time_s'])
                 self.stepping = self.stepping or 'wall_time_s' in counters
@@ -442,6 +449,11 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         add_transforms(out / 'bag')
     if record and report and 'start' not in failed:
         write_report(out, str(params[SIM_NODE]['scenario']))
+    elif record and 'start' not in failed:
+        print_bag_summary(out / 'bag')
+    elif 'start' not in failed:
+        print(f'fftsm run: {unrecorded_summary(bar.sim_counters, sim.log_path if sim else None)}',
+              file=sys.stderr)
     if refused:
         return REFUSED_EXIT
     if bar.divergence is not None and not failed:
@@ -496,28 +508,15 @@ def write_report(out: Path, scenario: str | None = None) -> None:
         print(f'fftsm run: no report: {err}', file=sys.stderr)
 
 
-def summary_line(metrics: Mapping[str, Any]) -> str:
-    """The run's settling times, peak torque and missed steps in words: ``did not settle``
-    (with the tolerance) for a None settling time, ``not computable`` (with the reason) for a
-    metric the bag cannot give."""
-    blank = metrics.get('not_computable') or {}
-    tolerances = metrics.get('tolerances') or {}
+def print_bag_summary(bag: Path) -> None:
+    """The summary line of a run recorded without a report (``--no-report``): its metrics
+    read from the bag (what ``fftsm report`` would put in ``metrics.json``)."""
+    from fftsm_tools import report
 
-    def settling(kind: str, unit: str) -> str:
-        key = f'settling_time_s.{kind}'
-        if key in blank:
-            return f'{kind} not computable ({blank[key]})'
-        value = metrics['settling_time_s'][kind]
-        if isinstance(value, str):  # ('diverged')
-            return f'{kind} {value}'
-        if value is None:
-            tol = tolerances.get(f'{kind}_{unit}')
-            return f'{kind} did not settle (tolerance {tol:g} {unit.replace("_", "/")})' \
-                if tol is not None else f'{kind} did not settle'
-        return f'{kind} {value:.3f} s'
-
-    peak = ('not computable' if 'peak_torque_Nm' in blank or metrics['peak_torque_Nm'] is None
-            else f'{metrics["peak_torque_Nm"]:.0f} N*m')
-    missed = metrics.get('missed_steps')
-    return (f'settling time {settling("position", "rad")}, {settling("velocity", "rad_s")}; '
-            f'peak torque {peak}; missed steps {"unknown" if missed is None else missed}')
+    try:
+        metrics = report.metrics_document(report.read_bag(bag))
+    except ToolsError as err:
+        print(f'fftsm run: no summary: {err}', file=sys.stderr)
+        return
+    print(f'fftsm run: {summary_line(metrics)}; no report (fftsm report {bag} writes it)',
+          file=sys.stderr)
