@@ -369,7 +369,19 @@ def test_the_resolved_spec_lists_every_value(in_process: StudyOutcome) -> None:
 
 
 def test_the_cli_runs_a_study_and_writes_table_summary_and_plots(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from matplotlib.figure import Figure
+
+    labels: dict[str, list[str]] = {}
+    save = Figure.savefig
+
+    def recording(fig: Figure, path: Any, *args: Any, **kwargs: Any) -> None:
+        labels[Path(path).name] = [text for ax in fig.axes
+                                   for text in (ax.get_xlabel(), ax.get_ylabel()) if text]
+        save(fig, path, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, 'savefig', recording)
     spec = tmp_path / 'study.yaml'
     spec.write_text(yaml.safe_dump({
         'study': 'cli', 'base': 'paper_case1', 'duration': 0.1,
@@ -389,6 +401,21 @@ def test_the_cli_runs_a_study_and_writes_table_summary_and_plots(
         assert (out / name).is_file(), name
     assert {r['initial_error.direction'] for r in read_results(out / RESULTS_CSV)} == \
         {f'joint_{i}' for i in range(1, 8)}
+    # Every axis names its unit (the gain's as its schema gives it), or says it holds names.
+    from fftsm_controller.law.gains import GAIN_SPECS
+
+    (k_a,) = [g.description for g in GAIN_SPECS if g.name == 'k_a']
+    assert labels['settling_by_controller.gains.k_a.png'][0] == \
+        f'controller.gains.k_a ({k_a.rsplit("(", 1)[1].rstrip(".)")})' == \
+        'controller.gains.k_a (1/s)'
+    assert labels['settling_by_initial_error.magnitude.png'][0] == \
+        'initial_error.magnitude (rad)'
+    assert labels['settling_by_initial_error.direction.png'][0] == \
+        'initial_error.direction (a name)'
+    assert labels['settling_vs_initial_error.png'][0].endswith('(rad)')
+    for name, texts in labels.items():
+        assert texts and all(t.endswith(')') for t in texts), (name, texts)
+        assert any(t == 'settling time (s)' for t in texts), (name, texts)
     alone = tmp_path / 'alone'
     assert main(['sweep', str(spec), '--out', str(alone), '--quiet', '--no-plots',
                  '--batch', '1']) == 0
@@ -465,3 +492,26 @@ def test_a_batch_in_this_process_reports_how_far_it_has_got() -> None:
     records = list(executor.run(tasks))
     assert len(records) == 3 and all(r['status'] == 'ok' for r in records)
     assert seen == pytest.approx([1 / 3, 2 / 3, 1.0])  # every 100 of its 300 steps
+
+
+def test_every_factor_the_docs_and_the_studies_name_has_a_unit_on_its_axis() -> None:
+    """The key paths docs/sweeps.md gives as factors and those of config/studies/ are each
+    plotted with a unit; a key of no known unit says so instead of guessing."""
+    import re
+
+    from fftsm_tools.sweep_plots import axis_label
+
+    root = Path(__file__).resolve().parents[1]
+    docs = (root / 'docs' / 'sweeps.md').read_text(encoding='utf-8')
+    section = docs[docs.index('### Factors: key paths'):docs.index('| form | values |')]
+    named = set(re.findall(r'`((?:controller|plant|robot)\.[\w.\[\]]+|duration|dt)`',
+                           section))
+    for spec in (root / 'config' / 'studies').glob('*.yaml'):
+        named |= {k for k in yaml.safe_load(spec.read_text(encoding='utf-8'))['vary']
+                  if k != 'initial_error'}
+    named -= {'plant.uncertainty.bogus'}  # (the docs' example of a key that is refused)
+    assert {'controller.gains.k_a', 'plant.initial_state.q[2]', 'dt'} <= named
+    for column in sorted(named):
+        assert not axis_label(column).endswith('(unit not known)'), column
+    assert axis_label('plant.initial_state.q[2]') == 'plant.initial_state.q[2] (rad)'
+    assert axis_label('plant.disturbance') == 'plant.disturbance (unit not known)'

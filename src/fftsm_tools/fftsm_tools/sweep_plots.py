@@ -29,6 +29,46 @@ _PANELS = ((POSITION, 'position, |e1| <= 1e-3 rad', 'tab:blue'),
            (VELOCITY, 'velocity, |e2| <= 1e-2 rad/s', 'tab:orange'))
 
 
+#: The unit of each scenario key path a factor can vary (docs/sweeps.md), list indices
+#: dropped; the gains' come from their schema (``controller.gains.<name>``). '-': a ratio.
+UNITS: Mapping[str, str] = {
+    'initial_error.magnitude': 'rad', 'duration': 's', 'dt': 's',
+    'plant.initial_state.q': 'rad', 'plant.initial_state.qdot': 'rad/s',
+    'plant.initial_state.base_twist': 'm/s, rad/s', 'plant.substeps': '-',
+    **{f'plant.uncertainty.{k}': '-' for k in ('mass_scale', 'inertia_scale',
+                                                'base_mass_scale', 'base_inertia_scale')},
+    'plant.uncertainty.payload.mass': 'kg', 'plant.uncertainty.payload.inertia': 'kg*m^2',
+    'plant.uncertainty.payload.offset': 'm',
+    'plant.disturbance.amplitude': 'N*m', 'plant.disturbance.omega': 'rad/s',
+    'plant.disturbance.phase_step': 'rad', 'plant.disturbance.values': 'N*m',
+    'plant.disturbance.std': 'N*m', 'plant.disturbance.cutoff_hz': 'Hz',
+    'plant.disturbance.n_components': '-',
+    'controller.trajectory.center': 'rad', 'controller.trajectory.amplitude': 'rad',
+    'controller.trajectory.omega': 'rad/s', 'controller.trajectory.phase': 'rad',
+    'robot.base.mass': 'kg', 'robot.base.inertia': 'kg*m^2', 'robot.base.mount.xyz': 'm',
+    'robot.base.mount.rpy': 'rad',
+}
+#: Factor columns that hold names, not quantities.
+LABELS = ('initial_error.direction',)
+_GAIN = 'controller.gains.'
+
+
+def axis_label(column: str) -> str:
+    """A factor column with its unit, for an axis: ``dt (s)``; a label column says so, and a
+    column of no known unit (a whole section, a new key) says that."""
+    if column in LABELS:
+        return f'{column} (a name)'
+    key = re.sub(r'\[\d+\]', '', column)
+    unit = UNITS.get(key)
+    if unit is None and key.startswith(_GAIN):
+        from fftsm_controller.law.gains import GAIN_SPECS
+
+        spec = {g.name: g for g in GAIN_SPECS}.get(key[len(_GAIN):])
+        found = re.search(r'\(([^()]*)\)\.?$', spec.description) if spec is not None else None
+        unit = found.group(1) if found else None
+    return f'{column} ({unit})' if unit is not None else f'{column} (unit not known)'
+
+
 def _settled(row: Row, key: str) -> float | None:
     value = row.get(key)
     return float(value) if row['status'] == 'ok' and value is not None else None
@@ -148,7 +188,7 @@ def plot_factor(rows: Sequence[Row], column: str, path: Path) -> None:
                 low, high = min(xs), max(xs)
                 if low > 0.0 and high / low > 100.0:
                     ax.set_xscale('log')
-        ax.set_xlabel(column)
+        ax.set_xlabel(axis_label(column))
         ax.set_title(f'settling time, {label}', fontsize=9)
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel('settling time (s)')
