@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -149,18 +150,63 @@ def test_compare_runs_every_law_on_the_same_scenario(tmp_path: Path) -> None:
     from fftsm_controller.law.comparison import COMPARISON_LAWS
 
     out = tmp_path / 'compare'
-    assert main(['compare', '--out', str(out), '--duration', '0.3', '--quiet']) == 0
+    assert main(['compare', '--out', str(out), '--duration', '0.3', '--quiet', '--series']) == 0
     document = json.loads((out / 'comparison.json').read_text(encoding='utf-8'))
     assert list(document['laws']) == ['nfsms', *COMPARISON_LAWS]
     assert document['scenario'] == 'paper_case1' and document['duration_s'] == 0.3
     for name, m in document['laws'].items():
         assert m['samples'] == 301 and m['peak_torque_Nm'] > 0.0, name
-        assert set(m['second_half']) == {'from_s', 'rms_error', 'chattering_index'}
+        assert set(m['second_half']) == {'from_s', 'rms_error', 'chattering_index', 'rms_s'}
+        # Table 2's figures, each from the law's own series.
+        with np.load(out / name / 'timeseries.npz') as series:
+            t, tau, u_ad, s = series['t'], series['tau'], series['u_ad'], series['s']
+        k, j = np.unravel_index(np.argmax(np.abs(tau)), tau.shape)
+        start = m['transient']
+        assert start['peak_torque_t_s'] == t[k] and np.abs(tau).max() == m['peak_torque_Nm']
+        assert start['peak_u_ad_share'] == pytest.approx(abs(u_ad[k, j] / tau[k, j]))
+        assert start['max_abs_s0'] == np.abs(s[0]).max()
+        half = s[t >= m['second_half']['from_s']]
+        assert m['second_half']['rms_s'] == pytest.approx(np.sqrt(np.mean(half ** 2)))
+    # phi_1 at e1_1 = 1e-3 rad (= delta: the powers themselves), in closed form.
+    gains = load_scenario('paper_case1').controller.gains
+    e, k_a, k_b = 1e-3, gains.k_a, gains.k_b
+    classic = k_a * e ** (2 * gains.alpha1 - 1) + k_b * e ** (2 * gains.beta1 - 1)
+    ni = k_a * e + k_b * e ** (2 * gains.beta1 - 1)
+    phi = {name: m['surface_phi_rad_s'] for name, m in document['laws'].items()}
+    assert phi['classic_fixed_time'] == pytest.approx(classic, rel=1e-12)
+    assert phi['ni'] == phi['cao'] == pytest.approx(ni, rel=1e-12)
+    assert phi['nfsms'] == phi['nfsms_no_adaptive'] > 5 * phi['ni']
+    assert phi['linear_boundary_layer'] is None and phi['computed_torque_pd'] is None
     table = (out / 'comparison.md').read_text(encoding='utf-8')
     assert all(f'| {name} |' in table for name in document['laws'])
     for name in ('position_error_norm.png', 'velocity_error_norm.png', 'torque_norm.png'):
         assert (out / name).stat().st_size > 1000, name
     assert main(['compare', '--out', str(out), '--laws', 'nfsms,pid', '--quiet']) == 2
+
+
+def test_compare_runs_a_law_with_the_options_given_as_the_scenario_would(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from fftsm_tools.commands.compare import with_law
+
+    out = tmp_path / 'compare'
+    assert main(['compare', '--out', str(out), '--duration', '0.2', '--quiet', '--no-plots',
+                 '--laws', 'computed_torque_pd', '--law-options',
+                 'computed_torque_pd={omega: 40}']) == 0
+    law = json.loads((out / 'comparison.json').read_text(encoding='utf-8'))['laws'][
+        'computed_torque_pd']
+    assert law['law_options'] == {'omega': 40}
+    scenario = load_scenario('paper_case1').with_duration(0.2)
+    direct = run_headless(with_law(scenario, 'computed_torque_pd', {'omega': 40})).metrics
+    default = run_headless(with_law(scenario, 'computed_torque_pd')).metrics
+    assert law['peak_torque_Nm'] == direct['peak_torque_Nm'] != default['peak_torque_Nm']
+    for bad, match in (('computed_torque_pd={bogus: 1}', "unknown option.*'bogus'"),
+                       ('nfsms={adaptive: false}', 'LAW one of the laws compared'),
+                       ('computed_torque_pd=[1]', 'one mapping per law')):
+        capsys.readouterr()
+        assert main(['compare', '--out', str(out), '--quiet', '--laws',
+                     'computed_torque_pd', '--law-options', bad]) == 2
+        err = capsys.readouterr().err
+        assert re.search(match, err), err
 
 
 def test_an_unknown_law_is_rejected_with_its_key_path(tmp_path: Path) -> None:

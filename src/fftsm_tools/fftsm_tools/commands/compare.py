@@ -27,7 +27,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         description='Run the proposed NFSMS law and the comparison laws (the proposed law '
         'without adaptation, classic fixed-time, Ni- and Cao-type surfaces, a linear '
         'boundary-layer SMC, computed-torque PD) headless on the same plant and scenario. '
-        'Writes DIR/comparison.json, DIR/comparison.md (a Markdown table) and overlay plots '
+        'Writes DIR/comparison.json, DIR/comparison.md (two Markdown tables: the metrics; '
+        "the peak torque's time and adaptive share, the surface at the start and over the "
+        "second half, the surface laws' phi at 1e-3 rad) and overlay plots "
         '(position and velocity error norms on log axes, torque). A law whose run diverges '
         '(docs/faults.md) is in the table as diverged, with one line on stderr. Exit status: '
         '0, 3 when a run diverged, 2 on bad input.')
@@ -37,6 +39,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                         '(default paper_case1)')
     parser.add_argument('--duration', type=float, help='override the scenario duration (s)')
     parser.add_argument('--laws', help='comma-separated subset of the laws (default: all)')
+    parser.add_argument('--law-options', action='append', default=[], metavar='LAW=YAML',
+                        help="options of one law (its controller.law_options, YAML), e.g. "
+                        "'computed_torque_pd={omega: 40}'; repeatable, one law each (by "
+                        'default every law runs with its documented defaults)')
     parser.add_argument('--series', action='store_true',
                         help="also write each law's DIR/LAW/timeseries.npz and metrics.json")
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
@@ -52,13 +58,82 @@ def law_names() -> dict[str, str]:
             **{name: entry.description for name, entry in COMPARISON_LAWS.items()}}
 
 
-def with_law(scenario: Any, law: str) -> Any:
-    """``scenario`` with its ``controller.law`` replaced by ``law`` (its options cleared)."""
+def with_law(scenario: Any, law: str, options: Mapping[str, Any] | None = None) -> Any:
+    """``scenario`` with its ``controller.law`` replaced by ``law`` and its options by
+    ``options`` (none: the law's defaults)."""
     from fftsm_tools.scenario import parse_scenario
 
     document = dict(scenario.document)
-    document['controller'] = {**document['controller'], 'law': law, 'law_options': {}}
+    document['controller'] = {**document['controller'], 'law': law,
+                              'law_options': dict(options or {})}
     return parse_scenario(document, scenario.source)
+
+
+def parse_law_options(items: Sequence[str], laws: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``['computed_torque_pd={omega: 40}', ...]`` -> law -> options; ToolsError naming the
+    item for a bad one."""
+    import yaml
+
+    from fftsm_tools.errors import ToolsError
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        law, sep, text = item.partition('=')
+        if not sep or law not in laws:
+            raise ToolsError(f'--law-options {item!r}: expected LAW=YAML with LAW one of the '
+                             f'laws compared: {", ".join(laws)}')
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise ToolsError(f'--law-options {item!r}: not YAML: {err}') from err
+        if not isinstance(value, dict) or law in out:
+            raise ToolsError(f'--law-options {item!r}: expected one mapping per law, e.g. '
+                             f"'{law}={{key: value}}'")
+        out[law] = value
+    return out
+
+
+#: Where the surface figure of the table is taken: e1 = this in the first joint, 0 elsewhere.
+SURFACE_PROBE_RAD = 1e-3
+
+
+def surface_error_part(law: str, gains: Any) -> float | None:
+    """``phi_1(e1)`` (rad/s) of the surface of ``law``, a surface law (None for the others),
+    at e1 = SURFACE_PROBE_RAD in joint 1 and 0 elsewhere, e2 = 0: the surface value a position
+    error of that size makes, and so, for a residual s, the position error it leaves."""
+    from fftsm_controller.law.comparison import (
+        cao_surface,
+        classic_fixed_time_surface,
+        ni_surface,
+    )
+    from fftsm_controller.law.surface import NfsmsSurface
+
+    factories: dict[str, Any] = {PROPOSED: NfsmsSurface, 'nfsms_no_adaptive': NfsmsSurface,
+                                 'classic_fixed_time': classic_fixed_time_surface,
+                                 'ni': ni_surface, 'cao': cao_surface}
+    factory = factories.get(law)
+    if factory is None:
+        return None
+    e1 = np.zeros(7)
+    e1[0] = SURFACE_PROBE_RAD
+    return float(factory(gains).evaluate(e1, np.zeros(7)).s[0])
+
+
+def transient(series: Mapping[str, NDArray[np.float64]]) -> dict[str, float | None]:
+    """The start of a run: when the peak torque comes (s) and how much of it is the adaptive
+    term (``|u_ad| / |tau|`` of that joint at that step; None for a law without one), and
+    ``max_i |s_i(0)|`` (rad/s)."""
+    tau = np.abs(series['tau'])
+    if not tau.size:
+        return {'peak_torque_t_s': None, 'peak_u_ad_share': None, 'max_abs_s0': None}
+    k, j = np.unravel_index(int(np.argmax(tau)), tau.shape)
+    u_ad = series.get('u_ad')
+    share = None if u_ad is None or not np.isfinite(u_ad[k, j]) or not tau[k, j] \
+        else float(abs(u_ad[k, j]) / tau[k, j])
+    s = series.get('s')
+    return {'peak_torque_t_s': float(series['t'][k]), 'peak_u_ad_share': share,
+            'max_abs_s0': None if s is None or not np.isfinite(s[0]).all()
+            else float(np.abs(s[0]).max())}
 
 
 def law_summary(series: Mapping[str, NDArray[np.float64]], metrics: Mapping[str, Any]
@@ -77,7 +152,8 @@ def law_summary(series: Mapping[str, NDArray[np.float64]], metrics: Mapping[str,
     t = series['t']
     if not t.size:
         return {**metrics, 'second_half': {'from_s': None, 'rms_error': {
-            'position': None, 'velocity': None}, 'chattering_index': None}}
+            'position': None, 'velocity': None}, 'chattering_index': None, 'rms_s': None},
+            'transient': transient(series)}
     half = float(t[0] + (t[-1] - t[0]) / 2.0)
     return {
         **metrics,
@@ -86,7 +162,11 @@ def law_summary(series: Mapping[str, NDArray[np.float64]], metrics: Mapping[str,
             'rms_error': {'position': rms_after(t, series['e1'], half),
                           'velocity': rms_after(t, series['e2'], half)},
             'chattering_index': chattering_index(t, series['tau'], half),
+            'rms_s': (rms_after(t, series['s'], half)
+                      if 's' in series and np.isfinite(series['s'][t >= half]).all()
+                      else None),
         },
+        'transient': transient(series),
     }
 
 
@@ -112,6 +192,17 @@ def comparison_markdown(laws: Mapping[str, Mapping[str, Any]],
             f'{_fmt(m["peak_torque_Nm"], ".0f", "n/a")} | '
             f'{_fmt(m["torque_total_variation_Nm"], ".0f", "n/a")} | '
             f'{_fmt(half["chattering_index"], ".1f", "n/a")} |')
+    lines += ['', '| law | peak abs tau at t (s) | u_ad share of that peak | max abs s(0) '
+              '(rad/s) | RMS s, 2nd half (rad/s) | phi_1 at e1_1 = 1e-3 rad (rad/s) |',
+              '|---|---|---|---|---|---|']
+    for name, m in laws.items():
+        start, half = m['transient'], m['second_half']
+        lines.append(
+            f'| {name} | {_fmt(start["peak_torque_t_s"], ".3f", "n/a")} | '
+            f'{_fmt(start["peak_u_ad_share"], ".0%", "n/a")} | '
+            f'{_fmt(start["max_abs_s0"], ".2f", "n/a")} | '
+            f'{_fmt(half["rms_s"], ".1e", "n/a")} | '
+            f'{_fmt(m.get("surface_phi_rad_s"), ".4f", "n/a")} |')
     lines.append('')
     lines += [f'- `{name}`: {descriptions[name]}' for name in laws]
     lines += [f'- `{name}` {m["divergence"]["reason"]}' for name, m in laws.items()
@@ -138,21 +229,24 @@ def plot_torque_overlay(runs: Mapping[str, Mapping[str, NDArray[np.float64]]],
     plt.close(fig)
 
 
-def run_comparison(scenario: Any, laws: Sequence[str], progress: bool = False
-                   ) -> dict[str, Any]:
-    """Run ``scenario`` once per law; return law -> RunResult, in ``laws`` order."""
+def run_comparison(scenario: Any, laws: Sequence[str], progress: bool = False,
+                   options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """Run ``scenario`` once per law (with its ``options``, if any); return law -> RunResult,
+    in ``laws`` order."""
     from fftsm_tools.headless import run_headless
 
     results = {}
     for i, name in enumerate(laws, 1):
         if progress:
             print(f'[{i}/{len(laws)}] {scenario.name}: {name}', file=sys.stderr)
-        results[name] = run_headless(with_law(scenario, name), progress=progress)
+        results[name] = run_headless(with_law(scenario, name, (options or {}).get(name)),
+                                     progress=progress)
     return results
 
 
 def run(args: argparse.Namespace) -> int:
     from fftsm_msgs_py.divergence import EXIT_DIVERGED
+    from fftsm_tools.errors import ToolsError
     from fftsm_tools.headless import write_run
     from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL
     from fftsm_tools.scenario import ScenarioError, load_scenario
@@ -168,13 +262,20 @@ def run(args: argparse.Namespace) -> int:
             return 2
     try:
         scenario = load_scenario(args.scenario, args.duration)
-    except ScenarioError as err:
+        options = parse_law_options(args.law_options, laws)
+        for name, values in options.items():
+            with_law(scenario, name, values)  # (a bad option: refused before anything runs)
+    except (ScenarioError, ToolsError) as err:
         print(f'fftsm compare: {err}', file=sys.stderr)
         return 2
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    results = run_comparison(scenario, laws, progress=not args.quiet)
-    summary = {name: law_summary(r.series, r.metrics) for name, r in results.items()}
+    results = run_comparison(scenario, laws, progress=not args.quiet, options=options)
+    summary = {name: {**law_summary(r.series, r.metrics),
+                      'law_options': options.get(name, {}),
+                      'surface_phi_rad_s': surface_error_part(name,
+                                                              scenario.controller.gains)}
+               for name, r in results.items()}
     document = {'scenario': scenario.name, 'duration_s': scenario.duration, 'dt_s': scenario.dt,
                 'descriptions': {name: descriptions[name] for name in laws}, 'laws': summary}
     (out / 'comparison.json').write_text(json.dumps(document, indent=2) + '\n',
