@@ -44,6 +44,7 @@ from typing import Any
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', '91')
+os.environ.setdefault('OMP_WAIT_POLICY', 'PASSIVE')  # as the fftsm command sets it
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ('fftsm_msgs_py', 'fftsm_controller', 'fftsm_sim', 'fftsm_tools')

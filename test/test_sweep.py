@@ -515,3 +515,23 @@ def test_every_factor_the_docs_and_the_studies_name_has_a_unit_on_its_axis() -> 
         assert not axis_label(column).endswith('(unit not known)'), column
     assert axis_label('plant.initial_state.q[2]') == 'plant.initial_state.q[2] (rad)'
     assert axis_label('plant.disturbance') == 'plant.disturbance (unit not known)'
+
+
+@pytest.mark.parametrize('given', [None, 'ACTIVE'])
+def test_the_command_lets_openmp_threads_sleep_unless_told_otherwise(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+        given: str | None) -> None:
+    """Spinning OpenMP threads made batched studies 10-15 times slower on a shared machine
+    (docs/sweeps.md): the fftsm command sets OMP_WAIT_POLICY=PASSIVE, and a value the user
+    set stays."""
+    if given is None:
+        monkeypatch.delenv('OMP_WAIT_POLICY', raising=False)
+    else:
+        monkeypatch.setenv('OMP_WAIT_POLICY', given)
+    spec = tmp_path / 'study.yaml'
+    spec.write_text(yaml.safe_dump({'study': 'omp', 'base': 'paper_case1', 'duration': 0.1,
+                                    'vary': {'controller.gains.k_a': [0.8, 1.0]}}),
+                    encoding='utf-8')
+    assert main(['sweep', str(spec), '--out', str(tmp_path / 'out'), '--dry-run']) == 0
+    capsys.readouterr()
+    assert os.environ['OMP_WAIT_POLICY'] == (given or 'PASSIVE')

@@ -57,6 +57,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Network rule: unless the user chose a discovery range, every fftsm command (and every
     # child it starts) keeps DDS on this machine.
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    # OpenMP threads (Pinocchio's abaInParallel in batched runs) sleep at a barrier instead of
+    # spinning: on a machine other work shares, spinning threads made batched studies 10-15
+    # times slower (docs/sweeps.md). Read when the OpenMP runtime loads, so set it first.
+    os.environ.setdefault('OMP_WAIT_POLICY', 'PASSIVE')
     # Unless the user has a Fast DDS profile: participants announce every 0.2 s, not 3 s.
     from fftsm_msgs_py.dds_profile import use_default_profile
 
