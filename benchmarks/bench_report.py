@@ -2,14 +2,17 @@
 
     .venv/bin/python benchmarks/bench_report.py                      # records a 5 s lockstep bag
     .venv/bin/python benchmarks/bench_report.py --bag runs/main/bag --baseline-rev 9dddcc2
+    .venv/bin/python benchmarks/bench_report.py --bag DIR/bag --baseline-rev 9dddcc2 \
+        --skip-report --pairs 5                                      # add-tf alone
 
 Each measurement runs in a child process of its own (imports included, as a user waits for
 them): the report of the bag into a scratch directory, and add-tf on a copy of the bag without
-its /tf and /tf_static. The report's time is split into reading the bag (``read_bag`` without
-the metrics), the metrics (``compute_metrics``), the plots (``plot_run``), the replay
-(``write_replay``), the page (``index_html``) and the rest (JSON and series files); each phase
-is timed by wrapping those functions wherever the report's modules hold them, so the same
-split works for the code of an older commit.
+its /tf and /tf_static (the call, as ``fftsm run`` waits for it after the run, and the whole
+child process, Python's start and the imports included). The report's time is split into
+reading the bag (``read_bag`` without the metrics), the metrics (``compute_metrics``), the
+plots (``plot_run``), the replay (``write_replay``), the page (``index_html``) and the rest
+(JSON and series files); each phase is timed by wrapping those functions wherever the
+report's modules hold them, so the same split works for the code of an older commit.
 
 With ``--baseline-rev REV`` the code of that commit (a ``git archive`` of its src/ and config/
 first on ``PYTHONPATH``) is measured too, in turn with this checkout's, ``--pairs`` times, and
