@@ -2,14 +2,17 @@
 
     .venv/bin/python benchmarks/bench_report.py                      # records a 5 s lockstep bag
     .venv/bin/python benchmarks/bench_report.py --bag runs/main/bag --baseline-rev 9dddcc2
+    .venv/bin/python benchmarks/bench_report.py --bag DIR/bag --baseline-rev 9dddcc2 \
+        --skip-report --pairs 5                                      # add-tf alone
 
 Each measurement runs in a child process of its own (imports included, as a user waits for
 them): the report of the bag into a scratch directory, and add-tf on a copy of the bag without
-its /tf and /tf_static. The report's time is split into reading the bag (``read_bag`` without
-the metrics), the metrics (``compute_metrics``), the plots (``plot_run``), the replay
-(``write_replay``), the page (``index_html``) and the rest (JSON and series files); each phase
-is timed by wrapping those functions wherever the report's modules hold them, so the same
-split works for the code of an older commit.
+its /tf and /tf_static (the call, as ``fftsm run`` waits for it after the run, and the whole
+child process, Python's start and the imports included). The report's time is split into
+reading the bag (``read_bag`` without the metrics), the metrics (``compute_metrics``), the
+plots (``plot_run``), the replay (``write_replay``), the page (``index_html``) and the rest
+(JSON and series files); each phase is timed by wrapping those functions wherever the
+report's modules hold them, so the same split works for the code of an older commit.
 
 With ``--baseline-rev REV`` the code of that commit (a ``git archive`` of its src/ and config/
 first on ``PYTHONPATH``) is measured too, in turn with this checkout's, ``--pairs`` times, and
@@ -144,7 +147,11 @@ def main() -> None:
                         help='also measure the code of this commit, in turn with this one')
     parser.add_argument('--pairs', type=int, default=2, help='rounds of measurements (default 2)')
     parser.add_argument('--skip-tf', action='store_true', help='leave out add-tf')
+    parser.add_argument('--skip-report', action='store_true',
+                        help='leave out the report (add-tf alone)')
     args = parser.parse_args()
+    if args.skip_tf and args.skip_report:
+        parser.error('--skip-tf and --skip-report leave nothing to measure')
     with tempfile.TemporaryDirectory(prefix='bench_report_') as tmp:
         root = Path(tmp)
         bag = args.bag if args.bag is not None else record(root)
@@ -156,7 +163,8 @@ def main() -> None:
         figures: dict[str, dict[str, list[float]]] = {name: {} for name in codes}
         for round_ in range(args.pairs):
             for name, env in codes.items():
-                kinds = ['report'] + ([] if args.skip_tf else ['add-tf'])
+                kinds = ([] if args.skip_report else ['report']) + \
+                    ([] if args.skip_tf else ['add-tf'])
                 for kind in kinds:
                     got = measure(env, kind, bag if kind == 'report' else plain,
                                   root / f'{name}-{kind}-{round_}')
