@@ -182,6 +182,10 @@ def test_the_timer_slack_of_the_calling_thread_and_of_the_threads_it_starts_is_1
     def slack() -> int:  # prctl(PR_GET_TIMERSLACK): the calling thread's
         return int(libc.prctl(30, 0, 0, 0, 0))
 
+    # The main thread's slack, from a known value that is not the nodes' (an earlier test in
+    # this process may have set it to theirs: a node started in process does).
+    assert libc.prctl(29, 50_000, 0, 0, 0) == 0  # PR_SET_TIMERSLACK
+
     seen: dict[str, int] = {}
 
     def child() -> None:
@@ -199,7 +203,7 @@ def test_the_timer_slack_of_the_calling_thread_and_of_the_threads_it_starts_is_1
     thread.start()
     thread.join()
     assert seen == {'took': 1, 'worker': TIMER_SLACK_NS, 'child': TIMER_SLACK_NS}
-    assert slack() == before != TIMER_SLACK_NS
+    assert slack() == before == 50_000
 
 
 def test_the_real_time_means_line_names_what_is_missing_and_what_it_costs() -> None:
