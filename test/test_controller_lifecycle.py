@@ -122,8 +122,8 @@ def bench() -> Iterator[Bench]:
 
 
 def _lifecycle_cli(*args: str) -> subprocess.CompletedProcess[str]:
-    # (--timeout counts from the CLI's start: its imports and its discovery of the node's
-    # services took over 20 s once, at a load average of 15 on 2 CPUs)
+    # (--timeout counts once the CLI's node exists: its discovery of the controller's
+    # services and the answers took over 20 s once, at a load average of 15 on 2 CPUs)
     return subprocess.run(fftsm_argv('lifecycle', *args, '--timeout', '60'), env=ros_env(),
                           capture_output=True, text=True, timeout=120)
 
