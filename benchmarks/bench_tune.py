@@ -66,7 +66,7 @@ def main() -> int:
     parser.add_argument('--scenario', default=str(DEFAULT_SCENARIO))
     parser.add_argument('--trials', type=int, default=200)
     parser.add_argument('--workers', type=int, default=1)
-    parser.add_argument('--round', type=int, default=20)
+    parser.add_argument('--round', type=int, default=8)
     parser.add_argument('--pairs', type=int, default=1)
     args = parser.parse_args()
     ratios, walls = [], []

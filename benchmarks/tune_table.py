@@ -34,7 +34,7 @@ def study(out: Path, arm: str, sampler: str, seed: int, per_joint: str, trials: 
         fftsm = Path(sys.executable).with_name('fftsm')
         subprocess.run([str(fftsm), 'tune', str(ROBOTS / f'{arm}_disturbed.yaml'), '--out',
                         str(target), '--trials', str(trials), '--sampler', sampler, '--seed',
-                        str(seed), '--per-joint', per_joint, '--round', '20', '--quiet'],
+                        str(seed), '--per-joint', per_joint, '--quiet'],
                        check=True, stdout=subprocess.DEVNULL)
     doc: dict[str, Any] = json.loads(summary.read_text())
     doc['dir'] = str(target)

@@ -56,8 +56,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.add_argument('--multi-objective', action='store_true',
                         help='search settling time, peak torque and torque total variation '
                         'together (a Pareto front) instead of settling time alone')
-    parser.add_argument('--round', type=int, default=16, metavar='N',
-                        help='trials asked for and run together at a time (default 16)')
+    parser.add_argument('--round', type=int, default=8, metavar='N',
+                        help='trials asked for and run together at a time (default 8: a '
+                        'smaller round lets the sampler learn more often, a larger one steps '
+                        'more trials together)')
     parser.add_argument('--startup', type=int, metavar='N',
                         help='random trials before TPE models the results (default: a tenth '
                         'of --trials, at least 10)')
