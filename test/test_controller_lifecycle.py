@@ -275,7 +275,10 @@ def test_a_recorded_lockstep_run_stays_exact_across_a_deactivate_activate_cycle(
     from fftsm_tools.headless import run_headless
     from fftsm_tools.scenario import load_scenario
 
-    duration = 0.8
+    # Long enough that the run is still going when the CLI, a new process, has reached the
+    # controller (its start-up takes seconds; a recorded lockstep run goes at 0.5-3x real
+    # time): with 0.8 s a quiet machine finished the run first.
+    duration = 20.0
     seen: dict[str, int] = {}
 
     def cycle(_recorder: Any, procs: tuple[Any, ...]) -> None:

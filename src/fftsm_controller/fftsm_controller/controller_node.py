@@ -298,6 +298,12 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
 
     def _activate(self) -> None:
         self._divergence = None  # (a new start: the law restarts at the next state)
+        if self._command_pub is None:
+            # The command publisher appears once the controller answers: a simulator waits
+            # for it, so it does not step while the controller is configured but inactive
+            # (its states would go unanswered and be re-sent into the recording).
+            self._command_pub = self.create_publisher(Float64MultiArray, contract.COMMANDS,
+                                                      STREAM_QOS)
         self.get_logger().info('active: the law restarts from the next state it measures')
 
     def _send_zero(self) -> None:
@@ -475,9 +481,6 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         self._trajectory_sub = self.create_subscription(
             JointTrajectory, '~/joint_trajectory', self._guarded(self._on_trajectory),
             STREAM_QOS)
-        # The command publisher appears once the controller can answer: simulators wait for it.
-        self._command_pub = self.create_publisher(Float64MultiArray, contract.COMMANDS,
-                                                  STREAM_QOS)
         self.get_logger().info(f'nominal model from {source}; law {config.law}; '
                                f'commanding {contract.COMMANDS} once active')
         freeze_heap()  # set up: no full collection of these objects while answering
