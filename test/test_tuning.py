@@ -281,13 +281,19 @@ def _tune(*args: str) -> subprocess.CompletedProcess[str]:
                           text=True, stdin=subprocess.DEVNULL, timeout=300)
 
 
-def test_tune_writes_a_scenario_and_node_parameters_that_reproduce_its_best_trial(
-        tmp_path: Path) -> None:
+def _short_arm6(tmp_path: Path) -> Path:
+    """arm6 under the disturbance for 0.3 s, as a scenario file of its own."""
     scenario = tmp_path / 'short.yaml'
     doc = yaml.safe_load((ROBOTS / 'arm6_disturbed.yaml').read_text())
     doc['duration'] = 0.3
     doc['robot']['urdf'] = str(ROBOTS / 'arm6.urdf')
     scenario.write_text(yaml.safe_dump(doc))
+    return scenario
+
+
+def test_tune_writes_a_scenario_and_node_parameters_that_reproduce_its_best_trial(
+        tmp_path: Path) -> None:
+    scenario = _short_arm6(tmp_path)
     out = tmp_path / 'tuned'
     proc = _tune(str(scenario), '--out', str(out), '--trials', '12', '--round', '6',
                  '--torque-limit', '1e5', '--seed', '1')
@@ -347,11 +353,7 @@ def test_list_space_prints_the_space_of_the_law() -> None:
 def test_a_lockstep_run_of_a_tuned_scenario_equals_its_headless_run(tmp_path: Path) -> None:
     from bag_helpers import read_rosbags
 
-    scenario = tmp_path / 'short.yaml'
-    doc = yaml.safe_load((ROBOTS / 'arm6_disturbed.yaml').read_text())
-    doc['duration'] = 0.3
-    doc['robot']['urdf'] = str(ROBOTS / 'arm6.urdf')
-    scenario.write_text(yaml.safe_dump(doc))
+    scenario = _short_arm6(tmp_path)
     out = tmp_path / 'tuned'
     proc = _tune(str(scenario), '--out', str(out), '--trials', '6', '--round', '6',
                  '--torque-limit', '1e5', '--no-plots', '--quiet')
