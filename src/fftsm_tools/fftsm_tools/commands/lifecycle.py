@@ -52,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
         if not args.timeout > 0:
             raise ToolsError(f'--timeout must be > 0 s, got {args.timeout!r}')
         loopback_defaults(os.environ)
-        from fftsm_tools.lifecycle_client import LifecycleClient, local_node
+        from fftsm_tools.lifecycle_client import LifecycleClient
+        from fftsm_tools.ros_local import local_node
 
         with local_node(f'fftsm_lifecycle_{os.getpid()}') as (local, executor):
             client = LifecycleClient(local, executor, node)

@@ -230,33 +230,17 @@ def _with_client(node: str, timeout: float, body: Callable[[Call], int]) -> int:
     within what is left of ``timeout``.
     """
     loopback_defaults(os.environ)
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.experimental import EventsExecutor
-    from rclpy.node import Node
     from rclpy.parameter_client import AsyncParameterClient
-    from rclpy.signals import SignalHandlerOptions
+
+    from fftsm_tools.ros_local import local_node
 
     deadline = time.monotonic() + timeout
-    context = Context()
-    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
-    local = None
-    executor = None
     try:
-        local = Node(f'fftsm_param_{os.getpid()}', context=context,
-                     start_parameter_services=False, enable_rosout=False)
-        executor = EventsExecutor(context=context)
-        executor.add_node(local)
-        client = AsyncParameterClient(local, node)
-        return body(_caller(client, executor, node, deadline, timeout))
+        with local_node(f'fftsm_param_{os.getpid()}') as (local, executor):
+            client = AsyncParameterClient(local, node)
+            return body(_caller(client, executor, node, deadline, timeout))
     except KeyboardInterrupt:
         return 130
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if local is not None:
-            local.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def _names(call: Call) -> list[str]:
