@@ -136,6 +136,25 @@ def effort_limits(model: Any, joints: Sequence[str]) -> Vector:
                      for name in joints], dtype=np.float64)
 
 
+def urdf_effort_limits(urdf: str, joints: Sequence[str]) -> tuple[float, ...] | None:
+    """The ``<limit effort>`` (N*m, or N for a prismatic joint) of ``joints`` in a URDF's
+    text, in their order; None when the text is not XML or a joint has none."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(urdf)
+    except ET.ParseError:
+        return None
+    limits: dict[str, float] = {}
+    for joint in root.iter('joint'):
+        limit = joint.find('limit')
+        if limit is not None and limit.get('effort') is not None:
+            limits[joint.get('name', '')] = float(limit.get('effort', 'nan'))
+    if not all(j in limits for j in joints):
+        return None
+    return tuple(limits[j] for j in joints)
+
+
 def torque_bounds(effort_limit: Vector | None, bounds: DivergenceBounds, n: int) -> Vector:
     """|tau_i| bound per joint (N*m): ``torque_factor`` times the effort limit, inf where the
     limit is not a finite number > 0 (or not known)."""

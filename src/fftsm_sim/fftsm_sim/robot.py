@@ -51,15 +51,9 @@ class Robot:
     def effort_limits(self) -> tuple[float, ...] | None:
         """The URDF's ``<limit effort>`` of each controlled joint (N*m, or N for a prismatic
         one), in the order of :attr:`joints`; None when a joint has none."""
-        root = ET.fromstring(self.urdf)
-        limits: dict[str, float] = {}
-        for joint in root.iter('joint'):
-            limit = joint.find('limit')
-            if limit is not None and limit.get('effort') is not None:
-                limits[joint.get('name', '')] = float(limit.get('effort', 'nan'))
-        if not all(j in limits for j in self.joints):
-            return None
-        return tuple(limits[j] for j in self.joints)
+        from fftsm_msgs_py.divergence import urdf_effort_limits
+
+        return urdf_effort_limits(self.urdf, self.joints)
 
 
 def shipped_robot() -> Robot:

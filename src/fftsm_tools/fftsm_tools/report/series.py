@@ -7,7 +7,6 @@ which metrics the data can give.
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -103,19 +102,12 @@ def _c_hat_stamps(c: Collected, stamps: Int64, notes: list[str]) -> Int64 | None
 
 
 def effort_limits(urdf: str, joints: Sequence[str]) -> Array | None:
-    """``<limit effort>`` (N*m) of ``joints`` in a URDF; None if any is missing."""
-    try:
-        root = ET.fromstring(urdf)
-    except ET.ParseError:
-        return None
-    limits = {}
-    for joint in root.iter('joint'):
-        limit = joint.find('limit')
-        if limit is not None and limit.get('effort') is not None:
-            limits[joint.get('name')] = float(limit.get('effort', 'nan'))
-    if not all(j in limits for j in joints):
-        return None
-    return np.array([limits[j] for j in joints], dtype=np.float64)
+    """``<limit effort>`` (N*m) of ``joints`` in a URDF; None if any is missing
+    (:func:`fftsm_msgs_py.divergence.urdf_effort_limits`, as an array)."""
+    from fftsm_msgs_py.divergence import urdf_effort_limits
+
+    limits = urdf_effort_limits(urdf, joints)
+    return None if limits is None else np.array(limits, dtype=np.float64)
 
 
 def assemble(path: Path, c: Collected, controller_node: str) -> BagReport:

@@ -10,7 +10,6 @@ number of workers (docs/tuning.md).
 from __future__ import annotations
 
 import math
-import multiprocessing
 import os
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -53,16 +52,6 @@ class InProcessEvaluator:
         return None
 
 
-def _context() -> multiprocessing.context.BaseContext:
-    """forkserver where there is one (the workers fork from a server that imported the run's
-    modules once), else spawn; never a plain fork of a process that may hold threads."""
-    if 'forkserver' in multiprocessing.get_all_start_methods():
-        context = multiprocessing.get_context('forkserver')
-        context.set_forkserver_preload(['fftsm_tools.tuning.trials', 'fftsm_tools.headless_batch'])
-        return context
-    return multiprocessing.get_context('spawn')
-
-
 def _warm() -> int:
     """Import the run's modules in a fresh worker (so the first round does not pay for it)."""
     import fftsm_tools.headless_batch  # noqa: F401
@@ -78,7 +67,10 @@ class PoolEvaluator:
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
-        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context())
+        from fftsm_tools.sweep.executors import pool_context
+
+        # (the studies' forkserver: it imports and warms the cores once, for every worker)
+        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=pool_context())
         for future in [self._pool.submit(_warm) for _ in range(workers)]:
             future.result()
 
