@@ -223,7 +223,11 @@ def test_a_seeded_study_is_repeatable_and_the_same_on_workers(tmp_path: Path) ->
 
 def test_an_interrupted_study_resumes_and_repeats_no_finished_trial(tmp_path: Path) -> None:
     base = _short(duration=0.2)
-    settings = _settings(base)
+    # (random search: a resumed sampler starts its draws anew, so only the queue can bring the
+    # unfinished points back; TPE may propose them again from the same history by itself)
+    settings = _settings(base, sampler='random')
+
+    left: list[dict] = []  # the gains of the round the interruption left unfinished
 
     class Interrupting(InProcessEvaluator):
         rounds = 0
@@ -231,6 +235,7 @@ def test_an_interrupted_study_resumes_and_repeats_no_finished_trial(tmp_path: Pa
         def evaluate(self, tasks):  # type: ignore[no-untyped-def]
             self.rounds += 1
             if self.rounds == 2:
+                left.extend(task.document['controller']['gains'] for task in tasks)
                 raise KeyboardInterrupt
             return super().evaluate(tasks)
 
@@ -238,10 +243,12 @@ def test_an_interrupted_study_resumes_and_repeats_no_finished_trial(tmp_path: Pa
     cut = run_tune(settings, base, None, out, 10, Interrupting(), 4)
     assert cut.interrupted and len(cut.trials) == 4
     counted = []
+    gains = []
 
     class Counting(InProcessEvaluator):
         def evaluate(self, tasks):  # type: ignore[no-untyped-def]
             counted.extend(task.number for task in tasks)
+            gains.extend(task.document['controller']['gains'] for task in tasks)
             return super().evaluate(tasks)
 
     resumed = run_tune(settings, base, None, out, 10, Counting(), 4)
@@ -249,11 +256,11 @@ def test_an_interrupted_study_resumes_and_repeats_no_finished_trial(tmp_path: Pa
     assert resumed.run_now == 6
     first_four = {t.number for t in cut.trials}
     assert first_four.isdisjoint(counted)  # no finished trial ran again
-    # the points the interruption left unfinished were run on resuming
-    interrupted_points = [t.params for t in resumed.trials if t.number in counted][:4]
-    assert len(interrupted_points) == 4
+    # the points the interruption left unfinished are the first ones run on resuming
+    assert len(left) == 4 and gains[:4] == left
     with pytest.raises(ToolsError, match='differ in seed'):
-        run_tune(_settings(base, seed=9), base, None, out, 10, InProcessEvaluator(), 4)
+        run_tune(_settings(base, sampler='random', seed=9), base, None, out, 10,
+                 InProcessEvaluator(), 4)
 
 
 def test_the_best_trial_is_the_feasible_one_that_settles_first_else_the_closest() -> None:
