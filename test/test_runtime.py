@@ -10,7 +10,12 @@ from pathlib import Path
 import pytest
 
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_msgs_py.runtime import parse_cpu_list, pin_process, set_thread_priority
+from fftsm_msgs_py.runtime import (
+    fifo_thread,
+    parse_cpu_list,
+    pin_process,
+    set_thread_priority,
+)
 
 
 @pytest.mark.parametrize(('spec', 'cpus'), [
@@ -79,28 +84,51 @@ _FIFO_SCRIPT = """
 import os, threading, time
 from fftsm_msgs_py.runtime import set_thread_priority
 stop = threading.Event()
-threading.Thread(target=stop.wait).start()
-warning = set_thread_priority(10)
-threading.Thread(target=stop.wait).start()
+threading.Thread(target=stop.wait, name='before').start()
+named = threading.Thread(target=stop.wait)
+named.start()
 time.sleep(0.05)
-tasks = os.listdir('/proc/self/task')
-fifo = [os.sched_getscheduler(int(t)) == os.SCHED_FIFO
-        and os.sched_getparam(int(t)).sched_priority == 10 for t in tasks]
-print(len(tasks), all(fifo), any(fifo))
+with open(f'/proc/self/task/{named.native_id}/comm', 'w') as comm:
+    comm.write('dds.asyn.0.0')  # named as Fast DDS names its asynchronous sender
+warning = set_thread_priority(10)
+later = threading.Thread(target=stop.wait)
+later.start()
+time.sleep(0.05)
+def fifo(tid):
+    return (os.sched_getscheduler(tid) == os.SCHED_FIFO
+            and os.sched_getparam(tid).sched_priority == 10)
+others = [int(t) for t in os.listdir('/proc/self/task')
+          if int(t) not in (threading.get_native_id(), later.native_id)]
+print(fifo(threading.get_native_id()), fifo(later.native_id), any(map(fifo, others)),
+      len(others))
 print(warning)
 stop.set()
 """
 
 
-def test_a_priority_makes_every_thread_fifo_or_says_why_it_cannot() -> None:
+def test_a_priority_makes_the_loops_threads_fifo_or_says_why_it_cannot() -> None:
     out = subprocess.run([sys.executable, '-c', _FIFO_SCRIPT], capture_output=True, text=True,
                          timeout=60, check=True).stdout.split('\n')
-    count, all_fifo, any_fifo = out[0].split()
-    assert count == '3'
+    own, later, others, count = out[0].split()
+    assert count == '2'  # the thread started before, and the 'DDS sender'
     if out[1]:  # not allowed on this machine: nothing changed, and the warning says so
-        assert 'SCHED_FIFO is not allowed here' in out[1] and any_fifo == 'False'
-    else:
-        assert all_fifo == 'True'
+        assert 'SCHED_FIFO is not allowed here' in out[1]
+        assert (own, later, others) == ('False', 'False', 'False')
+    else:  # the calling thread and the one it started later; not those that were there
+        assert (own, later, others) == ('True', 'True', 'False')
+
+
+@pytest.mark.parametrize('name, own, fifo', [
+    ('python', True, True),  # the node's executor thread
+    ('python', False, False),  # a thread a library started at import
+    ('dds.udp.7001', False, True), ('dds.shm.7002', False, True),  # DDS reception
+    ('dds.shm.31165', False, True),
+    ('dds.asyn.0.0', False, False), ('dds.ev.0', False, False),
+    ('dds.shm.wdog', False, False),
+])
+def test_only_the_loop_and_the_dds_reception_threads_run_fifo(name: str, own: bool,
+                                                              fifo: bool) -> None:
+    assert fifo_thread(name, own) is fifo
 
 
 _SHUTDOWN_IN_CALLBACK = """

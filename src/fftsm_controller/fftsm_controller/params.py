@@ -60,9 +60,10 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
               rule=cpu_list_rule, rule_text='a CPU list',
               other_types=True, rule_types=True),
     integer_param('thread_priority', 0,
-             "SCHED_FIFO priority (1-99) of every thread of the node, as ros2_control's "
-             'thread_priority; 0: normal scheduling. Where it is not allowed, a warning and '
-             'normal scheduling. fftsm run sets 50 in real time and with --no-record.', 0, 99),
+             "SCHED_FIFO priority (1-99) of the node's executor thread and its DDS "
+             "reception threads, as ros2_control's thread_priority; 0: normal scheduling. "
+             'Where it is not allowed, a warning and normal scheduling. fftsm run sets 50 in '
+             'real time and with --no-record.', 0, 99),
     seconds_param('state_timeout', 0.5,
                   'State watchdog: wall time (s, > 0) without a joint state, once states have '
                   'arrived, after which the controller warns and counts a state_timeouts.',

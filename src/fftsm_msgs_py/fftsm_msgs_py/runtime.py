@@ -10,6 +10,7 @@ from __future__ import annotations
 import gc
 import os
 import sys
+import threading
 from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from typing import Any
@@ -73,9 +74,43 @@ def _threads() -> list[int]:
     return [int(task.name) for task in Path('/proc/self/task').iterdir()]
 
 
+#: The DDS threads that stay at normal scheduling under a ``thread_priority`` (by the name
+#: Fast DDS gives them): the asynchronous sender, which busy-waits while another thread of the
+#: process holds what it needs, the timed events and the shared-memory watchdog.
+NORMAL_DDS_THREADS = ('dds.asyn.', 'dds.ev.', 'dds.shm.wdog')
+
+
+def _thread_name(tid: int) -> str:
+    try:
+        return Path(f'/proc/self/task/{tid}/comm').read_text().strip()
+    except OSError:  # a thread that ended meanwhile
+        return ''
+
+
+def fifo_thread(name: str, own: bool) -> bool:
+    """Whether a thread of this process runs ``SCHED_FIFO`` under a ``thread_priority``: the
+    calling thread (``own``: the node's executor, and every thread it starts later) and the
+    DDS reception threads (``dds.udp.*``, ``dds.shm.<port>``), which hand the states and the
+    commands to the executor; not the DDS threads of :data:`NORMAL_DDS_THREADS`, nor the
+    threads that libraries started at import.
+
+    Why not every thread: with all of them FIFO at one priority and pinned to one CPU, Fast
+    DDS's asynchronous sender spun, waiting on a thread that it kept off the CPU: a FIFO
+    thread runs until it blocks, and one at the same priority never preempts it. The node
+    then stood still at start-up in about one launch of four (docs/performance.md, "SCHED_FIFO
+    and the DDS threads").
+    """
+    if own:
+        return True
+    if name.startswith(NORMAL_DDS_THREADS):
+        return False
+    return name.startswith('dds.udp.') or name.startswith('dds.shm.')
+
+
 def set_thread_priority(priority: int) -> str:
-    """Run every thread of this process (and those it starts later) under ``SCHED_FIFO`` at
-    ``priority`` (1-99), as ros2_control's ``thread_priority`` does; 0 changes nothing.
+    """Run the threads of :func:`fifo_thread` (the calling thread, the threads it starts
+    later, the DDS reception threads) under ``SCHED_FIFO`` at ``priority`` (1-99), as
+    ros2_control's ``thread_priority`` does for its loop; 0 changes nothing.
 
     A system that does not allow it (no CAP_SYS_NICE, no rtprio limit) is not an error: the
     reason comes back as a warning for the log, and the threads stay as they were. Returns ''
@@ -91,7 +126,11 @@ def set_thread_priority(priority: int) -> str:
     if priority == 0:
         return ''
     param = os.sched_param(priority)
-    for tid in _threads():
+    own = threading.get_native_id()
+    # (the calling thread first: the threads it starts afterwards inherit its policy)
+    for tid in sorted(_threads(), key=lambda t: t != own):
+        if not fifo_thread(_thread_name(tid), tid == own):
+            continue
         try:
             os.sched_setscheduler(tid, os.SCHED_FIFO, param)
         except ProcessLookupError:  # a thread that ended meanwhile

@@ -60,10 +60,10 @@ SIM_SPECS: tuple[ParamSpec, ...] = (
               'and the controller to CPU 1 in lockstep on machines with 2 or more (in real '
               'time it pins neither).', rule=cpu_list_rule,
               rule_text='a CPU list', other_types=True, rule_types=True),
-    integer_param('thread_priority', 0, "SCHED_FIFO priority (1-99) of every thread of the node, "
-             "as ros2_control's thread_priority; 0: normal scheduling. Where it is not "
-             'allowed, a warning and normal scheduling. fftsm run sets 50 in real time and '
-             'with --no-record.', 0, 99),
+    integer_param('thread_priority', 0, "SCHED_FIFO priority (1-99) of the node's executor "
+             "thread and its DDS reception threads, as ros2_control's thread_priority; 0: "
+             'normal scheduling. Where it is not allowed, a warning and normal scheduling. '
+             'fftsm run sets 50 in real time and with --no-record.', 0, 99),
 )
 #: The same, by name.
 SIM_PARAMS: dict[str, ParamSpec] = by_name(SIM_SPECS)
