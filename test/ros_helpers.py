@@ -79,8 +79,12 @@ def wait_for(predicate: Callable[[], bool], timeout: float, what: str,
         if predicate():
             return
         time.sleep(0.05)
-    logs = '\n'.join(f'--- {p.name} (rc={p.returncode})\n{p.tail(30)}' for p in procs)
-    raise AssertionError(f'timed out after {timeout} s waiting for {what}\n{logs}')
+    raise AssertionError(f'timed out after {timeout} s waiting for {what}\n{logs(procs)}')
+
+
+def logs(procs: Any) -> str:
+    """The last log lines of each child process, for an assertion's message."""
+    return '\n'.join(f'--- {p.name} (rc={p.returncode})\n{p.tail(30)}' for p in procs)
 
 
 def record_lockstep_run(tmp_path: Path, duration: float, *, recorder_args: tuple[str, ...] = (),

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
-from ros_helpers import Spinner, record_lockstep_run, ros_context, wait_for
+from ros_helpers import Spinner, logs, record_lockstep_run, ros_context, wait_for
 
 from fftsm_msgs_py import contract
 from fftsm_tools.procenv import fftsm_argv, ros_env
@@ -297,12 +297,12 @@ def test_a_recorded_lockstep_run_stays_exact_across_a_deactivate_activate_cycle(
             try:
                 wait_for(lambda: latest[0] >= 300_000_000, 60.0, 't = 0.3 s', procs)
                 done = _lifecycle_cli('controller_node', 'set', 'deactivate')
-                assert done.returncode == 0, done.stderr
+                assert done.returncode == 0, done.stderr + logs(procs)
                 seen['deactivated'] = latest[0]
                 wait_for(lambda: latest[0] >= seen['deactivated'] + 5_000_000, 60.0,
                          'five steps while inactive', procs)
                 done = _lifecycle_cli('controller_node', 'set', 'activate')
-                assert done.returncode == 0, done.stderr
+                assert done.returncode == 0, done.stderr + logs(procs)
             finally:
                 spinner.close()
 

@@ -69,6 +69,12 @@ def test_the_socket_is_per_user_and_per_domain() -> None:
 
 
 @pytest.mark.ros
+def _node_logs(run: Path) -> str:
+    """The last lines of the launched nodes' logs, for an assertion's message."""
+    return ''.join(f'\n--- {log.name}\n' + '\n'.join(log.read_text().splitlines()[-20:])
+                   for log in sorted((run / 'logs').glob('*.log')))
+
+
 def test_fftsm_param_retunes_a_launched_stack_through_the_launcher(tmp_path: Path) -> None:
     domain = int(ros_env()['ROS_DOMAIN_ID'])
     # (3600 simulated s: a lockstep run goes at 5x real time or more, and must outlive the
@@ -86,10 +92,12 @@ def test_fftsm_param_retunes_a_launched_stack_through_the_launcher(tmp_path: Pat
         # The launcher answers: the same lines and codes as the DDS path.
         answer = request(path, {'verb': 'set', 'node': '/controller_node', 'name': 'k_a',
                                 'value': 1.5, 'timeout': 10})
-        assert answer == {'code': 0, 'stdout': 'Set parameter successful\n', 'stderr': ''}
+        assert answer == {'code': 0, 'stdout': 'Set parameter successful\n', 'stderr': ''}, \
+            _node_logs(tmp_path / 'run')
         done = subprocess.run(fftsm_argv('param', 'get', 'controller_node', 'k_a'),
                               env=ros_env(), capture_output=True, text=True, timeout=60)
-        assert (done.returncode, done.stdout) == (0, 'Double value is: 1.5\n'), done.stderr
+        assert (done.returncode, done.stdout) == (0, 'Double value is: 1.5\n'), \
+            done.stderr + _node_logs(tmp_path / 'run')
         done = subprocess.run(fftsm_argv('param', 'set', 'controller_node', 'beta1', '0.5'),
                               env=ros_env(), capture_output=True, text=True, timeout=60)
         assert done.returncode == 1 and 'beta1=0.5 violates' in done.stdout, done

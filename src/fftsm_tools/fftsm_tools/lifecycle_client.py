@@ -4,7 +4,9 @@ Lifecycle).
 
 ``NODE/get_state``, ``NODE/get_available_transitions`` and ``NODE/change_state`` (by the
 transition's label: configure, activate, deactivate, cleanup, shutdown), each answer awaited
-through the caller's own node and executor within a deadline.
+through the caller's own node and executor within a deadline. The two queries are sent again
+while they go unanswered (fftsm_tools.ros_local.await_answer); a transition is not sent twice
+blindly: the node's state tells first whether it has been taken.
 """
 
 from __future__ import annotations
@@ -13,11 +15,13 @@ import time
 from typing import Any
 
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.ros_local import NO_ANSWER, SPIN_SLICE_S, await_answer
 
-#: Longest blocking slice of the executor (s).
-SPIN_SLICE_S = 0.05
 #: The transitions' labels, as ``lifecycle_msgs/Transition`` and the node's log name them.
 TRANSITION_LABELS = ('configure', 'activate', 'deactivate', 'cleanup', 'shutdown')
+#: The state each transition ends in when it succeeds (the lifecycle's primary states).
+GOAL_STATES = {'configure': 'inactive', 'activate': 'active', 'deactivate': 'inactive',
+               'cleanup': 'unconfigured', 'shutdown': 'finalized'}
 
 
 class LifecycleClient:
@@ -34,19 +38,23 @@ class LifecycleClient:
                                               f'{node}/get_available_transitions')
         self._change = local.create_client(ChangeState, f'{node}/change_state')
 
-    def _call(self, client: Any, request: Any, deadline: float) -> Any:
+    def _ready(self, client: Any, deadline: float) -> None:
         while not client.service_is_ready():
             if time.monotonic() >= deadline:
                 raise ToolsError(f'node {self.node!r} has no lifecycle service '
                                  f'{client.srv_name} (is it running, and a managed node?)')
             self._executor.spin_once(timeout_sec=SPIN_SLICE_S)
-        future = client.call_async(request)
-        while not future.done():
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise ToolsError(f'node {self.node!r} did not answer {client.srv_name} in time')
-            self._executor.spin_until_future_complete(future, timeout_sec=min(left, 0.1))
-        return future.result()
+
+    def _unanswered(self, client: Any) -> ToolsError:
+        return ToolsError(f'node {self.node!r} did not answer {client.srv_name} in time')
+
+    def _call(self, client: Any, request: Any, deadline: float) -> Any:
+        """A query's answer (sent again while unanswered)."""
+        self._ready(client, deadline)
+        answer = await_answer(self._executor, lambda: client.call_async(request), deadline)
+        if answer is NO_ANSWER:
+            raise self._unanswered(client)
+        return answer
 
     def state(self, deadline: float) -> tuple[str, int]:
         """The node's current state: its label and id (``lifecycle_msgs/State``)."""
@@ -81,4 +89,20 @@ class LifecycleClient:
                              f'(it has {", ".join(available) or "none"})')
         request = ChangeState.Request()
         request.transition.label = transition
-        return bool(self._call(self._change, request, deadline).success)
+        goal = GOAL_STATES[transition]
+        self._ready(self._change, deadline)
+
+        def taken(send_again: Any) -> Any:  # unanswered: has the node taken it? else resend
+            if self.state(deadline)[0] == goal:
+                return True
+            send_again()
+            return NO_ANSWER
+
+        answer = await_answer(self._executor, lambda: self._change.call_async(request),
+                              deadline, on_silence=taken)
+        if answer is NO_ANSWER:
+            raise self._unanswered(self._change)
+        if answer is True:
+            return True
+        # A copy sent again after the node had taken the first one is refused: the state says.
+        return bool(answer.success) or self.state(deadline)[0] == goal

@@ -1,11 +1,13 @@
 """A node of the tools' own for a short call into the running stack (``fftsm param``,
 ``fftsm lifecycle``): rclpy on a context of its own, without signal handlers, parameter
-services or rosout, spun by an EventsExecutor, and shut down on exit.
+services or rosout, spun by an EventsExecutor, and shut down on exit; and the wait for a
+service's answer that every such call uses (:func:`await_answer`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -35,3 +37,61 @@ def local_node(name: str) -> Iterator[tuple[Any, Any]]:
         if local is not None:
             local.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+#: How long a request may go unanswered before :func:`await_answer` sends it again (s); the
+#: wait doubles with each resend.
+RESEND_AFTER_S = 1.0
+#: Longest blocking slice of the executor while an answer is awaited (s).
+SPIN_SLICE_S = 0.05
+
+
+def await_answer(executor: Any, send: Callable[[], Any], deadline: float, *,
+                 on_silence: Callable[[Callable[[], None]], Any] | None = None) -> Any:
+    """The result of the request that ``send()`` makes (it returns the rclpy future), spinning
+    ``executor`` until an answer or ``deadline`` (``time.monotonic()``); ``NO_ANSWER`` then.
+
+    A request that stays unanswered for :data:`RESEND_AFTER_S` (then twice that, and so on) is
+    sent again, and the first answer to any of the copies is the result. A service call
+    through Fast DDS can go unanswered for good although the service is ready
+    (docs/interfaces.md, "Calls into a running stack"): the server sends its reply only once it
+    has matched the client's reply reader, and gives up after 100 ms; and a request goes only
+    to the servers matched when it is sent, which may be a node that has just died. A call
+    that may not simply be repeated gives ``on_silence(send_again)`` instead, called at those
+    moments: a return other than ``NO_ANSWER`` is the result; it may call ``send_again()``.
+    """
+    futures: list[Any] = []
+
+    def send_again() -> None:
+        futures.append(send())
+
+    send_again()
+    wait = RESEND_AFTER_S
+    silent_at = time.monotonic() + wait
+    while True:
+        for future in futures:
+            if future.done():
+                return future.result()
+        now = time.monotonic()
+        if now >= deadline:
+            return NO_ANSWER
+        if now >= silent_at:
+            if on_silence is None:
+                send_again()
+            else:
+                settled = on_silence(send_again)
+                if settled is not NO_ANSWER:
+                    return settled
+            wait *= 2
+            silent_at = time.monotonic() + wait
+            continue
+        executor.spin_once(timeout_sec=min(SPIN_SLICE_S, deadline - now, silent_at - now))
+
+
+class _NoAnswer:
+    def __repr__(self) -> str:
+        return 'NO_ANSWER'
+
+
+#: What :func:`await_answer` returns when no answer came by the deadline.
+NO_ANSWER: Any = _NoAnswer()

@@ -23,10 +23,9 @@ from typing import Any
 import yaml
 
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.ros_local import NO_ANSWER, SPIN_SLICE_S, await_answer
 
 DEFAULT_TIMEOUT_S = 5.0
-#: Longest blocking slice of the executor (s).
-SPIN_SLICE_S = 0.05
 
 #: ``rcl_interfaces/ParameterType`` -> how ``ros2 param get`` names its value.
 TYPE_LABELS: Mapping[int, str] = {
@@ -203,7 +202,8 @@ def relay_handler(local: Any, executor: Any) -> Callable[[dict[str, Any]], dict[
 
 def _caller(client: Any, executor: Any, node: str, deadline: float, timeout: float) -> Call:
     """Wait for ``node``'s parameter services, then ``call(method, arg)`` on ``client``,
-    each answer awaited within what is left of ``timeout``."""
+    each answer awaited within what is left of ``timeout`` (the request sent again while it
+    goes unanswered: fftsm_tools.ros_local.await_answer)."""
     while not client.services_are_ready():
         if time.monotonic() >= deadline:
             raise ToolsError(f'node {node!r} did not answer within {timeout:g} s (is it '
@@ -211,14 +211,11 @@ def _caller(client: Any, executor: Any, node: str, deadline: float, timeout: flo
         executor.spin_once(timeout_sec=SPIN_SLICE_S)
 
     def call(method: str, argument: Any) -> Any:
-        future = getattr(client, method)(argument)
-        while not future.done():
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise ToolsError(f'node {node!r} did not answer {method} within '
-                                 f'{timeout:g} s')
-            executor.spin_until_future_complete(future, timeout_sec=min(left, 0.1))
-        return future.result()
+        # (every parameter call may be repeated: setting a value twice leaves it set)
+        answer = await_answer(executor, lambda: getattr(client, method)(argument), deadline)
+        if answer is NO_ANSWER:
+            raise ToolsError(f'node {node!r} did not answer {method} within {timeout:g} s')
+        return answer
 
     return call
 
