@@ -31,6 +31,7 @@ controller_node:
     c_hat0: [0.0, 0.0, 0.0]
     cpu_affinity: ''
     thread_priority: 0
+    max_dt: 0.01
     state_timeout: 0.5
     introspection_every: 1
     publish_introspection: true

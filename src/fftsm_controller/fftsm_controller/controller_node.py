@@ -113,7 +113,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
                          'rejected_trajectories': 0, 'rejected_descriptions': 0,
                          'rejected_parameter_changes': 0, 'state_timeouts': 0,
                          'time_resets': 0, 'overruns': 0, 'recorder_holds': 0,
-                         'recorder_stalls': 0, 'inactive_states': 0}
+                         'recorder_stalls': 0, 'inactive_states': 0, 'long_steps': 0}
         self._declaring = True
         self._schema = set(CONTROLLER_PARAMS)
         self._pending_gains: Gains | None = None
@@ -361,10 +361,14 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         scenario = str(self.get_parameter('scenario').value)
         base = Gains.paper()
         self._scenario_joints: tuple[str, ...] | None = None
+        self._scenario_dt = 0.0  # (max_dt is never below it)
         if scenario:
             try:
                 path, doc = read_scenario(scenario)
                 self._scenario_joints = _robot_joints(doc)
+                dt = doc.get('dt')
+                if isinstance(dt, (int, float)) and not isinstance(dt, bool):
+                    self._scenario_dt = float(dt)
                 # Without the joints (the description gives them), the vectors' length is
                 # checked once the nominal model is built.
                 config = parse_controller_config(
@@ -470,7 +474,9 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         joints = nominal.joint_names
         n = len(joints)
         try:
-            core = ControllerCore(nominal, config.make_law(n), config.trajectory(n))
+            core = ControllerCore(nominal, config.make_law(n), config.trajectory(n),
+                                  max_dt=max(float(self.get_parameter('max_dt').value),
+                                             self._scenario_dt))
         except (LawError, TrajectoryError) as err:
             raise FftsmControllerError(f'the scenario does not fit the {n} joints {list(joints)}'
                                        f' of the robot description: {err}') from err
@@ -620,6 +626,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
             return  # (the run diverged: no command until a new run)
         check = self._check
         assert check is not None  # (made with the core)
+        long_steps = core.long_steps
         try:
             ref, out = core.update(t, q, qdot)
         except (FftsmControllerError, LawError) as err:
@@ -633,6 +640,12 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
             self._reject_state(f'the law failed at t = {t!r} s with the gains in use '
                                f'({type(err).__name__}: {err})')
             return
+        if core.long_steps > long_steps:
+            self.counters['long_steps'] += 1
+            self.get_logger().warning(
+                f'{t - (last if last is not None else t):.3f} s since the last state at t = '
+                f'{t:.3f} s: the law integrated over max_dt = {core.max_dt:g} s',
+                throttle_duration_sec=5.0)
         divergence = check.sample(t, out.e1, out.tau)
         if divergence is not None:
             self._diverged(divergence)

@@ -42,10 +42,15 @@ class NominalTerms(Protocol):
 class ControllerCore:
     """Nominal model + law + reference trajectory, stepped by state time stamps (s)."""
 
-    def __init__(self, nominal: NominalTerms, law: Law, trajectory: Trajectory) -> None:
+    def __init__(self, nominal: NominalTerms, law: Law, trajectory: Trajectory,
+                 max_dt: float = math.inf) -> None:
         self.nominal = nominal
         self.law = law
         self.trajectory = trajectory
+        #: Longest interval (s) the law integrates over in one update (see :meth:`update`).
+        self.max_dt = max_dt
+        #: Updates whose interval was longer than ``max_dt``.
+        self.long_steps = 0
         self._t_prev: float | None = None
         trajectory.sample(0.0)  # its kernel compiled now, not at the first state
 
@@ -62,7 +67,12 @@ class ControllerCore:
     def update(self, t: float, q: Vector, qdot: Vector) -> tuple[Reference, LawOutput]:
         """The command for the state ``(q, qdot)`` measured at ``t`` (s).
 
-        The law integrates its adaptive state over ``t - t_prev`` (0 at the first update).
+        The law integrates its adaptive state over ``t - t_prev`` (0 at the first update), and
+        over ``max_dt`` when the interval is longer (counted in ``long_steps``). A gap between
+        two states in real time (a stall, a run of missed steps) is not a control period: the
+        adaptive law of eq. (24) integrated in one Euler step over it, with the error measured
+        at its start, took c_hat from 0 to 9.7 over 162 ms at the paper's first state, and
+        the next command was 116 kN*m (docs/faults.md, "A gap between two states").
 
         Raises:
             FftsmControllerError: ``t`` not finite or earlier than the previous update; the
@@ -74,6 +84,9 @@ class ControllerCore:
         if dt < 0.0:
             raise FftsmControllerError(
                 f'state time {t!r} s is earlier than the previous one {self._t_prev!r} s')
+        if dt > self.max_dt:
+            dt = self.max_dt
+            self.long_steps += 1
         ref = self.trajectory.sample(t)
         H0, C0qdot = self.nominal.terms(q, qdot)
         out = self.law.step(q, qdot, ref.q_d, ref.qdot_d, ref.qddot_d, H0, C0qdot, dt)

@@ -64,6 +64,12 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
              "reception threads, as ros2_control's thread_priority; 0: normal scheduling. "
              'Where it is not allowed, a warning and normal scheduling. fftsm run sets 50 in '
              'real time and with --no-record.', 0, 99),
+    seconds_param('max_dt', 0.01,
+                  'Longest interval (s, > 0) the law integrates its adaptive state over in one '
+                  'step: a longer gap between two states (a stall, missed steps in real time) '
+                  'counts as this much, and as a long_steps in /diagnostics; never below the '
+                  "scenario's dt. Read at configure. In lockstep every interval is the "
+                  "scenario's dt."),
     seconds_param('state_timeout', 0.5,
                   'State watchdog: wall time (s, > 0) without a joint state, once states have '
                   'arrived, after which the controller warns and counts a state_timeouts.',
