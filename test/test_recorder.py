@@ -388,17 +388,20 @@ def test_kill_9_leaves_the_flushed_chunks_readable(tmp_path: Path) -> None:
     with _child(_record(bag, JOINT_STATES)) as rec:
         rec.wait_for('fftsm record: recording')
         with _child(_talker(JOINT_STATES)):
-            rec.wait_for(r'/joint_states=[1-9]\d\d')
-            time.sleep(2.5)  # at least one flush after the line above
-            seen = [(t, int(m.group(1))) for t, line in rec.lines
-                    if (m := re.search(r'/joint_states=(\d+)', line))]
+            counted = int(rec.wait_for(r'/joint_states=([1-9]\d\d+)').group(1))
+            # The recorder flushes its chunk every second: what it counted is on disk, while
+            # it runs, within a few flushes (a loaded machine only makes that later).
+            end = time.monotonic() + TIMEOUT_S
+            while len(_stream_messages(bag / 'bag.mcap')) < counted:
+                assert time.monotonic() < end, f'{counted} counted, not flushed'
+                time.sleep(0.2)
             rec.stop(signal.SIGKILL)
-    killed = time.monotonic()
     assert not (bag / 'metadata.yaml').exists()
     on_disk = _stream_messages(bag / 'bag.mcap')
-    # Everything counted 2 s before the kill was flushed (flush period 1 s, plus slack).
-    counted_early = max((n for t, n in seen if t < killed - 2.0), default=0)
-    assert len(on_disk) >= max(counted_early, 1)
+    assert len(on_disk) >= counted  # nothing flushed was lost with the kill
+    assert all(m.channel_id == on_disk[0].channel_id for m in on_disk)
+    stamps = [m.log_time for m in on_disk]
+    assert stamps == sorted(stamps)
     first = _read_first_channel(bag / 'bag.mcap')
     assert first is not None and first.topic == JOINT_STATES
 
