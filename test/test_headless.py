@@ -138,8 +138,20 @@ def test_reproduce_writes_the_six_figures_and_the_summaries(tmp_path: Path) -> N
     out = tmp_path / 'reproduce'
     assert main(['reproduce', '--out', str(out), '--duration', '2', '--quiet']) == 0
     for k in range(1, 7):
-        figures = list(out.glob(f'fig{k}_*.png'))
-        assert len(figures) == 1 and figures[0].stat().st_size > 1000, k
+        assert len(list(out.glob(f'fig{k}_*.png'))) == 1, k
+    # What the figures drew is the runs' series, recomputed here from their timeseries.npz.
+    drawn = np.load(out / 'figure_data.npz')
+    series = {name: dict(np.load(out / name / 'timeseries.npz')) for name in PAPER_CASES}
+    case1 = series[PAPER_CASES[0]]
+    for stem, key in (('fig1_position_errors', 'e1'), ('fig2_velocity_errors', 'e2'),
+                      ('fig3_torques', 'tau')):
+        for j in range(7):
+            np.testing.assert_array_equal(drawn[f'{stem}|joint {j + 1}|t'], case1['t'])
+            np.testing.assert_array_equal(drawn[f'{stem}|joint {j + 1}|y'], case1[key][:, j])
+    for stem, key in (('fig5_position_error_cases', 'e1'), ('fig6_velocity_error_cases', 'e2')):
+        for name, run in series.items():
+            peak = np.array([max(abs(v) for v in row) for row in run[key]])
+            np.testing.assert_array_equal(drawn[f'{stem}|{name}|y'], np.maximum(peak, 1e-12))
     summary = json.loads((out / 'summary.json').read_text(encoding='utf-8'))
     assert sorted(summary['cases']) == list(PAPER_CASES)
     table = (out / 'summary.md').read_text(encoding='utf-8')
@@ -179,8 +191,17 @@ def test_compare_runs_every_law_on_the_same_scenario(tmp_path: Path) -> None:
     assert phi['linear_boundary_layer'] is None and phi['computed_torque_pd'] is None
     table = (out / 'comparison.md').read_text(encoding='utf-8')
     assert all(f'| {name} |' in table for name in document['laws'])
-    for name in ('position_error_norm.png', 'velocity_error_norm.png', 'torque_norm.png'):
-        assert (out / name).stat().st_size > 1000, name
+    drawn = np.load(out / 'figure_data.npz')  # the three overlays: each law's own series
+    for name in document['laws']:
+        with np.load(out / name / 'timeseries.npz') as series:
+            for stem, key, floor in (('position_error_norm', 'e1', 1e-12),
+                                     ('velocity_error_norm', 'e2', 1e-12),
+                                     ('torque_norm', 'tau', 1e-6)):
+                assert (out / f'{stem}.png').is_file()
+                peak = np.array([max(abs(v) for v in row) for row in series[key]])
+                np.testing.assert_array_equal(drawn[f'{stem}|{name}|t'], series['t'])
+                np.testing.assert_array_equal(drawn[f'{stem}|{name}|y'],
+                                              np.maximum(peak, floor))
     assert main(['compare', '--out', str(out), '--laws', 'nfsms,pid', '--quiet']) == 2
 
 

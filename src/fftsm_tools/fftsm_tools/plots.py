@@ -214,9 +214,16 @@ def plot_run(runs: Mapping[str, Series], out: Path,
     if 'base_quaternion' in first:
         figures['base_attitude.png'] = plot_base(runs, out / 'base_attitude.png')
         written.append(out / 'base_attitude.png')
+    save_figure_data(out, figures)
+    return written
+
+
+def save_figure_data(out: Path, figures: Mapping[str, Drawn]) -> Path:
+    """:data:`FIGURE_DATA` in ``out``: what each figure (by file name) drew, so that a test or
+    a reader compares the plotted lines with the series instead of looking at pixels."""
     arrays = {f'{Path(name).stem}|{label}|{axis}': xy[i]
               for name, drawn in figures.items() for label, xy in drawn.items()
               for i, axis in enumerate('ty')}
     savez: Any = np.savez_compressed
     savez(out / FIGURE_DATA, **arrays)
-    return written
+    return out / FIGURE_DATA

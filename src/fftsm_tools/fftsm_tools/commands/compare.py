@@ -211,15 +211,17 @@ def comparison_markdown(laws: Mapping[str, Mapping[str, Any]],
 
 
 def plot_torque_overlay(runs: Mapping[str, Mapping[str, NDArray[np.float64]]],
-                        path: Path) -> None:
-    """``max_i |tau_i|`` of several runs against time, log axis (N*m)."""
+                        path: Path) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """``max_i |tau_i|`` of several runs against time, log axis (N*m); the lines drawn."""
     from fftsm_tools.plotting import pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
+    drawn = {}
     for label, series in runs.items():
-        peak = np.max(np.abs(series['tau']), axis=1)
-        ax.semilogy(series['t'], np.maximum(peak, 1e-6), lw=1.0, label=label)
+        peak = np.maximum(np.max(np.abs(series['tau']), axis=1), 1e-6)
+        ax.semilogy(series['t'], peak, lw=1.0, label=label)
+        drawn[label] = (series['t'], peak)
     ax.set_xlabel('t (s)')
     ax.set_ylabel('max_i |tau_i| (N*m)')
     ax.set_title('Joint torque')
@@ -227,6 +229,7 @@ def plot_torque_overlay(runs: Mapping[str, Mapping[str, NDArray[np.float64]]],
     ax.legend(fontsize=8)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return drawn
 
 
 def run_comparison(scenario: Any, laws: Sequence[str], progress: bool = False,
@@ -291,14 +294,17 @@ def run(args: argparse.Namespace) -> int:
         for name, result in results.items():
             write_run(result, out / name, plots=False)
     if not args.no_plots:
-        from fftsm_tools.plots import plot_overlay_norm
+        from fftsm_tools.plots import plot_overlay_norm, save_figure_data
 
         runs = {name: r.series for name, r in results.items()}
-        plot_overlay_norm(runs, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)',
-                          f'Position error, {scenario.name}', out / 'position_error_norm.png')
-        plot_overlay_norm(runs, 'e2', VELOCITY_TOL, 'max_i |e2_i| (rad/s)',
-                          f'Velocity error, {scenario.name}', out / 'velocity_error_norm.png')
-        plot_torque_overlay(runs, out / 'torque_norm.png')
+        save_figure_data(out, {
+            'position_error_norm.png': plot_overlay_norm(
+                runs, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)',
+                f'Position error, {scenario.name}', out / 'position_error_norm.png'),
+            'velocity_error_norm.png': plot_overlay_norm(
+                runs, 'e2', VELOCITY_TOL, 'max_i |e2_i| (rad/s)',
+                f'Velocity error, {scenario.name}', out / 'velocity_error_norm.png'),
+            'torque_norm.png': plot_torque_overlay(runs, out / 'torque_norm.png')})
     print(table, end='')
     diverged = {name: r.divergence for name, r in results.items() if r.divergence is not None}
     for name, divergence in diverged.items():

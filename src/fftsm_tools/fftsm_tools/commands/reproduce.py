@@ -55,7 +55,12 @@ def run(args: argparse.Namespace) -> int:
     from fftsm_msgs_py.divergence import EXIT_DIVERGED
     from fftsm_tools.headless import run_headless, write_run
     from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL
-    from fftsm_tools.plots import TORQUE_LINTHRESH, plot_joints, plot_overlay_norm
+    from fftsm_tools.plots import (
+        TORQUE_LINTHRESH,
+        plot_joints,
+        plot_overlay_norm,
+        save_figure_data,
+    )
     from fftsm_tools.scenario import ScenarioError, load_scenario
 
     out: Path = args.out
@@ -74,21 +79,30 @@ def run(args: argparse.Namespace) -> int:
         write_run(result, out / scenario.name, plots=False)
         results[scenario.name] = result
     first = results[PAPER_CASES[0]].series
-    plot_joints(first, 'e1', 'e1 (rad)', 'Fig. 1: position tracking errors (case 1)',
-                out / 'fig1_position_errors.png', t_max=3.0)
-    plot_joints(first, 'e2', 'e2 (rad/s)', 'Fig. 2: velocity tracking errors (case 1)',
-                out / 'fig2_velocity_errors.png', t_max=3.0)
-    plot_joints(first, 'tau', 'tau (N*m)', 'Fig. 3: control input torques (case 1)',
-                out / 'fig3_torques.png', linthresh=TORQUE_LINTHRESH)
-    plot_joints(first, 'c_hat', 'c_hat (-)', 'Fig. 4: adaptive estimates of c_m (case 1)',
-                out / 'fig4_adaptive_estimates.png', labels=C_HAT_LABELS)
     runs = {name: r.series for name, r in results.items()}
-    plot_overlay_norm(runs, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)',
-                      'Fig. 5: position tracking error, four initial states',
-                      out / 'fig5_position_error_cases.png')
-    plot_overlay_norm(runs, 'e2', VELOCITY_TOL, 'max_i |e2_i| (rad/s)',
-                      'Fig. 6: velocity tracking error, four initial states',
-                      out / 'fig6_velocity_error_cases.png')
+    figures = {
+        'fig1_position_errors.png': plot_joints(
+            first, 'e1', 'e1 (rad)', 'Fig. 1: position tracking errors (case 1)',
+            out / 'fig1_position_errors.png', t_max=3.0),
+        'fig2_velocity_errors.png': plot_joints(
+            first, 'e2', 'e2 (rad/s)', 'Fig. 2: velocity tracking errors (case 1)',
+            out / 'fig2_velocity_errors.png', t_max=3.0),
+        'fig3_torques.png': plot_joints(
+            first, 'tau', 'tau (N*m)', 'Fig. 3: control input torques (case 1)',
+            out / 'fig3_torques.png', linthresh=TORQUE_LINTHRESH),
+        'fig4_adaptive_estimates.png': plot_joints(
+            first, 'c_hat', 'c_hat (-)', 'Fig. 4: adaptive estimates of c_m (case 1)',
+            out / 'fig4_adaptive_estimates.png', labels=C_HAT_LABELS),
+        'fig5_position_error_cases.png': plot_overlay_norm(
+            runs, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)',
+            'Fig. 5: position tracking error, four initial states',
+            out / 'fig5_position_error_cases.png'),
+        'fig6_velocity_error_cases.png': plot_overlay_norm(
+            runs, 'e2', VELOCITY_TOL, 'max_i |e2_i| (rad/s)',
+            'Fig. 6: velocity tracking error, four initial states',
+            out / 'fig6_velocity_error_cases.png'),
+    }
+    save_figure_data(out, figures)
     cases = {name: r.metrics for name, r in results.items()}
     settled = [m['settling_time_s'] for m in cases.values()]
     spread = {}
