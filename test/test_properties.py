@@ -87,7 +87,14 @@ def _law_answers(law: NfsmsController, states: list[tuple[Any, ...]]) -> None:
         try:
             out = law.step(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot, dt)
         except LawError as err:
-            assert re.search(r'must|non-finite|got', str(err)), str(err)
+            # Finite inputs of the right shapes leave the law two reasons, each checked:
+            message = str(err)
+            if message.startswith('the law produced a non-finite torque'):
+                assert f'e1={q - q_d!r}' in message, message  # the errors it came from
+            else:  # an overflow or a division on the way, named with its error
+                assert re.match(r'the law cannot be evaluated with these gains '
+                                r'\((OverflowError|ZeroDivisionError|FloatingPointError)'
+                                r': .*\); got e1=', message), message
             np.testing.assert_array_equal(law.c_hat, c_hat)  # the state is untouched
             continue
         assert np.isfinite(out.tau).all(), out.tau
