@@ -387,6 +387,32 @@ def _cell(text: str) -> str:
     return text.replace('|', '\\|')
 
 
+#: How the tools call the nodes' services (``fftsm_tools.ros_local.await_answer``).
+SERVICE_CALLS = (
+    '`fftsm param`, `fftsm lifecycle`, the parameter relay of `fftsm run` and the live\n'
+    "view's Parameters panel call the nodes' services\n"
+    '(`fftsm_tools.ros_local.await_answer`). A request that stays unanswered for 1 s is\n'
+    'sent again, then after 2 s, 4 s and so on until `--timeout`; the first answer to any\n'
+    'copy counts. Through Fast DDS a call can go unanswered for good although the client\n'
+    'saw the service as ready:\n'
+    '\n'
+    '- the server sends its reply only to a client whose reply reader it has matched, and\n'
+    '  waits at most 100 ms for that (the node then logs `failed to send response\n'
+    '  (timeout)`); a client that has just started, on a loaded machine, can take longer\n'
+    '  to be matched;\n'
+    '- a request goes only to the servers matched when it is sent; one that has just died\n'
+    '  still counts as matched until its lease runs out, and a server matched a moment\n'
+    '  later never gets it.\n'
+    '\n'
+    'Only calls that may be repeated are sent again: the queries, and setting a parameter\n'
+    '(setting a value twice leaves it set). A lifecycle transition is not: when it goes\n'
+    "unanswered, the client asks the node's state first. If the node is in the\n"
+    "transition's goal state, the transition was taken (its reply was lost) and the call\n"
+    'succeeded; otherwise the transition is sent again. A copy that the node refuses\n'
+    'because it has already taken the first counts as a success too.\n'
+    '`test/test_service_calls.py` plays each case against fake services.'
+)
+
 def fields_markdown() -> str:
     """Render the contract as the Markdown of ``docs/interfaces.md``."""
     lines = [
@@ -437,6 +463,7 @@ def fields_markdown() -> str:
         for s in SERVICES.values()
     ]
     lines += ['', '## Lifecycle', '', LIFECYCLE]
+    lines += ['', '## Calls into a running stack', '', SERVICE_CALLS]
     return '\n'.join(lines) + '\n'
 
 
