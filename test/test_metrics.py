@@ -115,7 +115,11 @@ def test_compute_metrics_reports_every_design_metric() -> None:
     m = compute_metrics(t, e1, e2, tau, effort_limit=np.array([10.0, 2.5]), missed_steps=0)
     assert m['settling_time_s']['position'] == pytest.approx(
         t[np.flatnonzero(0.1 * np.exp(-5 * t) > 1e-3)[-1] + 1])
-    assert m['settling_time_s']['velocity'] is not None
+    # |e2| = 0.5 exp(-5 t) falls below 1e-2 rad/s (VELOCITY_TOL) for good after
+    # t = ln(50) / 5 = 0.782 s: the next sample, 0.79 s.
+    assert m['settling_time_s']['velocity'] == pytest.approx(
+        t[np.flatnonzero(0.5 * np.exp(-5 * t) > 1e-2)[-1] + 1])
+    assert m['settling_time_s']['velocity'] == pytest.approx(0.79)
     assert m['final_abs_error']['position'] == pytest.approx(0.1 * math.exp(-10))
     assert m['peak_torque_Nm'] == 3.0
     assert m['saturation_count'] == t.size  # joint 2 is above its 2.5 N*m limit throughout
