@@ -27,15 +27,23 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def outcomes(junit: Path) -> dict[str, str]:
     """test id -> 'passed', 'failed' or 'skipped', from one JUnit XML report."""
-    out: dict[str, str] = {}
+    return {test: outcome for test, (outcome, _) in results(junit).items()}
+
+
+def results(junit: Path) -> dict[str, tuple[str, str]]:
+    """test id -> (outcome, the failure's message, '' unless it failed)."""
+    out: dict[str, tuple[str, str]] = {}
     for case in ET.parse(junit).getroot().iter('testcase'):
         test = f"{case.get('classname', '')}::{case.get('name', '')}"
-        if case.find('failure') is not None or case.find('error') is not None:
-            out[test] = 'failed'
+        failure = case.find('failure')
+        if failure is None:
+            failure = case.find('error')
+        if failure is not None:
+            out[test] = ('failed', failure.get('message', '') or (failure.text or ''))
         elif case.find('skipped') is not None:
-            out[test] = 'skipped'
+            out[test] = ('skipped', '')
         else:
-            out[test] = 'passed'
+            out[test] = ('passed', '')
     return out
 
 
@@ -51,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     failures: Counter[str] = Counter()
     runs: Counter[str] = Counter()
     loops = []
+    messages: dict[str, list[str]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.loops):
             junit = Path(tmp) / f'loop{k}.xml'
@@ -67,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
             seen = outcomes(junit)
             failed = sorted(t for t, o in seen.items() if o == 'failed')
+            for test, (_, message) in results(junit).items():
+                if message:
+                    messages.setdefault(test, []).append(message.splitlines()[0][:300])
             for test, outcome in seen.items():
                 if outcome != 'skipped':
                     runs[test] += 1
@@ -81,9 +93,11 @@ def main(argv: list[str] | None = None) -> int:
           f'{sum(1 for t in runs if failures[t])} failed at least once')
     for test, count in failures.most_common():
         print(f'  {count}/{runs[test]}  {test}')
+        for message in messages.get(test, []):
+            print(f'      {message}')
     if args.out is not None:
         args.out.write_text(json.dumps({
-            'loops': loops, 'failures': dict(failures.most_common()),
+            'loops': loops, 'failures': dict(failures.most_common()), 'messages': messages,
             'tests': len(runs)}, indent=1) + '\n', encoding='utf-8')
     return 1 if failures else 0
 
