@@ -71,3 +71,31 @@ def check_bag(bag: Path, topics: Sequence[str]) -> dict[str, list[Any]]:
     assert info['message_count'] == len(ours)
     assert set(topics) <= set(counts), counts
     return by_topic
+
+
+def once_per_stamp(states: Sequence[tuple[int, Any, Any]]
+                   ) -> tuple[np.ndarray, np.ndarray, int]:
+    """``(stamp_ns, position, velocity)`` of joint states in bag order -> the stamps, the
+    positions in stamp order with one row a stamp, and how many repeats were dropped.
+
+    In lockstep the simulator re-sends a state that goes unanswered for `lockstep_timeout`
+    (the controller was slow, or had not matched yet: docs/faults.md), and a recorder writes
+    what was on the wire, so a bag may hold a state twice. A repeat must be the same state bit
+    for bit; anything else fails here."""
+    first: dict[int, tuple[Any, Any]] = {}
+    for stamp, position, velocity in states:
+        if stamp in first:
+            np.testing.assert_array_equal(position, first[stamp][0], err_msg=f'at {stamp} ns')
+            np.testing.assert_array_equal(velocity, first[stamp][1], err_msg=f'at {stamp} ns')
+        else:
+            first[int(stamp)] = (position, velocity)
+    stamps = np.array(sorted(first), dtype=np.int64)
+    positions = np.array([first[s][0] for s in stamps.tolist()])
+    return stamps, positions, len(states) - len(first)
+
+
+def joint_states_of(bag: Path) -> list[tuple[int, Any, Any]]:
+    """``(stamp_ns, position, velocity)`` of a bag's /joint_states, in bag order."""
+    return [(m['header']['stamp']['sec'] * 10**9 + m['header']['stamp']['nanosec'],
+             m['position'], m['velocity'])
+            for topic, _, _, m in read_rosbags(bag) if topic == '/joint_states']

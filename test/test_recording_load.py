@@ -27,15 +27,11 @@ def _counts(bag: Path) -> dict[str, int]:
 
 
 def _states(bag: Path) -> np.ndarray:
-    from rosbags.rosbag2 import Reader
+    """The positions of the bag's joint states, one row a stamp (a lockstep re-send repeats a
+    state; the repeat must be the same state)."""
+    from bag_helpers import joint_states_of, once_per_stamp
 
-    from fftsm_tools.bag import typestore
-
-    store = typestore()
-    with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic == JOINT_STATES]
-        return np.array([store.deserialize_cdr(raw, c.msgtype).position
-                         for c, _, raw in reader.messages(connections=conns)])
+    return once_per_stamp(joint_states_of(bag))[1]
 
 
 def _distinct_stamps(bag: Path, topic: str) -> int:

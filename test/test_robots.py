@@ -320,7 +320,7 @@ def test_a_missing_urdf_and_an_unknown_key_are_refused_with_the_key() -> None:
 
 @pytest.mark.parametrize('name', [*ARMS, 'arm7_mimic_gripper'])
 def test_a_lockstep_run_of_each_arm_equals_its_headless_run(name: str, tmp_path: Path) -> None:
-    from bag_helpers import read_rosbags
+    from bag_helpers import joint_states_of, once_per_stamp, read_rosbags
 
     duration = 1.0
     out = tmp_path / 'run'
@@ -333,7 +333,9 @@ def test_a_lockstep_run_of_each_arm_equals_its_headless_run(name: str, tmp_path:
     states = [m for topic, _, _, m in read_rosbags(out / 'bag') if topic == '/joint_states']
     headless = run_headless(load_scenario(ROBOTS / f'{name}.yaml', duration))
     assert list(states[0]['name']) == list(headless.scenario.robot.joints)
-    q = np.array([m['position'] for m in states])
+    stamps, q, _ = once_per_stamp(joint_states_of(out / 'bag'))
+    # One state a step, none lost (a lockstep re-send counted once).
+    np.testing.assert_array_equal(stamps, np.round(headless.series['t'] * 1e9))
     assert q.shape == headless.series['q'].shape
     assert np.abs(q - headless.series['q']).max() <= 1e-9
     report = json.loads((out / 'report' / 'metrics.json').read_text())

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from bag_helpers import once_per_stamp
 
 from fftsm_tools.procenv import fftsm_argv, ros_env
 
@@ -133,21 +134,23 @@ def test_a_lockstep_run_writes_a_bag_both_readers_agree_on_and_the_headless_numb
     timing = json.loads((tmp_path / 'run' / 'report' / 'report.json').read_text())['timing']
     assert int(timing['sim_node']['periodicity']['sample_count']) > 0
     assert int(timing['controller_node']['execution_time']['sample_count']) > 0
-    assert counts['/joint_states'] == steps + 1
-    assert counts['/effort_controller/commands'] == steps + 1
-    assert counts['/controller_node/e1'] == steps + 1
     ours = read_rosbags(bag, '/joint_states')
     theirs = read_mcap(bag, '/joint_states')
-    assert len(ours) == len(theirs) == steps + 1
+    assert len(ours) == len(theirs) == counts['/joint_states']
+    # One state a step, none lost; a lockstep re-send (an answer slower than lockstep_timeout)
+    # repeats a state bit for bit, and each state the controller got has its answer.
+    stamps, q, repeats = once_per_stamp([(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec,
+                                          m.position, m.velocity) for _, m in ours])
+    assert counts['/joint_states'] == steps + 1 + repeats
+    for answers in ('/effort_controller/commands', '/controller_node/e1'):
+        assert steps + 1 <= counts[answers] <= counts['/joint_states'], answers
     for (t1, a), (t2, b) in zip(ours, theirs, strict=True):
         assert t1 == t2
         np.testing.assert_array_equal(a.position, b.position)
         np.testing.assert_array_equal(a.effort, b.effort)
     # Log times are the run's (sim) clock; the states are the headless run's.
-    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in ours])
     np.testing.assert_array_equal(stamps, np.arange(steps + 1) * 10**6)
     headless = run_headless(load_scenario('paper_case1').with_duration(duration))
-    q = np.array([m.position for _, m in ours])
     assert np.abs(q - headless.series['q']).max() <= 1e-9
     # The report of the bag gives the headless run's metrics.
     report = json.loads((tmp_path / 'run' / 'report' / 'metrics.json').read_text())

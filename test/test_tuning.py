@@ -358,7 +358,7 @@ def test_list_space_prints_the_space_of_the_law() -> None:
 
 @pytest.mark.ros
 def test_a_lockstep_run_of_a_tuned_scenario_equals_its_headless_run(tmp_path: Path) -> None:
-    from bag_helpers import read_rosbags
+    from bag_helpers import joint_states_of, once_per_stamp
 
     scenario = _short_arm6(tmp_path)
     out = tmp_path / 'tuned'
@@ -374,9 +374,10 @@ def test_a_lockstep_run_of_a_tuned_scenario_equals_its_headless_run(tmp_path: Pa
         env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
         stdin=subprocess.DEVNULL, timeout=180)
     assert proc2.returncode == 0, proc2.stdout.decode(errors='replace')
-    states = [m for topic, _, _, m in read_rosbags(run / 'bag') if topic == '/joint_states']
     headless = run_headless(tuned)
-    q = np.array([m['position'] for m in states])
+    stamps, q, _ = once_per_stamp(joint_states_of(run / 'bag'))
+    # One state a step, none lost (a lockstep re-send counted once).
+    np.testing.assert_array_equal(stamps, np.round(headless.series['t'] * 1e9))
     assert q.shape == headless.series['q'].shape
     assert np.abs(q - headless.series['q']).max() <= 1e-9
 
