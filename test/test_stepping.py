@@ -338,3 +338,16 @@ def test_a_late_real_time_tick_counts_the_periods_the_timer_skipped() -> None:
     assert protocol.counters['skipped_periods'] == 2
     protocol.realtime_tick(1.0053, 0.001)  # early after a late one: nothing skipped, no less
     assert protocol.counters['skipped_periods'] == 2
+
+
+def test_steps_longer_than_the_period_count_the_periods_the_timer_skips() -> None:
+    # Each step takes 1.16 ms: the timer fires as soon as the last one ends, 1.16 ms apart,
+    # and its grid of 1 ms periods runs ahead; over 100 ticks it has skipped 16 periods
+    # (116 ms of wall time, 100 steps), though no interval is as long as two periods.
+    protocol = StepProtocol(2, lockstep=False, command_timeout_ns=10 * MS,
+                            lockstep_timeout=0.05, lockstep_retries=3)
+    for k in range(101):
+        protocol.realtime_tick(1.0 + 0.00116 * k, 0.001)
+    assert protocol.counters['skipped_periods'] == 16
+    # What the simulator reports as its timer's rate: steps and skips over the wall time.
+    assert (100 + protocol.counters['skipped_periods']) / 0.116 == pytest.approx(1000.0)

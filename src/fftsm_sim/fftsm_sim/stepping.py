@@ -127,6 +127,8 @@ class StepProtocol:
         self._stale_expected = 0  # late repeats still to drop
         self._answered = False  # a command has been used since the start (or a reset)
         self._last_tick: float | None = None
+        self._first_tick: float | None = None  # the grid of the real-time timer
+        self._ticks = 0  # ticks since the first
 
     @property
     def command_timeout_ns(self) -> int:
@@ -174,11 +176,21 @@ class StepProtocol:
         """The real-time timer fired at ``wall`` (period ``dt`` s): count a step without a
         fresh command as missed, keep the timer's deviation, and count the periods the timer
         skipped (it fires once for a late period, so simulation time falls behind wall time
-        by one step for each: ``skipped_periods``)."""
+        by one step for each: ``skipped_periods``).
+
+        The timer keeps to its grid (each period from the last scheduled time, the past ones
+        skipped), so the periods skipped are the grid's periods since the first tick less the
+        ticks that came. Counted tick by tick from each interval instead, a step that takes
+        longer than the period undercounted them: ticks 1.16 ms apart each looked like one
+        period while every sixth or seventh period was skipped (the timer at "863 Hz")."""
         if self._last_tick is not None:
-            interval = wall - self._last_tick
-            self.jitter.append(interval - dt)
-            self.counters['skipped_periods'] += max(0, round(interval / dt) - 1)
+            self.jitter.append(wall - self._last_tick - dt)
+            self._ticks += 1
+            assert self._first_tick is not None
+            behind = round((wall - self._first_tick) / dt) - self._ticks
+            self.counters['skipped_periods'] = max(self.counters['skipped_periods'], behind)
+        else:
+            self._first_tick = wall
         self._last_tick = wall
         if not self._fresh:
             self.counters['missed_commands'] += 1
