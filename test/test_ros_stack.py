@@ -65,14 +65,16 @@ def test_lockstep_ros_run_reproduces_the_headless_run_to_round_off(tmp_path: Pat
             sim.stop()
             assert ctl.stop() == 0, ctl.tail()
             probe.close()
-    stamps = np.array([s[0] for s in probe.states])
-    q = np.array([s[1] for s in probe.states])
+    from bag_helpers import once_per_stamp
+
+    # (a lockstep re-send repeats a state, bit for bit, efforts too: counted once)
+    stamps, q, _ = once_per_stamp([(s[0], s[1], s[2]) for s in probe.states])
+    _, tau, _ = once_per_stamp([(s[0], s[3], s[3]) for s in probe.states])
     steps = round(duration / 1e-3)
     np.testing.assert_array_equal(stamps, np.arange(steps + 1) * 10**6)
     err = np.abs(q - reference['q']).max()
     assert err <= 1e-9, f'max |q_ros - q_headless| = {err:.3e} rad'
     # The published effort is the torque applied over the step that led to the state.
-    tau = np.array([s[3] for s in probe.states])
     np.testing.assert_allclose(tau[1:], reference['tau'][:-1], rtol=1e-9, atol=1e-6)
 
 
