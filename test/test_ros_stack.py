@@ -125,8 +125,13 @@ def test_gain_change_mid_run_takes_effect_at_the_next_step_and_bad_values_change
             sim.stop()
             assert ctl.stop() == 0, ctl.tail()
             probe.close()
-    tau = np.array([s[3] for s in probe.states])[1:]  # tau[k] was applied over step k
-    q = np.array([s[1] for s in probe.states])
+    from bag_helpers import once_per_stamp
+
+    # (a lockstep re-send, as a parameter call can delay an answer, counted once)
+    stamps, q, _ = once_per_stamp([(s[0], s[1], s[2]) for s in probe.states])
+    _, applied, _ = once_per_stamp([(s[0], s[3], s[3]) for s in probe.states])
+    np.testing.assert_array_equal(stamps, np.arange(stamps.size) * 10**6)  # (none lost)
+    tau = applied[1:]  # tau[k] was applied over step k
     differs = np.flatnonzero(np.abs(tau - reference['tau'][:-1]).max(axis=1) > 1e-6)
     assert differs.size, 'the accepted k_a change never changed the torque'
     k_star = int(differs[0])
