@@ -337,8 +337,11 @@ def test_a_lockstep_run_of_each_arm_equals_its_headless_run(name: str, tmp_path:
     # One state a step, none lost (a lockstep re-send counted once).
     np.testing.assert_array_equal(stamps, np.round(headless.series['t'] * 1e9))
     assert q.shape == headless.series['q'].shape
-    assert np.abs(q - headless.series['q']).max() <= 1e-9
     report = json.loads((out / 'report' / 'metrics.json').read_text())
+    # (a step the simulator gave up on, its answer later than lockstep_retries re-sends, is a
+    # missed step: said with the difference, so a failure tells the load from the law)
+    assert np.abs(q - headless.series['q']).max() <= 1e-9, \
+        f"missed steps: {report.get('missed_steps')}"
     assert report['settling_time_s'] == headless.metrics['settling_time_s']
 
 
