@@ -641,11 +641,11 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
                                f'({type(err).__name__}: {err})')
             return
         if core.long_steps > long_steps:
+            assert last is not None  # (a long step follows an earlier one)
             self.counters['long_steps'] += 1
             self.get_logger().warning(
-                f'{t - (last if last is not None else t):.3f} s since the last state at t = '
-                f'{t:.3f} s: the law integrated over max_dt = {core.max_dt:g} s',
-                throttle_duration_sec=5.0)
+                f'{t - last:.3f} s between the states at t = {last:.3f} s and {t:.3f} s: the '
+                f'law integrated over max_dt = {core.max_dt:g} s', throttle_duration_sec=5.0)
         divergence = check.sample(t, out.e1, out.tau)
         if divergence is not None:
             self._diverged(divergence)
