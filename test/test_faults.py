@@ -356,7 +356,10 @@ def _kill_and_replace_the_controller(tmp_path: Path, scenario: str, mode: str,
             wait_for(lambda: mcap_path.stat().st_size > size_early, 10.0, 'the bag to grow',
                      (rec,))
             assert rec.returncode is None and sim.returncode is None, rec.tail() + sim.tail()
-            outage = probe.states_since(killed)
+            # The outage: the states after the last one answered. Not the states since the kill:
+            # in real time a controller stalled for more than command_timeout before the kill
+            # (a loaded machine) leaves none of those with its last command held.
+            outage = [s for s in list(probe.states) if s[1] > last_answered * 1e9]
             restarted, restarted_ns = time.monotonic(), time.time_ns()
             commands_before = _recorded(rec, COMMANDS)
             ctl2 = start_controller(tmp_path, *controller_args, name='controller2')

@@ -212,3 +212,75 @@ def test_a_transition_the_node_refuses_is_a_failure_and_silence_is_an_error() ->
         client.change('configure', time.monotonic() + 0.5)
     assert 2 <= len(sent) <= 3  # sent, then again at each silence (0.1, 0.3 s) the state left
     # unchanged
+
+
+class FakeParameterClient:
+    """Keeps each list_parameters callback; answers get_parameters at once."""
+
+    def __init__(self) -> None:
+        self.listings: list[Callable[[Any], None]] = []
+
+    def services_are_ready(self) -> bool:
+        return True
+
+    def list_parameters(self, callback: Callable[[Any], None]) -> None:
+        self.listings.append(callback)
+
+    def get_parameters(self, names: list[str], callback: Callable[[Any], None]) -> None:
+        from rcl_interfaces.msg import ParameterValue
+
+        future = FakeFuture()
+        future.set_result(SimpleNamespace(values=[
+            ParameterValue(type=3, double_value=float(i)) for i, _ in enumerate(names)]))
+        callback(_Finished(future))
+
+
+class _Finished:
+    """An rclpy future as a done-callback sees it."""
+
+    def __init__(self, future: FakeFuture) -> None:
+        self._future = future
+
+    def exception(self) -> None:
+        return None
+
+    def result(self) -> Any:
+        return self._future.result()
+
+
+def _listing(names: list[str]) -> _Finished:
+    future = FakeFuture()
+    future.set_result(SimpleNamespace(result=SimpleNamespace(names=names)))
+    return _Finished(future)
+
+
+def test_the_recorder_asks_a_node_for_its_parameters_again_until_one_answer_comes() -> None:
+    from fftsm_tools.recorder import Recorder
+
+    recorder = Recorder.__new__(Recorder)  # the asking alone: no node, no bag
+    client = FakeParameterClient()
+    recorder._parameters = {'controller_node': 'not seen by the recorder'}
+    recorder._parameter_clients = {'controller_node': client}
+    recorder._ask_again = {}
+    recorder._scenario_known = True
+    recorder.get_node_names_and_namespaces = lambda: [('controller_node', '/')]
+    recorder._ask_parameters()
+    recorder._ask_parameters()
+    assert len(client.listings) == 1  # not again before the silence
+    time.sleep(0.12)
+    recorder._ask_parameters()
+    assert len(client.listings) == 2
+    time.sleep(0.12)
+    recorder._ask_parameters()
+    assert len(client.listings) == 2  # the second wait is twice the first
+    time.sleep(0.1)
+    recorder._ask_parameters()
+    assert len(client.listings) == 3
+    assert recorder._parameters['controller_node'] == 'asked, no answer before the bag was closed'
+    client.listings[1](_listing(['a', 'b']))  # a copy answers
+    assert recorder._parameters['controller_node'] == {'a': 0.0, 'b': 1.0}
+    client.listings[0](_listing(['c']))  # the first answers late: the answer stands
+    assert recorder._parameters['controller_node'] == {'a': 0.0, 'b': 1.0}
+    time.sleep(0.5)
+    recorder._ask_parameters()
+    assert len(client.listings) == 3  # answered: never asked again

@@ -191,6 +191,8 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         self._parameters: dict[str, dict[str, Any] | str] = {
             node: 'not seen by the recorder' for node in (controller_node, SIM_NODE)}
         self._parameter_clients: dict[str, Any] = {}
+        #: node -> (when to ask again if still unanswered, the wait after that), monotonic s.
+        self._ask_again: dict[str, tuple[float, float]] = {}
         from fftsm_tools.bag_description import code_facts
 
         self._facts = code_facts()  # (and the scenario's, once a node names it)
@@ -262,11 +264,17 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
     # -- discovery ------------------------------------------------------------------------------
 
     def _ask_parameters(self) -> None:
-        """Ask every node of the stack that has appeared for all its parameters, once."""
+        """Ask every node of the stack that has appeared for all its parameters, until one
+        answer has come: unanswered, the question is asked again after
+        :data:`~fftsm_tools.ros_local.RESEND_AFTER_S`, then twice that, and so on (a reply can
+        be lost for good through Fast DDS: docs/interfaces.md, "Calls into a running stack")."""
         from rclpy.parameter_client import AsyncParameterClient
+
+        from fftsm_tools.ros_local import RESEND_AFTER_S
 
         present = {f'{ns.rstrip("/")}/{name}' for name, ns in
                    self.get_node_names_and_namespaces()}
+        now = time.monotonic()
         for node, known in self._parameters.items():
             if not isinstance(known, str) or f'/{node}' not in present:
                 continue
@@ -274,12 +282,21 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
             if client is None:
                 client = self._parameter_clients[node] = AsyncParameterClient(self, node)
                 self._parameters[node] = 'seen, its parameter services not answering'
-            if known.startswith('asked') or not client.services_are_ready():
+            if not client.services_are_ready():
                 continue
+            if known.startswith('asked'):
+                again_at, wait = self._ask_again[node]
+                if now < again_at:
+                    continue
+            else:
+                wait = RESEND_AFTER_S
+            self._ask_again[node] = (now + wait, 2 * wait)
             self._parameters[node] = 'asked, no answer before the bag was closed'
             client.list_parameters(callback=lambda f, n=node, c=client: self._on_names(n, c, f))
 
     def _on_names(self, node: str, client: Any, future: Any) -> None:
+        if not isinstance(self._parameters[node], str):  # a copy of the question answered
+            return
         if future.exception() is not None or future.result() is None:
             self._parameters[node] = f'its parameters could not be listed: {future.exception()}'
             return
@@ -289,6 +306,8 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
     def _on_values(self, node: str, names: list[str], future: Any) -> None:
         from rclpy.parameter import parameter_value_to_python
 
+        if not isinstance(self._parameters[node], str):  # a copy of the question answered
+            return
         if future.exception() is not None or future.result() is None:
             self._parameters[node] = f'its parameters could not be read: {future.exception()}'
             return
