@@ -341,10 +341,7 @@ def _kill_and_replace_the_controller(tmp_path: Path, scenario: str, mode: str,
             start = time.monotonic()
             wait_for(lambda: _tracking(probe, start, scenario), 60.0, 'tracking',
                      (sim, ctl, rec))
-            # Taken just before the kill: the hold (command_timeout after the last command) may
-            # be over before kill() returns on a loaded machine. States answered before the
-            # kill have stamps <= last_answered, so held_for below still measures the hold.
-            killed, killed_ns = time.monotonic(), time.time_ns()
+            killed_ns = time.time_ns()  # (the bag's states while no controller ran)
             ctl.kill()
             time.sleep(0.5)
             last_answered = probe.timing[-1][1][2]  # stamp_s of the last state answered

@@ -393,7 +393,7 @@ SERVICE_CALLS = (
     "view's Parameters panel call the nodes' services\n"
     '(`fftsm_tools.ros_local.await_answer`). A request that stays unanswered for 1 s is\n'
     'sent again, then after 2 s, 4 s and so on until `--timeout`; the first answer to any\n'
-    'copy counts. The recorder asks each node for its parameters (the bag\'s\n'
+    "copy counts. The recorder asks each node for its parameters (the bag's\n"
     '`fftsm.parameters.*` entries) on the same schedule, without a deadline, until one\n'
     'answer has come. Through Fast DDS a call can go unanswered for good although the client\n'
     'saw the service as ready:\n'
