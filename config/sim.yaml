@@ -11,6 +11,7 @@ sim_node:
     command_timeout: 0.01
     lockstep_timeout: 0.05
     lockstep_retries: 3
+    lockstep_patience: 2.0
     min_subscribers: 1
     start_delay: 0.5
     recorder_window: 8

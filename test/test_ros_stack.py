@@ -207,8 +207,10 @@ def test_killing_the_controller_zeroes_the_torque_within_command_timeout(
             wait_for(lambda: probe.states and probe.states[-1][0] > 0.3e9, 60.0,
                      'state t > 0.3 s', (sim, ctl))
             ctl.kill()
-            n_dead = len(probe.states)
-            wait_for(lambda: len(probe.states) > n_dead + 25, 60.0, '25 more states', (sim,))
+            # 25 more steps (the re-sends of lockstep_patience repeat a stamp: not steps)
+            t_dead = probe.states[-1][0]
+            wait_for(lambda: probe.states[-1][0] > t_dead + 25_000_000, 60.0, '25 more steps',
+                     (sim,))
         finally:
             assert sim.stop() == 0, sim.tail()
             probe.close()

@@ -160,6 +160,30 @@ def test_a_state_is_resent_after_the_lockstep_timeout_then_its_step_is_given_up(
     assert protocol.lockstep_tick(1.27, False, False) is Action.RESEND
 
 
+def test_an_answering_controller_is_waited_for_lockstep_patience_then_only_the_retries() -> None:
+    protocol = started(lockstep(retries=1))
+    protocol.lockstep_patience = 1.0
+    protocol.published(1.0, resend=False)
+    wall = 1.0
+    while wall < 1.95:  # a stalled controller: re-sent beyond the retries, never given up
+        wall += 0.06
+        assert protocol.lockstep_tick(wall, False, False) is Action.RESEND, wall
+        protocol.published(wall, resend=True)
+    assert protocol.lockstep_tick(2.06, False, False) is Action.ADVANCE  # patience over
+    assert protocol.counters['missed_commands'] == 1
+    protocol.published(2.06, resend=False)  # given up once: the next state has the retries only
+    assert protocol.lockstep_tick(2.12, False, False) is Action.RESEND
+    protocol.published(2.12, resend=True)
+    assert protocol.lockstep_tick(2.18, False, False) is Action.ADVANCE
+    protocol.published(2.18, resend=False)
+    assert protocol.on_command(np.array([4.0, 5.0, 6.0]), 2 * MS, 2.2) is Action.ADVANCE
+    protocol.published(2.2, resend=False)  # answered again: patient again
+    assert protocol.lockstep_tick(2.26, False, False) is Action.RESEND
+    protocol.published(2.26, resend=True)
+    assert protocol.lockstep_tick(2.32, False, False) is Action.RESEND
+    assert protocol.counters['missed_commands'] == 2
+
+
 def test_the_first_state_is_resent_until_it_is_answered() -> None:
     protocol = lockstep(retries=1)
     protocol.start(0)

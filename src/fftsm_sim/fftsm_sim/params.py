@@ -46,7 +46,11 @@ SIM_SPECS: tuple[ParamSpec, ...] = (
     seconds_param('lockstep_timeout', 0.05, 'Lockstep: wall time (s) to wait for a command before '
              're-sending the state.', dynamic=True),
     integer_param('lockstep_retries', 3, 'Lockstep: re-sends of one state before the step is a '
-                  'miss.', 0, dynamic=True),
+                  'miss (once lockstep_patience is over).', 0, dynamic=True),
+    seconds_param('lockstep_patience', 2.0, 'Lockstep: wall time (s) a controller that has been '
+                  'answering is waited for (the state re-sent every lockstep_timeout) before a '
+                  'step is given up: a stall under load leaves the run exact. After a step given '
+                  'up, only the re-sends count until a command comes again.', dynamic=True),
     integer_param('min_subscribers', 1, 'Start stepping once /joint_states has this many '
              'subscribers and a command publisher exists.', 0),
     seconds_param('start_delay', 0.5, 'Wall time (s) to wait after the subscribers are matched.'),

@@ -7,7 +7,8 @@ of ``/effort_controller/commands``. Modes (parameter ``mode``):
 - ``realtime``: a wall-clock timer steps the plant every ``dt``; a step whose command has not
   arrived is a counted miss and the previous command is held.
 - ``lockstep``: publish state k and /clock, wait for the command answering it (re-sending the
-  state after ``lockstep_timeout`` of wall time, at most ``lockstep_retries`` times, then a
+  state after ``lockstep_timeout`` of wall time; a controller that has been answering is
+  waited for ``lockstep_patience``, then after ``lockstep_retries`` re-sends the step is a
   counted miss), then step. Results do not depend on machine load.
 
 Watchdog (both modes): once ``command_timeout`` of the node's clock (sim time in lockstep) has
@@ -136,7 +137,8 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         self.done = Future()
         self.protocol = StepProtocol(
             len(self.core.plant.joint_names), self.lockstep,
-            round(p['command_timeout'] * 1e9), p['lockstep_timeout'], p['lockstep_retries'])
+            round(p['command_timeout'] * 1e9), p['lockstep_timeout'], p['lockstep_retries'],
+            p['lockstep_patience'])
         self._counters = {'steps': 0, 'rejected_commands': 0, 'recorder_holds': 0,
                           'recorder_stalls': 0}
         #: The step period and the step's execution time (wall s), on /diagnostics.
@@ -204,6 +206,7 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
             protocol.command_timeout_ns = round(self._p['command_timeout'] * 1e9)
             protocol.lockstep_timeout = self._p['lockstep_timeout']
             protocol.lockstep_retries = self._p['lockstep_retries']
+            protocol.lockstep_patience = self._p['lockstep_patience']
         return SetParametersResult(successful=True)
 
     def _on_command(self, data: bytes) -> None:

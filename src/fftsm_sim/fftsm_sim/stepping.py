@@ -100,17 +100,25 @@ class StepProtocol:
         lockstep_timeout: wall s a published state waits for its answer before a re-send.
         lockstep_retries: re-sends of a state before its step is given up (once the run has
             been answered at least once).
+        lockstep_patience: wall s the first unanswered state after an answered one is waited
+            for (re-sent every ``lockstep_timeout``) before its step may be given up. A
+            controller that has been answering and stalls (a loaded machine) is waited for; a
+            step given up would make the run depend on the load. After a step given up, each
+            state waits only ``lockstep_timeout`` x (1 + ``lockstep_retries``) until an answer
+            comes again (a dead or inactive controller).
 
-    The three timing settings are attributes, changed at run time by the node's parameters.
+    The four timing settings are attributes, changed at run time by the node's parameters.
     Wall times are monotonic seconds; node-clock times integer nanoseconds (sim time in
     lockstep).
     """
 
     def __init__(self, n: int, lockstep: bool, command_timeout_ns: int,
-                 lockstep_timeout: float, lockstep_retries: int) -> None:
+                 lockstep_timeout: float, lockstep_retries: int,
+                 lockstep_patience: float = 0.0) -> None:
         self.lockstep = lockstep
         self.lockstep_timeout = lockstep_timeout
         self.lockstep_retries = lockstep_retries
+        self.lockstep_patience = lockstep_patience
         self.watchdog = Watchdog(command_timeout_ns, expired_unfed=True)
         self.tau = np.zeros(n)  #: the latest valid command (N*m)
         self.applied = np.zeros(n)  #: the torque applied over the last step (N*m)
@@ -124,6 +132,8 @@ class StepProtocol:
         self._fresh = False  # a command arrived since the last state was published
         self._sent_wall: float | None = None  # None: no state published yet
         self._resends = 0  # re-sends of the current state
+        self._first_sent_wall = 0.0  # when the current state first went out
+        self._gave_up = False  # a step has been given up since the last answer
         self._stale_expected = 0  # late repeats still to drop
         self._answered = False  # a command has been used since the start (or a reset)
         self._last_tick: float | None = None
@@ -153,6 +163,7 @@ class StepProtocol:
         self.applied[:] = 0.0
         self.watchdog.unfeed()
         self._answered = False
+        self._gave_up = False
 
     def on_command(self, tau: Vector, now_ns: int, wall: float) -> Action:
         """A valid command ``tau`` arrived at ``now_ns`` (node clock), ``wall`` (monotonic s).
@@ -166,6 +177,7 @@ class StepProtocol:
             return Action.WAIT
         self.tau = tau
         self._answered = True
+        self._gave_up = False
         self.watchdog.feed(now_ns)
         if not self._fresh and self._sent_wall is not None:  # the first answer to a state
             self.latency.append(wall - self._sent_wall)
@@ -211,6 +223,7 @@ class StepProtocol:
         if not resend:
             self._fresh = False
             self._resends = 0
+            self._first_sent_wall = wall
         self.awaiting = True
         self._sent_wall = wall
 
@@ -238,11 +251,13 @@ class StepProtocol:
             # A missed step would make the run depend on the load, a re-send is noise.
             self._sent_wall = wall
             return Action.WAIT
-        if self._resends < self.lockstep_retries or not self._answered:
+        patient = not self._gave_up and wall - self._first_sent_wall <= self.lockstep_patience
+        if self._resends < self.lockstep_retries or not self._answered or patient:
             self._resends += 1
             if not self.watchdog.tripped:
                 self._stale_expected += 1
             self.counters['state_resends'] += 1
             return Action.RESEND
         self.counters['missed_commands'] += 1
+        self._gave_up = True
         return Action.ADVANCE
