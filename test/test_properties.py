@@ -245,13 +245,20 @@ class _ParameterBench:
                               'the controller to subscribe')
 
     def paper_gains(self) -> None:
-        """Back to the paper's gains (the examples before may have left any valid set)."""
+        """Back to the paper's gains, in a new run from t = 0: the random examples before may
+        have left any valid set, and a run they made diverge (extreme admissible gains) would
+        leave the node commanding nothing until a new run (its state at t = 0, as from a new
+        simulator)."""
         from rclpy.parameter import Parameter
 
         paper = [Parameter(k, value=list(v) if isinstance(v, tuple) else v)
                  for k, v in Gains.paper().as_dict().items()]
-        assert self.bench.node.set_parameters_atomically(paper).successful
+        node = self.bench.node
+        assert node.set_parameters_atomically(paper).successful
+        commands = node.counters['commands']
+        self.stamp_ns = -1_000_000
         self.step()
+        assert node.counters['commands'] == commands + 1, 'the new run was not commanded'
 
     def step(self) -> None:
         """Publish the next joint state and spin until the controller has taken it."""

@@ -75,6 +75,32 @@ def test_the_gate_closes_at_window_messages_behind_and_opens_as_the_recorder_cat
     assert gate.blocked(0.4)  # any one gated topic closes it
 
 
+def test_messages_published_before_the_writer_matched_a_reader_are_not_waited_for() -> None:
+    """The CI case: the recorder's status reports the topic (its reader exists) while the
+    node's writer has not matched it yet, so those first messages reach no one."""
+    readers = [0]
+    queried: list[int] = []
+
+    def subscribers() -> int:
+        queried.append(readers[0])
+        return readers[0]
+
+    gate = RecorderGate((A, B), window=3)
+    gate.watch(A, subscribers)
+    gate.on_status({A: TopicProgress(0, 1), B: TopicProgress(0, 1)}, 0.0)
+    _publish(gate, A, 8)  # before the match: lost for any recorder, not owed
+    assert gate.lag() == {A: 0, B: 0} and not gate.blocked(0.0)
+    readers[0] = 1
+    _publish(gate, A, 3)  # matched: these are owed
+    assert gate.lag() == {A: 3, B: 0} and gate.blocked(0.1)
+    assert len(queried) == 9  # asked until the first matched publication, never after
+    readers[0] = 0  # (a reader leaving later changes nothing: reached once, counted on)
+    gate.published(A)
+    assert gate.lag()[A] == 4
+    _publish(gate, B, 3)  # an unwatched topic counts every message
+    assert gate.lag()[B] == 3
+
+
 def test_only_the_topics_the_recorder_reports_are_gated() -> None:
     gate = RecorderGate((A, B), window=2)
     gate.on_status({A: TopicProgress(0, 1)}, 0.0)

@@ -191,6 +191,8 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         self._intro = {name: self.create_publisher(
             Float64MultiArray if name in (contract.C_HAT, contract.TIMING) else JointState,
             name, INTROSPECTION_QOS) for name in contract.INTROSPECTION}
+        for name, publisher in self._intro.items():
+            self._recorder.watch(self._intro_topics[name], publisher.get_subscription_count)
         self._command_writer: Float64ArrayWriter | None = None
         self._intro_writers: dict[str, JointStateWriter | Float64ArrayWriter] = {}
 
@@ -304,6 +306,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
             # (its states would go unanswered and be re-sent into the recording).
             self._command_pub = self.create_publisher(Float64MultiArray, contract.COMMANDS,
                                                       STREAM_QOS)
+            self._recorder.watch(contract.COMMANDS, self._command_pub.get_subscription_count)
         self.get_logger().info('active: the law restarts from the next state it measures')
 
     def _send_zero(self) -> None:

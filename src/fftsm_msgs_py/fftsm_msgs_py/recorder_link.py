@@ -150,6 +150,12 @@ class RecorderGate:
     where it stands, not waited for to fetch what it can no longer get. A gate closed for
     ``stall_timeout_s`` gives the recorder up (``stalls`` counts it): a recorder that no longer
     reads must not stop the run.
+
+    A message published before the node's writer has matched any reader reaches no recorder
+    and is never owed: with :meth:`watch`, a topic counts its messages only from the first
+    one published with a subscription matched (CI: a lockstep run's first 8 messages on six
+    introspection topics went out before their writers had matched the recorder's readers,
+    and the gate waited the 5 s of ``stall_timeout_s`` for them).
     """
 
     def __init__(self, topics: Iterable[str], window: int = DEFAULT_WINDOW,
@@ -167,8 +173,21 @@ class RecorderGate:
         self._stalls_told = 0
         self.last_status_s: float | None = None
         self._closed_since: float | None = None
+        self._subscribers: dict[str, Callable[[], int]] = {}
+        self._reached: set[str] = set()  # watched topics published to a matched reader
+
+    def watch(self, topic: str, subscribers: Callable[[], int]) -> None:
+        """Count ``topic``'s messages only once ``subscribers()`` (its writer's matched
+        subscriptions, e.g. ``Publisher.get_subscription_count``) has been > 0 at a
+        publication; asked at each publication until then, never after."""
+        self._subscribers[topic] = subscribers
+        self._reached.discard(topic)
 
     def published(self, topic: str) -> None:
+        if topic not in self._reached and topic in self._subscribers:
+            if self._subscribers[topic]() == 0:
+                return  # (no reader matched: the message reaches no recorder)
+            self._reached.add(topic)
         self.counts[topic] += 1
 
     def on_status(self, progress: Mapping[str, TopicProgress], now_s: float) -> None:

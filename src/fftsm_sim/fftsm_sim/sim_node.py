@@ -164,6 +164,10 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         self._state_pub = self.create_publisher(JointState, contract.JOINT_STATES, STREAM_QOS)
         self._clock_pub = self.create_publisher(Clock, contract.CLOCK, CLOCK_QOS)
         self._odom_pub = self.create_publisher(Odometry, contract.BASE_ODOM, STREAM_QOS)
+        for topic, publisher in ((contract.JOINT_STATES, self._state_pub),
+                                 (contract.CLOCK, self._clock_pub),
+                                 (contract.BASE_ODOM, self._odom_pub)):
+            self._recorder.watch(topic, publisher.get_subscription_count)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         description = self.create_publisher(String, contract.ROBOT_DESCRIPTION,
                                             ROBOT_DESCRIPTION_QOS)
