@@ -99,3 +99,17 @@ def joint_states_of(bag: Path) -> list[tuple[int, Any, Any]]:
     return [(m['header']['stamp']['sec'] * 10**9 + m['header']['stamp']['nanosec'],
              m['position'], m['velocity'])
             for topic, _, _, m in read_rosbags(bag) if topic == '/joint_states']
+
+
+def distinct_stamps(bag: Path, topic: str) -> int:
+    """Distinct stamps of a stamped topic or of /clock (a lockstep re-send repeats a state and
+    its /clock)."""
+    store = typestore()
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        stamps = set()
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            stamp = msg.clock if topic == '/clock' else msg.header.stamp
+            stamps.add((stamp.sec, stamp.nanosec))
+    return len(stamps)

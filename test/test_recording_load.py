@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bag_helpers import distinct_stamps
 from hogs import cpu_hogs
 from ros_helpers import record_lockstep_run
 
@@ -34,27 +35,12 @@ def _states(bag: Path) -> np.ndarray:
     return once_per_stamp(joint_states_of(bag))[1]
 
 
-def _distinct_stamps(bag: Path, topic: str) -> int:
-    """Distinct stamps of a stamped topic (a lockstep re-send repeats a state and /clock)."""
-    from rosbags.rosbag2 import Reader
-
-    from fftsm_tools.bag import typestore
-
-    store = typestore()
-    with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic == topic]
-        stamps = set()
-        for conn, _, raw in reader.messages(connections=conns):
-            msg = store.deserialize_cdr(raw, conn.msgtype)
-            stamp = msg.clock if topic == CLOCK else msg.header.stamp
-            stamps.add((stamp.sec, stamp.nanosec))
-    return len(stamps)
 
 
 def _missing(bag: Path, steps: int) -> dict[str, int]:
     counts = _counts(bag)
     for topic in (JOINT_STATES, CLOCK):
-        counts[topic] = _distinct_stamps(bag, topic)
+        counts[topic] = distinct_stamps(bag, topic)
     want = {topic: steps + 1 for topic in PER_STEP}
     want[BASE_ODOM] = steps // 10 + 1
     return {t: n - counts.get(t, 0) for t, n in want.items() if counts.get(t, 0) < n}

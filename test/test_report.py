@@ -223,6 +223,53 @@ def test_a_bag_gives_back_the_series_and_the_metrics_of_the_same_arrays(tmp_path
     assert any('1 repeated state' in note for note in report.notes), report.notes
 
 
+def test_c_hat_pairs_in_order_with_the_timing_messages_when_either_lost_its_first_ones(
+        tmp_path: Path) -> None:
+    """A real-time bag: c_hat and ~/timing every 3rd step. The timing writer matched the
+    recorder 2 messages late, the recorder stopped before the last timing message, and it
+    logged the first 3 c_hat messages in a burst (it had fallen behind): c_hat message k is
+    timing message k - 2, whatever the log times of the burst say."""
+    from fftsm_msgs_py.contract import TIMING_LABELS
+
+    timing_topic = expand_private('~/timing')
+    cdr = _Cdr()
+    K = 40
+    rng = np.random.default_rng(3)
+    c_hat = rng.uniform(0, 1, size=(K, 3))
+    bag = BagWriter(tmp_path / 'bag')
+    bag.describe({})
+    try:
+        states = bag.add_topic(JOINT_STATES, 'sensor_msgs/msg/JointState')
+        hat = bag.add_topic(C_HAT, 'std_msgs/msg/Float64MultiArray')
+        timing = bag.add_topic(timing_topic, 'std_msgs/msg/Float64MultiArray')
+        reference = bag.add_topic(REFERENCE, 'sensor_msgs/msg/JointState')
+        bag.write(bag.add_topic(ROBOT_DESCRIPTION, 'std_msgs/msg/String'), 0,
+                  cdr.raw(cdr.make('std_msgs/msg/String', data=URDF)))
+        decimated = list(range(0, K, 3))
+        for k in range(K):
+            stamp = k * DT_NS
+            bag.write(states, stamp + 1, cdr.joints(stamp, np.zeros(7), np.zeros(7), np.zeros(7)))
+            bag.write(reference, stamp + 2, cdr.joints(stamp, np.zeros(7), np.zeros(7),
+                                                       np.zeros(7)))
+            if k not in decimated:
+                continue
+            i = decimated.index(k)
+            log = 7 * DT_NS if i < 3 else stamp + 2  # the burst
+            bag.write(hat, log, cdr.array(c_hat[k], 'c_hat'))
+            if 2 <= i < len(decimated) - 1:
+                values = dict.fromkeys(TIMING_LABELS, 0.0) | {'stamp_s': stamp / 1e9}
+                bag.write(timing, stamp + 3, cdr.array(np.array(list(values.values()))))
+    finally:
+        bag.close()
+    report = read_bag(tmp_path / 'bag')
+    got = report.series['c_hat']
+    paired = decimated[2:-1]
+    np.testing.assert_array_equal(got[paired], c_hat[paired])
+    assert np.isnan(np.delete(got, paired, axis=0)).all()
+    assert any('paired in order, c_hat message k with timing message k-2' in n
+               for n in report.notes), report.notes
+
+
 def test_a_change_is_marked_at_its_own_stamp_when_the_recorder_logged_it_late(
         tmp_path: Path) -> None:
     run = _Run()
@@ -447,6 +494,8 @@ def _assert_same_metrics(got: dict[str, Any], want: dict[str, Any], dt: float) -
 @pytest.mark.ros
 def test_the_report_of_a_recorded_lockstep_run_has_the_headless_metrics(
         tmp_path: Path) -> None:
+    from bag_helpers import distinct_stamps, joint_states_of, once_per_stamp
+
     from fftsm_tools.headless import run_headless
     from fftsm_tools.scenario import load_scenario
 
@@ -456,7 +505,9 @@ def test_the_report_of_a_recorded_lockstep_run_has_the_headless_metrics(
     details = _report(bag, tmp_path / 'report')
     # Did the recorder keep up at lockstep speed? One message per step on every stream.
     states = scenario.steps + 1
-    counts = details['topics']
+    # (a lockstep re-send repeats a state and its /clock: counted once, bit for bit)
+    counts = {**details['topics'], JOINT_STATES: len(once_per_stamp(joint_states_of(bag))[0]),
+              '/clock': distinct_stamps(bag, '/clock')}
     per_step = [JOINT_STATES, COMMANDS, '/clock'] + [
         expand_private(f'~/{name}') for name in ('reference', 'e1', 'e2', 's', 'u_eq', 'u_sw',
                                                  'u_ad', 'c_hat', 'timing')]

@@ -75,7 +75,9 @@ class Collected:
     stamped: dict[str, tuple[Int64, Array]] = field(default_factory=dict)
     reference_stamps: Int64 = field(default_factory=lambda: np.zeros(0, np.int64))
     timing_stamps: Int64 = field(default_factory=lambda: np.zeros(0, np.int64))
+    timing_log_ns: Int64 = field(default_factory=lambda: np.zeros(0, np.int64))
     c_hat: Array = field(default_factory=lambda: np.zeros((0, len(C_HAT_LABELS))))
+    c_hat_log_ns: Int64 = field(default_factory=lambda: np.zeros(0, np.int64))
     command_log_ns: Int64 = field(default_factory=lambda: np.zeros(0, np.int64))
     commands: Array = field(default_factory=lambda: np.zeros((0, 0)))
     command_valid: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
@@ -233,10 +235,12 @@ def _decode(c: Collected, kind: str, r: _Raw, controller: str) -> None:
             c.reference_stamps = batch.stamp_ns
     elif kind == C_HAT:
         c.c_hat = _float64_arrays(r, len(C_HAT_LABELS), exact=True).data
+        c.c_hat_log_ns = np.array(r.log_ns, dtype=np.int64)
     elif kind == TIMING:
         data = _float64_arrays(r, len(TIMING_LABELS), exact=True).data
         stamp_s = data[:, TIMING_LABELS.index('stamp_s')]
         c.timing_stamps = np.rint(stamp_s * 1e9).astype(np.int64)
+        c.timing_log_ns = np.array(r.log_ns, dtype=np.int64)
     elif kind == COMMANDS:
         commands = _float64_arrays(r, len(c.joints), exact=False)
         c.command_log_ns = np.array(r.log_ns, dtype=np.int64)

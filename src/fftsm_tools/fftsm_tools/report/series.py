@@ -90,15 +90,45 @@ def _torque(c: Collected, keep: NDArray[np.intp], stamps: Int64, log_ns: Int64,
     return u_sum
 
 
-def _c_hat_stamps(c: Collected, stamps: Int64, notes: list[str]) -> Int64 | None:
+def _c_hat_stamps(c: Collected, stamps: Int64, notes: list[str]
+                  ) -> tuple[Int64, Array] | None:
+    """The stamps of the ``c_hat`` messages (which carry none) and the rows kept.
+
+    By count, with the reference, the timing messages or the states. Else in order with the
+    timing messages, which the controller publishes beside each ``c_hat`` (the same step,
+    the same decimation): a message of either topic published before its writer had matched
+    the recorder's reader is not in the bag, nor one still in flight when the recorder
+    stopped, so the two sequences can be shifted and cut at either end. The shift is the one
+    (of at most :data:`_C_HAT_MAX_SHIFT`) whose pairs lie nearest in log time (the median
+    gap: a real-time recorder that fell behind logs bursts, which that median ignores).
+    """
     n = c.c_hat.shape[0]
     for candidate in (c.reference_stamps, c.timing_stamps, stamps):
         if candidate.size == n:
-            return candidate
+            return candidate, c.c_hat
+    t_log, h_log, m = c.timing_log_ns, c.c_hat_log_ns, c.timing_stamps.size
+    if h_log.size == n and t_log.size == m and min(n, m) >= 2:
+        best: tuple[float, int] | None = None
+        for shift in range(-_C_HAT_MAX_SHIFT, _C_HAT_MAX_SHIFT + 1):  # c_hat[i] ~ timing[i+shift]
+            i = np.arange(max(0, -shift), min(n, m - shift))
+            if i.size >= 2:
+                gap = float(np.median(np.abs(h_log[i] - t_log[i + shift])))
+                if best is None or gap < best[0]:
+                    best = (gap, shift)
+        if best is not None:
+            shift = best[1]
+            i = np.arange(max(0, -shift), min(n, m - shift))
+            notes.append(f'{n} c_hat and {m} timing messages: paired in order, c_hat message k '
+                         f'with timing message k{shift:+d} ({n - i.size} c_hat left out)')
+            return c.timing_stamps[i + shift], c.c_hat[i]
     notes.append(f'{n} c_hat messages pair with neither the {c.reference_stamps.size} '
                  f'reference nor the {c.timing_stamps.size} timing messages nor the '
                  f'{stamps.size} states (messages dropped): c_hat left out')
     return None
+
+
+#: The largest shift between the c_hat and the timing messages tried (messages).
+_C_HAT_MAX_SHIFT = 20
 
 
 def effort_limits(urdf: str, joints: Sequence[str]) -> Array | None:
@@ -137,9 +167,9 @@ def assemble(path: Path, c: Collected, controller_node: str) -> BagReport:
                              f'{key} cannot be computed')
     tau = _torque(c, keep, stamps, log_ns, series, notes)
     series['tau'] = tau
-    c_hat_stamps = _c_hat_stamps(c, stamps, notes) if c.c_hat.shape[0] else None
-    if c_hat_stamps is not None:
-        series['c_hat'] = _rows(stamps, c_hat_stamps, c.c_hat)
+    paired = _c_hat_stamps(c, stamps, notes) if c.c_hat.shape[0] else None
+    if paired is not None:
+        series['c_hat'] = _rows(stamps, *paired)
     if c.odom_stamps.size:
         for key, cols in (('base_position', slice(0, 3)), ('base_quaternion', slice(3, 7)),
                           ('base_twist', slice(7, 13))):
