@@ -13,6 +13,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
 
+from fftsm_msgs_py.contract import CLOCK
 from fftsm_tools.bag import typestore
 
 #: One message as read back: (topic, log time ns, raw CDR bytes, normalised decoded message).
@@ -110,6 +111,6 @@ def distinct_stamps(bag: Path, topic: str) -> int:
         stamps = set()
         for conn, _, raw in reader.messages(connections=conns):
             msg = store.deserialize_cdr(raw, conn.msgtype)
-            stamp = msg.clock if topic == '/clock' else msg.header.stamp
+            stamp = msg.clock if topic == CLOCK else msg.header.stamp
             stamps.add((stamp.sec, stamp.nanosec))
     return len(stamps)

@@ -173,21 +173,20 @@ class RecorderGate:
         self._stalls_told = 0
         self.last_status_s: float | None = None
         self._closed_since: float | None = None
-        self._subscribers: dict[str, Callable[[], int]] = {}
-        self._reached: set[str] = set()  # watched topics published to a matched reader
+        #: Watched topics not yet published to a matched reader, with their reader count.
+        self._unreached: dict[str, Callable[[], int]] = {}
 
     def watch(self, topic: str, subscribers: Callable[[], int]) -> None:
         """Count ``topic``'s messages only once ``subscribers()`` (its writer's matched
         subscriptions, e.g. ``Publisher.get_subscription_count``) has been > 0 at a
         publication; asked at each publication until then, never after."""
-        self._subscribers[topic] = subscribers
-        self._reached.discard(topic)
+        self._unreached[topic] = subscribers
 
     def published(self, topic: str) -> None:
-        if topic not in self._reached and topic in self._subscribers:
-            if self._subscribers[topic]() == 0:
+        if self._unreached and topic in self._unreached:
+            if self._unreached[topic]() == 0:
                 return  # (no reader matched: the message reaches no recorder)
-            self._reached.add(topic)
+            del self._unreached[topic]
         self.counts[topic] += 1
 
     def on_status(self, progress: Mapping[str, TopicProgress], now_s: float) -> None:

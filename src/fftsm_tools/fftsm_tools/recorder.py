@@ -45,6 +45,7 @@ from fftsm_msgs_py.qos import RECORDER_STATUS_QOS
 from fftsm_msgs_py.recorder_link import RECORDER_STATUS, TopicProgress, status_bytes
 from fftsm_tools.bag import BagWriter, known_type, rosbags_qos
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.ros_local import ResendSchedule
 
 #: Reader history depth of every recording subscription: 5 s of a 1 kHz stream, so a recorder
 #: that falls behind for a while in real time (2 cores, pinned FIFO nodes) catches up without
@@ -191,8 +192,8 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         self._parameters: dict[str, dict[str, Any] | str] = {
             node: 'not seen by the recorder' for node in (controller_node, SIM_NODE)}
         self._parameter_clients: dict[str, Any] = {}
-        #: node -> (when to ask again if still unanswered, the wait after that), monotonic s.
-        self._ask_again: dict[str, tuple[float, float]] = {}
+        #: node -> when to ask it again while its parameters are unanswered.
+        self._ask_again: dict[str, ResendSchedule] = {}
         from fftsm_tools.bag_description import code_facts
 
         self._facts = code_facts()  # (and the scenario's, once a node names it)
@@ -265,12 +266,10 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
 
     def _ask_parameters(self) -> None:
         """Ask every node of the stack that has appeared for all its parameters, until one
-        answer has come: unanswered, the question is asked again after
-        :data:`~fftsm_tools.ros_local.RESEND_AFTER_S`, then twice that, and so on (a reply can
-        be lost for good through Fast DDS: docs/interfaces.md, "Calls into a running stack")."""
+        answer has come: unanswered, the question is asked again on the schedule of
+        :class:`~fftsm_tools.ros_local.ResendSchedule` (a reply can be lost for good through
+        Fast DDS: docs/interfaces.md, "Calls into a running stack")."""
         from rclpy.parameter_client import AsyncParameterClient
-
-        from fftsm_tools.ros_local import RESEND_AFTER_S
 
         present = {f'{ns.rstrip("/")}/{name}' for name, ns in
                    self.get_node_names_and_namespaces()}
@@ -285,12 +284,12 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
             if not client.services_are_ready():
                 continue
             if known.startswith('asked'):
-                again_at, wait = self._ask_again[node]
-                if now < again_at:
+                schedule = self._ask_again[node]
+                if now < schedule.due:
                     continue
+                schedule.sent_again(now)
             else:
-                wait = RESEND_AFTER_S
-            self._ask_again[node] = (now + wait, 2 * wait)
+                self._ask_again[node] = ResendSchedule(now)
             self._parameters[node] = 'asked, no answer before the bag was closed'
             client.list_parameters(callback=lambda f, n=node, c=client: self._on_names(n, c, f))
 

@@ -46,6 +46,20 @@ RESEND_AFTER_S = 1.0
 SPIN_SLICE_S = 0.05
 
 
+class ResendSchedule:
+    """When an unanswered request is due to be sent again: :data:`RESEND_AFTER_S` after it
+    was first sent, then twice the previous wait after each re-send (monotonic s)."""
+
+    def __init__(self, sent: float) -> None:
+        self.wait = RESEND_AFTER_S
+        self.due = sent + self.wait  #: when to send again if still unanswered
+
+    def sent_again(self, now: float) -> None:
+        """The request went out again at ``now``: the next wait is twice the last."""
+        self.wait *= 2
+        self.due = now + self.wait
+
+
 def await_answer(executor: Any, send: Callable[[], Any], deadline: float, *,
                  on_silence: Callable[[Callable[[], None]], Any] | None = None) -> Any:
     """The result of the request that ``send()`` makes (it returns the rclpy future), spinning
@@ -66,8 +80,7 @@ def await_answer(executor: Any, send: Callable[[], Any], deadline: float, *,
         futures.append(send())
 
     send_again()
-    wait = RESEND_AFTER_S
-    silent_at = time.monotonic() + wait
+    schedule = ResendSchedule(time.monotonic())
     while True:
         for future in futures:
             if future.done():
@@ -75,17 +88,16 @@ def await_answer(executor: Any, send: Callable[[], Any], deadline: float, *,
         now = time.monotonic()
         if now >= deadline:
             return NO_ANSWER
-        if now >= silent_at:
+        if now >= schedule.due:
             if on_silence is None:
                 send_again()
             else:
                 settled = on_silence(send_again)
                 if settled is not NO_ANSWER:
                     return settled
-            wait *= 2
-            silent_at = time.monotonic() + wait
+            schedule.sent_again(time.monotonic())
             continue
-        executor.spin_once(timeout_sec=min(SPIN_SLICE_S, deadline - now, silent_at - now))
+        executor.spin_once(timeout_sec=min(SPIN_SLICE_S, deadline - now, schedule.due - now))
 
 
 class _NoAnswer:

@@ -108,16 +108,15 @@ def _c_hat_stamps(c: Collected, stamps: Int64, notes: list[str]
             return candidate, c.c_hat
     t_log, h_log, m = c.timing_log_ns, c.c_hat_log_ns, c.timing_stamps.size
     if h_log.size == n and t_log.size == m and min(n, m) >= 2:
-        best: tuple[float, int] | None = None
+        best: tuple[float, int, Int64] | None = None
         for shift in range(-_C_HAT_MAX_SHIFT, _C_HAT_MAX_SHIFT + 1):  # c_hat[i] ~ timing[i+shift]
             i = np.arange(max(0, -shift), min(n, m - shift))
             if i.size >= 2:
                 gap = float(np.median(np.abs(h_log[i] - t_log[i + shift])))
                 if best is None or gap < best[0]:
-                    best = (gap, shift)
+                    best = (gap, shift, i)
         if best is not None:
-            shift = best[1]
-            i = np.arange(max(0, -shift), min(n, m - shift))
+            _, shift, i = best
             notes.append(f'{n} c_hat and {m} timing messages: paired in order, c_hat message k '
                          f'with timing message k{shift:+d} ({n - i.size} c_hat left out)')
             return c.timing_stamps[i + shift], c.c_hat[i]
