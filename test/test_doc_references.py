@@ -59,7 +59,8 @@ def test_the_check_sees_a_missing_document(tmp_path: Path) -> None:
     assert LINK.findall(line) == ['control_law.md']
     assert not _exists('NOWHERE.md', tmp_path) and not _exists('docs/nowhere.md', tmp_path)
     assert _exists('control_law.md', tmp_path) and _exists('docs/design.md', tmp_path)
-    assert OUTSIDE.search('read ../shared/nowhere.md') is not None
+    outside = '../' + 'shared/nowhere.md'  # (built: this file must not name one itself)
+    assert OUTSIDE.search(f'read {outside}') is not None
 
 
 def test_the_architecture_lists_every_module_with_a_sentence() -> None:
