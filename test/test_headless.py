@@ -260,7 +260,9 @@ def test_a_recorded_sample_lands_in_each_series_under_its_own_name(n: int) -> No
     assert list(record.series) == list(SERIES)
     record_sample(record, 2, 0.25, values['q'], values['qdot'], ref, out, plant)
     want = {**values, 't': 0.25, 'disturbance': np.zeros(n), 'base_position': pose[:3],
-            'base_quaternion': pose[3:7], 'base_twist': twist[:6]}
+            'base_quaternion': pose[3:7], 'base_twist': twist[:6],
+            # (the loop's own: the applied torque and the measured state)
+            'tau_applied': np.zeros(n), 'q_measured': np.zeros(n), 'qdot_measured': np.zeros(n)}
     for name, array in record.series.items():
         np.testing.assert_array_equal(array[2], want[name], err_msg=name)
         assert not array[[0, 1, 3]].any(), name  # the other samples untouched

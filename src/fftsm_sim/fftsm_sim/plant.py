@@ -260,6 +260,8 @@ class FreeFloatingPlant:
             ``'semi_implicit_euler'``; see docs/plant.md for the accuracy/cost numbers.
         substeps: integrator steps per :meth:`step` call (>= 1).
         joint_names: the arm joints, in the order of every joint vector of this class.
+        armature: the joints' reflected rotor inertias, kg*m^2 (``None``: the URDF's, zero),
+            added to the model (Pinocchio's ``armature``: its ABA and CRBA include it).
 
     Raises:
         SimError: on a bad URDF, integrator or substeps.
@@ -267,7 +269,8 @@ class FreeFloatingPlant:
 
     def __init__(self, urdf: str, uncertainty: Uncertainty | None = None, *,
                  integrator: str = DEFAULT_INTEGRATOR, substeps: int = 1,
-                 joint_names: Sequence[str] = JOINT_NAMES) -> None:
+                 joint_names: Sequence[str] = JOINT_NAMES,
+                 armature: Sequence[float] | None = None) -> None:
         if integrator not in INTEGRATORS:
             raise SimError(f'integrator must be one of {INTEGRATORS!r}, got {integrator!r}')
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
@@ -277,6 +280,14 @@ class FreeFloatingPlant:
         self._joint_names = tuple(joint_names)
         nominal = build_free_floating_model(urdf, self._joint_names)
         model = nominal if uncertainty is None else uncertainty.apply(nominal, self._joint_names)
+        if armature is not None:
+            from fftsm_sim.actuation import with_armature
+
+            if len(armature) != len(self._joint_names):
+                raise SimError(f'armature: {len(armature)} values for the '
+                               f'{len(self._joint_names)} joints')
+            model = with_armature(model, armature, [
+                model.joints[model.getJointId(j)].idx_v for j in self._joint_names])
         self._model = model
         self._data = model.createData()
         self._integrator = integrator
@@ -390,13 +401,17 @@ class FreeFloatingPlant:
 
     # -- dynamics ------------------------------------------------------------------------------
 
-    def step(self, tau: ArrayLike, d: ArrayLike, dt: float) -> None:
+    def step(self, tau: ArrayLike, d: ArrayLike, dt: float,
+             external: NDArray[np.float64] | None = None) -> None:
         """Advance by ``dt`` seconds with joint torque ``tau`` plus disturbance ``d`` held.
 
         Args:
             tau: commanded joint torques, N*m, shape (n,).
             d: disturbance joint torques, N*m, shape (n,).
             dt: step, s (finite, > 0); split into ``substeps`` integrator steps.
+            external: a generalized force held over the step besides (model's velocity
+                order, base twist entries first: a push, :class:`~fftsm_sim.actuation.Pushes`),
+                or None.
 
         Raises:
             SimError: on a wrong length, a non-finite entry or a bad ``dt``.
@@ -414,8 +429,12 @@ class FreeFloatingPlant:
                 or not (math.isfinite(dt) and dt > 0.0)):
             raise SimError(f'dt must be a finite number of seconds > 0, got {dt!r}')
         h = float(dt) / self._substeps
+        if external is not None:
+            self._tau_full += external
         for _ in range(self._substeps):
             self._stepper.step(self._X, self._V, self._TAU, h)
+        if external is not None:
+            self._tau_full[:_NB] = 0.0  # (the base stays unactuated after the push)
         self._time += float(dt)
 
     def joint_acceleration(self, tau: ArrayLike, d: ArrayLike) -> NDArray[np.float64]:
@@ -530,11 +549,18 @@ class PlantBatch:
         """Joint velocities of every plant, rad/s, shape (batch, n) (a copy)."""
         return np.array(self.V[:, self._template._iv])
 
-    def step(self, tau: NDArray[np.float64], d: NDArray[np.float64], dt: float) -> None:
+    def step(self, tau: NDArray[np.float64], d: NDArray[np.float64], dt: float,
+             external: NDArray[np.float64] | None = None) -> None:
         """:meth:`FreeFloatingPlant.step` of every row: ``tau`` and ``d`` (N*m) are finite
-        arrays of shape (batch, n) (the caller checks them), ``dt`` > 0 s."""
+        arrays of shape (batch, n) (the caller checks them), ``dt`` > 0 s; ``external`` the
+        rows' generalized forces besides, shape (batch, nv), or None."""
         template = self._template
-        self._TAU[:, template._iv] = tau + d
+        if external is None:
+            self._TAU[:, :_NB] = 0.0  # (after a push)
+            self._TAU[:, template._iv] = tau + d
+        else:
+            self._TAU[:] = external
+            self._TAU[:, template._iv] += tau + d
         h = float(dt) / template._substeps
         for _ in range(template._substeps):
             self._stepper.step(self.X, self.V, self._TAU, h)

@@ -11,15 +11,34 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import NDArray
 
 from fftsm_msgs_py.contract import JOINT_NAMES, N_JOINTS
-from fftsm_sim._parsing import as_float, as_mapping, as_scale, as_vector, check_keys
+from fftsm_sim._parsing import as_float, as_int, as_mapping, as_scale, as_vector, check_keys
 from fftsm_sim.errors import SimError
 
 _UNCERTAINTY_KEYS = (
-    'mass_scale', 'inertia_scale', 'base_mass_scale', 'base_inertia_scale', 'payload',
+    'mass_scale', 'inertia_scale', 'base_mass_scale', 'base_inertia_scale', 'payload', 'random',
 )
 _PAYLOAD_KEYS = ('mass', 'inertia', 'offset')
+_RANDOM_KEYS = ('mass_spread', 'inertia_spread', 'seed')
+
+
+@dataclass(frozen=True)
+class RandomScales:
+    """Seeded random per-link factors on top of the fixed scales: link i's mass factor is
+    ``1 + mass_spread * u_i`` and its inertia factor ``1 + inertia_spread * w_i``, with ``u``,
+    ``w`` uniform on [-1, 1] (``numpy.random.default_rng(seed)``: ``u`` = the first n draws,
+    ``w`` the next n). Spreads in [0, 1)."""
+
+    mass_spread: float = 0.0
+    inertia_spread: float = 0.0
+    seed: int = 0
+
+    def factors(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The per-link (mass, inertia) factors for ``n`` links."""
+        draws = np.random.default_rng(self.seed).uniform(-1.0, 1.0, 2 * n)
+        return 1.0 + self.mass_spread * draws[:n], 1.0 + self.inertia_spread * draws[n:]
 
 
 @dataclass(frozen=True)
@@ -67,6 +86,7 @@ class Uncertainty:
     base_mass_scale: float = 1.0
     base_inertia_scale: float = 1.0
     payload: Payload | None = None
+    random: RandomScales | None = None  #: seeded per-link factors on top of the scales
 
     def __post_init__(self) -> None:
         for name in ('mass_scale', 'inertia_scale'):
@@ -110,6 +130,11 @@ class Uncertainty:
         out = pin.Model(model)
         mass_scale = _per_link(self.mass_scale, n)
         inertia_scale = _per_link(self.inertia_scale, n)
+        if self.random is not None:
+            mass_random, inertia_random = self.random.factors(n)
+            mass_scale = tuple(float(a * b) for a, b in zip(mass_scale, mass_random, strict=True))
+            inertia_scale = tuple(float(a * b) for a, b in zip(inertia_scale, inertia_random,
+                                                                strict=True))
         for i, name in enumerate(joint_names):
             joint_id = out.getJointId(name)
             out.inertias[joint_id] = _scaled(out.inertias[joint_id], mass_scale[i],
@@ -135,6 +160,7 @@ def parse_uncertainty(mapping: Mapping[str, object] | None,
         base_mass_scale: 1.0
         base_inertia_scale: 1.0
         payload: {mass: 5.0, inertia: [0.1, 0.1, 0.1], offset: [0.6, 0.0, 0.0]}
+        random: {mass_spread: 0.2, inertia_spread: 0.2, seed: 0}   # see RandomScales
 
     Raises:
         SimError: on an unknown key or a bad value, naming its key path under ``path``.
@@ -153,7 +179,23 @@ def parse_uncertainty(mapping: Mapping[str, object] | None,
     payload = section.get('payload')
     if payload is not None:
         kwargs['payload'] = _parse_payload(payload, f'{path}.payload')
+    if section.get('random') is not None:
+        kwargs['random'] = _parse_random(section['random'], f'{path}.random')
     return Uncertainty(**kwargs)  # type: ignore[arg-type]
+
+
+def _parse_random(value: object, path: str) -> RandomScales:
+    section = as_mapping(value, path)
+    check_keys(section, _RANDOM_KEYS, path)
+    spreads = {}
+    for key in ('mass_spread', 'inertia_spread'):
+        spread = as_float(section.get(key, 0.0), f'{path}.{key}', minimum=0.0)
+        if spread >= 1.0:
+            raise SimError(f'{path}.{key}: expected a spread in [0, 1) (factors stay > 0), '
+                           f'got {section[key]!r}')
+        spreads[key] = spread
+    return RandomScales(spreads['mass_spread'], spreads['inertia_spread'],
+                        as_int(section.get('seed', 0), f'{path}.seed', minimum=0))
 
 
 def _parse_payload(value: object, path: str) -> Payload:

@@ -36,7 +36,13 @@ SERIES: dict[str, tuple[tuple[int, ...], str]] = {
     's': ((N,), 'rad/s'), 'c_hat': ((3,), '-'), 'disturbance': ((N,), 'N*m'),
     'base_position': ((3,), 'm'), 'base_quaternion': ((4,), 'x, y, z, w'),
     'base_twist': ((6,), 'm/s, rad/s (base frame)'),
+    # What the joints got over [t_k, t_k+1) (after the actuators: delay, lag, saturation,
+    # friction; the disturbance aside) and what the controller saw (after the sensors). Both
+    # equal tau and the state when the plant section has no actuator, sensor or push.
+    'tau_applied': ((N,), 'N*m'), 'q_measured': ((N,), 'rad'), 'qdot_measured': ((N,), 'rad/s'),
 }
+#: The last :data:`SERIES` of a sample, which :func:`record_sample` leaves to the loop.
+_IO_SERIES = ('tau_applied', 'q_measured', 'qdot_measured')
 
 
 def sample_shape(name: str, n: int) -> tuple[int, ...]:
@@ -214,6 +220,8 @@ def run_headless(scenario: Scenario, progress: bool = False,
     ``gain_schedule`` maps a step index k to gain changes applied before the command of step k
     is computed (what a runtime parameter change does to the ROS controller).
     """
+    import copy
+
     controller, sim = build_cores(scenario)
     schedule = dict(gain_schedule or {})
     steps = scenario.steps
@@ -233,13 +241,16 @@ def run_headless(scenario: Scenario, progress: bool = False,
     check = DivergenceCheck(joints, effort_limits(controller.nominal.model, joints),
                             scenario.divergence)
     divergence = None
+    sensor, actuator = sim.sensor, sim.actuator
+    k = 0
     for k in range(steps + 1):
         t = sim.time
         q, qdot = plant.q, plant.qdot
+        q_seen, qdot_seen = (q, qdot) if sensor is None else sim.measured()
         if k in schedule:
             controller.law.gains = controller.law.gains.replace(schedule[k])
         try:
-            ref, out = controller.update(t, q, qdot)
+            ref, out = controller.update(t, q_seen, qdot_seen)
         except (FftsmControllerError, LawError):
             ref = controller.trajectory.sample(t)
             divergence = check.state(t, q, qdot, ref.q_d)
@@ -248,24 +259,48 @@ def run_headless(scenario: Scenario, progress: bool = False,
             record_refused(record, k, t, q, qdot, ref, plant)
         else:
             record_sample(record, k, t, q, qdot, ref, out, plant)
-            divergence = check.sample(t, out.e1, out.tau)
+            if sensor is not None:  # (the errors are the true ones; the law saw others)
+                series['e1'][k] = q - ref.q_d
+                series['e2'][k] = qdot - ref.qdot_d
+            divergence = check.sample(t, series['e1'][k], out.tau)
+        if sensor is not None:
+            series['q_measured'][k] = q_seen
+            series['qdot_measured'][k] = qdot_seen
         if divergence is not None:
             series['disturbance'][k] = scenario.plant.disturbance(t)
-            series = {name: values[:k + 1] for name, values in series.items()}
             break
         if k < steps:
             sim.step(out.tau)
             series['disturbance'][k] = sim.last_disturbance
+            if actuator is not None:
+                series['tau_applied'][k] = sim.last_applied
             if bar is not None and k % 100 == 0:
                 bar.update(100)
             if on_step is not None:
                 on_step(k)
     else:
         series['disturbance'][steps] = scenario.plant.disturbance(sim.time)
+    if actuator is not None and np.isfinite(series['tau'][k]).all():
+        # (no step follows the last sample: what the joints would get over the next one)
+        series['tau_applied'][k] = copy.deepcopy(actuator).apply(series['tau'][k], plant.qdot)
+    fill_ideal_io(series, actuator is None, sensor is None)
+    series = {name: values[:k + 1] for name, values in series.items()}
     if bar is not None:
         bar.close()
     return RunResult(scenario, series, run_metrics(series, plant.model, divergence),
                      divergence)
+
+
+def fill_ideal_io(series: Mapping[str, NDArray[np.float64]], ideal_actuator: bool,
+                  ideal_sensor: bool) -> None:
+    """Without actuators the joints got the command (``tau_applied = tau``); without sensors
+    the controller saw the state (``q_measured = q``, ``qdot_measured = qdot``): filled in
+    once, after the loop."""
+    if ideal_actuator:
+        series['tau_applied'][...] = series['tau']
+    if ideal_sensor:
+        series['q_measured'][...] = series['q']
+        series['qdot_measured'][...] = series['qdot']
 
 
 def write_run(result: RunResult, out: Path, plots: bool = True) -> None:

@@ -13,6 +13,7 @@ divergence and series; the others go on.
 
 from __future__ import annotations
 
+import copy
 import pickle
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
@@ -22,13 +23,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fftsm_msgs_py.divergence import Divergence, DivergenceCheck, effort_limits
-from fftsm_tools.headless import build_cores, run_metrics, sample_shape
+from fftsm_tools.headless import build_cores, fill_ideal_io, run_metrics, sample_shape
 from fftsm_tools.scenario import Scenario
 
 #: The series a batched run keeps (the metrics' inputs and the state), with their
 #: :data:`~fftsm_tools.headless.SERIES` names.
 BATCH_SERIES: tuple[str, ...] = ('t', 'q', 'qdot', 'e1', 'e2', 'tau', 's', 'c_hat',
-                                 'base_quaternion')
+                                 'base_quaternion', 'tau_applied', 'q_measured',
+                                 'qdot_measured')
 #: The metrics' inputs among them (``run_batch(..., series=False)`` keeps these only).
 _METRIC_SERIES: tuple[str, ...] = ('t', 'e1', 'e2', 'tau', 'base_quaternion')
 
@@ -54,7 +56,8 @@ def batch_key(scenario: Scenario) -> Hashable | None:
         return None
     plant = scenario.plant
     return (scenario.robot.urdf, tuple(scenario.robot.joints), scenario.dt, scenario.steps,
-            pickle.dumps(plant.uncertainty), plant.integrator, plant.substeps)
+            pickle.dumps(plant.uncertainty), plant.integrator, plant.substeps,
+            plant.actuator.armature)
 
 
 def _shared(objects: Sequence[Any], key: Callable[[Any], Hashable]
@@ -87,6 +90,7 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
     """
     from fftsm_controller.errors import FftsmControllerError
     from fftsm_controller.law.control import LawBatch
+    from fftsm_sim.core import io_devices
     from fftsm_sim.plant import PlantBatch
 
     if not scenarios:
@@ -107,6 +111,14 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
     trajectories, traj_of = _shared([s.controller.trajectory(n) for s in scenarios],
                                     pickle.dumps)
     disturbances, dist_of = _shared([s.plant.disturbance for s in scenarios], pickle.dumps)
+    # Each run's actuator, sensor and pushes (by run, not by row: rows leave, runs stay).
+    devices = [io_devices(s.plant, plant.model, nominal.joint_names, sim.dt) for s in scenarios]
+    actuators = [a for a, _, _ in devices]
+    sensors = [m for _, m, _ in devices]
+    pushes = [p for _, _, p in devices]
+    any_actuator = any(a is not None for a in actuators)
+    any_sensor = any(m is not None for m in sensors)
+    any_push = any(p is not None for p in pushes)
 
     steps = first.steps
     dt, dt_ns = sim.dt, sim.dt_ns
@@ -184,17 +196,27 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
             q, qdot = plant.q, plant.qdot
             q_d, qdot_d, qddot_d = q_d[keep], qdot_d[keep], qddot_d[keep]
             rows_now = len(alive)
-        H0, C0qdot = nominal.batch_terms(q, qdot)
-        out = law.step(q, qdot, q_d, qdot_d, qddot_d, H0, C0qdot,
+        q_seen, qdot_seen = q, qdot
+        if any_sensor:
+            q_seen, qdot_seen = q.copy(), qdot.copy()
+            for i, run in enumerate(alive):
+                sensor = sensors[run]
+                if sensor is not None:
+                    q_seen[i], qdot_seen[i] = sensor.measure(k, q[i], qdot[i])
+        H0, C0qdot = nominal.batch_terms(q_seen, qdot_seen)
+        out = law.step(q_seen, qdot_seen, q_d, qdot_d, qddot_d, H0, C0qdot,
                        0.0 if t_prev is None else t - t_prev)
         t_prev = t
+        # (the true errors: the law's own are those of what it saw)
+        e1, e2 = (out.e1, out.e2) if not any_sensor else (q - q_d, qdot - qdot_d)
         cols = slice(None) if rows_now == size else alive
         recorded['t'][k, cols] = t
-        for name, value in (('e1', out.e1), ('e2', out.e2), ('tau', out.tau),
+        for name, value in (('e1', e1), ('e2', e2), ('tau', out.tau),
                             ('base_quaternion', plant.X[:, 3:7])):
             recorded[name][k, cols] = value
         if series:
-            for name, value in (('q', q), ('qdot', qdot), ('s', out.s), ('c_hat', out.c_hat)):
+            for name, value in (('q', q), ('qdot', qdot), ('s', out.s), ('c_hat', out.c_hat),
+                                ('q_measured', q_seen), ('qdot_measured', qdot_seen)):
                 recorded[name][k, cols] = value
         ends: dict[int, Exception | Divergence] = {}
         for failed_row, failure in out.failed.items():
@@ -204,23 +226,49 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
                 refused(i, k, t, q, qdot, q_d, qdot_d)
             ends[i] = failure if divergence is None else divergence
         with np.errstate(invalid='ignore'):
-            beyond = (np.abs(out.e1) > max_e1[alive, None]).any(axis=1) | \
+            beyond = (np.abs(e1) > max_e1[alive, None]).any(axis=1) | \
                 (np.abs(out.tau) > tau_bound[alive]).any(axis=1)
         for hit in np.flatnonzero(beyond):
             i = int(hit)
             if i not in ends:
-                divergence = checks[alive[i]].sample(t, out.e1[i], out.tau[i])
+                divergence = checks[alive[i]].sample(t, e1[i], out.tau[i])
                 if divergence is not None:
                     ends[i] = divergence
+        if series and any_actuator:
+            last = ends if k < steps else range(rows_now)
+            for i in last:  # (no step follows: what the joints would get over the next one)
+                actuator = actuators[alive[i]]
+                if actuator is not None and np.isfinite(out.tau[i]).all():
+                    recorded['tau_applied'][k, alive[i]] = copy.deepcopy(actuator).apply(
+                        out.tau[i], qdot[i])
         tau = out.tau
         if ends:
             drop(ends, k)
             tau = np.delete(tau, list(ends), axis=0)
+            qdot = np.delete(qdot, list(ends), axis=0)
         if k < steps and len(alive):
             d = np.empty((len(alive), n))
             for i, disturbance in enumerate(disturbances):
                 d[dist_of[alive] == i] = disturbance(t)
-            plant.step(tau, d, dt)
+            applied = tau
+            if any_actuator:
+                applied = tau.copy()
+                for i, run in enumerate(alive):
+                    actuator = actuators[run]
+                    if actuator is not None:
+                        applied[i] = actuator.apply(tau[i], qdot[i])
+                        if series:
+                            recorded['tau_applied'][k, run] = applied[i]
+            external = None
+            if any_push:
+                forces = [None if (push := pushes[run]) is None else push.force(k, plant.X[i])
+                          for i, run in enumerate(alive)]
+                if any(f is not None for f in forces):
+                    external = np.zeros((len(alive), plant.model.nv))
+                    for i, force in enumerate(forces):
+                        if force is not None:
+                            external[i] = force
+            plant.step(applied, d, dt, external)
             if on_step is not None:
                 on_step(k)
     runs = []
@@ -228,6 +276,8 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
         samples = int(ended[r]) + (0 if r in errors else 1)
         own = {name: np.ascontiguousarray(values[:samples, r])
                for name, values in recorded.items()}
+        if series:
+            fill_ideal_io(own, actuators[r] is None, sensors[r] is None)
         metrics = None if r in errors else run_metrics(own, plant.model, diverged.get(r))
         runs.append(BatchRun(scenario, own, metrics, errors.get(r), int(ended[r]),
                              diverged.get(r)))
