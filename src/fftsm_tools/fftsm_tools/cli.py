@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     'record': 'fftsm_tools.commands.record',
     'sweep': 'fftsm_tools.commands.sweep',
     'tune': 'fftsm_tools.commands.tune',
+    'bench': 'fftsm_tools.commands.bench',
     'bag': 'fftsm_tools.commands.bag',
     'report': 'fftsm_tools.commands.report',
     'param': 'fftsm_tools.commands.param',
@@ -51,7 +52,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 CLAIMS_OUT = frozenset({'simulate', 'reproduce', 'compare', 'fixed-time', 'report'})
 #: Every command that writes into its --out: a place it cannot write is refused before it
 #: computes anything (outputs.check_writable; claim checks it for CLAIMS_OUT).
-WRITES_OUT = CLAIMS_OUT | {'run', 'record', 'sweep', 'tune'}
+WRITES_OUT = CLAIMS_OUT | {'run', 'record', 'sweep', 'tune', 'bench'}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,9 @@
+"""``fftsm bench``: every law tuned under one budget, then swept over six perturbations
+(docs/benchmark.md).
+
+:mod:`~fftsm_tools.bench.perturbations` (the six perturbation types and their levels) ->
+:mod:`~fftsm_tools.bench.plan` (the sweep studies of one law) ->
+:mod:`~fftsm_tools.bench.runner` (tuning, nominal runs, sweeps, resumable) ->
+:mod:`~fftsm_tools.bench.scores` (success, performance and robustness scores) ->
+:mod:`~fftsm_tools.bench.report` (bench.json, bench.md) and :mod:`~fftsm_tools.bench.plots`.
+"""
