@@ -78,6 +78,56 @@ def test_lockstep_ros_run_reproduces_the_headless_run_to_round_off(tmp_path: Pat
     np.testing.assert_allclose(tau[1:], reference['tau'][:-1], rtol=1e-9, atol=1e-6)
 
 
+def test_lockstep_nodes_apply_the_actuators_sensors_and_pushes_as_the_headless_run(
+        tmp_path: Path) -> None:
+    """The simulator node publishes what the sensors give and what the joints got, from the
+    same SimCore as the headless run: equal to its q_measured, qdot_measured, tau_applied."""
+    import copy
+
+    import yaml
+
+    from fftsm_tools.headless import run_headless
+    from fftsm_tools.scenario import load_scenario, parse_scenario
+
+    duration = 0.6
+    base = load_scenario('paper_case1').with_duration(duration)
+    doc = copy.deepcopy(dict(base.document))
+    doc['name'] = 'realism'
+    doc['plant']['sensor'] = {'position_noise': 1e-4, 'velocity_noise': 1e-3, 'seed': 5}
+    doc['plant']['actuator'] = {'delay_steps': 2, 'lag_s': 0.003, 'torque_limit': 3000.0,
+                                'friction': {'viscous': 0.2}}
+    doc['plant']['disturbance']['pushes'] = [{'time': 0.3, 'link': 'link_5',
+                                              'impulse': [1.0, 0.0, 0.5]}]
+    path = tmp_path / 'realism.yaml'
+    path.write_text(yaml.safe_dump(doc), encoding='utf-8')
+    reference = run_headless(parse_scenario(doc, path)).series
+    with ros_context() as context:
+        probe = Probe(context)
+        ctl = start_controller(tmp_path, '-p', f'scenario:={path}', '-p', 'use_sim_time:=true',
+                               '-p', 'publish_introspection:=false')
+        sim = start_sim(tmp_path, '-p', f'scenario:={path}', '-p', f'duration:={duration}',
+                        '-p', 'min_subscribers:=2')
+        try:
+            wait_for(lambda: sim.returncode is not None, 120.0, 'the simulator to finish',
+                     (sim, ctl))
+            assert sim.returncode == 0, sim.tail()
+        finally:
+            sim.stop()
+            assert ctl.stop() == 0, ctl.tail()
+            probe.close()
+    from bag_helpers import once_per_stamp
+
+    stamps, q, _ = once_per_stamp([(s[0], s[1], s[2]) for s in probe.states])
+    _, qdot, _ = once_per_stamp([(s[0], s[2], s[2]) for s in probe.states])
+    _, effort, _ = once_per_stamp([(s[0], s[3], s[3]) for s in probe.states])
+    np.testing.assert_array_equal(stamps, np.arange(round(duration / 1e-3) + 1) * 10**6)
+    np.testing.assert_allclose(q, reference['q_measured'], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(qdot, reference['qdot_measured'], rtol=0, atol=1e-7)
+    assert np.abs(q - reference['q']).max() > 1e-5  # (the noise is there)
+    np.testing.assert_allclose(effort[1:], reference['tau_applied'][:-1], rtol=1e-9, atol=1e-6)
+    assert np.abs(reference['tau_applied'] - reference['tau']).max() > 1.0  # (and the actuator)
+
+
 def _set_parameters(probe: Probe, node_name: str, **values: object) -> object:
     """Call the node's standard set_parameters service from the probe; the result list."""
     import time

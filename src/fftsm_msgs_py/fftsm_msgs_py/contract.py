@@ -190,12 +190,15 @@ FIELDS: Mapping[str, TopicSpec] = {
                 _STATE_STAMP,
                 Field('header.frame_id', 'unused (empty)', '-'),
                 Field('name[i]', 'joint names; consumers reorder by name', '-'),
-                Field('position[i]', 'q_i, joint angle', 'rad'),
-                Field('velocity[i]', 'qdot_i, joint rate', 'rad/s'),
+                Field('position[i]', 'q_i, joint angle (as the sensors measure it, when the '
+                      'scenario has plant.sensor)', 'rad'),
+                Field('velocity[i]', 'qdot_i, joint rate (measured, likewise)', 'rad/s'),
                 Field(
                     'effort[i]',
                     'tau_i, actuator torque held over the step [t_k-1, t_k) that led to this '
-                    'state (after saturation, without the disturbance d); 0 at the first state',
+                    'state (after saturation and, with plant.actuator, what the joints got: '
+                    'delay, lag, limit, friction; without the disturbance d or pushes); 0 at '
+                    'the first state',
                     'N*m',
                 ),
             ),

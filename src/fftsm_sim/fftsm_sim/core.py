@@ -68,6 +68,7 @@ class SimCore:
         self.plant.reset(c.q0, c.qdot0, c.base_twist0)
         if self.actuator is not None:
             self.actuator.reset()
+        self.last_applied = np.zeros(len(self.plant.joint_names))
         self.step_index = 0
 
     def measured(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -375,8 +375,11 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
             # Before the state, so a recorder on sim time logs state k at k * dt (its stamp).
             self._clock_pub.publish(clock_bytes(t_ns))
             self._recorder.published(contract.CLOCK)
-        self._state_pub.publish(self._state_writer.encode(t_ns, plant.q, plant.qdot,
-                                                          self.protocol.applied))
+        # What the sensors give of the state, and what the joints got over the last step (the
+        # command held, without an actuator section).
+        q, qdot = (plant.q, plant.qdot) if core.sensor is None else core.measured()
+        effort = self.protocol.applied if core.actuator is None else core.last_applied
+        self._state_pub.publish(self._state_writer.encode(t_ns, q, qdot, effort))
         self._recorder.published(contract.JOINT_STATES)
         if not resend:
             if core.step_index % self._p['odom_every'] == 0:

@@ -166,6 +166,11 @@ def assemble(path: Path, c: Collected, controller_node: str) -> BagReport:
                              f'{key} cannot be computed')
     tau = _torque(c, keep, stamps, log_ns, series, notes)
     series['tau'] = tau
+    # What the joints got and what the controller saw are what /joint_states carries (its
+    # efforts, and its state as the sensors give it): a bag holds no other (docs/plant.md).
+    series['tau_applied'] = tau.copy()
+    series['q_measured'] = series['q'].copy()
+    series['qdot_measured'] = series['qdot'].copy()
     paired = _c_hat_stamps(c, stamps, notes) if c.c_hat.shape[0] else None
     if paired is not None:
         series['c_hat'] = _rows(stamps, *paired)
