@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fftsm_controller.errors import FftsmControllerError
-from fftsm_controller.law.control import LawOutput, NfsmsController
+from fftsm_controller.law.control import LawOutput
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains, GainsError, make_gains
 from fftsm_controller.trajectory import Reference, Trajectory, parse_trajectory
@@ -25,7 +25,8 @@ Vector = NDArray[np.float64]
 
 
 class Law(Protocol):
-    """What the core needs of a control law (the NFSMS law and the comparison laws)."""
+    """What the core needs of a control law (the NFSMS law, the comparison laws and plug-ins:
+    :class:`fftsm_controller.law.plugins.ControlLaw`)."""
 
     gains: Any
 
@@ -108,11 +109,11 @@ class ControllerConfig:
         return parse_trajectory(self.trajectory_spec, n, 'controller.trajectory')
 
     def make_law(self, n: int) -> Law:
-        if self.law == 'nfsms':
-            return NfsmsController(self.gains, n, np.array(self.c_hat0))
-        from fftsm_controller.law.comparison import make_comparison_law
+        """The law ``self.law`` for ``n`` joints: built-in, ``module:Class`` or an
+        ``fftsm.laws`` entry point (:func:`fftsm_controller.law.plugins.make_law`)."""
+        from fftsm_controller.law.plugins import make_law
 
-        return make_comparison_law(self.law, self.gains, n, self.law_options)
+        return make_law(self.law, self.gains, n, self.law_options, np.array(self.c_hat0))
 
 
 def parse_controller_config(mapping: Mapping[str, Any], base_gains: Gains,

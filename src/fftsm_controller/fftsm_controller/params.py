@@ -19,7 +19,6 @@ from fftsm_msgs_py.param_spec import (
     by_name,
     check_value,
     integer_param,
-    one_of,
     real_names,
     seconds_param,
 )
@@ -31,9 +30,9 @@ PAPER_CENTER = tuple(x + 0.1 for x in (0.0, math.pi / 3, 0.0, math.pi / 4, math.
 
 
 def _law_rule(value: Any) -> str | None:
-    from fftsm_controller.law.comparison import COMPARISON_LAWS
+    from fftsm_controller.law.plugins import check_law_name
 
-    return one_of('law', ('nfsms', *COMPARISON_LAWS), 'control law')(value)
+    return check_law_name(value)
 
 
 #: The node's own parameters (the trajectory ones exist only when ``scenario`` is empty).
@@ -49,8 +48,10 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
               'the trajectory, c_hat0 and the gain defaults; empty: the trajectory_* '
               'parameters below.'),
     ParamSpec('law', 'nfsms', 'string',
-              'Control law: nfsms (the paper) or a comparison law of fftsm compare.',
-              rule=_law_rule, rule_text='nfsms or a comparison law'),
+              'Control law: nfsms (the paper), a comparison law of fftsm compare, or a '
+              'plug-in: module:Class or the name of an fftsm.laws entry point '
+              '(docs/benchmark.md).',
+              rule=_law_rule, rule_text='nfsms, a comparison law or a plug-in'),
     ParamSpec('c_hat0', [0.0, 0.0, 0.0], 'double_array',
               'Initial adaptive estimates c_hat_m(0) of eq. (24) (-).', length=3),
     ParamSpec('cpu_affinity', '', 'string',

@@ -468,13 +468,21 @@ def make_comparison_law(name: str, gains: Gains, n: int,
     delta``; reaching and adaptive laws as the proposed one); the two model-based baselines
     take their own gains from ``options`` (e.g. ``{'lam': 5.0}``) over their defaults.
 
+    A plug-in law (``module:Class``, an ``fftsm.laws`` entry point) is built by
+    :func:`fftsm_controller.law.plugins.make_law`, which builds every law.
+
     Raises:
-        LawError: unknown ``name`` (the message lists the known ones) or a bad option.
+        LawError: unknown ``name`` (the message lists the known ones, entry points included),
+            a plug-in's name, or a bad option.
     """
     entry = COMPARISON_LAWS.get(name)
     if entry is None:
-        raise LawError(f'unknown control law {name!r}; known: nfsms, '
-                       f'{", ".join(COMPARISON_LAWS)}')
+        from fftsm_controller.law.plugins import resolve_law
+
+        if resolve_law(name) is not None:  # (else its own error: unknown, or a built-in)
+            raise LawError(f'{name!r} is a plug-in law, not a comparison law: build it with '
+                           'fftsm_controller.law.plugins.make_law')
+        raise LawError(f'{name!r} is the proposed law, not a comparison law')
     if not isinstance(gains, Gains):
         raise LawError(f'gains must be a Gains record, got {type(gains).__name__}')
     return entry.build(gains, checked_n_joints(n), {} if options is None else options)

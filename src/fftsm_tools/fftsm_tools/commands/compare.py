@@ -2,6 +2,8 @@
 
 Each run is the scenario with its ``controller.law`` replaced (``law_options`` cleared, so every
 comparison law runs with its documented defaults), headless, so the numbers are deterministic.
+``--laws`` also takes plug-in laws (``module:Class``, an ``fftsm.laws`` entry point:
+docs/benchmark.md); by default the built-in laws run.
 """
 
 from __future__ import annotations
@@ -38,7 +40,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                         help='scenario name in config/scenarios or a YAML path '
                         '(default paper_case1)')
     parser.add_argument('--duration', type=float, help='override the scenario duration (s)')
-    parser.add_argument('--laws', help='comma-separated subset of the laws (default: all)')
+    parser.add_argument('--laws', help='comma-separated laws: built-in names, plug-ins as '
+                        'module:Class or the name of an fftsm.laws entry point (default: '
+                        'every built-in law)')
     parser.add_argument('--law-options', action='append', default=[], metavar='LAW=YAML',
                         help="options of one law (its controller.law_options, YAML), e.g. "
                         "'computed_torque_pd={omega: 40}'; repeatable, one law each (by "
@@ -51,11 +55,35 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def law_names() -> dict[str, str]:
-    """Every law of the comparison, name -> one-line description (the proposed one first)."""
+    """Every built-in law of the comparison, name -> one-line description (the proposed one
+    first)."""
     from fftsm_controller.law.comparison import COMPARISON_LAWS
 
     return {PROPOSED: PROPOSED_DESCRIPTION,
             **{name: entry.description for name, entry in COMPARISON_LAWS.items()}}
+
+
+def describe_laws(names: Sequence[str]) -> dict[str, str]:
+    """``names`` -> one-line description: a built-in law's, a plug-in's docstring line.
+
+    Raises:
+        ToolsError: no names, or an unknown or broken law (the message lists the known ones).
+    """
+    from fftsm_controller.law.errors import LawError
+    from fftsm_controller.law.plugins import resolve_law
+    from fftsm_tools.errors import ToolsError
+
+    if not names:
+        raise ToolsError('--laws: no law named')
+    builtin = law_names()
+    out: dict[str, str] = {}
+    for name in names:
+        try:
+            plugin = None if name in builtin else resolve_law(name)
+        except LawError as err:
+            raise ToolsError(f'--laws: {err}') from err
+        out[name] = builtin[name] if plugin is None else plugin.description
+    return out
 
 
 def with_law(scenario: Any, law: str, options: Mapping[str, Any] | None = None) -> Any:
@@ -256,14 +284,10 @@ def run(args: argparse.Namespace) -> int:
 
     descriptions = law_names()
     laws = list(descriptions)
-    if args.laws:
-        laws = [name.strip() for name in args.laws.split(',') if name.strip()]
-        unknown = [name for name in laws if name not in descriptions]
-        if unknown or not laws:
-            print(f'fftsm compare: unknown law(s) {unknown}; known: {", ".join(descriptions)}',
-                  file=sys.stderr)
-            return 2
     try:
+        if args.laws is not None:
+            laws = [name.strip() for name in args.laws.split(',') if name.strip()]
+            descriptions = describe_laws(laws)
         scenario = load_scenario(args.scenario, args.duration)
         options = parse_law_options(args.law_options, laws)
         for name, values in options.items():

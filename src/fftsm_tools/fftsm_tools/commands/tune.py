@@ -25,8 +25,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                         help='scenario name in config/scenarios (e.g. paper_case1) or a YAML path')
     parser.add_argument('--out', type=Path, help='output directory (holds the resumable study)')
     parser.add_argument('--law', default='nfsms',
-                        help='the law whose gains are searched: nfsms (default) or a law of '
-                        'fftsm compare')
+                        help='the law whose gains are searched: nfsms (default), a law of '
+                        'fftsm compare, or a plug-in named module:Class or by its fftsm.laws '
+                        'entry point (its gains fields with a search range: docs/benchmark.md)')
     parser.add_argument('--trials', type=int, default=200,
                         help='trials in the study, those of earlier invocations included '
                         '(default 200)')

@@ -3,11 +3,12 @@
 
 The NFSMS gains and the comparison laws that share them take their ranges from
 :data:`~fftsm_controller.law.gains.GAIN_SPECS` (``GainSpec.search``); the two model-based
-baselines from their gains records' field metadata. A vector gain is searched element by
-element (``eta[0]``, ``eta[1]``, ...). A user narrows the space, or fixes gains, with a small
-YAML file (:func:`load_space_file`); every sampled set is then validated by the law's own
-checks, so the rules between gains (the exponent conditions of eqs. (7)-(24)) always hold in
-a run.
+baselines and a plug-in law (``module:Class``, an ``fftsm.laws`` entry point:
+:mod:`fftsm_controller.law.plugins`) from their gains records' field metadata. A vector gain
+is searched element by element (``eta[0]``, ``eta[1]``, ...). A user narrows the space, or
+fixes gains, with a small YAML file (:func:`load_space_file`); every sampled set is then
+validated by the law's own checks, so the rules between gains (the exponent conditions of
+eqs. (7)-(24)) always hold in a run.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from fftsm_tools.errors import ToolsError
 if TYPE_CHECKING:
     from fftsm_tools.scenario import Scenario
 
-#: Every law ``fftsm tune`` (and ``fftsm compare``) knows, the proposed one first.
+#: Every built-in law ``fftsm tune`` (and ``fftsm compare``) knows, the proposed one first
+#: (a plug-in law is named by ``module:Class`` or its entry point).
 LAWS: tuple[str, ...] = ('nfsms', *COMPARISON_LAWS)
 
 #: The gains of the shared schema each surface law uses (the others do not act on it).
@@ -152,7 +154,7 @@ def _candidates(law: str, n: int | None) -> dict[str, tuple[Dimension, ...]]:
     """Gain -> its dimensions (with the schema's ranges), every gain ``law`` reads, for a
     robot of ``n`` joints (None: not known, a per-joint gain is one dimension ``name[*]``,
     to be shown)."""
-    target, names = _LAW_GAINS[law]
+    target, names = _law_gains(law)
     table: dict[str, tuple[Dimension, ...]] = {}
     if target == 'gains':
         for name in names:
@@ -161,14 +163,49 @@ def _candidates(law: str, n: int | None) -> dict[str, tuple[Dimension, ...]]:
                 continue
             table[name] = _spec_dimensions(spec, spec.search, n)
         return table
-    record = _RECORDS[law]
-    defaults = record()
-    for f in fields(record):
-        search: SearchRange = f.metadata['search']
-        table[f.name] = (Dimension(f.name, f.name, None, search.low, search.high, search.log,
-                                   float(getattr(defaults, f.name)),
-                                   f'{law} option {f.name}'),)
+    for name, search, default in _record_fields(law):
+        table[name] = (Dimension(name, name, None, search.low, search.high, search.log,
+                                 default, f'{law} option {name}'),)
     return table
+
+
+def _record_type(law: str) -> type[Any]:
+    """The gains record type of a law with one of its own (a baseline, a plug-in law named by
+    ``module:Class`` or an entry point); ToolsError for an unknown or broken law."""
+    if law in _RECORDS:
+        record: type[Any] = _RECORDS[law]
+        return record
+    from fftsm_controller.law.errors import LawError
+    from fftsm_controller.law.plugins import entry_point_laws, known_laws, resolve_law
+
+    try:
+        if ':' not in law and law not in entry_point_laws():
+            raise ToolsError(f'--law {law!r}: unknown law; known: {", ".join(known_laws())}; '
+                             'or a plug-in named module:Class')
+        plugin = resolve_law(law)
+    except LawError as err:
+        raise ToolsError(f'--law {law!r}: {err}') from err
+    assert plugin is not None  # (a built-in law is in _LAW_GAINS)
+    return plugin.gains_type
+
+
+def _record_fields(law: str) -> tuple[tuple[str, SearchRange, float], ...]:
+    """``(field, range, default)`` of the searchable fields of a law with its own gains
+    record, in field order."""
+    from fftsm_controller.law.errors import LawError
+    from fftsm_controller.law.plugins import searched_fields
+
+    try:
+        return searched_fields(law, _record_type(law))
+    except LawError as err:
+        raise ToolsError(f'--law {law!r}: {err}') from err
+
+
+def _law_gains(law: str) -> tuple[str, tuple[str, ...]]:
+    """:data:`_LAW_GAINS` of ``law``; for a plug-in, its searchable gains record fields."""
+    if law in _LAW_GAINS:
+        return _LAW_GAINS[law]
+    return 'law_options', tuple(name for name, _, _ in _record_fields(law))
 
 
 def _spec_dimensions(spec: GainSpec, search: SearchRange, n: int | None
@@ -192,9 +229,8 @@ def _spec_dimensions(spec: GainSpec, search: SearchRange, n: int | None
 
 
 def _tuned_by_default(law: str, gain: str) -> bool:
-    target, _ = _LAW_GAINS[law]
-    if target == 'law_options':
-        return True
+    if law not in _LAW_GAINS or _LAW_GAINS[law][0] == 'law_options':
+        return any(name == gain and search.tuned for name, search, _ in _record_fields(law))
     search = SPECS_BY_NAME[gain].search
     return search is not None and search.tuned
 
@@ -212,7 +248,7 @@ def search_space(law: str, user: Mapping[str, Any] | None = None, n: int | None 
             read, a range outside the schema's admissible range, or a bad value.
     """
     if law not in _LAW_GAINS:
-        raise ToolsError(f'--law {law!r}: unknown law; known: {", ".join(LAWS)}')
+        _record_type(law)  # (ToolsError for an unknown or broken law)
     if per_joint not in PER_JOINT_MODES:
         raise ToolsError(f'--per-joint {per_joint!r}: expected one of '
                          f'{", ".join(PER_JOINT_MODES)}')
@@ -266,7 +302,7 @@ def search_space(law: str, user: Mapping[str, Any] | None = None, n: int | None 
         if n is not None and isinstance(value, list | tuple) and len(value) not in (1, n):
             raise ToolsError(f'space.fixed.{gain}: expected one entry or n = {n}, got '
                              f'{list(value)!r}')
-    target = _LAW_GAINS[law][0]
+    target = _law_gains(law)[0]
     shown = None if inertia is None else tuple(float(m) for m in inertia)
     return SearchSpace(law, target, tuple(dims), dict(fixed), n, shown)
 
@@ -300,23 +336,31 @@ def _narrowed(law: str, dim: Dimension, bounds: Any) -> Dimension:
 
 def _admissible(law: str, gain: str, value: float) -> str | None:
     """Why ``value`` is not admissible for ``gain`` on its own (the schema's rule), or None."""
-    if _LAW_GAINS[law][0] == 'gains':
+    if law in _LAW_GAINS and _LAW_GAINS[law][0] == 'gains':
         spec = SPECS_BY_NAME[gain]
         if spec.check(value):
             return None
         return f'{gain}={value!r} violates {spec.rule}' + (f' ({spec.why})' if spec.why else '')
-    return None if value > 0.0 else f'{gain}={value!r}: must be > 0'
+    from fftsm_controller.law.errors import LawError
+    from fftsm_controller.law.plugins import gains_record
+
+    try:  # (the record's own checks: a baseline's gains are > 0)
+        gains_record(law, _record_type(law), {gain: value})
+    except LawError as err:
+        return str(err)
+    return None
 
 
 def _check_fixed(law: str, fixed: Mapping[str, Any]) -> None:
     from fftsm_controller.law.errors import LawError
     from fftsm_controller.law.gains import Gains
+    from fftsm_controller.law.plugins import gains_record
 
     try:
-        if _LAW_GAINS[law][0] == 'gains':
+        if law in _LAW_GAINS and _LAW_GAINS[law][0] == 'gains':
             Gains.paper().replace(fixed)
         else:
-            _RECORDS[law]().replace(fixed)
+            gains_record(law, _record_type(law), fixed)
     except LawError as err:
         raise ToolsError(f'space.fixed: {err}') from err
 
