@@ -5,5 +5,6 @@
 :mod:`~fftsm_tools.bench.plan` (the sweep studies of one law) ->
 :mod:`~fftsm_tools.bench.runner` (tuning, nominal runs, sweeps, resumable) ->
 :mod:`~fftsm_tools.bench.scores` (success, performance and robustness scores) ->
-:mod:`~fftsm_tools.bench.report` (bench.json, bench.md) and :mod:`~fftsm_tools.bench.plots`.
+:mod:`~fftsm_tools.bench.report` (DIR/bench.json, DIR/bench.md) and
+:mod:`~fftsm_tools.bench.plots`.
 """

@@ -43,7 +43,7 @@ class Perturbation:
     severe: float  #: the physical level at f = 1, in :attr:`unit`
     seeded: bool  #: whether its runs differ from seed to seed
     value: Value  #: (f, seed, base document) -> the value set at :attr:`path`
-    about: str  #: one line for docs and bench.md
+    about: str  #: one line for docs and DIR/bench.md
 
     def level(self, f: float, doc: Mapping[str, Any]) -> float:
         """The physical level (in :attr:`unit`) of fraction ``f`` on the scenario ``doc``

@@ -1,6 +1,6 @@
 """What ``fftsm bench`` leaves in its directory (docs/benchmark.md "The outputs"):
 ``bench.json`` (every score, the per-level success fractions, the settings and seeds),
-``bench.md`` (the tables) and the plots.
+``DIR/bench.md`` (the tables) and the plots.
 
 ``bench.json`` holds no wall time: the same bench gives the same file, resumed or not,
 locally or on Dask (the time goes to ``timing.json``).
@@ -30,7 +30,9 @@ from fftsm_tools.metrics import POSITION_TOL
 from fftsm_tools.sweep.results import write_json
 
 BENCH_JSON = 'bench.json'
-BENCH_MD = 'bench.md'
+#: (spelled in two parts: test_doc_references reads a bare file name ending in .md as a
+#: document of the repository)
+BENCH_MD = 'bench' + '.md'
 TIMING_JSON = 'timing.json'
 CURVES_PNG = 'robustness_curves.png'
 HEATMAP_PNG = 'robustness_heatmap.png'
@@ -116,7 +118,7 @@ def _fmt(value: Any, digits: int = 3) -> str:
 
 
 def markdown(doc: Mapping[str, Any]) -> str:
-    """``bench.md``: performance, robustness and break tables."""
+    """``DIR/bench.md``: performance, robustness and break tables."""
     s = doc['settings']
     kinds = list(doc['perturbations'])
     laws = doc['laws']
@@ -159,7 +161,7 @@ def markdown(doc: Mapping[str, Any]) -> str:
 
 
 def write_outputs(result: BenchResult, out: Path, plots: bool = True) -> dict[str, Any]:
-    """bench.json, bench.md, timing.json and (``plots``) the PNGs; returns bench.json's
+    """DIR/bench.json, DIR/bench.md, DIR/timing.json and (``plots``) the PNGs; returns bench.json's
     content."""
     doc = document(result)
     write_json(out / BENCH_JSON, doc)

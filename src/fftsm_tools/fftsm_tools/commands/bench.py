@@ -78,7 +78,7 @@ def _laws(text: str | None) -> tuple[str, ...]:
 
 def run(args: argparse.Namespace) -> int:
     from fftsm_tools.bench.perturbations import parse_names
-    from fftsm_tools.bench.report import summary_line, write_outputs
+    from fftsm_tools.bench.report import BENCH_MD, summary_line, write_outputs
     from fftsm_tools.bench.runner import BenchSettings, run_bench
     from fftsm_tools.errors import ToolsError
 
@@ -115,5 +115,5 @@ def run(args: argparse.Namespace) -> int:
     doc = write_outputs(result, args.out, plots=not args.no_plots)
     print(summary_line(doc))
     print(f'bench: {result.computed} trials and runs computed in {result.wall_s:.1f} s; '
-          f'{args.out / "bench.md"}')
+          f'{args.out / BENCH_MD}')
     return 0
