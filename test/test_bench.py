@@ -104,11 +104,12 @@ def test_the_nominal_effort_is_the_sum_of_squared_torques_of_a_headless_run(benc
     expected = sum(float(tau[k] @ tau[k]) * (t[k + 1] - t[k]) for k in range(len(t) - 1))
     assert doc['laws']['nfsms']['nominal']['effort'] == pytest.approx(expected, rel=1e-9)
     perf = {law: doc['laws'][law]['performance'] for law in LAWS}
-    for name in ('effort', 'torque_variation'):
-        assert max(p[name] for p in perf.values()) == pytest.approx(1.0)
-    for p in perf.values():
+    settled = [law for law in LAWS if doc['laws'][law]['nominal']['settling_time_s'] is not None]
+    for name in ('settling_time_s', 'effort', 'torque_variation') if settled else ():
+        assert max(perf[law][name] for law in settled) == pytest.approx(1.0)
+    for law, p in perf.items():
         parts = [p['settling_time_s'], p['effort'], p['torque_variation']]
-        assert p['score'] == pytest.approx(np.mean(parts))
+        assert p['score'] == pytest.approx(np.mean(parts) if law in settled else 0.0)
 
 
 def test_the_robustness_curves_draw_the_fractions_of_bench_json(bench: Any,

@@ -9,8 +9,8 @@ and the nominal runs.
   of successful runs (the area under the robustness curve, 0 to 1); it **breaks** at the
   first level whose fraction is below 1/2.
 - The **performance** of a law is the mean over settling time, effort and torque total
-  variation of the best law's value divided by its own (1: the best in all three; a run
-  that does not settle scores 0 in settling time).
+  variation of the best law's value divided by its own (1: the best in all three), the best
+  among the laws whose nominal run settles; a law whose run does not settle scores 0.
 """
 
 from __future__ import annotations
@@ -115,15 +115,18 @@ def _ratio(best: float | None, value: float | None) -> float:
 
 
 def performance(nominal: Mapping[str, Nominal]) -> dict[str, dict[str, float]]:
-    """Law -> ``{metric: best / value, ..., 'score': their mean}`` (module docstring)."""
+    """Law -> ``{metric: best / value, ..., 'score': their mean}`` (module docstring); the
+    best values are those of the laws whose nominal run settles, and a law whose run does not
+    settle scores 0 (a small effort that never reaches the tolerance is no performance)."""
+    settled = [n for n in nominal.values() if n.settling_time_s is not None]
     best: dict[str, float | None] = {}
     for name in PERFORMANCE_METRICS:
-        values = [v for n in nominal.values()
-                  if (v := getattr(n, name)) is not None and math.isfinite(v)]
+        values = [v for n in settled if (v := getattr(n, name)) is not None and math.isfinite(v)]
         best[name] = min(values) if values else None
     table: dict[str, dict[str, float]] = {}
     for law, n in nominal.items():
-        ratios = {name: _ratio(best[name], getattr(n, name)) for name in PERFORMANCE_METRICS}
+        ratios = {name: _ratio(best[name], getattr(n, name)) if n.settling_time_s is not None
+                  else 0.0 for name in PERFORMANCE_METRICS}
         ratios['score'] = float(np.mean(list(ratios.values())))
         table[law] = ratios
     return table
