@@ -168,7 +168,7 @@ def test_random_link_scales_lie_in_the_spread_and_follow_the_seed(base: Scenario
     assert abs(factors.mean() - 1.0) < 0.05  # (uniform on [0.7, 1.3]: mean 1, sd 0.017 here)
 
 
-@pytest.mark.parametrize('link', ['base', 'link_7'])
+@pytest.mark.parametrize('link', ['base', 'link_7', 'tip'])
 def test_a_push_gives_the_whole_system_its_impulse_as_momentum(base: Scenario,
                                                                link: str) -> None:
     """Joint torques are internal: only the push changes the total momentum, by its impulse
@@ -184,7 +184,7 @@ def test_a_push_gives_the_whole_system_its_impulse_as_momentum(base: Scenario,
         sim.step(tau)
     model = sim.plant.model
     data = model.createData()
-    frame = model.getFrameId('base_link' if link == 'base' else link)
+    frame = model.getFrameId({'base': 'base_link', 'tip': 'link_7'}.get(link, link))
     pin.framesForwardKinematics(model, data, sim.plant.configuration)
     point = data.oMf[frame].translation.copy()
     before = sim.plant.momentum()

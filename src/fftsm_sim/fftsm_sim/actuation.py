@@ -17,8 +17,8 @@ loop (time ``t_k = k dt``):
   deviations; the noise of step k depends only on the seed and k (drawn in blocks of
   :data:`NOISE_BLOCK` steps from ``numpy.random.default_rng([seed, k // NOISE_BLOCK])``), so a
   re-sent or a re-computed state is measured the same: headless, batched and through the nodes.
-* :class:`Pushes`: an impulse (N*s, N*m*s) on a link or the base, world-aligned axes at the
-  link's origin, spread over the one step that contains its time as the constant generalized
+* :class:`Pushes`: an impulse (N*s, N*m*s) on a link, the base (``base``) or the body the
+  last controlled joint moves (``tip``), world-aligned axes at the link's origin, spread over the one step that contains its time as the constant generalized
   force ``J(x_k)^T (impulse / dt)``.
 """
 
@@ -44,6 +44,8 @@ _PUSH_KEYS = ('time', 'link', 'impulse')
 NOISE_BLOCK = 1024
 #: The link name of a push on the free-flyer base.
 BASE = 'base'
+#: The link name of a push on the body the last controlled joint moves (the arm's tip).
+TIP = 'tip'
 
 Vector = NDArray[np.float64]
 
@@ -259,7 +261,7 @@ class Push:
 
 
 def parse_pushes(value: object, path: str) -> tuple[Push, ...]:
-    """Parse ``[{time: T, link: base | LINK, impulse: [3] or [6]}, ...]``."""
+    """Parse ``[{time: T, link: base | tip | LINK, impulse: [3] or [6]}, ...]``."""
     if value is None:
         return ()
     if not isinstance(value, Sequence) or isinstance(value, str | bytes):
@@ -274,7 +276,8 @@ def parse_pushes(value: object, path: str) -> tuple[Push, ...]:
                 raise SimError(f'{where}.{key}: required key missing')
         link = section['link']
         if not isinstance(link, str) or not link:
-            raise SimError(f'{where}.link: expected {BASE!r} or a link name, got {link!r}')
+            raise SimError(f'{where}.link: expected {BASE!r}, {TIP!r} or a link name, got '
+                           f'{link!r}')
         raw = section['impulse']
         size = len(raw) if isinstance(raw, Sequence) and not isinstance(raw, str) else 0
         impulse = as_vector(raw, f'{where}.impulse', 6 if size == 6 else 3,
@@ -291,17 +294,17 @@ class Pushes:
     """The generalized forces of a scenario's pushes on one plant model."""
 
     def __init__(self, pushes: Sequence[Push], model: pin.Model, dt: float,
-                 base_link: str) -> None:
+                 base_link: str, tip_link: str) -> None:
         self.model = model
         self.data = model.createData()
         self.dt = dt
         self.by_step: dict[int, list[tuple[int, Vector]]] = {}
         for push in pushes:
-            name = base_link if push.link == BASE else push.link
+            name = {BASE: base_link, TIP: tip_link}.get(push.link, push.link)
             if not model.existFrame(name):
                 links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
                 raise SimError(f'plant.disturbance.pushes: no link {push.link!r} in the robot; '
-                               f'links: {BASE}, {", ".join(links)}')
+                               f'links: {BASE}, {TIP}, {", ".join(links)}')
             # The step [k dt, (k + 1) dt) that holds the push's time (a time on a step's start,
             # up to rounding, is that step's).
             k = math.floor(push.time / dt + 1e-9)

@@ -101,13 +101,15 @@ def io_devices(config: PlantConfig, model: pin.Model, joint_names: Sequence[str]
         Actuator(config.actuator, n, dt, np.asarray(model.effortLimit)[idx_v])
     sensor = Sensor(config.sensor, n) if config.sensor.active else None
     pushes = None if not config.pushes else \
-        Pushes(config.pushes, model, dt, base_link_name(model))
+        Pushes(config.pushes, model, dt, body_name(model, 1),
+               body_name(model, model.getJointId(joint_names[-1])))
     return actuator, sensor, pushes
 
 
-def base_link_name(model: pin.Model) -> str:
-    """The name of the body the free-flyer root joint (joint 1) carries."""
+def body_name(model: pin.Model, joint_id: int) -> str:
+    """The name of the (first) body joint ``joint_id`` moves: joint 1, the free-flyer root,
+    carries the base."""
     for frame in model.frames:
-        if frame.parentJoint == 1 and frame.type == pin.FrameType.BODY:
+        if frame.parentJoint == joint_id and frame.type == pin.FrameType.BODY:
             return str(frame.name)
-    raise SimError('the model has no body on its free-flyer root joint')
+    raise SimError(f'the model has no body on its joint {model.names[joint_id]!r}')

@@ -21,14 +21,13 @@ from fftsm_tools.errors import ToolsError
 Value = Callable[[float, int, Mapping[str, Any]], Any]
 
 #: Severe values (f = 1), with their units; docs/benchmark.md says why each.
-SEVERE_POSITION_NOISE = 1.0e-3  # rad: the settling tolerance itself
-SEVERE_VELOCITY_NOISE = 1.0e-2  # rad/s: the velocity tolerance
+SEVERE_POSITION_NOISE = 5.0e-3  # rad: five times the settling tolerance
+SEVERE_VELOCITY_NOISE = 5.0e-2  # rad/s: five times the velocity tolerance
 SEVERE_DELAY = 0.010  # s: ten steps of the paper's 1 ms
 SEVERE_LAG = 0.020  # s: a first-order actuator of 8 Hz bandwidth
-SEVERE_SPREAD = 0.5  # each link's mass and inertia within +-50 %
+SEVERE_SPREAD = 0.9  # each link's mass and inertia within +-90 %
 SEVERE_AMPLITUDE = 10.0  # N*m: twenty times the paper's 0.5 N*m
-SEVERE_FORCE_IMPULSE = 50.0  # N*s on the base
-SEVERE_MOMENT_IMPULSE = 10.0  # N*m*s on the base
+SEVERE_FORCE_IMPULSE = 50.0  # N*s on the arm's tip
 PUSH_AT = 0.5  # of the run's duration
 
 
@@ -96,16 +95,14 @@ def _unit(rng: np.random.Generator) -> list[float]:
 
 
 def _pushes(f: float, seed: int, doc: Mapping[str, Any]) -> Any:
-    """One push on the base at half the run: a force impulse ``f * 50 N*s`` and a moment
-    impulse ``f * 10 N*m*s``, each in a direction drawn from the seed (the same directions at
+    """One push on the arm's tip (the body of the last controlled joint) at half the run: a
+    force impulse ``f * 50 N*s`` in a direction drawn from the seed (the same direction at
     every level of a seed)."""
     if f == 0.0:
         return []
     rng = np.random.default_rng([seed, zlib.crc32(b'pushes')])
     force = [f * SEVERE_FORCE_IMPULSE * x for x in _unit(rng)]
-    moment = [f * SEVERE_MOMENT_IMPULSE * x for x in _unit(rng)]
-    return [{'time': PUSH_AT * float(doc['duration']), 'link': 'base',
-             'impulse': force + moment}]
+    return [{'time': PUSH_AT * float(doc['duration']), 'link': 'tip', 'impulse': force}]
 
 
 PERTURBATIONS: dict[str, Perturbation] = {p.name: p for p in (
@@ -125,10 +122,10 @@ PERTURBATIONS: dict[str, Perturbation] = {p.name: p for p in (
     Perturbation('disturbance', 'plant.disturbance', 'N*m', 'disturbance amplitude',
                  SEVERE_AMPLITUDE, False, _disturbance,
                  'sinusoidal joint torque disturbance d_i = A sin(omega t + i phase_step)'),
-    Perturbation('pushes', 'plant.disturbance.pushes', 'N*s', 'force impulse on the base',
+    Perturbation('pushes', 'plant.disturbance.pushes', 'N*s', "force impulse on the arm's tip",
                  SEVERE_FORCE_IMPULSE, True, _pushes,
-                 'one push on the base at half the run (force impulse and a moment impulse '
-                 'of a fifth of its value in N*m*s), seeded directions'),
+                 "one push on the arm's tip (the last controlled joint's body) at half the "
+                 'run, a seeded direction'),
 )}
 
 
