@@ -18,8 +18,9 @@ loop (time ``t_k = k dt``):
   :data:`NOISE_BLOCK` steps from ``numpy.random.default_rng([seed, k // NOISE_BLOCK])``), so a
   re-sent or a re-computed state is measured the same: headless, batched and through the nodes.
 * :class:`Pushes`: an impulse (N*s, N*m*s) on a link, the base (``base``) or the body the
-  last controlled joint moves (``tip``), world-aligned axes at the link's origin, spread over the one step that contains its time as the constant generalized
-  force ``J(x_k)^T (impulse / dt)``.
+  last controlled joint moves (``tip``), world-aligned axes at the link's origin, spread over
+  the one step that contains its time as the constant generalized force
+  ``J(x_k)^T (impulse / dt)``.
 """
 
 from __future__ import annotations
