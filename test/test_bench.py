@@ -198,3 +198,60 @@ def test_a_directory_of_another_bench_is_refused(bench: Any, capsys: Any) -> Non
                  '--laws', ','.join(LAWS), '--levels', '3', '--seeds', '2', '--trials', '3'])
     assert code == 2
     assert 'other settings' in capsys.readouterr().err
+
+
+def test_a_dask_cluster_gives_the_same_bench_json_as_this_process(bench: Any,
+                                                                   tmp_path: Path) -> None:
+    """Tuning rounds and sweeps sent to a Dask scheduler: the same bench, bit for bit."""
+    from dataclasses import replace
+
+    from distributed import LocalCluster
+
+    out, result, doc = bench
+    cluster = LocalCluster(  # type: ignore[no-untyped-call]
+        n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
+        dashboard_address=None)
+    with cluster:
+        settings = replace(result.settings, dask=cluster.scheduler_address, workers=1)
+        on_dask, doc_dask = _bench(tmp_path / 'dask', settings)
+    assert on_dask.computed > 0
+    assert {**doc_dask, 'revision': None} == {**doc, 'revision': None}
+
+
+def test_the_initial_error_study_is_that_of_its_run_records_with_the_theorem1_bound(
+        bench: Any, tmp_path: Path) -> None:
+    """Each point of settling_vs_error: the settling time and status of the run whose
+    ||q0 - q_d(0)|| is that level, recomputed from the stored records; the bound is
+    Theorem 1's with the law's tuned gains; the plotted line is those points."""
+    from fftsm_controller.law.fixed_time import theorem1_bounds
+    from fftsm_tools.bench.plots import plot_settling
+    from fftsm_tools.scenario import load_scenario
+
+    out, _, doc = bench
+    for law in LAWS:
+        ie = doc['laws'][law]['initial_error']
+        assert ie['e1_0_norm_rad'] == pytest.approx(np.logspace(-3, 1, 9))
+        by_error: dict[float, tuple[Any, str]] = {}
+        for path in (out / 'runs' / law / 'initial_error' / 'runs').glob('*.json'):
+            record = json.loads(path.read_text(encoding='utf-8'))
+            scenario = record['scenario']
+            center = np.array(scenario['controller']['trajectory']['center'])
+            error = float(np.linalg.norm(np.array(scenario['plant']['initial_state']['q'])
+                                         - center))  # (the sinusoid's q_d(0) is its center)
+            settled = record['metrics']['settling_time_s.position']
+            by_error[round(error, 9)] = (settled if isinstance(settled, float) else None,
+                                         record['status'])
+        want = [by_error[round(x, 9)] for x in ie['e1_0_norm_rad']]
+        assert ie['settling_time_s'] == [w[0] for w in want]
+        assert ie['status'] == [w[1] for w in want]
+    base = load_scenario(out / 'bases' / 'nfsms.yaml')
+    sliding, reaching = theorem1_bounds(base.controller.gains)
+    nfsms = doc['laws']['nfsms']['initial_error']
+    assert nfsms['theorem1_sliding_bound_s'] == pytest.approx(sliding)
+    assert nfsms['theorem1_reaching_bound_s'] == pytest.approx(reaching)
+    curves = plot_settling(doc, tmp_path / 'settling.png')
+    for law in LAWS:
+        ie = doc['laws'][law]['initial_error']
+        points = [(x, t) for x, t in zip(ie['e1_0_norm_rad'], ie['settling_time_s'],
+                                         strict=True) if t is not None]
+        assert curves[law] == ([p[0] for p in points], [p[1] for p in points])

@@ -106,7 +106,7 @@ def plot_settling(doc: Mapping[str, Any], path: Path) -> dict[str, Line]:
     laws = [law for law in doc['laws'] if doc['laws'][law]['initial_error'] is not None]
     colours = _colours(list(doc['laws']))
     duration = float(doc['settings']['duration_s'])
-    fig, ax = plt.subplots(figsize=(8.5, 4.6), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(7.5, 5.6), constrained_layout=True)
     curves: dict[str, Line] = {}
     for law in laws:
         ie = doc['laws'][law]['initial_error']
@@ -116,24 +116,33 @@ def plot_settling(doc: Mapping[str, Any], path: Path) -> dict[str, Line]:
                         color=colours[law], lw=2.4 if law == 'nfsms' else 1.2, label=law)
         curves[law] = ([float(v) for v in line.get_xdata()],
                        [float(v) for v in line.get_ydata()])
-        missed = [x for x, t in zip(ie['e1_0_norm_rad'], ie['settling_time_s'], strict=True)
-                  if t is None]
-        if missed:
-            ax.scatter(missed, [duration] * len(missed), marker='^', facecolors='none',
-                       edgecolors=colours[law], s=36)
+        # Runs with no settling time, at the top, a row a law (so that none hides another):
+        # open triangles for runs that ran to the end unsettled, crosses for divergences.
+        top = duration * (1.0 + 0.035 * (laws.index(law) + 1))
+        status = ie.get('status') or ['ok'] * len(ie['settling_time_s'])
+        rows = [(x, st) for x, t, st in zip(ie['e1_0_norm_rad'], ie['settling_time_s'],
+                                            status, strict=True) if t is None]
+        for ran_out, marker in ((True, '^'), (False, 'x')):  # (False: diverged or failed)
+            missed = [x for x, st in rows if (st == 'ok') == ran_out]
+            if missed and ran_out:
+                ax.scatter(missed, [top] * len(missed), marker=marker, s=36,
+                           facecolors='none', edgecolors=colours[law], linewidths=1.2)
+            elif missed:
+                ax.scatter(missed, [top] * len(missed), marker=marker, s=36,
+                           color=colours[law], linewidths=1.2)
     nfsms = doc['laws'].get('nfsms', {}).get('initial_error')
     if nfsms is not None and nfsms['theorem1_sliding_bound_s'] is not None:
         total = nfsms['theorem1_sliding_bound_s'] + (nfsms['theorem1_reaching_bound_s'] or 0.0)
         ax.axhline(total, color='k', ls='--', lw=1.0,
                    label=f'Theorem 1 bound (nfsms, tuned gains): {total:.2f} s')
     ax.axhline(duration, color='0.6', ls=':', lw=1.0,
-               label='end of the run (open markers: not settled)')
+               label='end of the run (above: not settled, open; diverged, x)')
     ax.set_xscale('log')
     ax.set_xlabel('initial position error ||e1(0)|| (rad)')
     ax.set_ylabel('settling time, |e1| <= 1e-3 rad (s)')
-    ax.set_title('Settling time against the initial error (fixed time: bounded by a constant)')
+    ax.set_title('Settling time against the initial error', fontsize=10)
     ax.grid(True, which='both', alpha=0.3)
-    fig.legend(fontsize=7, loc='outside right upper')
+    fig.legend(fontsize=7, loc='outside lower center', ncols=3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return curves

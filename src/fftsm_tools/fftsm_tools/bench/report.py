@@ -74,6 +74,10 @@ def document(result: BenchResult) -> dict[str, Any]:
                        'settling_time_s': [_settling(result.records.get(row[0]))
                                            for row in ie.cells],
                        'success': [succeeded(result.records.get(row[0])) for row in ie.cells],
+                       # ok (settled or not), diverged, error or missing
+                       'status': [str((result.records.get(row[0]) or {}).get('status',
+                                                                               'missing'))
+                                  for row in ie.cells],
                        'theorem1_sliding_bound_s': ie.study.runs[0].sliding_bound,
                        'theorem1_reaching_bound_s': ie.study.runs[0].reaching_bound}
         scores = [r['score'] for r in robust.values()]
