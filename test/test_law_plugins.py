@@ -349,3 +349,33 @@ def test_compare_runs_a_plugin_named_in_laws_with_its_docstring_as_description(
     capsys.readouterr()
     assert main(['compare', '--out', str(out), '--quiet', '--laws', 'nfsms,nosuch:Law']) == 2
     assert "no module named 'nosuch'" in capsys.readouterr().err
+
+
+def test_the_bench_tunes_and_sweeps_a_plugin_like_a_builtin_law(tmp_path: Path) -> None:
+    """``fftsm bench --laws nfsms,module:Class``: the plug-in gets the same trial budget and
+    its sweep runs are scenarios whose controller.law is the plug-in."""
+    import json
+
+    import yaml
+
+    from fftsm_msgs_py.scenario_files import read_scenario
+    from fftsm_tools.bench.report import write_outputs
+    from fftsm_tools.bench.runner import BenchSettings, run_bench
+
+    _, doc = read_scenario('paper_case1')
+    doc['duration'] = 0.2
+    doc['plant']['initial_state']['q'] = list(doc['controller']['trajectory']['center'])
+    path = tmp_path / 'short.yaml'
+    path.write_text(yaml.safe_dump(doc), encoding='utf-8')
+    settings = BenchSettings(('nfsms', TARGET), str(path), ('delay',), 2, 2, 1, 0, None, 1,
+                             None)
+    out = tmp_path / 'bench'
+    bench = write_outputs(run_bench(settings, out, quiet=True), out, plots=False)
+    assert set(bench['laws']) == {'nfsms', TARGET}
+    assert {law: v['tune']['trials'] for law, v in bench['laws'].items()} == \
+        {'nfsms': 2, TARGET: 2}
+    records = list((out / 'runs').glob('*/delay/runs/*.json'))
+    laws = {json.loads(p.read_text(encoding='utf-8'))['scenario']['controller']['law']
+            for p in records}
+    assert laws == {'nfsms', TARGET}
+    assert len(bench['laws'][TARGET]['robustness']['delay']['success_fraction']) == 2
