@@ -13,7 +13,7 @@ LINK = re.compile(r'\[[^\]]*\]\(([^)#\s]+)(?:#[^)]*)?\)')
 DOC = re.compile(r'(?<![\w./-])([\w./-]*[A-Za-z_]\w*\.md)\b')
 OUTSIDE = re.compile(r'\.\./shared|(?<![\w.])shared/(?:seed|DESIGN|CONTROL|STYLE)')
 #: Files the commands write (not documents of the repository), and this test's own examples.
-OUTPUTS = {'summary.md'}
+OUTPUTS = {'summary.md', 'bench.md'}
 PLACEHOLDER = re.compile(r'^[A-Z]+/')  # DIR/comparison.md: a path under a command's --out
 
 
