@@ -97,6 +97,7 @@ WRITERS = {
     'sweep': [str(Path(__file__).resolve().parents[1] / 'config' / 'studies'
                   / 'initial_error_step.yaml')],
     'tune': ['paper_case1', '--trials', '100000'],
+    'bench': ['--trials', '100000'],
 }
 
 
