@@ -220,20 +220,32 @@ def step(law: object, x: dict[str, list]) -> object:
     return law.step(*args, 0.001)  # type: ignore[attr-defined]
 
 
+def joint_scales(seed: int, n: int = 4) -> tuple[list[float], list[float]]:
+    """Per-joint scales kappa_i, rho_i: all 1 (the scalar law) for seed 0, else seeded."""
+    if seed == 0:
+        return [1.0] * n, [1.0] * n
+    rng = random.Random(100 + seed)
+    return [rng.uniform(0.2, 5.0) for _ in range(n)], [rng.uniform(0.2, 5.0) for _ in range(n)]
+
+
 @pytest.mark.parametrize('seed', range(5))
 def test_linear_boundary_layer_matches_the_scalar_reference(seed: int) -> None:
     x = random_inputs(seed)
     g = LinearBoundaryLayerGains(lam=3.0 + seed, K=2.0 + seed, phi=0.05 * (seed + 1))
-    out = step(LinearBoundaryLayerController(g, 4), x)
+    kappa, rho = joint_scales(seed)
+    law = LinearBoundaryLayerController(g, 4) if seed == 0 else \
+        LinearBoundaryLayerController(g, 4, tuple(kappa), tuple(rho))
+    out = step(law, x)
     n = 4
     e1 = [x['q'][i] - x['q_d'][i] for i in range(n)]
     e2 = [x['qdot'][i] - x['qdot_d'][i] for i in range(n)]
-    s = [e2[i] + g.lam * e1[i] for i in range(n)]
+    lam = [g.lam * kappa[i] for i in range(n)]
+    s = [e2[i] + lam[i] * e1[i] for i in range(n)]
     sat = [max(-1.0, min(1.0, si / g.phi)) for si in s]
-    u_eq = [c + h for c, h in zip(x['C0qdot'], matvec(x['H0'], [x['qddot_d'][i] - g.lam * e2[i]
+    u_eq = [c + h for c, h in zip(x['C0qdot'], matvec(x['H0'], [x['qddot_d'][i] - lam[i] * e2[i]
                                                                  for i in range(n)]),
                                   strict=True)]
-    u_sw = [-h for h in matvec(x['H0'], [g.K * v for v in sat])]
+    u_sw = [-h for h in matvec(x['H0'], [g.K * rho[i] * sat[i] for i in range(n)])]
     assert_close(out.s, s, 's')  # type: ignore[attr-defined]
     assert_close(out.s_bar, s, 's_bar')  # type: ignore[attr-defined]
     assert_close(out.u_eq, u_eq, 'u_eq')  # type: ignore[attr-defined]
@@ -249,13 +261,18 @@ def test_linear_boundary_layer_matches_the_scalar_reference(seed: int) -> None:
 def test_computed_torque_pd_matches_the_scalar_reference(seed: int) -> None:
     x = random_inputs(10 + seed)
     g = ComputedTorquePdGains(kp=50.0 + 7 * seed, kd=9.0 + seed)
-    out = step(ComputedTorquePdController(g, 4), x)
+    kappa, _ = joint_scales(seed)
+    law = ComputedTorquePdController(g, 4) if seed == 0 else \
+        ComputedTorquePdController(g, 4, tuple(kappa))
+    out = step(law, x)
     n = 4
     e1 = [x['q'][i] - x['q_d'][i] for i in range(n)]
     e2 = [x['qdot'][i] - x['qdot_d'][i] for i in range(n)]
+    kp = [g.kp * kappa[i] ** 2 for i in range(n)]  # (joint i's bandwidth times kappa_i)
+    kd = [g.kd * kappa[i] for i in range(n)]
     u_eq = [c + h for c, h in zip(x['C0qdot'], matvec(x['H0'], x['qddot_d']), strict=True)]
-    u_sw = [-h for h in matvec(x['H0'], [g.kd * e2[i] + g.kp * e1[i] for i in range(n)])]
-    s = [e2[i] + g.kp / g.kd * e1[i] for i in range(n)]
+    u_sw = [-h for h in matvec(x['H0'], [kd[i] * e2[i] + kp[i] * e1[i] for i in range(n)])]
+    s = [e2[i] + kp[i] / kd[i] * e1[i] for i in range(n)]
     assert_close(out.u_eq, u_eq, 'u_eq')  # type: ignore[attr-defined]
     assert_close(out.u_sw, u_sw, 'u_sw')  # type: ignore[attr-defined]
     assert_close(out.s, s, 's')  # type: ignore[attr-defined]

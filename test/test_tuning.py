@@ -70,14 +70,46 @@ def test_a_vector_gain_is_searched_element_by_element_and_assembled_back() -> No
     assert Gains.paper().replace(values).eta == (0.1, 0.2, 0.3)
 
 
-def test_the_baselines_search_their_own_gains_records() -> None:
+def test_the_baselines_search_their_own_gains_records_and_the_per_joint_scales() -> None:
     space = search_space('linear_boundary_layer')
     assert space.target == 'law_options'
-    assert [d.name for d in space.dimensions] == ['lam', 'K', 'phi']
+    assert [d.name for d in space.dimensions] == ['lam', 'K', 'phi', 'k_joint[*]',
+                                                  'gamma_joint[*]']
     assert [d.default for d in space.dimensions] == [LinearBoundaryLayerGains().lam,
                                                      LinearBoundaryLayerGains().K,
-                                                     LinearBoundaryLayerGains().phi]
+                                                     LinearBoundaryLayerGains().phi, 1.0, 1.0]
+    assert [d.name for d in search_space('computed_torque_pd').dimensions] == [
+        'kp', 'kd', 'k_joint[*]']
     assert {law for law in LAWS} >= {'nfsms', 'computed_torque_pd', 'cao'}
+
+
+def test_a_baselines_inertia_scaled_gains_reach_its_diagonal_gains(tmp_path: Path) -> None:
+    """--per-joint inertia for the boundary-layer law: lam_i = lam (m_i/m_max)^-p, K_i = K
+    (m_i/m_max)^-p' in the law a trial's scenario builds, its options under law_options and
+    the scales under controller.gains (also in the node's parameters file)."""
+    import numpy as np
+
+    from fftsm_tools.tuning.outputs import node_parameters
+    from fftsm_tools.tuning.space import joint_inertias
+    from fftsm_tools.tuning.study import TrialRecord
+
+    base = load_scenario('paper_case1')
+    m = np.array(joint_inertias(base))
+    space = search_space('linear_boundary_layer', n=7, per_joint='inertia', inertia=tuple(m))
+    assert [d.name for d in space.dimensions] == ['lam', 'K', 'phi', 'k_joint^p',
+                                                  'gamma_joint^p']
+    point = {'lam': 3.0, 'K': 2.0, 'phi': 0.1, 'k_joint^p': 0.5, 'gamma_joint^p': 0.25}
+    doc = trial_document(base.document, space, point)
+    assert doc['controller']['law_options'] == {'lam': 3.0, 'K': 2.0, 'phi': 0.1}
+    law = parse_scenario(doc).controller.make_law(7)
+    np.testing.assert_allclose(law.kappa, (m / m.max()) ** -0.5, rtol=1e-12)
+    np.testing.assert_allclose(law.rho, (m / m.max()) ** -0.25, rtol=1e-12)
+    record = TrialRecord(0, point, space.controller_values(point), None)  # type: ignore[arg-type]
+    params = node_parameters(tmp_path / 's.yaml', space, record)['controller_node'][
+        'ros__parameters']
+    assert params['law'] == 'linear_boundary_layer'
+    np.testing.assert_allclose(params['k_joint'], law.kappa, rtol=1e-12)
+    assert 'lam' not in params  # (the options are the scenario file's)
 
 
 @pytest.mark.parametrize('user, match', [
@@ -97,7 +129,7 @@ def test_a_space_file_that_leaves_the_schema_is_refused_with_the_reason(user: di
 
 def test_a_trial_document_puts_the_gains_where_the_law_reads_them() -> None:
     base = load_scenario('paper_case1').document
-    space = search_space('linear_boundary_layer')
+    space = search_space('linear_boundary_layer', {'search': ['lam', 'K', 'phi']})
     doc = trial_document(base, space, {'lam': 3.0, 'K': 2.0, 'phi': 0.1})
     assert doc['controller']['law'] == 'linear_boundary_layer'
     scenario = parse_scenario(doc)
@@ -353,7 +385,7 @@ def test_list_space_prints_the_space_of_the_law() -> None:
     proc = _tune('--list-space', '--law', 'computed_torque_pd')
     assert proc.returncode == 0, proc.stderr
     names = [line.split()[0] for line in proc.stdout.splitlines()[2:]]
-    assert names == ['kp', 'kd']
+    assert names == ['kp', 'kd', 'k_joint[*]']
 
 
 @pytest.mark.ros

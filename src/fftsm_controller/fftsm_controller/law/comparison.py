@@ -270,14 +270,21 @@ class LinearBoundaryLayerGains:
 
 
 class _StatelessLaw(Generic[_G]):
-    """What the two model-based baselines share: a typed gains record, no state, and the step
+    """What the two model-based baselines share: a typed gains record, no state, the per-joint
+    scales of the shared schema's ``k_joint`` and ``gamma_joint`` (``kappa_i``, ``rho_i``: one
+    for every joint by default, which leaves the law as written for scalars), and the step
     around their terms (input checks, errors, torque check, the LawOutput record)."""
 
     _gains_type: type[_G]
 
-    def __init__(self, gains: _G | None = None, n_joints: int = 7) -> None:
+    def __init__(self, gains: _G | None = None, n_joints: int = 7,
+                 k_joint: tuple[float, ...] = (1.0,),
+                 gamma_joint: tuple[float, ...] = (1.0,)) -> None:
         self.n = checked_n_joints(n_joints)
         self.gains = self._gains_type() if gains is None else gains
+        #: kappa_i and rho_i (each > 0; the shared schema checks them)
+        self.kappa = per_joint(tuple(k_joint), self.n, 'k_joint')
+        self.rho = per_joint(tuple(gamma_joint), self.n, 'gamma_joint')
 
     @property
     def gains(self) -> _G:
@@ -318,15 +325,17 @@ class _StatelessLaw(Generic[_G]):
 
 
 class LinearBoundaryLayerController(_StatelessLaw[LinearBoundaryLayerGains]):
-    r"""Linear sliding surface with a boundary layer (the textbook continuous SMC).
+    r"""Linear sliding surface with a boundary layer (the textbook continuous SMC), with the
+    diagonal gains :math:`\lambda_i = \lambda \kappa_i`, :math:`K_i = K \rho_i` (the shared
+    ``k_joint``, ``gamma_joint``; all 1 by default: the scalar law).
 
     .. math::
-        s = e_2 + \lambda e_1, \qquad
-        \tau = C_0\dot q + H_0\left(\ddot q_d - \lambda e_2
+        s_i = e_{2,i} + \lambda_i e_{1,i}, \qquad
+        \tau = C_0\dot q + H_0\left(\ddot q_d - \Lambda e_2
                - K \operatorname{sat}(s/\phi)\right)
 
     ``sat`` clips each element to [-1, 1]. In :class:`LawOutput`: ``u_eq = C0qdot +
-    H0 (qddot_d - lam e2)``, ``u_sw = -H0 K sat(s/phi)``, ``u_ad = 0``, ``s_bar = s``,
+    H0 (qddot_d - Lambda e2)``, ``u_sw = -H0 K sat(s/phi)``, ``u_ad = 0``, ``s_bar = s``,
     ``c_hat = 0`` (no adaptive state), ``Theta`` the regressor of eq. (23) for reference.
     """
 
@@ -335,9 +344,10 @@ class LinearBoundaryLayerController(_StatelessLaw[LinearBoundaryLayerGains]):
     def _terms(self, e1: Vector, e2: Vector, qddot_d: Vector, H0: Matrix,
                C0qdot: Vector) -> tuple[Vector, Vector, Vector]:
         g = self._gains
-        s = e2 + g.lam * e1
+        lam = g.lam * self.kappa
+        s = e2 + lam * e1
         sat = np.clip(s / g.phi, -1.0, 1.0)
-        return C0qdot + H0.dot(qddot_d - g.lam * e2), -H0.dot(g.K * sat), s
+        return C0qdot + H0.dot(qddot_d - lam * e2), -H0.dot(g.K * self.rho * sat), s
 
 
 @dataclass(frozen=True)
@@ -366,7 +376,9 @@ class ComputedTorquePdGains:
 
 
 class ComputedTorquePdController(_StatelessLaw[ComputedTorquePdGains]):
-    r"""Computed torque with PD feedback on the nominal model.
+    r"""Computed torque with PD feedback on the nominal model, with joint i's bandwidth scaled
+    by :math:`\kappa_i` (the shared ``k_joint``; 1 by default): :math:`K_{p,i} = K_p
+    \kappa_i^2`, :math:`K_{d,i} = K_d \kappa_i` (the damping ratio kept).
 
     .. math::
         \tau = C_0\dot q + H_0\left(\ddot q_d - K_d e_2 - K_p e_1\right)
@@ -383,8 +395,10 @@ class ComputedTorquePdController(_StatelessLaw[ComputedTorquePdGains]):
     def _terms(self, e1: Vector, e2: Vector, qddot_d: Vector, H0: Matrix,
                C0qdot: Vector) -> tuple[Vector, Vector, Vector]:
         g = self._gains
-        return (C0qdot + H0.dot(qddot_d), -H0.dot(g.kd * e2 + g.kp * e1),
-                e2 + (g.kp / g.kd) * e1)
+        kappa = self.kappa
+        kp = g.kp * kappa * kappa
+        kd = g.kd * kappa
+        return (C0qdot + H0.dot(qddot_d), -H0.dot(kd * e2 + kp * e1), e2 + (kp / kd) * e1)
 
 
 # -- by name -----------------------------------------------------------------------------------
@@ -430,11 +444,13 @@ def _no_adaptive(gains: Gains, n: int, options: Mapping[str, Any]) -> Comparison
 
 
 def _boundary_layer(gains: Gains, n: int, options: Mapping[str, Any]) -> ComparisonLaw:
-    return LinearBoundaryLayerController(LinearBoundaryLayerGains().replace(options), n)
+    return LinearBoundaryLayerController(LinearBoundaryLayerGains().replace(options), n,
+                                         gains.k_joint, gains.gamma_joint)
 
 
 def _computed_torque(gains: Gains, n: int, options: Mapping[str, Any]) -> ComparisonLaw:
-    return ComputedTorquePdController(ComputedTorquePdGains().replace(options), n)
+    return ComputedTorquePdController(ComputedTorquePdGains().replace(options), n,
+                                      gains.k_joint)
 
 
 class _LawEntry(NamedTuple):
@@ -454,9 +470,10 @@ COMPARISON_LAWS: dict[str, _LawEntry] = {
     'cao': _LawEntry("Cao-type fixed-time surface with the paper's reaching and adaptive "
                      'laws', _surface_law(cao_surface)),
     'linear_boundary_layer': _LawEntry('linear surface, saturated switching term (options '
-                                       'lam, K, phi)', _boundary_layer),
-    'computed_torque_pd': _LawEntry('computed torque with PD (options kp, kd, or omega)',
-                                    _computed_torque),
+                                       'lam, K, phi; per joint: k_joint, gamma_joint)',
+                                       _boundary_layer),
+    'computed_torque_pd': _LawEntry('computed torque with PD (options kp, kd, or omega; per '
+                                    'joint: k_joint)', _computed_torque),
 }
 
 
@@ -466,7 +483,9 @@ def make_comparison_law(name: str, gains: Gains, n: int,
 
     ``gains`` configures the surface laws (their surface from ``k_a, k_b, alpha1, beta1,
     delta``; reaching and adaptive laws as the proposed one); the two model-based baselines
-    take their own gains from ``options`` (e.g. ``{'lam': 5.0}``) over their defaults.
+    take their own gains from ``options`` (e.g. ``{'lam': 5.0}``) over their defaults, and
+    their per-joint scales from ``gains.k_joint`` (and ``gamma_joint``: the boundary layer's
+    switching gain).
 
     A plug-in law (``module:Class``, an ``fftsm.laws`` entry point) is built by
     :func:`fftsm_controller.law.plugins.make_law`, which builds every law.

@@ -46,9 +46,14 @@ def _yaml_gains(values: Mapping[str, Any]) -> dict[str, Any]:
 def node_parameters(scenario_path: Path, space: SearchSpace, best: TrialRecord
                     ) -> dict[str, Any]:
     """The ``controller_node`` parameters file: the tuned scenario, the law and its gains."""
+    from fftsm_tools.tuning.space import shared_gain_names
+
     params: dict[str, Any] = {'scenario': str(scenario_path.resolve()), 'law': space.law}
     if space.target == 'gains':
         params.update(_yaml_gains(best.gains))
+    else:  # (a baseline's per-joint scales are node parameters; its options are in the file)
+        params.update(_yaml_gains({k: v for k, v in best.gains.items()
+                                   if k in shared_gain_names(space.law)}))
     return {'controller_node': {'ros__parameters': params}}
 
 

@@ -58,6 +58,16 @@ _LAW_GAINS: dict[str, tuple[str, tuple[str, ...]]] = {
 }
 _RECORDS: dict[str, Any] = {'linear_boundary_layer': LinearBoundaryLayerGains,
                             'computed_torque_pd': ComputedTorquePdGains}
+#: The shared schema's per-joint gains the two baselines read beside their own records
+#: (written under ``controller.gains``: the diagonal gains of docs/comparison.md).
+_BASELINE_PER_JOINT: dict[str, tuple[str, ...]] = {
+    'linear_boundary_layer': ('k_joint', 'gamma_joint'), 'computed_torque_pd': ('k_joint',)}
+
+
+def shared_gain_names(law: str) -> tuple[str, ...]:
+    """The gains of the shared schema a law with its own gains record also reads (they go
+    under ``controller.gains``, the record's under ``controller.law_options``)."""
+    return _BASELINE_PER_JOINT.get(law, ())
 assert set(_LAW_GAINS) == set(LAWS), 'every law has its gains listed'
 
 
@@ -166,6 +176,10 @@ def _candidates(law: str, n: int | None) -> dict[str, tuple[Dimension, ...]]:
     for name, search, default in _record_fields(law):
         table[name] = (Dimension(name, name, None, search.low, search.high, search.log,
                                  default, f'{law} option {name}'),)
+    for name in shared_gain_names(law):
+        spec = SPECS_BY_NAME[name]
+        assert spec.search is not None
+        table[name] = _spec_dimensions(spec, spec.search, n)
     return table
 
 
@@ -229,6 +243,9 @@ def _spec_dimensions(spec: GainSpec, search: SearchRange, n: int | None
 
 
 def _tuned_by_default(law: str, gain: str) -> bool:
+    if gain in shared_gain_names(law):
+        shared = SPECS_BY_NAME[gain].search
+        return shared is not None and shared.tuned
     if law not in _LAW_GAINS or _LAW_GAINS[law][0] == 'law_options':
         return any(name == gain and search.tuned for name, search, _ in _record_fields(law))
     search = SPECS_BY_NAME[gain].search
@@ -336,7 +353,7 @@ def _narrowed(law: str, dim: Dimension, bounds: Any) -> Dimension:
 
 def _admissible(law: str, gain: str, value: float) -> str | None:
     """Why ``value`` is not admissible for ``gain`` on its own (the schema's rule), or None."""
-    if law in _LAW_GAINS and _LAW_GAINS[law][0] == 'gains':
+    if (law in _LAW_GAINS and _LAW_GAINS[law][0] == 'gains') or gain in shared_gain_names(law):
         spec = SPECS_BY_NAME[gain]
         if spec.check(value):
             return None
@@ -360,7 +377,10 @@ def _check_fixed(law: str, fixed: Mapping[str, Any]) -> None:
         if law in _LAW_GAINS and _LAW_GAINS[law][0] == 'gains':
             Gains.paper().replace(fixed)
         else:
-            gains_record(law, _record_type(law), fixed)
+            shared = shared_gain_names(law)
+            Gains.paper().replace({k: v for k, v in fixed.items() if k in shared})
+            gains_record(law, _record_type(law), {k: v for k, v in fixed.items()
+                                                  if k not in shared})
     except LawError as err:
         raise ToolsError(f'space.fixed: {err}') from err
 

@@ -270,8 +270,13 @@ def trial_document(base: Mapping[str, Any], space: SearchSpace, params: Mapping[
     if space.target == 'gains':
         controller['gains'] = {**dict(controller.get('gains') or {}), **values}
         controller['law_options'] = {}
-    else:
-        controller['law_options'] = values
+    else:  # (a baseline's per-joint scales are shared gains: under controller.gains)
+        from fftsm_tools.tuning.space import shared_gain_names
+
+        shared = {k: v for k, v in values.items() if k in shared_gain_names(space.law)}
+        if shared:
+            controller['gains'] = {**dict(controller.get('gains') or {}), **shared}
+        controller['law_options'] = {k: v for k, v in values.items() if k not in shared}
     return {**base, 'controller': controller}
 
 
