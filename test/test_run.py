@@ -174,6 +174,37 @@ def test_a_lockstep_run_writes_a_bag_both_readers_agree_on_and_the_headless_numb
             assert f'threads pinned to CPU(s) [{cpus[cpu]}]' in text, text
 
 
+def test_a_recorded_run_with_actuators_reports_the_command_and_what_the_joints_got(
+        tmp_path: Path) -> None:
+    """With plant.actuator and plant.sensor, the report of the bag keeps tau (the law's command)
+    and tau_applied (what the joints got) apart, as the headless run's series do, and its
+    q_measured is what the controller saw."""
+    import copy
+
+    from fftsm_tools.headless import run_headless
+    from fftsm_tools.scenario import load_scenario, parse_scenario
+
+    duration = 0.5
+    base = load_scenario('paper_case1').with_duration(duration)
+    doc = copy.deepcopy(dict(base.document))
+    doc['name'] = 'actuated'
+    doc['plant']['actuator'] = {'delay_steps': 3, 'lag_s': 0.004, 'torque_limit': 4000.0}
+    doc['plant']['sensor'] = {'position_noise': 5e-5, 'seed': 2}
+    path = tmp_path / 'actuated.yaml'
+    path.write_text(yaml.safe_dump(doc), encoding='utf-8')
+    headless = run_headless(parse_scenario(doc, path)).series
+    code, out = finish(launch(tmp_path, '--scenario', str(path), '--duration', str(duration)))
+    assert code == 0, out
+    series = np.load(tmp_path / 'run' / 'report' / 'timeseries.npz')
+    np.testing.assert_array_equal(series['t'], headless['t'])
+    assert np.abs(headless['tau_applied'] - headless['tau']).max() > 100.0  # (they differ)
+    np.testing.assert_allclose(series['tau'], headless['tau'], rtol=1e-9, atol=1e-6)
+    # (the last state's applied torque: no step follows it in a bag)
+    np.testing.assert_allclose(series['tau_applied'][:-1], headless['tau_applied'][:-1],
+                               rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(series['q_measured'], headless['q_measured'], atol=1e-9)
+
+
 def _wait_for_states(bag_dir: Path, proc: subprocess.Popen[bytes], seconds: float) -> None:
     deadline = time.monotonic() + 60.0
     log = bag_dir.parent / 'logs' / 'recorder.log'

@@ -164,11 +164,17 @@ def assemble(path: Path, c: Collected, controller_node: str) -> BagReport:
                              f'{expand_private(REFERENCE, controller_node)} nor '
                              f'{expand_private(E1 if key == "e1" else E2, controller_node)}: '
                              f'{key} cannot be computed')
-    tau = _torque(c, keep, stamps, log_ns, series, notes)
+    # What the joints got over each step: /joint_states' effort of the next state (with
+    # plant.actuator, after the delay, lag, limit and friction; docs/plant.md).
+    applied = _torque(c, keep, stamps, log_ns, series, notes)
+    # The law's command: the commands themselves when there is one a state (lockstep: the
+    # same values as the efforts without an actuator), else what the joints got.
+    valid = np.flatnonzero(c.command_valid)
+    tau = c.commands[valid].copy() if valid.size == K == c.command_valid.size else applied
     series['tau'] = tau
-    # What the joints got and what the controller saw are what /joint_states carries (its
-    # efforts, and its state as the sensors give it): a bag holds no other (docs/plant.md).
-    series['tau_applied'] = tau.copy()
+    series['tau_applied'] = applied
+    # What the controller saw is /joint_states' state (the sensors' measurement with
+    # plant.sensor): a bag holds no other, and q is that one too.
     series['q_measured'] = series['q'].copy()
     series['qdot_measured'] = series['qdot'].copy()
     paired = _c_hat_stamps(c, stamps, notes) if c.c_hat.shape[0] else None
