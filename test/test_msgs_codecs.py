@@ -70,8 +70,9 @@ def test_every_documented_field_exists_and_every_top_level_field_is_documented()
 
 
 def test_every_topic_constant_is_in_the_table_with_a_known_qos() -> None:
-    names = [contract.JOINT_STATES, contract.COMMANDS, contract.CLOCK,
-             contract.ROBOT_DESCRIPTION, contract.BASE_ODOM, *contract.INTROSPECTION]
+    names = [contract.JOINT_STATES, contract.TRUE_JOINT_STATES, contract.COMMANDS,
+             contract.CLOCK, contract.ROBOT_DESCRIPTION, contract.BASE_ODOM,
+             *contract.INTROSPECTION]
     assert list(contract.FIELDS) == names
     for spec in contract.FIELDS.values():
         assert spec.qos in contract.QOS

@@ -119,6 +119,7 @@ def test_a_lockstep_run_writes_a_bag_both_readers_agree_on_and_the_headless_numb
     info = check_metadata(bag)
     counts = {e['topic_metadata']['name']: e['message_count']
               for e in info['topics_with_message_count']}
+    assert '/sim/true_joint_states' not in counts  # (only for a plant with sensors, ...)
     steps = round(duration / 1e-3)
     # The bag describes its run (kept through the /tf rewrite), and its report shows it.
     from fftsm_msgs_py.scenario_files import scenario_path
@@ -203,6 +204,15 @@ def test_a_recorded_run_with_actuators_reports_the_command_and_what_the_joints_g
     np.testing.assert_allclose(series['tau_applied'][:-1], headless['tau_applied'][:-1],
                                rtol=1e-9, atol=1e-6)
     np.testing.assert_allclose(series['q_measured'], headless['q_measured'], atol=1e-9)
+    # The true state came on its own topic: the report's q and errors are the true ones.
+    assert np.abs(headless['q_measured'] - headless['q']).max() > 1e-5  # (the noise is there)
+    np.testing.assert_allclose(series['q'], headless['q'], atol=1e-9)
+    np.testing.assert_allclose(series['qdot'], headless['qdot'], atol=1e-7)
+    np.testing.assert_allclose(series['e1'], headless['e1'], atol=1e-9)
+    info = check_metadata(tmp_path / 'run' / 'bag')
+    counts = {e['topic_metadata']['name']: e['message_count']
+              for e in info['topics_with_message_count']}
+    assert counts['/sim/true_joint_states'] == counts['/joint_states']
 
 
 def _wait_for_states(bag_dir: Path, proc: subprocess.Popen[bytes], seconds: float) -> None:

@@ -49,6 +49,9 @@ COMMANDS = '/effort_controller/commands'
 CLOCK = '/clock'
 ROBOT_DESCRIPTION = '/robot_description'
 BASE_ODOM = '/base/odom'
+#: The true joint state, published only for a plant with sensors, actuators or pushes
+#: (/joint_states then carries what the controller sees).
+TRUE_JOINT_STATES = '/sim/true_joint_states'
 #: Node counters (diagnostic_msgs/DiagnosticArray, one status per node; not a FIELDS topic).
 DIAGNOSTICS = '/diagnostics'
 #: rcl_interfaces/ParameterEvent, published by every rcl node on each parameter change.
@@ -201,6 +204,21 @@ FIELDS: Mapping[str, TopicSpec] = {
                     'the first state',
                     'N*m',
                 ),
+            ),
+        ),
+        TopicSpec(
+            TRUE_JOINT_STATES, 'sensor_msgs/msg/JointState', SIM_NODE, 'stream',
+            'The true state of the arm joints at t_k, beside /joint_states and with its stamp, '
+            'published only when the scenario has plant.sensor, plant.actuator or pushes '
+            '(/joint_states is then what the controller sees).',
+            (
+                _STATE_STAMP,
+                Field('header.frame_id', 'unused (empty)', '-'),
+                Field('name[i]', 'joint names; consumers reorder by name', '-'),
+                Field('position[i]', 'q_i, the true joint angle', 'rad'),
+                Field('velocity[i]', 'qdot_i, the true joint rate', 'rad/s'),
+                Field('effort[i]', 'what the joints got over [t_k-1, t_k), as in /joint_states',
+                      'N*m'),
             ),
         ),
         TopicSpec(

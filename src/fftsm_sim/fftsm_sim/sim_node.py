@@ -85,6 +85,7 @@ _RECORDER_QUIET_S = 0.1
 #: The simulator's own topics and the rcl ones: what the recorder writes of the others tells
 #: whether it is catching up with the controller.
 _OWN_TOPICS = frozenset({contract.JOINT_STATES, contract.CLOCK, contract.BASE_ODOM,
+                         contract.TRUE_JOINT_STATES,
                          contract.ROBOT_DESCRIPTION, DIAGNOSTICS, contract.PARAMETER_EVENTS,
                          '/rosout'})
 #: The order of the counters in /diagnostics and the final log line.
@@ -150,8 +151,12 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         self._stepping_wall: list[float] = []  # monotonic s of the first step [, of the end]
         # Lockstep with a recorder: hold the next state while the recorder is behind
         # (fftsm_msgs_py.recorder_link); the gate counts what this node publishes.
+        # The true state goes out beside the measured one only for a plant that is not ideal
+        # between the law and the joints (paper cases: not at all).
+        self._truth = not self.core.config.ideal_io
         self._recorder = RecorderGate((contract.JOINT_STATES, contract.CLOCK,
-                                       contract.BASE_ODOM),
+                                       contract.BASE_ODOM,
+                                       *((contract.TRUE_JOINT_STATES,) if self._truth else ())),
                                       p['recorder_window'] if self.lockstep else 0)
         self._recorder_progress: dict[str, TopicProgress] | None = None
         self._held = False  # the next state waits for the recorder
@@ -164,10 +169,14 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         self._state_pub = self.create_publisher(JointState, contract.JOINT_STATES, STREAM_QOS)
         self._clock_pub = self.create_publisher(Clock, contract.CLOCK, CLOCK_QOS)
         self._odom_pub = self.create_publisher(Odometry, contract.BASE_ODOM, STREAM_QOS)
+        self._truth_pub = None if not self._truth else \
+            self.create_publisher(JointState, contract.TRUE_JOINT_STATES, STREAM_QOS)
         for topic, publisher in ((contract.JOINT_STATES, self._state_pub),
                                  (contract.CLOCK, self._clock_pub),
-                                 (contract.BASE_ODOM, self._odom_pub)):
-            self._recorder.watch(topic, publisher.get_subscription_count)
+                                 (contract.BASE_ODOM, self._odom_pub),
+                                 (contract.TRUE_JOINT_STATES, self._truth_pub)):
+            if publisher is not None:
+                self._recorder.watch(topic, publisher.get_subscription_count)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         description = self.create_publisher(String, contract.ROBOT_DESCRIPTION,
                                             ROBOT_DESCRIPTION_QOS)
@@ -381,6 +390,9 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         effort = self.protocol.applied if core.actuator is None else core.last_applied
         self._state_pub.publish(self._state_writer.encode(t_ns, q, qdot, effort))
         self._recorder.published(contract.JOINT_STATES)
+        if self._truth_pub is not None:
+            self._truth_pub.publish(self._state_writer.encode(t_ns, plant.q, plant.qdot, effort))
+            self._recorder.published(contract.TRUE_JOINT_STATES)
         if not resend:
             if core.step_index % self._p['odom_every'] == 0:
                 x = plant.configuration

@@ -31,6 +31,7 @@ from fftsm_msgs_py.contract import (
     SIM_NODE,
     TIMING,
     TIMING_LABELS,
+    TRUE_JOINT_STATES,
     expand_private,
 )
 from fftsm_msgs_py.errors import InterfaceError
@@ -49,7 +50,8 @@ _JOINT_STATE = 'sensor_msgs/msg/JointState'
 _ARRAY = 'std_msgs/msg/Float64MultiArray'
 #: The message type each decoded topic must have (contract name -> type).
 _TYPES = {JOINT_STATES: _JOINT_STATE, C_HAT: _ARRAY, TIMING: _ARRAY, COMMANDS: _ARRAY,
-          BASE_ODOM: 'nav_msgs/msg/Odometry', **{t: _JOINT_STATE for t in JOINT_TOPICS}}
+          BASE_ODOM: 'nav_msgs/msg/Odometry', TRUE_JOINT_STATES: _JOINT_STATE,
+          **{t: _JOINT_STATE for t in JOINT_TOPICS}}
 
 
 @dataclass(frozen=True)
@@ -96,7 +98,7 @@ def topic_names(controller_node: str) -> dict[str, str]:
     """Bag topic -> what it is (the contract name of the topic)."""
     names = {JOINT_STATES: JOINT_STATES, COMMANDS: COMMANDS, BASE_ODOM: BASE_ODOM,
              ROBOT_DESCRIPTION: ROBOT_DESCRIPTION, DIAGNOSTICS: DIAGNOSTICS,
-             PARAMETER_EVENTS: PARAMETER_EVENTS}
+             PARAMETER_EVENTS: PARAMETER_EVENTS, TRUE_JOINT_STATES: TRUE_JOINT_STATES}
     for private in (*JOINT_TOPICS, C_HAT, TIMING):
         names[expand_private(private, controller_node)] = private
     return names
@@ -247,6 +249,14 @@ def _decode(c: Collected, kind: str, r: _Raw, controller: str) -> None:
         c.commands = commands.data
         c.command_valid = (commands.sizes == len(c.joints)) & np.isfinite(
             commands.data).all(axis=1)
+    elif kind == TRUE_JOINT_STATES:  # (a plant with sensors, actuators or pushes)
+        batch = _joint_states(r, c.joints)
+        for key, slot, values in (('q_true', 'position', batch.position),
+                                  ('qdot_true', 'velocity', batch.velocity)):
+            if not batch.present[slot].all():
+                raise ToolsError(f'{r.topic}: a message without {slot}')
+            _finite(r.topic, batch.stamp_ns, slot, values)
+            c.stamped[key] = (batch.stamp_ns, values)
     elif kind == BASE_ODOM:
         stamps, values = cdr_batch.odometry(r.data)
         _finite(r.topic, stamps, 'pose and twist', values)

@@ -153,6 +153,14 @@ def assemble(path: Path, c: Collected, controller_node: str) -> BagReport:
                                 'qdot': c.states.qdot[keep]}
     for key, (at, values) in c.stamped.items():
         series[key] = _rows(stamps, at, values)
+    # A plant with sensors: /joint_states is what the controller saw, the true state has its
+    # own topic, and the errors (so the metrics) are the true ones (docs/plant.md).
+    truth = 'q_true' in series
+    q_measured, qdot_measured = series['q'], series['qdot']
+    if truth:
+        series['q'], series['qdot'] = series.pop('q_true'), series.pop('qdot_true')
+        for key in ('e1', 'e2'):
+            series.pop(key, None)
     if 'q_d' in series:
         for key, x, x_d in (('e1', 'q', 'q_d'), ('e2', 'qdot', 'qdot_d')):
             derived = series[x] - series[x_d]
@@ -174,9 +182,9 @@ def assemble(path: Path, c: Collected, controller_node: str) -> BagReport:
     series['tau'] = tau
     series['tau_applied'] = applied
     # What the controller saw is /joint_states' state (the sensors' measurement with
-    # plant.sensor): a bag holds no other, and q is that one too.
-    series['q_measured'] = series['q'].copy()
-    series['qdot_measured'] = series['qdot'].copy()
+    # plant.sensor); without the true state's topic, the state itself.
+    series['q_measured'] = q_measured.copy()
+    series['qdot_measured'] = qdot_measured.copy()
     paired = _c_hat_stamps(c, stamps, notes) if c.c_hat.shape[0] else None
     if paired is not None:
         series['c_hat'] = _rows(stamps, *paired)
