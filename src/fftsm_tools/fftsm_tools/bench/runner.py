@@ -252,11 +252,10 @@ def run_bench(settings: BenchSettings, out: Path, quiet: bool = False,
             not read), found before anything long runs.
         KeyboardInterrupt: what finished is stored; the same call resumes.
     """
-    from fftsm_tools.commands.tune import _torque_limit
     from fftsm_tools.scenario import ScenarioError, load_scenario
     from fftsm_tools.tuning.evaluators import evaluator_for
     from fftsm_tools.tuning.outputs import tuned_document, write_outputs
-    from fftsm_tools.tuning.space import joint_inertias, search_space
+    from fftsm_tools.tuning.space import joint_inertias, search_space, torque_limit
     from fftsm_tools.tuning.study import (
         OBJECTIVES,
         TuneSettings,
@@ -274,7 +273,7 @@ def run_bench(settings: BenchSettings, out: Path, quiet: bool = False,
     except ScenarioError as err:
         raise ToolsError(f'--scenario: {err}') from err
     n = scenario.robot.n
-    limit = _torque_limit(settings.torque_limit, scenario.robot.effort_limits(), n)
+    limit = torque_limit(settings.torque_limit, scenario.robot.effort_limits(), n)
     spaces = {law: search_space(law, None, n, 'inertia', joint_inertias(scenario))
               for law in settings.laws}
     fractions = level_fractions(settings.levels)

@@ -74,34 +74,15 @@ def _fail(text: str) -> int:
     return 2
 
 
-def _torque_limit(text: str | None, urdf_limits: tuple[float, ...] | None, n: int
-                  ) -> tuple[float, ...]:
-    import math
-
-    from fftsm_tools.errors import ToolsError
-
-    if text is None:
-        if urdf_limits is None:
-            raise ToolsError("the robot's URDF gives no effort limit for every joint: give "
-                             '--torque-limit')
-        return urdf_limits
-    try:
-        values = tuple(float(x) for x in text.split(','))
-    except ValueError as err:
-        raise ToolsError(f'--torque-limit {text!r}: expected a number or {n} numbers '
-                         'separated by commas') from err
-    if len(values) == 1:
-        values = values * n
-    if len(values) != n or not all(math.isfinite(v) and v > 0 for v in values):
-        raise ToolsError(f'--torque-limit {text!r}: expected one number > 0 or {n} (one per '
-                         'joint)')
-    return values
-
-
 def run(args: argparse.Namespace) -> int:
     from fftsm_tools.errors import ToolsError
     from fftsm_tools.scenario import ScenarioError, load_scenario
-    from fftsm_tools.tuning.space import joint_inertias, load_space_file, search_space
+    from fftsm_tools.tuning.space import (
+        joint_inertias,
+        load_space_file,
+        search_space,
+        torque_limit,
+    )
 
     try:
         user = None if args.space is None else load_space_file(args.space)
@@ -122,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         if value < 1:
             return _fail(f'--{name}: expected an integer >= 1, got {value!r}')
     try:
-        limit = _torque_limit(args.torque_limit, scenario.robot.effort_limits(),
+        limit = torque_limit(args.torque_limit, scenario.robot.effort_limits(),
                               scenario.robot.n)
         _check_out(args.out)
     except ToolsError as err:

@@ -425,3 +425,26 @@ def joint_inertias(scenario: Scenario) -> tuple[float, ...]:
 def all_spaces() -> Sequence[SearchSpace]:
     """The default space of every law (the docs' table and ``--list-space`` without a law)."""
     return [search_space(law) for law in LAWS]
+
+
+def torque_limit(text: str | None, urdf_limits: tuple[float, ...] | None, n: int
+                 ) -> tuple[float, ...]:
+    """The peak torque allowed (N*m a joint) from a ``--torque-limit`` text: one number, or
+    ``n`` separated by commas; None: the URDF's effort limits (``fftsm tune``, ``fftsm
+    bench``)."""
+    if text is None:
+        if urdf_limits is None:
+            raise ToolsError("the robot's URDF gives no effort limit for every joint: give "
+                             '--torque-limit')
+        return urdf_limits
+    try:
+        values = tuple(float(x) for x in text.split(','))
+    except ValueError as err:
+        raise ToolsError(f'--torque-limit {text!r}: expected a number or {n} numbers '
+                         'separated by commas') from err
+    if len(values) == 1:
+        values = values * n
+    if len(values) != n or not all(math.isfinite(v) and v > 0 for v in values):
+        raise ToolsError(f'--torque-limit {text!r}: expected one number > 0 or {n} (one per '
+                         'joint)')
+    return values
