@@ -350,6 +350,49 @@ def test_sigterm_finalises_a_bag_of_the_default_topics(tmp_path: Path) -> None:
 
 
 @pytest.mark.ros
+def test_a_re_subscribed_topic_is_recorded_by_subscriptions_without_event_handlers(
+    tmp_path: Path,
+) -> None:
+    """The recorder destroys a subscription while its EventsExecutor spins (re-subscribing for
+    a best-effort publisher): none of its subscriptions may have middleware event handlers,
+    whose queued events crash the executor then (docs/recording.md "Re-subscribing")."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+
+    from fftsm_tools.recorder import Recorder
+
+    context = Context()
+    rclpy.init(context=context)
+    bag = BagWriter(tmp_path / 'bag')
+    try:
+        recorder = Recorder(bag, (TopicRequest(BASE_ODOM, None),), discovery_period_s=0.05,
+                            context=context)
+        talker = rclpy.create_node('odom_talker', context=context)
+        pub = talker.create_publisher(
+            Odometry, BASE_ODOM, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        executor = EventsExecutor(context=context)
+        executor.add_node(recorder)
+        deadline = time.monotonic() + TIMEOUT_S
+        while recorder.counts.get(BASE_ODOM, 0) < 5 and time.monotonic() < deadline:
+            pub.publish(Odometry())
+            executor.spin_once(timeout_sec=0.01)
+        assert recorder.counts.get(BASE_ODOM, 0) >= 5, recorder.counts
+        assert [s.qos_profile.reliability for s in recorder.subscriptions
+                if s.topic_name == BASE_ODOM] == [ReliabilityPolicy.BEST_EFFORT]
+        assert recorder.subscriptions
+        assert {s.topic_name: len(s.event_handlers) for s in recorder.subscriptions} == {
+            s.topic_name: 0 for s in recorder.subscriptions}
+        executor.shutdown()
+        recorder.destroy_node()
+        talker.destroy_node()
+    finally:
+        bag.close()
+        rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.ros
 def test_with_sim_time_the_log_time_follows_clock(tmp_path: Path) -> None:
     bag = tmp_path / 'bag'
     topics = (JOINT_STATES, '/clock')

@@ -193,6 +193,7 @@ class LiveView:
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
         from fftsm_tools.recorder import message_class
+        from fftsm_tools.ros_local import destroyable_subscription_options
 
         publishers = self._node.get_publishers_info_by_topic(topic)
         latched = bool(publishers) and all(
@@ -204,7 +205,8 @@ class LiveView:
             qos.reliability = ReliabilityPolicy.RELIABLE
         return self._node.create_subscription(
             message_class(self._types[topic]), topic,
-            lambda data, topic=topic: self._on_message(topic, data), qos, raw=True)
+            lambda data, topic=topic: self._on_message(topic, data), qos, raw=True,
+            **destroyable_subscription_options())
 
     def _on_message(self, topic: str, data: bytes) -> None:
         try:

@@ -45,7 +45,7 @@ from fftsm_msgs_py.qos import RECORDER_STATUS_QOS
 from fftsm_msgs_py.recorder_link import RECORDER_STATUS, TopicProgress, status_bytes
 from fftsm_tools.bag import BagWriter, known_type, rosbags_qos
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.ros_local import ResendSchedule
+from fftsm_tools.ros_local import ResendSchedule, destroyable_subscription_options
 
 #: Reader history depth of every recording subscription: 5 s of a 1 kHz stream, so a recorder
 #: that falls behind for a while in real time (2 cores, pinned FIFO nodes) catches up without
@@ -168,10 +168,11 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         flush_period_s: float = 1.0,
         fail_after: int | None = None,
         delay_us: int = 0,
+        context: Any = None,
     ) -> None:
         # Not rclpy's use_sim_time: its time source would take every /clock message again, as
         # a message object, on a subscription of its own.
-        super().__init__(node_name)
+        super().__init__(node_name, context=context)
         if discovery_period_s <= 0 or flush_period_s <= 0:
             raise ToolsError(
                 f'periods must be > 0 s, got discovery {discovery_period_s!r}, '
@@ -384,7 +385,9 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
             def callback(raw: bytes) -> None:
                 self._on_message(topic, msgtype, raw)
 
-        handle = self.create_subscription(cls, topic, callback, qos, raw=True)
+        # (no event handlers: discover re-subscribes, docs/recording.md "Re-subscribing")
+        handle = self.create_subscription(cls, topic, callback, qos, raw=True,
+                                          **destroyable_subscription_options())
         self._subs[topic] = _Sub(msgtype, qos, handle)
 
     def _warn_once(self, topic: str, kind: str, text: str) -> None:

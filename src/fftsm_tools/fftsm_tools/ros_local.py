@@ -107,3 +107,17 @@ class _NoAnswer:
 
 #: What :func:`await_answer` returns when no answer came by the deadline.
 NO_ANSWER: Any = _NoAnswer()
+
+
+def destroyable_subscription_options() -> dict[str, Any]:
+    """``create_subscription`` keywords for a subscription destroyed while an EventsExecutor spins.
+
+    No middleware event handlers: rclpy gives every subscription an incompatible-QoS and an
+    incompatible-type handler by default, and an event still queued for a destroyed
+    subscription crashes the EventsExecutor (a segfault, or ``InvalidHandle``;
+    ``scripts/stress_resubscribe.py`` shows it). The recorder and the live view create and
+    destroy subscriptions as they run, and find incompatible publishers themselves.
+    """
+    from rclpy.event_handler import SubscriptionEventCallbacks
+
+    return {'event_callbacks': SubscriptionEventCallbacks(use_default_callbacks=False)}
