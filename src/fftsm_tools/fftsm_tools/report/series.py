@@ -90,6 +90,75 @@ def _torque(c: Collected, keep: NDArray[np.intp], stamps: Int64, log_ns: Int64,
     return u_sum
 
 
+def _answers(c: Collected, keep: NDArray[np.intp]) -> NDArray[np.intp] | None:
+    """For each distinct state, the index of the command that answered it (-1 for the last if
+    its answer is not in the bag), or None when the commands do not pair with the states.
+
+    A command carries no stamp. The controller publishes the reference, stamped with the
+    state's time, right after each command it sends: with the reference recorded, command j
+    answered the state of reference j's stamp (the first of a stamp: a lockstep state re-sent
+    can be answered twice, and the simulator applied the first). Without it,
+    :func:`_answers_in_order`.
+    """
+    if keep.size == 0:
+        return None
+    stamps = c.states.stamp_ns[keep]
+    ref, n = c.reference_stamps, c.command_valid.size
+    if ref.size and c.command_valid.all() and abs(ref.size - n) <= 1:
+        m = min(ref.size, n)  # (the recording stopped between a command and its reference)
+        at, first = np.unique(ref[:m], return_index=True)
+        row = np.searchsorted(stamps, at)
+        inside = row < stamps.size
+        inside[inside] = stamps[row[inside]] == at[inside]
+        out = np.full(keep.size, -1, dtype=np.intp)
+        out[row[inside]] = first[inside]
+        if inside.all() and (out[:-1] >= 0).all():
+            return out
+    return _answers_in_order(c, keep)
+
+
+def _answers_in_order(c: Collected, keep: NDArray[np.intp]) -> NDArray[np.intp] | None:
+    """:func:`_answers` from the order of the commands alone.
+
+    The controller answers every state it receives, in order, and the recorder keeps one
+    writer's messages in order. A state the lockstep simulator re-sent (in the bag once a
+    sending) can be answered once more: that repeat is bit for bit the answer already given
+    (the controller saw the same state again, with dt = 0), and the simulator dropped it. So
+    the states take the valid commands in order, each skipping up to its re-sends' worth of
+    repeats of its own answer, as the simulator did. One ambiguity remains, which only the
+    reference resolves: a re-send that was not answered again, followed by a next answer
+    equal bit for bit to this one (a saturated command) is taken for the repeat. A real-time
+    run (no re-sends) pairs only with one command a state, the last maybe missing.
+    """
+    stamps = c.states.stamp_ns
+    resends = np.bincount(np.searchsorted(stamps[keep], stamps), minlength=keep.size) - 1
+    valid = c.command_valid
+    commands = c.commands
+    out = np.full(keep.size, -1, dtype=np.intp)
+    if not resends.any():  # (no repeats to skip: one command a state, the last maybe missing)
+        index = np.flatnonzero(valid)
+        if index.size not in (keep.size, keep.size - 1):
+            return None
+        out[:index.size] = index
+        return out
+    j, m = 0, valid.size
+    for k in range(keep.size):
+        while j < m and not valid[j]:
+            j += 1
+        if j == m:
+            return out if k == keep.size - 1 else None
+        out[k] = j
+        j += 1
+        for _ in range(int(resends[k])):
+            while j < m and not valid[j]:
+                j += 1
+            if j < m and np.array_equal(commands[j], commands[out[k]]):
+                j += 1
+    while j < m and not valid[j]:
+        j += 1
+    return out if j == m else None
+
+
 def _c_hat_stamps(c: Collected, stamps: Int64, notes: list[str]
                   ) -> tuple[Int64, Array] | None:
     """The stamps of the ``c_hat`` messages (which carry none) and the rows kept.
@@ -175,10 +244,17 @@ def assemble(path: Path, c: Collected, controller_node: str) -> BagReport:
     # What the joints got over each step: /joint_states' effort of the next state (with
     # plant.actuator, after the delay, lag, limit and friction; docs/plant.md).
     applied = _torque(c, keep, stamps, log_ns, series, notes)
-    # The law's command: the commands themselves when there is one a state (lockstep: the
-    # same values as the efforts without an actuator), else what the joints got.
-    valid = np.flatnonzero(c.command_valid)
-    tau = c.commands[valid].copy() if valid.size == K == c.command_valid.size else applied
+    # The law's command: each state's own answer when the commands pair with the states
+    # (lockstep: the same values as the efforts without an actuator), else what the joints got.
+    answer = _answers(c, keep)
+    if answer is not None:
+        tau = applied.copy()
+        tau[answer >= 0] = c.commands[answer[answer >= 0]]
+    else:
+        tau = applied
+        if truth:  # (with an ideal plant the two are the same)
+            notes.append(f'the {c.command_valid.size} {COMMANDS} messages do not pair with the '
+                         f"{K} states: tau is what the joints got, not the law's command")
     series['tau'] = tau
     series['tau_applied'] = applied
     # What the controller saw is /joint_states' state (the sensors' measurement with
