@@ -61,11 +61,12 @@ def test_two_cpu_hogs_beside_a_recorded_lockstep_run_cost_no_message(tmp_path: P
 
 def test_a_recorder_slower_than_the_stack_holds_it_back_and_loses_nothing(
         tmp_path: Path) -> None:
-    duration = 2.0
+    duration = 0.5
     steps = round(duration / 1e-3)
-    # 150 us per message: 14 messages a step take the recorder 2 ms, several times the
-    # stack's step, so it would fall thousands of messages behind.
-    slow = ('--inject-delay-us', '150')
+    # 1 ms per message: 14 messages a step take the recorder 14 ms, about 20 times the stack's
+    # step on a quiet machine and 4 times its slowest seen (3.2 ms under CI's load, when a
+    # 2 ms recorder (150 us a message) kept up and the gate never had to hold the stack).
+    slow = ('--inject-delay-us', '1000')
     bag, log = record_lockstep_run(tmp_path / 'gated', duration, recorder_args=slow,
                                    timeout=120.0)
     assert not _missing(bag, steps), (_missing(bag, steps), log)

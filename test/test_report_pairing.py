@@ -120,3 +120,18 @@ def test_more_commands_than_the_re_sends_explain_do_not_pair() -> None:
 def _pairs(c: Collected) -> list[int] | None:
     answer = _answers(c, _unique_states(Path('test.mcap'), c))
     return None if answer is None else answer.tolist()
+
+
+def test_in_real_time_the_reference_pairs_the_answered_states_and_leaves_the_missed_ones() -> None:
+    rng = np.random.default_rng(11)
+    k = 50
+    missed = {3, 4, 17, 30}  # (the controller answered no command to these states)
+    lost = 41  # (a state the recorder lost: its answer pairs with no row)
+    stamps = [i for i in range(k) if i != lost]
+    answered = [i for i in range(k) if i not in missed]
+    commands = [list(rng.normal(size=N)) for _ in answered]
+    got = _pairs(_collected(stamps, commands, answered))
+    want = [answered.index(i) if i not in missed else -1 for i in stamps]
+    assert got == want
+    # Without the reference the order alone cannot tell which states were missed.
+    assert _pairs(_collected(stamps, commands)) is None

@@ -375,3 +375,23 @@ def test_steps_longer_than_the_period_count_the_periods_the_timer_skips() -> Non
     assert protocol.counters['skipped_periods'] == 16
     # What the simulator reports as its timer's rate: steps and skips over the wall time.
     assert (100 + protocol.counters['skipped_periods']) / 0.116 == pytest.approx(1000.0)
+
+
+def test_a_late_first_tick_and_a_stall_before_the_end_count_as_skipped_periods() -> None:
+    # The grid starts when stepping does (start with wall): a first tick 261 ms late skipped
+    # 260 periods, and a stall before the tick that ends the run (step=False: no step, no
+    # miss) counts too, so steps and skips over the wall time stay the timer's 1 kHz.
+    protocol = StepProtocol(2, lockstep=False, command_timeout_ns=10 * MS,
+                            lockstep_timeout=0.05, lockstep_retries=3)
+    protocol.start(0, wall=1.0)
+    protocol.realtime_tick(1.261, 0.001)
+    assert protocol.counters['skipped_periods'] == 260
+    for k in range(1, 100):
+        protocol.on_command(np.zeros(2), k * MS, 1.261 + 0.001 * k - 0.0005)
+        protocol.realtime_tick(1.261 + 0.001 * k, 0.001)
+    misses = protocol.counters['missed_commands']
+    protocol.realtime_tick(1.261 + 0.099 + 0.151, 0.001, step=False)  # 150 ms stall, then end
+    assert protocol.counters['skipped_periods'] == 410
+    assert protocol.counters['missed_commands'] == misses
+    steps, wall = 100, 0.511
+    assert (steps + protocol.counters['skipped_periods']) / wall == pytest.approx(1000.0, rel=2e-3)

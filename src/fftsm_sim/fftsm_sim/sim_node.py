@@ -286,7 +286,9 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
             freeze_heap()  # no full collection of the set-up's objects while stepping
             self._stepping_wall = [time.monotonic()]
             self.get_logger().info(contract.SIM_STEPPING_LOG)
-            self.protocol.start(self._now_ns())  # the watchdog counts from the start
+            # The watchdog counts from the start, and in real time the timer's grid.
+            self.protocol.start(self._now_ns(),
+                                None if self.lockstep else self._stepping_wall[0])
             self._publish_state()
             if not self.lockstep:
                 self._step_timer = self.create_timer(self.core.dt, self._advance)
@@ -342,6 +344,8 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         if self._failure:
             return
         if self.end_step is not None and self.core.step_index >= self.end_step:
+            if not self.lockstep:  # (the end's tick on the grid: a stall before it counts)
+                self.protocol.realtime_tick(time.monotonic(), self.core.dt, step=False)
             self._finish()
             return
         started = time.perf_counter()

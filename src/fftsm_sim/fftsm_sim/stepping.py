@@ -153,9 +153,14 @@ class StepProtocol:
         """The watchdog held zero torque over the last step."""
         return self.watchdog.tripped
 
-    def start(self, now_ns: int) -> None:
-        """Stepping begins: the watchdog counts from now."""
+    def start(self, now_ns: int, wall: float | None = None) -> None:
+        """Stepping begins: the watchdog counts from now; in real time the timer's grid from
+        ``wall`` (monotonic s; its first tick is due a period later), so that a first tick that
+        comes late counts its skipped periods as any other."""
         self.watchdog.feed(now_ns)
+        if wall is not None:
+            self._first_tick = self._last_tick = wall
+            self._ticks = 0
 
     def reset(self) -> None:
         """The plant went back to t = 0: no command until the next one arrives."""
@@ -184,7 +189,7 @@ class StepProtocol:
         self._fresh = True
         return Action.ADVANCE if self.lockstep and self.awaiting else Action.WAIT
 
-    def realtime_tick(self, wall: float, dt: float) -> None:
+    def realtime_tick(self, wall: float, dt: float, step: bool = True) -> None:
         """The real-time timer fired at ``wall`` (period ``dt`` s): count a step without a
         fresh command as missed, keep the timer's deviation, and count the periods the timer
         skipped (it fires once for a late period, so simulation time falls behind wall time
@@ -194,7 +199,9 @@ class StepProtocol:
         skipped), so the periods skipped are the grid's periods since the first tick less the
         ticks that came. Counted tick by tick from each interval instead, a step that takes
         longer than the period undercounted them: ticks 1.16 ms apart each looked like one
-        period while every sixth or seventh period was skipped (the timer at "863 Hz")."""
+        period while every sixth or seventh period was skipped (the timer at "863 Hz").
+        ``step=False``: the tick that ends the run (no step, so no miss), counted on the grid
+        so that a stall before it is counted too."""
         if self._last_tick is not None:
             self.jitter.append(wall - self._last_tick - dt)
             self._ticks += 1
@@ -204,7 +211,7 @@ class StepProtocol:
         else:
             self._first_tick = wall
         self._last_tick = wall
-        if not self._fresh:
+        if step and not self._fresh:
             self.counters['missed_commands'] += 1
 
     def torque_for_step(self, now_ns: int) -> Vector:

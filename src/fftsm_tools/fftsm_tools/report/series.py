@@ -91,13 +91,17 @@ def _torque(c: Collected, keep: NDArray[np.intp], stamps: Int64, log_ns: Int64,
 
 
 def _answers(c: Collected, keep: NDArray[np.intp]) -> NDArray[np.intp] | None:
-    """For each distinct state, the index of the command that answered it (-1 for the last if
-    its answer is not in the bag), or None when the commands do not pair with the states.
+    """For each distinct state, the index of the command that answered it, -1 where the bag
+    has none (a real-time step the controller missed; the last state when the recording
+    stopped first), or None when the commands cannot be paired with the states.
 
     A command carries no stamp. The controller publishes the reference, stamped with the
     state's time, right after each command it sends: with the reference recorded, command j
     answered the state of reference j's stamp (the first of a stamp: a lockstep state re-sent
-    can be answered twice, and the simulator applied the first). Without it,
+    can be answered twice, and the simulator applied the first). The two sequences start
+    together (the simulator's first step waits until the recorder has matched every
+    publisher) and the last command can lack its reference; any other difference in their
+    counts, or a command not of the joints' size, and the reference is not used. Without it,
     :func:`_answers_in_order`.
     """
     if keep.size == 0:
@@ -111,9 +115,8 @@ def _answers(c: Collected, keep: NDArray[np.intp]) -> NDArray[np.intp] | None:
         inside = row < stamps.size
         inside[inside] = stamps[row[inside]] == at[inside]
         out = np.full(keep.size, -1, dtype=np.intp)
-        out[row[inside]] = first[inside]
-        if inside.all() and (out[:-1] >= 0).all():
-            return out
+        out[row[inside]] = first[inside]  # (a reference of a state the bag lost: no row)
+        return out
     return _answers_in_order(c, keep)
 
 
@@ -244,8 +247,9 @@ def assemble(path: Path, c: Collected, controller_node: str) -> BagReport:
     # What the joints got over each step: /joint_states' effort of the next state (with
     # plant.actuator, after the delay, lag, limit and friction; docs/plant.md).
     applied = _torque(c, keep, stamps, log_ns, series, notes)
-    # The law's command: each state's own answer when the commands pair with the states
-    # (lockstep: the same values as the efforts without an actuator), else what the joints got.
+    # The law's command: each state's own answer where the bag has it (lockstep: the same
+    # values as the efforts without an actuator), else what the joints got (a real-time step
+    # the controller missed: the command held).
     answer = _answers(c, keep)
     if answer is not None:
         tau = applied.copy()
