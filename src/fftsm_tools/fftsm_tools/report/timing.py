@@ -86,7 +86,10 @@ def plot_timing(runs: Mapping[str, Mapping[str, NodeTiming]], path: Path) -> Pat
             ax.set_ylabel('fraction of samples', fontsize=8)
             if len(runs) > 1:
                 ax.legend(fontsize=7)
-    fig.tight_layout()
+    # A fixed layout (what tight_layout gives these labels): tight_layout measures it by a
+    # draw, which on these log axes cost as much as the figure itself (0.5 s).
+    fig.subplots_adjust(left=0.09, right=0.985, bottom=0.09 / len(nodes) + 0.03,
+                        top=1 - 0.1 / len(nodes), wspace=0.25, hspace=0.35)
     fig.savefig(path, **PNG)
     plt.close(fig)
     return path
