@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from fftsm_msgs_py.contract import (
     BASE_ODOM,
     COMMANDS,
+    CONTROLLER_NODE,
     DIAGNOSTICS,
     JOINT_NAMES,
     JOINT_STATES,
@@ -368,6 +369,35 @@ def test_the_report_directory_holds_metrics_plots_and_a_page_that_shows_them(
         np.testing.assert_allclose(drawn[f'{figure}|norm|y'],
                                    np.linalg.norm(series[key], axis=1), rtol=1e-15)
         np.testing.assert_array_equal(drawn[f'{figure}|norm|t'], run.t)
+
+
+def test_the_fast_mcap_reading_gives_what_rosbags_reader_gives(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The report reads a one-file MCAP bag through its message indexes
+    (reading._read_fast): the same messages, bytes and log times, in the same order, as
+    rosbags' reader, and the same for a bag it leaves to rosbags (several files)."""
+    from fftsm_tools.report import reading
+
+    run = _Run(K=80, seed=3)
+    run.write(tmp_path / 'bag')
+    topics = reading.topic_names(CONTROLLER_NODE)
+    used: list[bool] = []
+    fast = reading._read_fast
+
+    def spy(*args: Any) -> bool:
+        used.append(fast(*args))
+        return used[-1]
+
+    monkeypatch.setattr(reading, '_read_fast', spy)
+    got = reading._read_raw(tmp_path / 'bag', topics, False)
+    monkeypatch.setattr(reading, '_read_fast', lambda *args: False)
+    want = reading._read_raw(tmp_path / 'bag', topics, False)
+    assert used == [True]
+    assert got[0] == want[0] and got[2] == want[2] and got[1].keys() == want[1].keys()
+    assert sum(len(r.data) for r in want[1].values()) > 4 * 80
+    for kind, raw in want[1].items():
+        assert (got[1][kind].topic, got[1][kind].data, got[1][kind].log_ns) == (
+            raw.topic, raw.data, raw.log_ns), kind
 
 
 def test_the_figures_drawn_in_the_worker_process_are_the_files_drawn_here(

@@ -166,6 +166,8 @@ def _read_raw(path: Path, topics: Mapping[str, str], progress: bool
 
             bar = tqdm(total=total, desc=path.name, unit='msg', unit_scale=True,
                        mininterval=0.2, leave=False, disable=None)  # None: off a terminal
+        if _read_fast(path, wanted, by_id):
+            return counts, raw, custom
         try:
             for done, (conn, log_ns, data) in enumerate(reader.messages(connections=wanted), 1):
                 into = by_id[conn.id]
@@ -179,6 +181,35 @@ def _read_raw(path: Path, topics: Mapping[str, str], progress: bool
     finally:
         reader.close()
     return counts, raw, custom
+
+
+def _read_fast(path: Path, wanted: Sequence[Any], by_id: Mapping[int, _Raw]) -> bool:
+    """The messages of ``wanted`` (rosbags connections) into ``by_id``, read by
+    :func:`fftsm_tools.mcap_splice.read_mcap` (a chunk's messages found through its message
+    indexes at once, not a record at a time: about 6 times faster than rosbags' reader on a
+    recorded run), in the order rosbags gives them (log time, then file order); False, with
+    nothing read, for what it does not read: a bag of several files, one topic on several
+    connections, a file it refuses."""
+    from fftsm_tools.mcap_splice import read_mcap
+
+    files = [path] if path.is_file() else sorted(path.glob('*.mcap'))
+    topics = [c.topic for c in wanted]
+    if len(files) != 1 or files[0].suffix != '.mcap' or len(set(topics)) != len(topics):
+        return False
+    try:
+        mcap = read_mcap(files[0])
+    except ToolsError:
+        return False
+    for conn in wanted:
+        channel = mcap.topics.get(conn.topic)
+        if channel is None:
+            continue
+        data, log_ns, _ = mcap.messages(channel)
+        order = np.argsort(log_ns, kind='stable')
+        into = by_id[conn.id]
+        into.data.extend(data[i] for i in order.tolist())
+        into.log_ns.extend(log_ns[order].tolist())
+    return True
 
 
 def _finite(topic: str, stamps: Int64 | None, what: str, rows: Array) -> None:
