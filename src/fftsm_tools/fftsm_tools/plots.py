@@ -72,7 +72,7 @@ def plot_joints(series: Series, key: str, ylabel: str, title: str, path: Path,
     ax.set_xlabel('t (s)')
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    if t_max is not None:
+    if t_max is not None and min(t_max, t[-1]) > t[0]:  # (a run of one sample: no span)
         ax.set_xlim(t[0], min(t_max, t[-1]))
     ax.grid(True, alpha=0.3)
     ax.legend(ncol=4, fontsize=8)
