@@ -79,6 +79,19 @@ def test_every_topic_constant_is_in_the_table_with_a_known_qos() -> None:
         assert isinstance(qos.topic_qos(spec.name), QoSProfile)
 
 
+def test_each_nodes_topics_and_those_its_recorder_gate_counts_come_from_the_table() -> None:
+    # Written out here, not derived: what each node publishes, and of it what goes out with
+    # the steps (the recorder gate's topics) against what goes out once (latched).
+    assert contract.published_by(contract.SIM_NODE) == (
+        '/joint_states', '/sim/true_joint_states', '/clock', '/robot_description', '/base/odom')
+    assert contract.published_by(contract.SIM_NODE, per_step=True) == (
+        '/joint_states', '/sim/true_joint_states', '/clock', '/base/odom')
+    assert contract.published_by(contract.CONTROLLER_NODE, per_step=True) == (
+        '/effort_controller/commands', '~/reference', '~/e1', '~/e2', '~/s', '~/c_hat',
+        '~/u_eq', '~/u_sw', '~/u_ad', '~/timing')
+    assert contract.published_by('nobody') == ()
+
+
 def test_label_tuples_match_the_documented_data_fields() -> None:
     for topic, labels in ((contract.C_HAT, contract.C_HAT_LABELS),
                           (contract.TIMING, contract.TIMING_LABELS)):

@@ -340,6 +340,18 @@ FIELDS: Mapping[str, TopicSpec] = {
 
 
 #: The controller's per-joint JointState topics: ``~/`` name -> (series, field) pairs.
+#: The QoS of the topics a node publishes once a step (or every few steps), which a lockstep
+#: recorder gate counts; the latched ones go out once.
+PER_STEP_QOS = frozenset({'stream', 'clock', 'introspection'})
+
+
+def published_by(node: str, per_step: bool = False) -> tuple[str, ...]:
+    """The contract's topics that ``node`` publishes, in contract order; ``per_step``: only
+    those it publishes with the steps (:data:`PER_STEP_QOS`), which its recorder gate counts."""
+    return tuple(t.name for t in FIELDS.values() if t.publisher == node
+                 and (not per_step or t.qos in PER_STEP_QOS))
+
+
 JOINT_VECTOR_TOPICS: Mapping[str, tuple[tuple[str, str], ...]] = {
     name: spec.series for name, spec in FIELDS.items() if spec.series}
 

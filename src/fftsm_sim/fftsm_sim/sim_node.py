@@ -84,10 +84,8 @@ _THROTTLE_S = 1.0
 _RECORDER_QUIET_S = 0.1
 #: The simulator's own topics and the rcl ones: what the recorder writes of the others tells
 #: whether it is catching up with the controller.
-_OWN_TOPICS = frozenset({contract.JOINT_STATES, contract.CLOCK, contract.BASE_ODOM,
-                         contract.TRUE_JOINT_STATES,
-                         contract.ROBOT_DESCRIPTION, DIAGNOSTICS, contract.PARAMETER_EVENTS,
-                         '/rosout'})
+_OWN_TOPICS = frozenset({*contract.published_by(contract.SIM_NODE), DIAGNOSTICS,
+                         contract.PARAMETER_EVENTS, '/rosout'})
 #: The order of the counters in /diagnostics and the final log line.
 _COUNTER_ORDER = ('steps', 'missed_commands', 'rejected_commands', 'watchdog_trips',
                   'state_resends', 'stale_commands', 'recorder_holds', 'recorder_stalls',
@@ -154,10 +152,10 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         # The true state goes out beside the measured one only for a plant that is not ideal
         # between the law and the joints (paper cases: not at all).
         self._truth = not self.core.config.ideal_io
-        self._recorder = RecorderGate((contract.JOINT_STATES, contract.CLOCK,
-                                       contract.BASE_ODOM,
-                                       *((contract.TRUE_JOINT_STATES,) if self._truth else ())),
-                                      p['recorder_window'] if self.lockstep else 0)
+        self._recorder = RecorderGate(
+            tuple(t for t in contract.published_by(contract.SIM_NODE, per_step=True)
+                  if self._truth or t != contract.TRUE_JOINT_STATES),
+            p['recorder_window'] if self.lockstep else 0)
         self._recorder_progress: dict[str, TopicProgress] | None = None
         self._held = False  # the next state waits for the recorder
         # The recorder's count of the topics that are not the simulator's own, and when it
