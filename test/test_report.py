@@ -4,7 +4,6 @@ same arrays (a tiny bag written here) and against the headless run (a recorded l
 from __future__ import annotations
 
 import json
-import os
 import re
 import subprocess
 from pathlib import Path
@@ -398,41 +397,6 @@ def test_the_fast_mcap_reading_gives_what_rosbags_reader_gives(
     for kind, raw in want[1].items():
         assert (got[1][kind].topic, got[1][kind].data, got[1][kind].log_ns) == (
             raw.topic, raw.data, raw.log_ns), kind
-
-
-def test_the_figures_drawn_in_the_worker_process_are_the_files_drawn_here(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The report draws some figures (the replay among them) in a second process: every file
-    of the report is byte for byte the one drawn with no worker (FFTSM_REPORT_WORKERS=1)."""
-    from fftsm_sim.description import URDF_PATH
-    from fftsm_tools.plots import AWAY
-    from fftsm_tools.report import figures
-
-    run = _Run()
-    run.write(tmp_path / 'bag', urdf=URDF_PATH.read_text(encoding='utf-8'))
-    sent: list[str] = []
-    away = figures.FigureWorker.away
-
-    def counted(self: Any, fn: Any, *args: Any) -> Any:
-        sent.append(f'{fn.__name__}{"|worker" if self.parallel else ""}')
-        return away(self, fn, *args)
-
-    monkeypatch.setattr(figures.FigureWorker, 'away', counted)
-    outs = {}
-    for workers in ('2', '1'):
-        monkeypatch.setenv(figures.WORKERS_VARIABLE, workers)
-        outs[workers] = tmp_path / f'report{workers}'
-        assert fftsm_main(['report', str(tmp_path / 'bag'), '--out', str(outs[workers]),
-                           '--quiet']) == 0
-    here = {'write_replay_of', 'plot_timing', 'plot_joint_panels'}
-    assert here <= set(sent)
-    if len(os.sched_getaffinity(0)) > 1:  # (with two CPUs the first report used the worker)
-        assert {f'{name}|worker' for name in here} <= set(sent)
-    assert AWAY <= {p.name for p in outs['2'].iterdir()}
-    names = sorted(p.name for p in outs['2'].iterdir())
-    assert names == sorted(p.name for p in outs['1'].iterdir()) and 'replay.gif' in names
-    for name in names:
-        assert (outs['2'] / name).read_bytes() == (outs['1'] / name).read_bytes(), name
 
 
 def test_the_page_says_what_did_not_settle_and_the_missed_steps_beside_the_verdict(

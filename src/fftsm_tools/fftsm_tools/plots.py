@@ -10,9 +10,9 @@ the figures.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -178,75 +178,44 @@ TORQUE_LINTHRESH = 10.0
 FIGURE_DATA = 'figure_data.npz'
 
 
-class _Pending(Protocol):
-    def result(self) -> Any: ...
-
-
-class Dispatch(Protocol):
-    """Where figures are drawn (:class:`fftsm_tools.report.figures.FigureWorker`)."""
-
-    def away(self, fn: Callable[..., Any], *args: Any) -> _Pending: ...
-
-    def here(self, fn: Callable[..., Any], *args: Any) -> _Pending: ...
-
-
 def plot_run(runs: Mapping[str, Series], out: Path,
-             events: Sequence[tuple[float, str]] = (), worker: Dispatch | None = None
-             ) -> list[Path]:
+             events: Sequence[tuple[float, str]] = ()) -> list[Path]:
     """The standard figure set of one or several runs and :data:`FIGURE_DATA`; returns the
-    figures written. With ``worker``, the figures of :data:`AWAY` are sent away to be drawn
-    meanwhile (:mod:`fftsm_tools.report.figures`)."""
+    figures written."""
     from fftsm_msgs_py.contract import C_HAT_LABELS
 
     out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    figures: dict[str, Drawn] = {}
     first_label, first = next(iter(runs.items()))
-    plain = {label: dict(series) for label, series in runs.items()}  # (picklable)
-    first_plain = plain[first_label]
-    jobs: list[tuple[str, Callable[..., Drawn], tuple[Any, ...]]] = []
     for key, unit, name, what in (('e1', 'rad', 'position_error.png', 'q - q_d'),
                                   ('e2', 'rad/s', 'velocity_error.png', 'qdot - qdot_d')):
         if key in first:
-            jobs.append((name, plot_joint_panels, (first_plain, key, unit,
-                                                   f'{first_label}: {key} = {what}', out / name,
-                                                   tuple(events))))
+            figures[name] = plot_joint_panels(first, key, unit,
+                                              f'{first_label}: {key} = {what}', out / name,
+                                              events)
+            written.append(out / name)
     panels = [('tau', 'tau (N*m)', 'torque.png', None, TORQUE_LINTHRESH),
               ('s', 's (rad/s)', 'sliding_variable.png', None, None),
               ('c_hat', 'c_hat (-)', 'adaptive_estimates.png', C_HAT_LABELS, None)]
     for key, ylabel, name, labels, linthresh in panels:
         if key in first:
-            jobs.append((name, _plot_joints_job, (first_plain, key, ylabel,
-                                                  f'{first_label}: {key}', out / name,
-                                                  tuple(events), labels, linthresh)))
+            figures[name] = plot_joints(first, key, ylabel, f'{first_label}: {key}', out / name,
+                                        events, labels=labels, linthresh=linthresh)
+            written.append(out / name)
     if 'e1' in first:
-        jobs.append(('position_error_norm.png', plot_overlay_norm, (
-            plain, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)', 'Position error',
-            out / 'position_error_norm.png', tuple(events))))
-        jobs.append(('velocity_error_norm.png', plot_overlay_norm, (
-            plain, 'e2', VELOCITY_TOL, 'max_i |e2_i| (rad/s)', 'Velocity error',
-            out / 'velocity_error_norm.png', tuple(events))))
+        figures['position_error_norm.png'] = plot_overlay_norm(
+            runs, 'e1', POSITION_TOL, 'max_i |e1_i| (rad)', 'Position error',
+            out / 'position_error_norm.png', events)
+        figures['velocity_error_norm.png'] = plot_overlay_norm(
+            runs, 'e2', VELOCITY_TOL, 'max_i |e2_i| (rad/s)', 'Velocity error',
+            out / 'velocity_error_norm.png', events)
+        written += [out / 'position_error_norm.png', out / 'velocity_error_norm.png']
     if 'base_quaternion' in first:
-        jobs.append(('base_attitude.png', plot_base, (plain, out / 'base_attitude.png')))
-    if worker is None:
-        figures: dict[str, Drawn] = {name: fn(*args) for name, fn, args in jobs}
-    else:
-        started = {name: worker.away(fn, *args) for name, fn, args in jobs if name in AWAY}
-        started.update({name: worker.here(fn, *args) for name, fn, args in jobs
-                        if name not in started})
-        figures = {name: started[name].result() for name, _, _ in jobs}
+        figures['base_attitude.png'] = plot_base(runs, out / 'base_attitude.png')
+        written.append(out / 'base_attitude.png')
     save_figure_data(out, figures)
-    return [out / name for name, _, _ in jobs]
-
-
-#: The figures of :func:`plot_run` that a :class:`~fftsm_tools.report.figures.FigureWorker`
-#: draws (the report sends it the replay and the timing figure as well).
-AWAY = frozenset({'position_error.png'})
-
-
-def _plot_joints_job(series: Series, key: str, ylabel: str, title: str, path: Path,
-                     events: Sequence[tuple[float, str]], labels: Sequence[str] | None,
-                     linthresh: float | None) -> Drawn:
-    return plot_joints(series, key, ylabel, title, path, events, labels=labels,
-                       linthresh=linthresh)
+    return written
 
 
 def save_figure_data(out: Path, figures: Mapping[str, Drawn]) -> Path:

@@ -21,7 +21,6 @@ from fftsm_tools.report.documents import (
     metrics_document,
     run_names,
 )
-from fftsm_tools.report.figures import FigureWorker
 from fftsm_tools.report.model import REPLAY, BagReport
 from fftsm_tools.report.page import index_html
 from fftsm_tools.report.reading import collect
@@ -67,29 +66,19 @@ def write_report(bags: Sequence[Path | str], out: Path, controller_node: str = C
     """Read ``bags`` and write their report into ``out`` (what ``fftsm report`` does).
     ``scenario``: the scenario's name for a bag that does not record it (``fftsm run`` knows
     it)."""
-    from fftsm_tools.report.figures import FigureWorker
-
-    with FigureWorker(enabled=plots) as worker:  # (it starts while the bags are read)
-        reports = [read_bag(bag, controller_node, progress) for bag in bags]
-        if scenario is not None:
-            reports = [r if r.scenario else dataclasses.replace(r, scenario=scenario)
-                       for r in reports]
-        write_reports(reports, out, plots, worker)
+    reports = [read_bag(bag, controller_node, progress) for bag in bags]
+    if scenario is not None:
+        reports = [r if r.scenario else dataclasses.replace(r, scenario=scenario)
+                   for r in reports]
+    write_reports(reports, out, plots)
     return reports
 
 
-def write_reports(reports: Sequence[BagReport], out: Path, plots: bool = True,
-                  worker: FigureWorker | None = None) -> list[Path]:
+def write_reports(reports: Sequence[BagReport], out: Path, plots: bool = True) -> list[Path]:
     """``out/metrics.json``, ``out/report.json``, the series (``.npz``), the plots and
-    ``out/index.html`` of bags already read; returns the files written. The figures are
-    drawn on two CPUs (``worker``, else one of its own; :mod:`~fftsm_tools.report.figures`)."""
+    ``out/index.html`` of bags already read; returns the files written."""
     if not reports:
         raise ToolsError('no bag to report on')
-    if plots and worker is None:
-        from fftsm_tools.report.figures import FigureWorker
-
-        with FigureWorker() as own:
-            return write_reports(reports, out, plots, own)
     out.mkdir(parents=True, exist_ok=True)
     names = run_names([r.path for r in reports])
     by_name = dict(zip(names, reports, strict=True))
@@ -113,20 +102,15 @@ def write_reports(reports: Sequence[BagReport], out: Path, plots: bool = True,
 
         events = [(ch.t, ch.label if single else f'{n}: {ch.label}')
                   for n, r in by_name.items() for ch in r.changes]
-        from fftsm_tools.report.timing import TIMING_FIGURE, plot_timing
-
-        assert worker is not None
-        # The longest figures first, to the worker; the rest here meanwhile.
-        replay_job = worker.away(write_replay_of, reports[0], out / REPLAY) if single else None
-        timing_job = worker.away(plot_timing, {n: r.timing for n, r in by_name.items()},
-                                 out / TIMING_FIGURE)
-        images = plot_run({n: r.series for n, r in by_name.items()}, out, events, worker)
+        images = plot_run({n: r.series for n, r in by_name.items()}, out, events)
         written += images
-        replay = None if replay_job is None else replay_job.result()
+        replay = write_replay_of(reports[0], out / REPLAY) if single else None
         if replay is not None:
             images.append(replay)
             written.append(replay)
-        timing = timing_job.result()
+        from fftsm_tools.report.timing import TIMING_FIGURE, plot_timing
+
+        timing = plot_timing({n: r.timing for n, r in by_name.items()}, out / TIMING_FIGURE)
         if timing is not None:
             images.append(timing)
             written.append(timing)
