@@ -7,22 +7,24 @@ import math
 import numpy as np
 import pytest
 
-from fftsm_controller.law.comparison import (
-    COMPARISON_LAWS,
+from fftsm_controller.law.baselines import (
     ComputedTorquePdController,
     ComputedTorquePdGains,
     LinearBoundaryLayerController,
     LinearBoundaryLayerGains,
+)
+from fftsm_controller.law.comparison import COMPARISON_LAWS
+from fftsm_controller.law.comparison_surfaces import (
     PowerSumSurface,
     PowerTerm,
     cao_surface,
     classic_fixed_time_surface,
-    make_comparison_law,
     ni_surface,
 )
 from fftsm_controller.law.control import NfsmsController
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
+from fftsm_controller.law.plugins import make_comparison_law
 from fftsm_controller.law.surface import SwitchCoefficients, switch_coefficients
 
 N = 7

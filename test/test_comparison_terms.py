@@ -12,11 +12,13 @@ import random
 import numpy as np
 import pytest
 
-from fftsm_controller.law.comparison import (
+from fftsm_controller.law.baselines import (
     ComputedTorquePdController,
     ComputedTorquePdGains,
     LinearBoundaryLayerController,
     LinearBoundaryLayerGains,
+)
+from fftsm_controller.law.comparison_surfaces import (
     PowerSumSurface,
     PowerTerm,
     cao_surface,
@@ -337,7 +339,7 @@ def test_a_baseline_option_not_above_zero_is_refused(option: str, value: float) 
 def test_the_adaptive_option_is_read_by_its_name_however_the_key_was_made() -> None:
     """A scenario's option keys come from a YAML file, not from source literals: the key is
     compared by value (a key built at run time is not the interned literal)."""
-    from fftsm_controller.law.comparison import make_comparison_law
+    from fftsm_controller.law.plugins import make_comparison_law
 
     key = ''.join(['adap', 'tive'])
     law = make_comparison_law('ni', make_gains({}), 7, {key: False})

@@ -24,8 +24,8 @@ from fftsm_controller.law.fixed_time import (
     NiSystem,
     ProposedSystem,
     comparison_systems,
-    settling_time,
 )
+from fftsm_controller.law.settling import settling_time
 
 FloatArray = NDArray[np.float64]
 
@@ -440,9 +440,9 @@ def test_the_quadrature_tolerance_is_relative_to_the_settling_time() -> None:
 
 def test_the_panel_budget_is_the_number_of_panels_integrated(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    import fftsm_controller.law.fixed_time as fixed_time
+    import fftsm_controller.law.settling as settling
 
-    monkeypatch.setattr(fixed_time, '_MAX_PANELS', 2)
+    monkeypatch.setattr(settling, '_MAX_PANELS', 2)
     recording = _Recording(PROPOSED)
     with pytest.raises(LawError, match='within 2 panels'):
         settling_time(recording, 3.0, rtol=1e-14)  # two panels, |y| < 1 and > 1: not enough

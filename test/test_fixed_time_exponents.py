@@ -11,7 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from fftsm_controller.law.fixed_time import ProposedSystem, settling_time
+from fftsm_controller.law.fixed_time import ProposedSystem
+from fftsm_controller.law.settling import settling_time
 
 #: (k1, k2, alpha, beta, s1, s2, s3): no two alike, none the paper's.
 SETS = [

@@ -235,8 +235,8 @@ def test_the_study_names_each_runs_batch_group_as_the_plan_would() -> None:
 def test_a_run_can_share_a_batch_exactly_when_its_law_has_batch_kernels() -> None:
     """batch_key decides by the law's name (no law built at study parse time); batchable by
     the law built. They agree on every law there is."""
+    from fftsm_controller.law.batch import batchable
     from fftsm_controller.law.comparison import COMPARISON_LAWS
-    from fftsm_controller.law.control import batchable
 
     for law in ('nfsms', *COMPARISON_LAWS):
         scenario = _variant(law=law)

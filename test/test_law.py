@@ -314,7 +314,7 @@ def test_inputs_longer_or_of_another_rank_are_refused_too(name: str, shape: tupl
 
 
 def test_only_a_torque_that_is_not_finite_is_refused() -> None:
-    from fftsm_controller.law.control import check_torque
+    from fftsm_controller.law.step_checks import check_torque
 
     e = np.zeros(N)
     with pytest.raises(LawError, match='non-finite torque'):

@@ -9,15 +9,11 @@ import re
 import numpy as np
 import pytest
 
-from fftsm_controller.law.comparison import make_comparison_law
-from fftsm_controller.law.control import (
-    AdaptiveSlidingModeController,
-    LawBatch,
-    NfsmsController,
-    batchable,
-)
+from fftsm_controller.law.batch import LawBatch, batchable
+from fftsm_controller.law.control import AdaptiveSlidingModeController, NfsmsController
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
+from fftsm_controller.law.plugins import make_comparison_law
 from fftsm_controller.law.surface import NfsmsSurface
 
 GAINS = Gains.paper()

@@ -7,10 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fftsm_controller.law.comparison import make_comparison_law
-from fftsm_controller.law.control import LawBatch, NfsmsController
+from fftsm_controller.law.batch import LawBatch
+from fftsm_controller.law.control import NfsmsController
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
+from fftsm_controller.law.plugins import make_comparison_law
 from fftsm_controller.law.surface import NfsmsSurface
 
 N = 6

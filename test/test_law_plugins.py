@@ -17,13 +17,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from fftsm_controller.law.comparison import make_comparison_law
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
 from fftsm_controller.law.plugins import (
     ENTRY_POINT_GROUP,
     check_law_name,
     known_laws,
+    make_comparison_law,
     make_law,
     resolve_law,
 )

@@ -23,15 +23,10 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_controller.law.control import (
-    LawOutput,
-    check_step_inputs,
-    check_torque,
-    checked_n_joints,
-    regressor,
-)
+from fftsm_controller.law.control import LawOutput, regressor
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import SearchRange
+from fftsm_controller.law.step_checks import check_step_inputs, check_torque, checked_n_joints
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]

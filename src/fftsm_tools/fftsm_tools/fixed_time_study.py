@@ -1,7 +1,7 @@
 """``fftsm fixed-time``: settling times of the fixed-time stable systems of Theorem 1 and Remark 2.
 
 For log-spaced initial states y(0) it computes, with
-:func:`fftsm_controller.law.fixed_time.settling_time`, the time each system needs to bring
+:func:`fftsm_controller.law.settling.settling_time`, the time each system needs to bring
 |y| down to ``--tol``: the proposed system of eq. (3), Ni et al.'s and Cao et al.'s systems
 (Remark 2) and the classic fixed-time system, all with the same k1, k2, alpha, beta. It writes
 
@@ -143,7 +143,7 @@ def compute(
     """Settling times of every system from every y0 (tqdm progress on stderr)."""
     from tqdm import tqdm
 
-    from fftsm_controller.law.fixed_time import settling_time
+    from fftsm_controller.law.settling import settling_time
 
     bar = tqdm(
         total=len(systems) * len(y0),

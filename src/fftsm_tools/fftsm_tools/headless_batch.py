@@ -89,7 +89,7 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
             run would before its first step).
     """
     from fftsm_controller.errors import FftsmControllerError
-    from fftsm_controller.law.control import LawBatch
+    from fftsm_controller.law.batch import LawBatch
     from fftsm_sim.core import io_devices
     from fftsm_sim.plant import PlantBatch
 

@@ -10,7 +10,8 @@ A law name is one of
   (a package's ``[project.entry-points."fftsm.laws"]``); a built-in name wins over an entry
   point of the same name.
 
-:func:`make_law` builds any of them; :func:`resolve_law` finds a plug-in's class and checks it
+:func:`make_law` builds any of them (a comparison law by :func:`make_comparison_law`, which
+says what a name that is none is); :func:`resolve_law` finds a plug-in's class and checks it
 against :class:`LawPlugin`; :func:`plugin_gains` builds its gains record from a scenario's
 ``controller.law_options``. Everything here is ROS-free; errors are :class:`LawError`.
 """
@@ -28,10 +29,11 @@ from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_controller.law.comparison import COMPARISON_LAWS, make_comparison_law
-from fftsm_controller.law.control import LawOutput, NfsmsController, checked_n_joints
+from fftsm_controller.law.comparison import COMPARISON_LAWS, ComparisonLaw
+from fftsm_controller.law.control import LawOutput, NfsmsController
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains, SearchRange
+from fftsm_controller.law.step_checks import checked_n_joints
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
@@ -51,6 +53,7 @@ __all__ = [
     'entry_point_laws',
     'gains_record',
     'known_laws',
+    'make_comparison_law',
     'make_law',
     'plugin_gains',
     'resolve_law',
@@ -85,7 +88,7 @@ class ControlLaw(Protocol):
 @runtime_checkable
 class LawPlugin(ControlLaw, Protocol):
     """The interface of a plug-in law (the model-based baselines of
-    :mod:`~fftsm_controller.law.comparison` have this shape).
+    :mod:`~fftsm_controller.law.baselines` have this shape).
 
     Requirements beyond the members below:
 
@@ -316,6 +319,35 @@ def searched_fields(law: str, gains_type: type[Any]
                            f'{search!r} on {default!r}')
         out.append((f.name, search, float(default)))
     return tuple(out)
+
+
+def make_comparison_law(name: str, gains: Gains, n: int,
+                        options: Mapping[str, Any] | None = None) -> ComparisonLaw:
+    """The comparison law ``name`` for ``n`` joints.
+
+    ``gains`` configures the surface laws (their surface from ``k_a, k_b, alpha1, beta1,
+    delta``; reaching and adaptive laws as the proposed one); the two model-based baselines
+    take their own gains from ``options`` (e.g. ``{'lam': 5.0}``) over their defaults, and
+    their per-joint scales from ``gains.k_joint`` (and ``gamma_joint``: the boundary layer's
+    switching gain).
+
+    The laws are :data:`~fftsm_controller.law.comparison.COMPARISON_LAWS`. A plug-in law
+    (``module:Class``, an ``fftsm.laws`` entry point) is built by :func:`make_law`, which
+    builds every law.
+
+    Raises:
+        LawError: unknown ``name`` (the message lists the known ones, entry points included),
+            a plug-in's name, or a bad option.
+    """
+    entry = COMPARISON_LAWS.get(name)
+    if entry is None:
+        if resolve_law(name) is not None:  # (else its own error: unknown, or a built-in)
+            raise LawError(f'{name!r} is a plug-in law, not a comparison law: build it with '
+                           'fftsm_controller.law.plugins.make_law')
+        raise LawError(f'{name!r} is the proposed law, not a comparison law')
+    if not isinstance(gains, Gains):
+        raise LawError(f'gains must be a Gains record, got {type(gains).__name__}')
+    return entry.build(gains, checked_n_joints(n), {} if options is None else options)
 
 
 def make_law(name: str, gains: Gains, n: int, options: Mapping[str, Any] | None = None,

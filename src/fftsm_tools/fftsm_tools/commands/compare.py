@@ -129,7 +129,7 @@ def surface_error_part(law: str, gains: Any) -> float | None:
     """``phi_1(e1)`` (rad/s) of the surface of ``law``, a surface law (None for the others),
     at e1 = SURFACE_PROBE_RAD in joint 1 and 0 elsewhere, e2 = 0: the surface value a position
     error of that size makes, and so, for a residual s, the position error it leaves."""
-    from fftsm_controller.law.comparison import (
+    from fftsm_controller.law.comparison_surfaces import (
         cao_surface,
         classic_fixed_time_surface,
         ni_surface,

@@ -19,11 +19,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from fftsm_controller.law.comparison import (
-    COMPARISON_LAWS,
-    ComputedTorquePdGains,
-    LinearBoundaryLayerGains,
-)
+from fftsm_controller.law.baselines import ComputedTorquePdGains, LinearBoundaryLayerGains
+from fftsm_controller.law.comparison import COMPARISON_LAWS
 from fftsm_controller.law.gains import SPECS_BY_NAME, GainSpec, SearchRange
 from fftsm_tools.errors import ToolsError
 
