@@ -233,12 +233,15 @@ def test_the_study_names_each_runs_batch_group_as_the_plan_would() -> None:
 
 
 def test_a_run_can_share_a_batch_exactly_when_its_law_has_batch_kernels() -> None:
-    """batch_key decides by the law's name (no law built at study parse time); batchable by
-    the law built. They agree on every law there is."""
-    from fftsm_controller.law.batch import batchable
+    """batch_key decides by the law's name (BATCHABLE_LAWS: no law built at study parse
+    time); batchable by the law built. They agree on every law there is."""
+    from fftsm_controller.law.batch import BATCHABLE_LAWS, batchable
     from fftsm_controller.law.comparison import COMPARISON_LAWS
 
+    built = []
     for law in ('nfsms', *COMPARISON_LAWS):
         scenario = _variant(law=law)
         assert (batch_key(scenario) is not None) == batchable(
             scenario.controller.make_law(scenario.robot.n)), law
+        built += [law] if batch_key(scenario) is not None else []
+    assert tuple(built) == BATCHABLE_LAWS

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fftsm_controller.law.batch import BATCHABLE_LAWS, LawBatch
 from fftsm_msgs_py.divergence import Divergence, DivergenceCheck, effort_limits
 from fftsm_tools.headless import build_cores, fill_ideal_io, run_metrics, sample_shape
 from fftsm_tools.scenario import Scenario
@@ -51,8 +52,9 @@ class BatchRun:
 
 def batch_key(scenario: Scenario) -> Hashable | None:
     """What runs must share to be stepped together, or None when this run cannot be batched
-    (a comparison law: only the NFSMS controllers have batch kernels)."""
-    if scenario.controller.law not in ('nfsms', 'nfsms_no_adaptive'):
+    (a comparison law: only the NFSMS controllers have batch kernels,
+    :data:`~fftsm_controller.law.batch.BATCHABLE_LAWS`)."""
+    if scenario.controller.law not in BATCHABLE_LAWS:
         return None
     plant = scenario.plant
     return (scenario.robot.urdf, tuple(scenario.robot.joints), scenario.dt, scenario.steps,
@@ -89,7 +91,6 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
             run would before its first step).
     """
     from fftsm_controller.errors import FftsmControllerError
-    from fftsm_controller.law.batch import LawBatch
     from fftsm_sim.core import io_devices
     from fftsm_sim.plant import PlantBatch
 

@@ -1,7 +1,8 @@
 """The NFSMS controllers of several runs stepped together (batched studies,
 docs/performance.md): :class:`LawBatch` runs every row through the single controller's own
 compiled step (:mod:`~fftsm_controller.law.control_kernels`), so each row equals its run's
-own controller bit for bit; :func:`batchable` says which laws it can step.
+own controller bit for bit; :func:`batchable` and :data:`BATCHABLE_LAWS` say which laws it
+can step.
 """
 
 from __future__ import annotations
@@ -162,6 +163,13 @@ class LawBatch:
         for name in ('_constants', '_surface_constants', '_kappa', '_rho', '_adaptive',
                      '_neg_rate', '_c_hat', '_decay'):
             setattr(self, name, getattr(self, name)[index])
+
+
+#: The laws, by name, whose built law is :func:`batchable` (an NFSMS controller: the proposed
+#: law and ``nfsms_no_adaptive``): which runs can share a batch, known before any law is built
+#: (``fftsm_tools.headless_batch.batch_key``; ``test_headless_batch.py`` checks the two agree
+#: on every law there is).
+BATCHABLE_LAWS: tuple[str, ...] = ('nfsms', 'nfsms_no_adaptive')
 
 
 def batchable(law: object) -> bool:
