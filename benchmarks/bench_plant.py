@@ -23,7 +23,8 @@ from numpy.typing import NDArray
 from fftsm_controller.nominal import NominalModel
 from fftsm_sim.description import load_urdf
 from fftsm_sim.disturbance import BandLimitedNoise, Sinusoid
-from fftsm_sim.plant import INTEGRATORS, FreeFloatingPlant
+from fftsm_sim.integrators import INTEGRATORS
+from fftsm_sim.plant import FreeFloatingPlant
 from fftsm_sim.uncertainty import Uncertainty
 
 DT = 1e-3  # s, the control step of the paper scenario

@@ -126,7 +126,8 @@ def test_torque_limit_urdf_takes_the_effort_limits() -> None:
 
 
 def test_armature_adds_the_rotor_inertia_to_the_joint_diagonal(base: Scenario) -> None:
-    from fftsm_sim.plant import FreeFloatingPlant, build_free_floating_model
+    from fftsm_sim.plant import FreeFloatingPlant
+    from fftsm_sim.plant_model import build_free_floating_model
 
     armature = [0.3, 0.2, 0.1, 0.05, 0.02, 0.01, 5e-3]
     plant = FreeFloatingPlant(base.robot.urdf, joint_names=base.robot.joints, armature=armature)
@@ -148,7 +149,8 @@ def test_armature_adds_the_rotor_inertia_to_the_joint_diagonal(base: Scenario) -
 
 
 def test_random_link_scales_lie_in_the_spread_and_follow_the_seed(base: Scenario) -> None:
-    from fftsm_sim.plant import FreeFloatingPlant, build_free_floating_model
+    from fftsm_sim.plant import FreeFloatingPlant
+    from fftsm_sim.plant_model import build_free_floating_model
 
     nominal = build_free_floating_model(base.robot.urdf, base.robot.joints)
 

@@ -2,7 +2,7 @@
 
 The transforms are read back with the independent MCAP reader (mcap_ros2), chained from
 ``world`` to a link, and compared with the link's placement from Pinocchio's forward
-kinematics of the plant model (``fftsm_sim.plant``) at the same state. Their bytes are
+kinematics of the plant model (``fftsm_sim.plant_model``) at the same state. Their bytes are
 rosbags' serialization of the same messages, and every other message of the bag is the same
 bytes at the same log time as before.
 """
@@ -103,7 +103,7 @@ def test_a_links_transform_chain_is_its_forward_kinematics(robot: str, tmp_path:
     assert len(tf) == 25
     assert [t for t, _ in tf] == [k * MS for k in range(25)]  # each at its state's log time
     # The plant's own model of the same description, for the reference placements.
-    from fftsm_sim.plant import build_free_floating_model
+    from fftsm_sim.plant_model import build_free_floating_model
 
     model = build_free_floating_model(spec.urdf, spec.joints)
     data = model.createData()

@@ -20,12 +20,9 @@ from fftsm_sim.disturbance import (
     parse_disturbance,
 )
 from fftsm_sim.errors import SimError
-from fftsm_sim.plant import (
-    DEFAULT_INTEGRATOR,
-    INTEGRATORS,
-    FreeFloatingPlant,
-    build_free_floating_model,
-)
+from fftsm_sim.integrators import DEFAULT_INTEGRATOR, INTEGRATORS
+from fftsm_sim.plant import FreeFloatingPlant
+from fftsm_sim.plant_model import build_free_floating_model
 from fftsm_sim.uncertainty import Payload, Uncertainty, parse_uncertainty
 
 DT = 1e-3  # s

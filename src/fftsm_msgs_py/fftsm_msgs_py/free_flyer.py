@@ -1,5 +1,5 @@
 """The robot description as a free-floating Pinocchio model: the one builder of the plant
-(``fftsm_sim.plant``) and of the nominal model (``fftsm_controller.nominal``).
+(``fftsm_sim.plant_model``) and of the nominal model (``fftsm_controller.nominal``).
 
 A free-flyer root joint carries the URDF's root link, gravity is zero, and the moving joints
 must be exactly the controlled ones, each with one degree of freedom (docs/robots.md).

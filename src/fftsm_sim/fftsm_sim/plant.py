@@ -16,7 +16,8 @@ solved each stage with the articulated-body algorithm (ABA). Conventions (docs/p
   free-flyer layout; velocity v = (base twist in the base frame [vx vy vz m/s, wx wy wz rad/s],
   qdot rad/s); joint vectors are ordered as ``joint_names``;
 * the configuration is stepped as ``pin.integrate`` does (SE(3) exponential on the base),
-  by the compiled kernels of :mod:`fftsm_sim.lie`;
+  by the compiled kernels of :mod:`fftsm_sim.lie`, with the integrators of
+  :mod:`fftsm_sim.integrators` (the model is :mod:`fftsm_sim.plant_model`'s);
 * torques tau and d (N*m) are held constant over a call to :meth:`FreeFloatingPlant.step`.
 """
 
@@ -30,132 +31,18 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from fftsm_msgs_py.contract import JOINT_NAMES
-from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.finite import FLOAT64, all_finite
-from fftsm_msgs_py.free_flyer import arm_mismatch, free_flyer_model, joint_index
+from fftsm_msgs_py.free_flyer import joint_index
 from fftsm_msgs_py.jit import kernel
 from fftsm_sim.errors import SimError
-from fftsm_sim.lie import dexp_inv, integrate
+from fftsm_sim.integrators import DEFAULT_INTEGRATOR, INTEGRATORS, BatchStepper
+from fftsm_sim.plant_model import plant_model
 from fftsm_sim.uncertainty import Uncertainty
 
-#: Integrators of :class:`FreeFloatingPlant` (choice and measurements: docs/plant.md).
-INTEGRATORS: tuple[str, ...] = ('semi_implicit_euler', 'rk4')
-#: The default integrator, chosen by accuracy per cost at dt = 1 ms (docs/plant.md).
-DEFAULT_INTEGRATOR: str = 'rk4'
 #: Base twist dimension and the free-flyer configuration size.
 _NB = 6
 _NQB = 7
 _BASE_IDENTITY = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
-
-
-def build_free_floating_model(urdf: str, joint_names: Sequence[str] = JOINT_NAMES) -> pin.Model:
-    """Parse ``urdf`` (XML text) under a free-flyer root joint, with zero gravity.
-
-    Raises:
-        SimError: if the URDF does not parse, or its moving joints are not exactly
-            ``joint_names`` (each one-DoF).
-    """
-    try:
-        model = free_flyer_model(urdf, 'the URDF')
-        missing, extra = arm_mismatch(model, joint_names)
-    except InterfaceError as err:
-        raise SimError(str(err)) from err
-    if missing or extra:
-        raise SimError(
-            f'the URDF joints must be exactly {list(joint_names)!r}: '
-            f'missing {missing!r}, unexpected {extra!r}'
-        )
-    return model
-
-
-#: The blocks of BatchStepper's work array: stage accelerations, stage velocities, stage
-#: configuration rates (in the tangent space at x) and the tangent step (stage 0 only).
-_ACC, _VEL, _KS, _DX = range(4)
-
-
-@kernel
-def _pose_free(X: NDArray[np.float64], XS: NDArray[np.float64]) -> None:
-    """``XS[r]`` = ``X[r]`` with the base pose at identity, for every row.
-
-    Without gravity the accelerations (base twist rate in the base frame, joint rates) do not
-    depend on the base pose, and the ABA is evaluated there: its world-convention rounding
-    then does not grow with the base's distance from the origin."""
-    for r in range(X.shape[0]):
-        XS[r, 0] = XS[r, 1] = XS[r, 2] = XS[r, 3] = XS[r, 4] = XS[r, 5] = 0.0
-        XS[r, 6] = 1.0
-        for j in range(7, X.shape[1]):
-            XS[r, j] = X[r, j]
-
-
-@kernel
-def _first_stage(work: NDArray[np.float64], X: NDArray[np.float64], V: NDArray[np.float64],
-                 XS: NDArray[np.float64]) -> None:
-    """RK4's first stage of every state of a batch: its rate ``k1 = v`` (into ``work``'s
-    _KS block) and its configuration ``x`` with the base pose at identity (:func:`_pose_free`)."""
-    for r in range(X.shape[0]):
-        for j in range(V.shape[1]):
-            work[_KS, 0, r, j] = V[r, j]
-    _pose_free(X, XS)
-
-
-@kernel
-def _stage(k_prev: NDArray[np.float64], a_prev: NDArray[np.float64], v: NDArray[np.float64],
-           c: float, x: NDArray[np.float64], dx: NDArray[np.float64],
-           vel: NDArray[np.float64], xs: NDArray[np.float64], ks: NDArray[np.float64]) -> None:
-    """One RK4 stage of one state: the tangent step ``dx = c k_prev``, the stage velocity
-    ``vel = v + c a_prev``, the stage configuration ``xs = x (+) dx`` with its base pose at
-    identity (:func:`_pose_free`: only the joints of ``x (+) dx`` are needed) and its rate
-    ``ks`` in the tangent space at ``x`` (``dDifference(x, x (+) dx) vel``,
-    :func:`~fftsm_sim.lie.dexp_inv`)."""
-    for j in range(v.shape[0]):
-        dx[j] = k_prev[j] * c
-        vel[j] = a_prev[j] * c + v[j]
-    xs[0] = xs[1] = xs[2] = xs[3] = xs[4] = xs[5] = 0.0
-    xs[6] = 1.0
-    for j in range(7, x.shape[0]):
-        xs[j] = x[j] + dx[j - 1]
-    dexp_inv(dx, vel, ks)
-
-
-@kernel
-def _stages(work: NDArray[np.float64], i: int, c: float, X: NDArray[np.float64],
-            V: NDArray[np.float64], XS: NDArray[np.float64]) -> None:
-    """:func:`_stage` ``i`` (1-3) for every state of a batch (row r of each array is state r).
-    ``work`` holds the accelerations, stage velocities, rates and tangent steps
-    (_ACC, _VEL, _KS, _DX: stage, row, entry)."""
-    for r in range(X.shape[0]):
-        _stage(work[_KS, i - 1, r], work[_ACC, i - 1, r], V[r], c, X[r], work[_DX, 0, r],
-               work[_VEL, i, r], XS[r], work[_KS, i, r])
-
-
-@kernel
-def _combine(work: NDArray[np.float64], h: float, X: NDArray[np.float64],
-             V: NDArray[np.float64]) -> None:
-    """The RK4 sums of every state of a batch: ``dx = h/6 (k1 + 2 k2 + 2 k3 + k4)``,
-    ``x = x (+) dx`` and ``v += h/6 (a1 + 2 a2 + 2 a3 + a4)``, each sum in the order of the
-    numpy expression it replaced."""
-    sixth = h / 6.0
-    ks = work[_KS]
-    acc = work[_ACC]
-    for r in range(X.shape[0]):
-        dx = work[_DX, 0, r]
-        v = V[r]
-        for j in range(v.shape[0]):
-            dx[j] = ((((ks[1, r, j] + ks[2, r, j]) * 2.0) + ks[0, r, j]) + ks[3, r, j]) * sixth
-            v[j] += ((((acc[1, r, j] + acc[2, r, j]) * 2.0) + acc[0, r, j]) + acc[3, r, j]) \
-                * sixth
-        integrate(X[r], dx, X[r])
-
-
-@kernel
-def _euler(A: NDArray[np.float64], h: float, DX: NDArray[np.float64], X: NDArray[np.float64],
-           V: NDArray[np.float64]) -> None:
-    """Semi-implicit Euler of every state of a batch: ``v += h a``, ``x = x (+) h v``."""
-    for r in range(X.shape[0]):
-        for j in range(V.shape[1]):
-            V[r, j] += A[r, j] * h
-            DX[r, j] = V[r, j] * h
-        integrate(X[r], DX[r], X[r])
 
 
 @kernel
@@ -173,80 +60,6 @@ def _load_torques(tau: NDArray[np.float64], d: NDArray[np.float64],
         TAU[index[j]] = tau[j] + d[j]
     return True
 
-
-
-class BatchStepper:
-    """The integrators of :class:`FreeFloatingPlant` for a batch of ``size`` states of one
-    model: row r of ``X`` (configurations), ``V`` (velocities) and ``TAU`` (generalized
-    forces) is state r, and :meth:`step` advances them all in place.
-
-    The accelerations come from Pinocchio's ``abaInParallel`` over the batch, on ``threads``
-    threads (its world convention, at base pose identity: :func:`_pose_free`); the rest is
-    the compiled kernels of this module. A single plant is a batch of one.
-    """
-
-    def __init__(self, model: pin.Model, size: int, integrator: str = DEFAULT_INTEGRATOR,
-                 threads: int = 1) -> None:
-        if integrator not in INTEGRATORS:
-            raise SimError(f'integrator must be one of {INTEGRATORS!r}, got {integrator!r}')
-        self.model = model
-        self.integrator = integrator
-        self.threads = max(1, min(threads, size))
-        self._pool = pin.ModelPool(model, self.threads)
-        self._work = np.zeros((4, 4, size, model.nv))  # _ACC, _VEL, _KS, _DX; stage; row
-        self._XS = np.zeros((size, model.nq))  # a stage's configurations
-        # The column-major views abaInParallel takes, made once: stage i's (XS, vel, acc).
-        self._stage_views = [(self._XS.T, self._work[_VEL, i].T, self._work[_ACC, i].T)
-                             for i in range(4)]
-        self._io: tuple[NDArray[np.float64], ...] = ()  # the last (V, TAU) and their views
-
-    def accelerations(self, X: NDArray[np.float64], V: NDArray[np.float64],
-                      TAU: NDArray[np.float64], out: NDArray[np.float64]) -> None:
-        """``out[r] = aba(X[r], V[r], TAU[r])`` for every row (:func:`_pose_free`)."""
-        _pose_free(X, self._XS)
-        self._aba(self._XS, V, TAU, out)
-
-    def _aba(self, XS: NDArray[np.float64], V: NDArray[np.float64], TAU: NDArray[np.float64],
-             out: NDArray[np.float64]) -> None:
-        """``out[r] = aba(XS[r], V[r], TAU[r])`` (``XS`` with every base pose at identity)."""
-        pin.abaInParallel(self.threads, self._pool, XS.T, V.T, TAU.T, out.T)
-
-    def step(self, X: NDArray[np.float64], V: NDArray[np.float64], TAU: NDArray[np.float64],
-             h: float) -> None:
-        """Advance every state by ``h`` seconds with ``TAU`` held (the chosen integrator)."""
-        if self.integrator == 'rk4':
-            self._rk4(X, V, TAU, h)
-        else:
-            acc = self._work[_ACC, 0]
-            self.accelerations(X, V, TAU, acc)
-            _euler(acc, h, self._work[_DX, 0], X, V)
-
-    def _rk4(self, X: NDArray[np.float64], V: NDArray[np.float64], TAU: NDArray[np.float64],
-             h: float) -> None:
-        """Runge-Kutta-Munthe-Kaas of order 4 on the configuration manifold.
-
-        The configuration is written x (+) theta with theta in the tangent space at the start
-        point x; theta' = Jlog(theta) v (the dexp^-1 correction, ``pin.dDifference``), so all
-        stages are integrated from x and the method keeps order 4 on the base's SE(3) as well
-        as on the joints.
-        """
-        work, XS, views, threads, pool = (self._work, self._XS, self._stage_views,
-                                          self.threads, self._pool)
-        io = self._io
-        if not io or io[0] is not V or io[1] is not TAU:  # (the caller's arrays: views once)
-            io = self._io = (V, TAU, V.T, TAU.T)
-        TAU_T = io[3]
-        aba = pin.abaInParallel
-        _first_stage(work, X, V, XS)
-        xs_t, _, acc_t = views[0]
-        aba(threads, pool, xs_t, io[2], TAU_T, acc_t)
-        half = 0.5 * h
-        for i, c in ((1, half), (2, half), (3, h)):
-            _stages(work, i, c, X, V, XS)
-            xs_t, vel_t, acc_t = views[i]
-            aba(threads, pool, xs_t, vel_t, TAU_T, acc_t)
-        # x+ = x (+) h/6 (k1 + 2 k2 + 2 k3 + k4);  v+ = v + h/6 (a1 + 2 a2 + 2 a3 + a4)
-        _combine(work, h, X, V)
 
 
 class FreeFloatingPlant:
@@ -278,16 +91,7 @@ class FreeFloatingPlant:
         if uncertainty is not None and not isinstance(uncertainty, Uncertainty):
             raise SimError(f'uncertainty must be an Uncertainty or None, got {uncertainty!r}')
         self._joint_names = tuple(joint_names)
-        nominal = build_free_floating_model(urdf, self._joint_names)
-        model = nominal if uncertainty is None else uncertainty.apply(nominal, self._joint_names)
-        if armature is not None:
-            from fftsm_sim.actuation import with_armature
-
-            if len(armature) != len(self._joint_names):
-                raise SimError(f'armature: {len(armature)} values for the '
-                               f'{len(self._joint_names)} joints')
-            model = with_armature(model, armature, [
-                model.joints[model.getJointId(j)].idx_v for j in self._joint_names])
+        model = plant_model(urdf, uncertainty, self._joint_names, armature)
         self._model = model
         self._data = model.createData()
         self._integrator = integrator

@@ -25,7 +25,7 @@ from fftsm_sim.actuation import (
 )
 from fftsm_sim.disturbance import Disturbance, Zero, parse_disturbance
 from fftsm_sim.errors import SimError
-from fftsm_sim.plant import DEFAULT_INTEGRATOR, INTEGRATORS
+from fftsm_sim.integrators import DEFAULT_INTEGRATOR, INTEGRATORS
 from fftsm_sim.uncertainty import Uncertainty, parse_uncertainty
 
 _Section = Mapping[str, object] | None
