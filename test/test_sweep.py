@@ -532,7 +532,7 @@ def test_every_factor_the_docs_and_the_studies_name_has_a_unit_on_its_axis() -> 
     plotted with a unit; a key of no known unit says so instead of guessing."""
     import re
 
-    from fftsm_tools.sweep_plots import axis_label
+    from fftsm_tools.sweep.plots import axis_label
 
     root = Path(__file__).resolve().parents[1]
     docs = (root / 'docs' / 'sweeps.md').read_text(encoding='utf-8')

@@ -23,8 +23,8 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed, wait
 from types import TracebackType
 from typing import Any, ClassVar, Protocol, Self
 
+from fftsm_tools.sweep.errors import SweepError
 from fftsm_tools.sweep.runs import Records, RunTask, batch_plan, execute_batch, lost_record
-from fftsm_tools.sweep.spec import SweepError
 
 
 class Executor(Protocol):

@@ -12,6 +12,7 @@ from typing import Any
 
 import yaml
 
+from fftsm_tools.sweep.errors import SweepError
 from fftsm_tools.sweep.executors import DEFAULT_BATCH, Executor, InProcess, executor_for
 from fftsm_tools.sweep.results import (
     RESULTS_CSV,
@@ -27,7 +28,7 @@ from fftsm_tools.sweep.results import (
     write_results,
 )
 from fftsm_tools.sweep.runs import RUN_FORMAT, RunTask
-from fftsm_tools.sweep.spec import Study, SweepError
+from fftsm_tools.sweep.spec import Study
 
 
 def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | None = None,
@@ -113,7 +114,7 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
                            diverged=sum(row['status'] == 'diverged' for row in rows))
     outcome.summary = summarize(study, rows, outcome)
     if plots:
-        from fftsm_tools.sweep_plots import plot_study
+        from fftsm_tools.sweep.plots import plot_study
 
         outcome.summary['plots'] = [p.name for p in plot_study(study, rows, out)]
     write_json(out / SUMMARY_JSON, outcome.summary)

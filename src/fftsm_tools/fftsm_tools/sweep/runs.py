@@ -20,20 +20,16 @@ import numpy as np
 from fftsm_controller.law.fixed_time import theorem1_bounds
 from fftsm_msgs_py.divergence import Divergence
 from fftsm_tools.metrics import flatten_metrics
-from fftsm_tools.sweep.spec import (
-    INITIAL_ERROR,
-    Q0_PATH,
-    Factor,
-    Level,
-    SweepError,
-    plain,
-    set_path,
-)
+from fftsm_tools.sweep.errors import SweepError
+from fftsm_tools.sweep.factors import INITIAL_ERROR, Q0_PATH, Factor, Level
+from fftsm_tools.sweep.keypaths import set_path
+from fftsm_tools.sweep.values import plain
 
 if TYPE_CHECKING:
     from fftsm_controller.law.gains import Gains
     from fftsm_tools.scenario import Scenario
 
+#: Format of the run files and of the hashed inputs; bump it to invalidate every stored run.
 RUN_FORMAT = 1
 
 

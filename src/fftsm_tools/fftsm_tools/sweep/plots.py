@@ -17,7 +17,7 @@ import numpy as np
 from fftsm_tools.plotting import pyplot
 
 if TYPE_CHECKING:
-    from fftsm_tools.sweep import Study
+    from fftsm_tools.sweep.spec import Study
 
 Row = Mapping[str, Any]
 
