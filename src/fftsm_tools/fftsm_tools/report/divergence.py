@@ -38,7 +38,7 @@ def with_divergence(report: BagReport, controller_counters: Mapping[str, str] | 
     ``'diverged'``, the divergence under ``divergence``; no missed steps: the simulator counts
     them to the end, after the divergence too), its completeness judged over those states and
     the divergence line among its notes."""
-    from fftsm_tools.report import effort_limits
+    from fftsm_tools.report.series import effort_limits
 
     divergence = bag_divergence(controller_counters)
     if divergence is None:
