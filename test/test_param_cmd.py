@@ -11,9 +11,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fftsm_tools.commands.param import dump_document, loopback_defaults, node_name, parse_value
+from fftsm_tools.commands.param import parse_value
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.param_client import dump_document
 from fftsm_tools.procenv import fftsm_argv, ros_env
+from fftsm_tools.ros_local import loopback_defaults, node_name
 
 
 def test_values_parse_as_yaml_and_integers_stay_integers() -> None:

@@ -1,15 +1,35 @@
 """A node of the tools' own for a short call into the running stack (``fftsm param``,
 ``fftsm lifecycle``): rclpy on a context of its own, without signal handlers, parameter
 services or rosout, spun by an EventsExecutor, and shut down on exit; and the wait for a
-service's answer that every such call uses (:func:`await_answer`).
+service's answer that every such call uses (:func:`await_answer`). Also the environment such
+a node starts in (:func:`loopback_defaults`) and the name of the node it calls
+(:func:`node_name`).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, MutableMapping
 from contextlib import contextmanager
 from typing import Any
+
+from fftsm_tools.errors import ToolsError
+
+
+def loopback_defaults(environ: MutableMapping[str, str]) -> None:
+    """Loopback discovery unless the user chose otherwise; domain 0 unless set."""
+    if not environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'):
+        environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if not environ.get('ROS_DOMAIN_ID'):
+        environ['ROS_DOMAIN_ID'] = '0'
+
+
+def node_name(text: str) -> str:
+    """``controller_node`` or ``/ns/controller_node`` -> the fully qualified name."""
+    name = text.strip()
+    if not name.strip('/') or ' ' in name or '//' in name or name.endswith('/'):
+        raise ToolsError(f'NODE must be a node name like controller_node, got {text!r}')
+    return name if name.startswith('/') else f'/{name}'
 
 
 @contextmanager

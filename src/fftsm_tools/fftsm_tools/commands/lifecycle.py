@@ -45,7 +45,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fftsm_tools.commands.param import loopback_defaults, node_name
+    from fftsm_tools.ros_local import loopback_defaults, node_name
 
     try:
         node = node_name(args.node)

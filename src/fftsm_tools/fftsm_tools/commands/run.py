@@ -262,7 +262,7 @@ class Progress:
         self._executor = EventsExecutor()
         self._executor.add_node(self._node)
         if self._relay_domain is not None:
-            from fftsm_tools.commands.param import relay_handler
+            from fftsm_tools.param_client import relay_handler
             from fftsm_tools.param_relay import Relay, socket_path
 
             try:
@@ -272,8 +272,8 @@ class Progress:
                 print(f'fftsm run: no parameter relay ({err}); fftsm param will use DDS',
                       file=sys.stderr)
         if self._live_port is not None:
-            from fftsm_tools.commands.param import NodeParameters
             from fftsm_tools.live_view import LiveView
+            from fftsm_tools.param_client import NodeParameters
 
             try:
                 self._live = LiveView(self._node, self._live_port, parameters=NodeParameters(
