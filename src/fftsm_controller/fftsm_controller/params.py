@@ -22,7 +22,7 @@ from fftsm_msgs_py.param_spec import (
     real_names,
     seconds_param,
 )
-from fftsm_msgs_py.params_yaml import cpu_list_rule, generator_main, yaml_value
+from fftsm_msgs_py.params_yaml import cpu_list_rule, generator_main, yaml_text
 
 #: q_c of docs/design.md: [0, pi/3, 0, pi/4, pi/4, 0, pi/6] + 0.1 (rad).
 PAPER_CENTER = tuple(x + 0.1 for x in (0.0, math.pi / 3, 0.0, math.pi / 4, math.pi / 4, 0.0,
@@ -174,9 +174,9 @@ def controller_yaml() -> str:
              '# of fftsm_controller): python -m fftsm_controller.params --write .',
              f'{CONTROLLER_NODE}:', '  ros__parameters:']
     for spec in GAIN_SPECS:
-        lines.append(f'    {spec.name}: {yaml_value(spec.default)}')
+        lines.append(f'    {spec.name}: {yaml_text(spec.default)}')
     for param in NODE_PARAMS:
-        lines.append(f'    {param.name}: {yaml_value(param.default)}')
+        lines.append(f'    {param.name}: {yaml_text(param.default)}')
     lines.append('    # Without a scenario the reference is the sinusoid of the trajectory_* '
                  'parameters')
     lines.append('    # (docs/parameters.md); their defaults are the docs/design.md reference.')
@@ -195,7 +195,7 @@ def parameters_markdown() -> str:
            '| name | type | default | dynamic | rule | description |',
            '|---|---|---|---|---|---|']
     for param in CONTROLLER_PARAMS.values():
-        out.append(f'| `{param.name}` | {param.ros_type} | `{yaml_value(param.default)}` | '
+        out.append(f'| `{param.name}` | {param.ros_type} | `{yaml_text(param.default)}` | '
                    f'{"yes" if param.dynamic else "no"} | {param.rule_text} | '
                    f'{param.description} |')
     out += ['', 'The trajectory_* parameters exist only when `scenario` is empty; with a '

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 
-def yaml_value(value: Any) -> str:
+def yaml_text(value: Any) -> str:
     """``value`` as YAML text: booleans ``true``/``false``, strings quoted, integers as
     integers, every other number as a float (so ``1.0`` stays a double parameter), lists
     element-wise."""
@@ -19,7 +19,7 @@ def yaml_value(value: Any) -> str:
     if isinstance(value, str):
         return repr(value)
     if isinstance(value, list | tuple):
-        return '[' + ', '.join(yaml_value(v) for v in value) + ']'
+        return '[' + ', '.join(yaml_text(v) for v in value) + ']'
     if isinstance(value, int):
         return repr(value)
     return repr(float(value))

@@ -15,7 +15,7 @@ from fftsm_msgs_py.param_spec import (
     integer_param,
     seconds_param,
 )
-from fftsm_msgs_py.params_yaml import cpu_list_rule, generator_main, yaml_value
+from fftsm_msgs_py.params_yaml import cpu_list_rule, generator_main, yaml_text
 
 
 def _mode_rule(value: Any) -> str | None:
@@ -85,7 +85,7 @@ def sim_yaml() -> str:
              '# fftsm_sim/params.py: python -m fftsm_sim.params --write .',
              f'{SIM_NODE}:', '  ros__parameters:']
     for spec in SIM_SPECS:
-        lines.append(f'    {spec.name}: {yaml_value(spec.default)}')
+        lines.append(f'    {spec.name}: {yaml_text(spec.default)}')
     return '\n'.join(lines) + '\n'
 
 
@@ -96,7 +96,7 @@ def sim_parameters_markdown() -> str:
            '| name | type | default | dynamic | rule | description |',
            '|---|---|---|---|---|---|']
     for spec in SIM_SPECS:
-        out.append(f'| `{spec.name}` | {spec.ros_type} | `{yaml_value(spec.default)}` | '
+        out.append(f'| `{spec.name}` | {spec.ros_type} | `{yaml_text(spec.default)}` | '
                    f'{"yes" if spec.dynamic else "no"} | {spec.rule_text} | '
                    f'{spec.description} |')
     return '\n'.join(out) + '\n'

@@ -38,13 +38,13 @@ TYPE_LABELS: Mapping[int, str] = {
 }
 
 
-def yaml_value(value: Any) -> Any:
+def yaml_data(value: Any) -> Any:
     """A parameter value as plain YAML data (arrays as lists)."""
     if isinstance(value, bytes | bytearray):
         return list(value)
     if isinstance(value, str | bool | int | float) or value is None:
         return value
-    return [yaml_value(v) for v in value]
+    return [yaml_data(v) for v in value]
 
 
 def dump_document(node: str, values: Mapping[str, Any]) -> dict[str, Any]:
@@ -55,7 +55,7 @@ def dump_document(node: str, values: Mapping[str, Any]) -> dict[str, Any]:
         where = params
         for part in parents:
             where = where.setdefault(part, {})
-        where[leaf] = yaml_value(values[name])
+        where[leaf] = yaml_data(values[name])
     return {node: {'ros__parameters': params}}
 
 
@@ -144,7 +144,7 @@ def _values(call: Call, names: Sequence[str]) -> list[Any]:
 def _python(value_msg: Any) -> Any:
     from rclpy.parameter import parameter_value_to_python
 
-    return yaml_value(parameter_value_to_python(value_msg))
+    return yaml_data(parameter_value_to_python(value_msg))
 
 
 def _list(call: Call, node: str, _name: str, _value: Any) -> int:
