@@ -111,7 +111,7 @@ def main() -> int:
         sim_cpus, sep, ctl_cpus = args.pin.partition(':')
         if not sep:
             parser.error(f'--pin {args.pin!r}: expected SIM:CONTROLLER, e.g. 0:1 or :')
-    from fftsm_tools.commands.run import rt_tuning
+    from fftsm_tools.launch.params import rt_tuning
 
     def pinning(mode: str) -> tuple[str, str]:
         """(sim, controller) cpu_affinity of a run in ``mode``."""

@@ -78,7 +78,7 @@ def soak(args: argparse.Namespace, out: Path) -> int:
     try:
         procs['recorder'] = ChildProcess('recorder', fftsm_argv(
             'record', '--out', str(out / 'bag'), '--progress-period', '0'), out / 'recorder.log')
-        from fftsm_tools.commands.run import rt_tuning
+        from fftsm_tools.launch.params import rt_tuning
 
         tuning = ({}, {}) if args.no_rt_tuning else rt_tuning(
             sorted(os.sched_getaffinity(0)), 'realtime', True)

@@ -175,7 +175,7 @@ def test_a_node_given_a_value_of_the_wrong_type_says_so_in_one_line(tmp_path: Pa
 
 
 def test_progress_off_a_terminal_is_a_line_every_few_seconds(monkeypatch: Any) -> None:
-    from fftsm_tools.commands import run as run_cmd
+    from fftsm_tools.launch import progress as run_cmd
 
     stream = io.StringIO()  # not a TTY
     monkeypatch.setattr(sys, 'stderr', stream)

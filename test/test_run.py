@@ -29,7 +29,7 @@ REQUIRED_TOPIC = ('name', 'type', 'serialization_format', 'offered_qos_profiles'
 
 
 def test_the_launcher_pins_sim_and_controller_apart_in_lockstep_and_set_overrides_it() -> None:
-    from fftsm_tools.commands.run import node_parameters, parse_sets, rt_tuning
+    from fftsm_tools.launch.params import node_parameters, parse_sets, rt_tuning
     from fftsm_tools.scenario import load_scenario
 
     fifo = {'thread_priority': 50}
@@ -279,8 +279,8 @@ def test_sigint_mid_run_leaves_a_finalised_readable_bag(tmp_path: Path) -> None:
     assert report.metrics['not_computable']['final_abs_error.position'] == \
         'the run was interrupted'
     # Without a report, the run still ends with the summary line of the bag's metrics.
-    from fftsm_tools.commands.run import summary_line
     from fftsm_tools.report import metrics_document
+    from fftsm_tools.run_summary import summary_line
 
     last = out.strip().splitlines()[-1]
     assert last == f'fftsm run: {summary_line(metrics_document(report))}; no report (fftsm ' \
@@ -304,7 +304,7 @@ def test_an_unrecorded_run_ends_with_the_simulators_missed_steps_and_says_what_i
 
 
 def test_the_run_summary_says_did_not_settle_and_not_computable_in_words() -> None:
-    from fftsm_tools.commands.run import summary_line
+    from fftsm_tools.run_summary import summary_line
 
     metrics = {'settling_time_s': {'position': 0.70712, 'velocity': None},
                'tolerances': {'position_rad': 1e-3, 'velocity_rad_s': 1e-2},
@@ -342,11 +342,14 @@ def test_a_run_whose_simulator_never_starts_stops_with_the_reason(tmp_path: Path
     """A simulator that waits for more subscribers than will ever come: the launcher gives up
     after --start-timeout instead of waiting forever, names the wait and the logs, exits 1."""
     start = time.monotonic()
+    # 12 s: long enough for the simulator to have logged what it waits for on a loaded
+    # machine (a start took up to 7.7 s at a load of 4-5; with 4 s this test failed once in
+    # such a run, and passed alone).
     code, out = finish(launch(tmp_path, '--scenario', 'paper_case1', '--duration', '1',
-                              '--set', 'sim_node.min_subscribers=9', '--start-timeout', '4',
+                              '--set', 'sim_node.min_subscribers=9', '--start-timeout', '12',
                               '--no-report'))
     assert code == 1, out
-    assert 'has not started stepping after 4 s' in out
+    assert 'has not started stepping after 12 s' in out
     assert 'waiting for 9 subscriber(s)' in out  # the simulator's own words, from its log
     assert time.monotonic() - start < 40
 
