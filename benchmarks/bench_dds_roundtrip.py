@@ -103,7 +103,7 @@ def main() -> int:
     flags = [f for f, on in (('--raw', args.raw), ('--pin', args.pin)) if on]
     env = dict(os.environ)
     env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
-    from fftsm_tools.cpu_latency import CpuLatencyRequest
+    from fftsm_tools.launch.cpu_latency import CpuLatencyRequest
 
     request = CpuLatencyRequest(0)
     if args.poll:

@@ -54,7 +54,7 @@ def node_counters(bag: Path, node: str) -> tuple[dict[str, str], int]:
     holds up to that status (the controller's ``commands`` counter is published with it)."""
     from rosbags.rosbag2 import Reader
 
-    from fftsm_tools.bag import typestore
+    from fftsm_tools.recording.bag import typestore
 
     store = typestore()
     last: dict[str, str] = {}

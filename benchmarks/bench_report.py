@@ -44,7 +44,7 @@ import json, shutil, sys, time
 kind, bag, out = sys.argv[1:4]
 spent = {}
 if kind == 'add-tf':
-    from fftsm_tools.bag_tf import add_tf
+    from fftsm_tools.recording.tf import add_tf
     shutil.copytree(bag, out)
     start = time.perf_counter()
     add_tf(out, keep_original=False)
@@ -109,7 +109,7 @@ def without_tf(bag: Path, copy: Path) -> Path:
     """``bag`` rewritten without /tf and /tf_static (as fftsm run --no-tf leaves it)."""
     from rosbags.rosbag2 import Reader
 
-    from fftsm_tools.bag import BagWriter
+    from fftsm_tools.recording.bag import BagWriter
 
     with Reader(bag) as reader:
         if '/tf' not in reader.topics:

@@ -47,7 +47,7 @@ def run_pair(mode: str, duration: float, introspection: bool, logs: Path,
              ) -> tuple[float, dict[str, float]]:
     """Run controller + sim; returns (wall time of stepping, CPU s per node over the part of it
     between the first and the last /diagnostics)."""
-    from fftsm_tools.processes import ChildProcess, node_argv
+    from fftsm_tools.launch.processes import ChildProcess, node_argv
 
     ctl = ChildProcess(f'controller_{mode}', node_argv(
         'fftsm_controller', 'controller_node', '-p', 'scenario:=paper_case1', '-p',
@@ -124,7 +124,7 @@ def main() -> int:
           f'{"on" if introspection else "off"}, cpu_affinity (sim, controller) in real time '
           f'{pinning("realtime")}, in lockstep {pinning("lockstep")}, thread_priority '
           f'{args.priority}', flush=True)
-    from fftsm_tools.cpu_latency import CpuLatencyRequest
+    from fftsm_tools.launch.cpu_latency import CpuLatencyRequest
 
     request = CpuLatencyRequest(0)
     why_not = 'not requested (--no-latency-request)' if args.no_latency_request \

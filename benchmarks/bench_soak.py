@@ -69,8 +69,8 @@ def on_reference_scenario(directory: Path) -> Path:
 
 
 def soak(args: argparse.Namespace, out: Path) -> int:
-    from fftsm_tools.procenv import fftsm_argv
-    from fftsm_tools.processes import ChildProcess, node_argv
+    from fftsm_tools.launch.procenv import fftsm_argv
+    from fftsm_tools.launch.processes import ChildProcess, node_argv
 
     scenario = args.scenario or str(on_reference_scenario(out))
     diag = DiagnosticsWatch('bench_soak')
@@ -195,7 +195,7 @@ def main() -> int:
           f'{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}', flush=True)
     import contextlib
 
-    from fftsm_tools.cpu_latency import CpuLatencyRequest
+    from fftsm_tools.launch.cpu_latency import CpuLatencyRequest
 
     request = contextlib.nullcontext('skipped (--no-rt-tuning)') if args.no_rt_tuning \
         else CpuLatencyRequest(0)

@@ -12,7 +12,7 @@ With rclpy's default event handlers (``--handlers default``) an event can still 
 when its subscription is destroyed; with none (``--handlers none``, what the recorder makes)
 there is nothing to queue. Prints, per run, whether the listener survived and how it ended;
 exit status 1 when any listener crashed. Every process keeps DDS on loopback in a domain of
-its own (:func:`fftsm_tools.procenv.ros_env`).
+its own (:func:`fftsm_tools.launch.procenv.ros_env`).
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def listen(handlers: str, iterations: int) -> None:
 
 
 def run_once(handlers: str, iterations: int, domain_id: int) -> tuple[bool, str]:
-    from fftsm_tools.procenv import ros_env
+    from fftsm_tools.launch.procenv import ros_env
 
     env = ros_env(domain_id)
     me = [sys.executable, os.path.abspath(__file__)]

@@ -14,7 +14,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
 
 from fftsm_msgs_py.contract import CLOCK
-from fftsm_tools.bag import typestore
+from fftsm_tools.recording.bag import typestore
 
 #: One message as read back: (topic, log time ns, raw CDR bytes, normalised decoded message).
 BagMessage = tuple[str, int, bytes, Any]

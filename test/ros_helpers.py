@@ -10,7 +10,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from fftsm_tools.processes import ChildProcess, node_argv
+from fftsm_tools.launch.processes import ChildProcess, node_argv
 
 
 def start_sim(tmp_path: Path, *ros_args: str, name: str = 'sim') -> ChildProcess:
@@ -94,7 +94,7 @@ def record_lockstep_run(tmp_path: Path, duration: float, *, recorder_args: tuple
     recorder first (the ``ros2 bag record`` habit); the bag and the recorder's last log lines.
     ``node_args`` go to both nodes; ``mid_run(recorder, procs)`` runs while the simulation goes
     on."""
-    from fftsm_tools.procenv import fftsm_argv
+    from fftsm_tools.launch.procenv import fftsm_argv
 
     bag = tmp_path / 'bag'
     rec = ChildProcess('recorder', fftsm_argv('record', '--out', str(bag), '--use-sim-time',

@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from fftsm_tools.procenv import fftsm_argv, ros_env
+from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 
 
 def _refused(argv: list[str], *expect: str, cwd: Path | None = None) -> str:
@@ -152,7 +152,7 @@ def test_record_refuses_a_type_that_cannot_be_recorded(tmp_path: Path) -> None:
 
 @pytest.mark.ros
 def test_a_node_given_a_value_of_the_wrong_type_says_so_in_one_line(tmp_path: Path) -> None:
-    from fftsm_tools.processes import node_argv
+    from fftsm_tools.launch.processes import node_argv
 
     params = tmp_path / 'controller.yaml'
     params.write_text('controller_node:\n  ros__parameters:\n    k_zz: 1.0\n    k_a: 0.9\n')

@@ -1,4 +1,4 @@
-"""What a bag says of its run (fftsm_tools.bag_description): written, read back, compared."""
+"""What a bag says of its run (fftsm_tools.recording.description): written, read back, compared."""
 
 from __future__ import annotations
 
@@ -10,8 +10,10 @@ import pytest
 import yaml
 
 from fftsm_msgs_py.scenario_files import scenario_path
-from fftsm_tools.bag import BagWriter
-from fftsm_tools.bag_description import (
+from fftsm_tools.commands.record import parse_custom_data
+from fftsm_tools.errors import ToolsError
+from fftsm_tools.recording.bag import BagWriter
+from fftsm_tools.recording.description import (
     BagDescription,
     code_facts,
     describe,
@@ -21,8 +23,6 @@ from fftsm_tools.bag_description import (
     scenario_facts,
     scenario_seeds,
 )
-from fftsm_tools.commands.record import parse_custom_data
-from fftsm_tools.errors import ToolsError
 
 PARAMS = {'sim_node': {'scenario': 'paper_case1', 'mode': 'lockstep', 'dt': 0.0},
           'controller_node': {'scenario': 'paper_case1', 'k_a': 0.8, 'c_hat0': [0.1, 0.2]}}

@@ -21,10 +21,10 @@ from fftsm_msgs_py import contract
 from fftsm_msgs_py.cdr import JointStateWriter, OdometryWriter, clock_bytes
 from fftsm_sim.description import URDF_PATH
 from fftsm_sim.robot import parse_robot
-from fftsm_tools.bag import BagWriter, typestore
-from fftsm_tools.bag_tf import TF, TF_HASH, TF_SCHEMA, TF_STATIC, LinkTransforms, add_tf
 from fftsm_tools.cli import main
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.recording.bag import BagWriter, typestore
+from fftsm_tools.recording.tf import TF, TF_HASH, TF_SCHEMA, TF_STATIC, LinkTransforms, add_tf
 
 DATA = Path(__file__).parent / 'data' / 'robots'
 MS = 1_000_000
@@ -197,7 +197,7 @@ def test_the_bag_keeps_its_messages_and_gains_rosbags_own_tf_bytes(tmp_path: Pat
     assert len(by_topic[TF]) == result.tf_messages == 30 and result.base_poses == 3
     from rosbags.rosbag2 import Reader
 
-    from fftsm_tools.bag_tf import STATIC_QOS
+    from fftsm_tools.recording.tf import STATIC_QOS
 
     with Reader(bag) as reader:
         (static,) = [c for c in reader.connections if c.topic == TF_STATIC]

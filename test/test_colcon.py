@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from fftsm_tools.processes import ChildProcess
+from fftsm_tools.launch.processes import ChildProcess
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ('fftsm_msgs_py', 'fftsm_controller', 'fftsm_sim', 'fftsm_tools')

@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter
 from ros_helpers import Spinner, logs, record_lockstep_run, ros_context, wait_for
 
 from fftsm_msgs_py import contract
-from fftsm_tools.procenv import fftsm_argv, ros_env
+from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 
 pytestmark = pytest.mark.ros
 
@@ -257,7 +257,7 @@ def test_an_error_in_a_callback_goes_to_error_processing_with_the_reason_logged(
 def _read(bag: Path, topic: str) -> list[Any]:
     from rosbags.rosbag2 import Reader
 
-    from fftsm_tools.bag import typestore
+    from fftsm_tools.recording.bag import typestore
 
     store = typestore()
     with Reader(bag) as reader:

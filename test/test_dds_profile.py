@@ -6,7 +6,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 from fftsm_msgs_py.dds_profile import PROFILE, PROFILE_VARIABLES, use_default_profile
-from fftsm_tools.procenv import ros_env
+from fftsm_tools.launch.procenv import ros_env
 
 NS = {'d': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
 

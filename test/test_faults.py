@@ -30,11 +30,11 @@ from fftsm_msgs_py.contract import (
     TIMING,
     expand_private,
 )
-from fftsm_tools.bag import BagWriter, typestore
-from fftsm_tools.bag_repair import ORIGINAL_SUFFIX, repair_bag
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.procenv import fftsm_argv, ros_env
-from fftsm_tools.processes import ChildProcess
+from fftsm_tools.launch.procenv import fftsm_argv, ros_env
+from fftsm_tools.launch.processes import ChildProcess
+from fftsm_tools.recording.bag import BagWriter, typestore
+from fftsm_tools.recording.repair import ORIGINAL_SUFFIX, repair_bag
 
 TIMING_TOPIC = expand_private(TIMING, CONTROLLER_NODE)
 URDF_TEXT = '<robot name="fault_test"/>'

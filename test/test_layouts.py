@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from fftsm_msgs_py import contract
-from fftsm_tools.bag_tf import TF, TF_STATIC
+from fftsm_tools.recording.tf import TF, TF_STATIC
 
 LAYOUTS = Path(__file__).resolve().parents[1] / 'config' / 'layouts'
 #: Every topic of the contract, ``~/`` names under the controller node.

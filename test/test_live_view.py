@@ -22,7 +22,7 @@ from ros_helpers import Spinner, ros_context, wait_for
 from test_run import finish, launch
 
 from fftsm_msgs_py import contract
-from fftsm_tools.bag import typestore
+from fftsm_tools.recording.bag import typestore
 
 pytestmark = pytest.mark.ros
 SUBPROTOCOL = 'foxglove.sdk.v1'  # the one foxglove-sdk 0.30 speaks

@@ -1,4 +1,4 @@
-"""``fftsm_tools.mcap_splice``: messages inserted into an MCAP file, read back with the
+"""``fftsm_tools.recording.mcap_splice``: messages inserted into an MCAP file, read back with the
 independent ``mcap`` reader, in file order and through the summary it rebuilds."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.mcap_splice import (
+from fftsm_tools.recording.mcap_splice import (
     Insertion,
     channel_record,
     read_mcap,

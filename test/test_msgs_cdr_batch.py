@@ -10,7 +10,7 @@ import pytest
 
 from fftsm_msgs_py import cdr_batch
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_tools.bag import typestore
+from fftsm_tools.recording.bag import typestore
 
 NAMES = [f'j{i}' for i in range(4)]
 

@@ -20,7 +20,7 @@ from std_msgs.msg import Float64MultiArray
 from fftsm_msgs_py import codecs, contract, qos
 from fftsm_msgs_py.contract import JOINT_NAMES, N_JOINTS
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_tools.procenv import ros_env
+from fftsm_tools.launch.procenv import ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 RNG_SEED = 0

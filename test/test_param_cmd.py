@@ -13,8 +13,8 @@ import yaml
 
 from fftsm_tools.commands.param import parse_value
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 from fftsm_tools.param_client import dump_document
-from fftsm_tools.procenv import fftsm_argv, ros_env
 from fftsm_tools.ros_local import loopback_defaults, node_name
 
 

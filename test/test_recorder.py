@@ -44,10 +44,10 @@ from fftsm_msgs_py.contract import (
     JOINT_STATES,
     ROBOT_DESCRIPTION,
 )
-from fftsm_tools.bag import BagWriter, rosbags_qos, typestore
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.procenv import fftsm_argv, ros_env
-from fftsm_tools.recorder import (
+from fftsm_tools.launch.procenv import fftsm_argv, ros_env
+from fftsm_tools.recording.bag import BagWriter, rosbags_qos, typestore
+from fftsm_tools.recording.recorder import (
     RECORD_DEPTH,
     TopicRequest,
     adapted_qos,
@@ -361,7 +361,7 @@ def test_a_re_subscribed_topic_is_recorded_by_subscriptions_without_event_handle
     from rclpy.context import Context
     from rclpy.experimental import EventsExecutor
 
-    from fftsm_tools.recorder import Recorder
+    from fftsm_tools.recording.recorder import Recorder
 
     context = Context()
     rclpy.init(context=context)

@@ -15,7 +15,7 @@ from fftsm_msgs_py.recorder_link import (
     status_from_bytes,
     unmatched_topics,
 )
-from fftsm_tools.bag import typestore
+from fftsm_tools.recording.bag import typestore
 
 A, B = '/joint_states', '/clock'
 

@@ -24,12 +24,12 @@ from fftsm_msgs_py.contract import (
     ROBOT_DESCRIPTION,
     expand_private,
 )
-from fftsm_tools.bag import BagWriter, typestore
 from fftsm_tools.cli import main as fftsm_main
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.headless import SERIES
+from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 from fftsm_tools.metrics import compute_metrics
-from fftsm_tools.procenv import fftsm_argv, ros_env
+from fftsm_tools.recording.bag import BagWriter, typestore
 from fftsm_tools.report import read_bag, write_report, write_reports
 
 Array = NDArray[np.float64]
@@ -440,7 +440,7 @@ def test_several_bags_give_one_metrics_mapping_per_bag(tmp_path: Path) -> None:
 def test_the_page_says_what_the_bags_say_of_their_runs_how_they_differ_and_their_timing(
         tmp_path: Path) -> None:
     from fftsm_msgs_py.loop_timing import LoopTiming
-    from fftsm_tools.bag_description import describe
+    from fftsm_tools.recording.description import describe
 
     timing = LoopTiming(window=50)
     for t in np.cumsum(np.random.default_rng(3).uniform(0.9e-3, 1.2e-3, size=80)):
@@ -606,7 +606,7 @@ def test_the_report_replays_the_motion_and_a_browser_shows_it(tmp_path: Path) ->
     from PIL import Image
 
     from fftsm_sim.description import URDF_PATH
-    from fftsm_tools.bag_tf import LinkTransforms
+    from fftsm_tools.recording.tf import LinkTransforms
     from fftsm_tools.replay import ARM_COLOUR, joint_origins
 
     arm = URDF_PATH.read_text(encoding='utf-8')  # (the tiny URDF has no links to draw)

@@ -15,7 +15,7 @@ import yaml
 from fftsm_sim.errors import SimError
 from fftsm_sim.robot import BASE_LINK, compose, parse_base, parse_robot
 from fftsm_tools.headless import run_headless
-from fftsm_tools.procenv import fftsm_argv, ros_env
+from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 from fftsm_tools.scenario import ScenarioError, load_scenario, parse_scenario
 
 ROBOTS = Path(__file__).resolve().parent / 'data' / 'robots'

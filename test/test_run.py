@@ -16,7 +16,7 @@ import pytest
 import yaml
 from bag_helpers import once_per_stamp
 
-from fftsm_tools.procenv import fftsm_argv, ros_env
+from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 
 pytestmark = pytest.mark.ros
 
@@ -72,7 +72,7 @@ def finish(proc: subprocess.Popen[bytes], timeout: float = 120.0) -> tuple[int, 
 def read_rosbags(bag: Path, topic: str) -> list[tuple[int, Any]]:
     from rosbags.rosbag2 import Reader
 
-    from fftsm_tools.bag import typestore
+    from fftsm_tools.recording.bag import typestore
 
     store = typestore()
     with Reader(bag) as reader:

@@ -154,7 +154,7 @@ sys.exit(run_node(Publishing, [], 'test'))
 
 @pytest.mark.ros
 def test_a_shutdown_while_a_callback_publishes_is_a_clean_exit() -> None:
-    from fftsm_tools.procenv import ros_env
+    from fftsm_tools.launch.procenv import ros_env
 
     done = subprocess.run([sys.executable, '-c', _SHUTDOWN_IN_CALLBACK], env=ros_env(),
                           capture_output=True, text=True, timeout=60)
@@ -164,7 +164,7 @@ def test_a_shutdown_while_a_callback_publishes_is_a_clean_exit() -> None:
 def test_a_cpu_latency_request_writes_its_value_and_holds_it_while_open(tmp_path: Path) -> None:
     import struct
 
-    from fftsm_tools.cpu_latency import CpuLatencyRequest
+    from fftsm_tools.launch.cpu_latency import CpuLatencyRequest
 
     def held_open() -> bool:
         fds = Path('/proc/self/fd')
@@ -185,7 +185,7 @@ def test_a_cpu_latency_request_writes_its_value_and_holds_it_while_open(tmp_path
 
 
 def test_the_kernel_keeps_the_request_only_while_it_is_held() -> None:
-    from fftsm_tools.cpu_latency import DEVICE, CpuLatencyRequest, current_limit_us
+    from fftsm_tools.launch.cpu_latency import DEVICE, CpuLatencyRequest, current_limit_us
 
     before = current_limit_us()
     with CpuLatencyRequest(0) as why_not:
@@ -235,7 +235,7 @@ def test_the_timer_slack_of_the_calling_thread_and_of_the_threads_it_starts_is_1
 
 
 def test_the_real_time_means_line_names_what_is_missing_and_what_it_costs() -> None:
-    from fftsm_tools.rt_means import (
+    from fftsm_tools.launch.rt_means import (
         MISSED_WITH_ALL,
         MISSED_WITHOUT_PRIVILEGES,
         fifo_refusal,

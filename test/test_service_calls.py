@@ -255,7 +255,7 @@ def _listing(names: list[str]) -> _Finished:
 
 
 def test_the_recorder_asks_a_node_for_its_parameters_again_until_one_answer_comes() -> None:
-    from fftsm_tools.recorder import Recorder
+    from fftsm_tools.recording.recorder import Recorder
 
     recorder = Recorder.__new__(Recorder)  # the asking alone: no node, no bag
     client = FakeParameterClient()

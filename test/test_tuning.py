@@ -17,7 +17,7 @@ from fftsm_controller.law.comparison import LinearBoundaryLayerGains
 from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.headless import run_headless
-from fftsm_tools.procenv import fftsm_argv, ros_env
+from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 from fftsm_tools.scenario import load_scenario, parse_scenario
 from fftsm_tools.tuning.evaluators import DaskEvaluator, InProcessEvaluator, PoolEvaluator
 from fftsm_tools.tuning.space import LAWS, search_space

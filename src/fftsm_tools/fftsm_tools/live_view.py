@@ -53,7 +53,7 @@ class LiveView:
         import foxglove
         from foxglove.websocket import Capability
 
-        from fftsm_tools.bag import typestore
+        from fftsm_tools.recording.bag import typestore
 
         self._node = node
         self._store = typestore()
@@ -107,7 +107,7 @@ class LiveView:
         now = time.monotonic()
         if now >= self._next_discovery:
             self._next_discovery = now + _DISCOVERY_PERIOD_S
-            from fftsm_tools.bag import known_type
+            from fftsm_tools.recording.bag import known_type
 
             for topic, types in self._node.get_topic_names_and_types():
                 if topic not in self._channels and len(types) == 1 and known_type(types[0]):
@@ -192,7 +192,7 @@ class LiveView:
     def _subscribe(self, topic: str) -> Any:
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-        from fftsm_tools.recorder import message_class
+        from fftsm_tools.recording.recorder import message_class
         from fftsm_tools.ros_local import destroyable_subscription_options
 
         publishers = self._node.get_publishers_info_by_topic(topic)
@@ -231,8 +231,8 @@ class LiveView:
             self._log_tf(data, now)
 
     def _describe(self, data: bytes) -> None:
-        from fftsm_tools.bag_tf import LinkTransforms
         from fftsm_tools.errors import ToolsError
+        from fftsm_tools.recording.tf import LinkTransforms
 
         try:
             urdf: Any = self._store.deserialize_cdr(data,
@@ -245,7 +245,7 @@ class LiveView:
     def _log_tf(self, data: bytes, now: int) -> None:
         import numpy as np
 
-        from fftsm_tools.bag_tf import tf_message
+        from fftsm_tools.recording.tf import tf_message
 
         if self._links is None:
             return

@@ -1,6 +1,6 @@
 """``fftsm bag``: operations on recorded bags. ``fftsm bag repair DIR`` rebuilds a bag whose
-recorder was killed (:mod:`fftsm_tools.bag_repair`); ``fftsm bag add-tf DIR`` adds /tf and
-/tf_static for 3D views (:mod:`fftsm_tools.bag_tf`)."""
+recorder was killed (:mod:`fftsm_tools.recording.repair`); ``fftsm bag add-tf DIR`` adds /tf and
+/tf_static for 3D views (:mod:`fftsm_tools.recording.tf`)."""
 
 from __future__ import annotations
 
@@ -41,8 +41,8 @@ def register(subparsers: Any) -> None:
 
 
 def _repair(args: argparse.Namespace) -> int:
-    from fftsm_tools.bag_repair import repair_bag
     from fftsm_tools.errors import ToolsError
+    from fftsm_tools.recording.repair import repair_bag
 
     try:
         result = repair_bag(args.dir)
@@ -65,8 +65,8 @@ def _repair(args: argparse.Namespace) -> int:
 
 
 def _add_tf(args: argparse.Namespace) -> int:
-    from fftsm_tools.bag_tf import add_tf
     from fftsm_tools.errors import ToolsError
+    from fftsm_tools.recording.tf import add_tf
 
     try:
         result = add_tf(args.dir)

@@ -63,8 +63,8 @@ def register(subparsers: Any) -> None:
 def parse_custom_data(items: list[str]) -> dict[str, str]:
     """``['KEY=VALUE', ...]`` as custom_data entries; the keys of fftsm's own description
     are refused."""
-    from fftsm_tools.bag_description import PREFIX
     from fftsm_tools.errors import ToolsError
+    from fftsm_tools.recording.description import PREFIX
 
     out = {}
     for item in items:
@@ -105,9 +105,9 @@ def _run(args: argparse.Namespace) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from fftsm_msgs_py.contract import CONTROLLER_NODE
-    from fftsm_tools.bag import BagWriter, known_type
     from fftsm_tools.errors import ToolsError
-    from fftsm_tools.recorder import Recorder, parse_topic
+    from fftsm_tools.recording.bag import BagWriter, known_type
+    from fftsm_tools.recording.recorder import Recorder, parse_topic
 
     try:
         requests = [parse_topic(t) for t in args.topics] or None

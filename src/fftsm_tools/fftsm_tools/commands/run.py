@@ -100,20 +100,20 @@ def run(args: argparse.Namespace) -> int:
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     if args.no_rt_tuning:
         if args.mode == 'realtime':
-            from fftsm_tools.rt_means import means_line
+            from fftsm_tools.launch.rt_means import means_line
 
             print(f'fftsm run: {means_line(False, "", "")}', file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,
                       not args.no_report, not args.quiet, not args.no_tf, args.start_timeout,
                       args.foxglove)
-    from fftsm_tools.cpu_latency import CpuLatencyRequest
+    from fftsm_tools.launch.cpu_latency import CpuLatencyRequest
 
     with CpuLatencyRequest(0) as why_not:
         if why_not:
             print(f'fftsm run: {why_not}; idle CPUs may halt, and wake up slower',
                   file=sys.stderr)
         if args.mode == 'realtime':
-            from fftsm_tools.rt_means import fifo_refusal, means_line
+            from fftsm_tools.launch.rt_means import fifo_refusal, means_line
 
             print(f'fftsm run: {means_line(True, fifo_refusal(), why_not)}', file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,

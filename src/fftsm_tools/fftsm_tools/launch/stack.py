@@ -31,8 +31,8 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
     write the report. The exit code."""
     from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
     from fftsm_msgs_py.runtime import REFUSED_EXIT
-    from fftsm_tools.procenv import fftsm_argv
-    from fftsm_tools.processes import ChildProcess, node_argv
+    from fftsm_tools.launch.procenv import fftsm_argv
+    from fftsm_tools.launch.processes import ChildProcess, node_argv
 
     files = {node: write_params(out / 'params' / f'{node}.yaml', node, p)
              for node, p in params.items()}
@@ -141,7 +141,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
 def add_transforms(bag: Path) -> None:
     """``fftsm bag add-tf`` on the bag just recorded (no original kept): a bag opened in a 3D
     view shows the arm. A bag it cannot extend is left as it is, with the reason."""
-    from fftsm_tools.bag_tf import add_tf
+    from fftsm_tools.recording.tf import add_tf
 
     try:
         result = add_tf(bag, keep_original=False)

@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_tools.bag_description import BagDescription
 from fftsm_tools.coverage import Completeness
+from fftsm_tools.recording.description import BagDescription
 
 Array = NDArray[np.float64]
 
@@ -58,7 +58,7 @@ class BagReport:
     urdf: str | None = None  #: the bag's /robot_description, if it has one
     joint_names: tuple[str, ...] = ()  #: the order of every joint column of the series
     sim_steps: int | None = None  #: control steps the simulator counted (its last status)
-    #: What the bag's custom_data says of its run (fftsm_tools.bag_description).
+    #: What the bag's custom_data says of its run (fftsm_tools.recording.description).
     description: BagDescription = field(default_factory=BagDescription)
     #: node -> its loop timing from its last /diagnostics status (report.timing.NodeTiming).
     timing: dict[str, Any] = field(default_factory=dict)

@@ -10,8 +10,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from fftsm_tools.bag_description import differences
 from fftsm_tools.metrics import flatten_metrics
+from fftsm_tools.recording.description import differences
 from fftsm_tools.report.documents import metrics_document
 from fftsm_tools.report.model import REPLAY, BagReport, format_value
 from fftsm_tools.report.timing import STATISTICS, TIMING_FIGURE

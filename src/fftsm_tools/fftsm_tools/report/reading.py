@@ -125,7 +125,7 @@ def _read_raw(path: Path, topics: Mapping[str, str], progress: bool
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
 
-    from fftsm_tools.bag import custom_data
+    from fftsm_tools.recording.bag import custom_data
 
     if not path.exists():
         raise ToolsError(f'{str(path)!r} is not a readable rosbag2 bag: no such file or '
@@ -185,12 +185,12 @@ def _read_raw(path: Path, topics: Mapping[str, str], progress: bool
 
 def _read_fast(path: Path, wanted: Sequence[Any], by_id: Mapping[int, _Raw]) -> bool:
     """The messages of ``wanted`` (rosbags connections) into ``by_id``, read by
-    :func:`fftsm_tools.mcap_splice.read_mcap` (a chunk's messages found through its message
-    indexes at once, not a record at a time: about 6 times faster than rosbags' reader on a
+    :func:`fftsm_tools.recording.mcap_splice.read_mcap` (a chunk's messages found through its
+    message indexes at once, not a record at a time: about 6 times faster than rosbags' reader on a
     recorded run), in the order rosbags gives them (log time, then file order); False, with
     nothing read, for what it does not read: a bag of several files, one topic on several
     connections, a file it refuses."""
-    from fftsm_tools.mcap_splice import read_mcap
+    from fftsm_tools.recording.mcap_splice import read_mcap
 
     files = [path] if path.is_file() else sorted(path.glob('*.mcap'))
     topics = [c.topic for c in wanted]
@@ -297,7 +297,7 @@ def _decode(c: Collected, kind: str, r: _Raw, controller: str) -> None:
 
 
 def _decode_objects(c: Collected, kind: str, r: _Raw, controller: str) -> None:
-    from fftsm_tools.bag import typestore
+    from fftsm_tools.recording.bag import typestore
 
     store = typestore()
     for data, log_ns in zip(r.data, r.log_ns, strict=True):

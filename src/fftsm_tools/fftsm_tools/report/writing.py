@@ -30,7 +30,7 @@ from fftsm_tools.report.series import assemble
 def read_bag(path: Path | str, controller_node: str = CONTROLLER_NODE,
              progress: bool = False) -> BagReport:
     """Read one bag (a rosbag2 directory or an .mcap file) into series and metrics."""
-    from fftsm_tools.bag_description import read_description
+    from fftsm_tools.recording.description import read_description
     from fftsm_tools.report.divergence import with_divergence
     from fftsm_tools.report.timing import bag_timing
 

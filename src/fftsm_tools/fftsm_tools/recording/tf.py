@@ -17,7 +17,7 @@ a revolute or continuous joint, a translation along it for a prismatic one), for
 once. The states and base poses are read a topic at a time (:mod:`fftsm_msgs_py.cdr_batch`), the
 messages written from one template per layout (:class:`fftsm_msgs_py.cdr.TFMessageWriter`) and
 spliced into the MCAP file after their states, the other messages as they were
-(:mod:`fftsm_tools.mcap_splice`).
+(:mod:`fftsm_tools.recording.mcap_splice`).
 """
 
 from __future__ import annotations
@@ -343,7 +343,7 @@ def add_tf(path: Path | str, keep_original: bool = True) -> AddTfResult:
     from fftsm_msgs_py import cdr_batch
     from fftsm_msgs_py.cdr import TFMessageWriter, string_from_bytes
     from fftsm_msgs_py.errors import InterfaceError
-    from fftsm_tools import mcap_splice as mcap
+    from fftsm_tools.recording import mcap_splice as mcap
 
     path = Path(path)
     if not path.is_dir():

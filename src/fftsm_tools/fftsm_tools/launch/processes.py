@@ -11,7 +11,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from fftsm_tools.procenv import ros_env
+from fftsm_tools.launch.procenv import ros_env
 
 
 def _detach_and_die_with_parent() -> None:

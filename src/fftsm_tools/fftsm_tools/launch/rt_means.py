@@ -2,9 +2,9 @@
 
 The means (docs/performance.md, "Real time without privileges"): SCHED_FIFO for both nodes
 (CAP_SYS_NICE or an rtprio limit), idle CPUs that poll (``/dev/cpu_dma_latency``, see
-:mod:`fftsm_tools.cpu_latency`), and what needs no privilege: CPU affinity, the recorder below
-the nodes (``nice``) and timer slack 1 ns. The line says what the missing ones cost in missed
-steps, as measured on the 2-core development VM.
+:mod:`fftsm_tools.launch.cpu_latency`), and what needs no privilege: CPU affinity, the
+recorder below the nodes (``nice``) and timer slack 1 ns. The line says what the missing ones
+cost in missed steps, as measured on the 2-core development VM.
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ stopped at any moment:
   MCAP storage writer's ``close_chunk()``; after ``kill -9`` the file holds every flushed chunk
   (no summary or footer: ``fftsm bag repair`` rebuilds them).
 - ``describe()`` sets entries of ``metadata.yaml``'s ``custom_data`` (what the bag says of its
-  run: :mod:`fftsm_tools.bag_description`), written when the bag is closed.
+  run: :mod:`fftsm_tools.recording.description`), written when the bag is closed.
 - ``write()`` appends a message record to the pending MCAP chunk itself, as
   ``McapWriter.write`` does byte for byte, without rosbags' per-message checks and buffers (a
   search of the connection list, a ``BytesIO`` a message): a recorder of a 2x lockstep run

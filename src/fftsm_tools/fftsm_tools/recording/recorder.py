@@ -1,18 +1,19 @@
-"""A rosbag2 recorder node: raw CDR bytes off the wire into a :class:`~fftsm_tools.bag.BagWriter`
-(which topics, with which QoS, and how a lockstep run waits for it: docs/recording.md).
+"""A rosbag2 recorder node: raw CDR bytes off the wire into a
+:class:`~fftsm_tools.recording.bag.BagWriter` (which topics, with which QoS, and how a lockstep
+run waits for it: docs/recording.md).
 
 Subscriptions are ``raw=True``, so the bag holds the bytes the publisher sent. Contract topics
 are subscribed at once; any other topic when the discovery poll (``discovery_period_s``) first
 shows a publisher, with QoS adapted to the publishers as rosbag2 does. Log times are the wall
 clock, or with ``use_sim_time`` the latest ``/clock`` the recorder has taken itself (0 before the
 first). Each message costs one callback and one append to the pending MCAP chunk
-(:meth:`~fftsm_tools.bag.BagWriter.write`), so that the recorder keeps a lockstep run going at
-more than twice real time (docs/performance.md). The bag is flushed every
+(:meth:`~fftsm_tools.recording.bag.BagWriter.write`), so that the recorder keeps a lockstep
+run going at more than twice real time (docs/performance.md). The bag is flushed every
 ``flush_period_s`` of steady time; closing it is the caller's job. The recorder publishes its
 progress on ``/fftsm_recorder/status``, which lockstep nodes wait on
 (:mod:`fftsm_msgs_py.recorder_link`). It asks the controller and the simulator for their
 parameters when it first sees them (the start of a run): :meth:`Recorder.description` is what
-the bag then says of its run (:mod:`fftsm_tools.bag_description`).
+the bag then says of its run (:mod:`fftsm_tools.recording.description`).
 """
 
 from __future__ import annotations
@@ -43,8 +44,8 @@ from fftsm_msgs_py.contract import (
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import RECORDER_STATUS_QOS
 from fftsm_msgs_py.recorder_link import RECORDER_STATUS, TopicProgress, status_bytes
-from fftsm_tools.bag import BagWriter, known_type, rosbags_qos
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.recording.bag import BagWriter, known_type, rosbags_qos
 from fftsm_tools.ros_local import ResendSchedule, destroyable_subscription_options
 
 #: Reader history depth of every recording subscription: 5 s of a 1 kHz stream, so a recorder
@@ -195,7 +196,7 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         self._parameter_clients: dict[str, Any] = {}
         #: node -> when to ask it again while its parameters are unanswered.
         self._ask_again: dict[str, ResendSchedule] = {}
-        from fftsm_tools.bag_description import code_facts
+        from fftsm_tools.recording.description import code_facts
 
         self._facts = code_facts()  # (and the scenario's, once a node names it)
         self._scenario_known = False
@@ -257,9 +258,9 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         self.publish_status()
 
     def description(self, extra: Mapping[str, str] | None = None) -> dict[str, str]:
-        """The bag's ``custom_data`` entries (:func:`fftsm_tools.bag_description.describe`)
+        """The bag's ``custom_data`` entries (:func:`fftsm_tools.recording.description.describe`)
         with the parameters learnt so far; ``extra``: the user's own entries."""
-        from fftsm_tools.bag_description import describe
+        from fftsm_tools.recording.description import describe
 
         return describe(self._parameters, self._facts, extra)
 
@@ -314,7 +315,7 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         values = future.result().values
         self._parameters[node] = {name: parameter_value_to_python(v)
                                   for name, v in zip(names, values, strict=True)}
-        from fftsm_tools.bag_description import scenario_facts, scenario_name
+        from fftsm_tools.recording.description import scenario_facts, scenario_name
 
         name = scenario_name(self._parameters)
         if name is not None and not self._scenario_known:  # its file as the run starts

@@ -2,7 +2,7 @@
 the run in ``metadata.yaml``'s ``custom_data``, as ``ros2 bag record --custom-data`` writes
 them (string keys and values), and how the descriptions of several bags differ.
 
-The recorder (:class:`fftsm_tools.recorder.Recorder`) gathers the nodes' parameters; this
+The recorder (:class:`fftsm_tools.recording.recorder.Recorder`) gathers the nodes' parameters; this
 module, ROS-free, adds the scenario's digest and seeds, the package versions and the git
 commit, writes the entries (:func:`describe`) and reads them back (:func:`read_description`).
 """

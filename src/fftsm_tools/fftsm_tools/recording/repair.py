@@ -2,8 +2,8 @@
 
 A recorder killed mid-run leaves an MCAP file without summary and footer, possibly ending in a
 half-written record, and no ``metadata.yaml``. The recorder flushes a complete chunk at least
-once a second (:meth:`fftsm_tools.bag.BagWriter.flush`), so everything but the last second or so
-is on disk in whole records. Repair:
+once a second (:meth:`fftsm_tools.recording.bag.BagWriter.flush`), so everything but the last
+second or so is on disk in whole records. Repair:
 
 1. walks the file's top-level record framing (opcode, u64 length) and keeps the prefix made of
    whole records; the first record cut off (or unreadable) ends the scan, and everything from
@@ -30,8 +30,8 @@ from typing import NamedTuple
 
 from rosbags.interfaces import Connection, Qos
 
-from fftsm_tools.bag import SERIALIZATION_FORMAT, BagWriter, known_type
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.recording.bag import SERIALIZATION_FORMAT, BagWriter, known_type
 
 MAGIC = b'\x89MCAP0\r\n'
 METADATA = 'metadata.yaml'
