@@ -33,7 +33,7 @@ SINGLE = """
 import sys, time
 from fftsm_tools.headless import run_headless
 from fftsm_tools.scenario import load_scenario, parse_scenario
-from fftsm_tools.tuning.space import LAWS
+from fftsm_tools.studies.tuning.space import LAWS
 base = load_scenario(sys.argv[1])
 run_headless(base.with_duration(0.1))
 total = 0.0

@@ -60,7 +60,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from fftsm_tools.sweep import Executor
+    from fftsm_tools.studies.sweep import Executor
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', '91')
@@ -73,7 +73,7 @@ PACKAGES = ('fftsm_msgs_py', 'fftsm_controller', 'fftsm_sim', 'fftsm_tools')
 OLD_DRIVER = """
 import json, sys, time
 from pathlib import Path
-from fftsm_tools.sweep import parse_study, run_study
+from fftsm_tools.studies.sweep import parse_study, run_study
 spec, out = json.loads(sys.argv[1]), Path(sys.argv[2])
 study = parse_study(spec)
 start = time.perf_counter()
@@ -93,7 +93,7 @@ def study_spec(duration: float, samples: int) -> dict[str, Any]:
 
 def timed_study(spec: dict[str, Any], out: Path, **how: Any) -> float:
     """Wall seconds of one ``run_study`` of ``spec`` into the fresh ``out``."""
-    from fftsm_tools.sweep import parse_study, run_study
+    from fftsm_tools.studies.sweep import parse_study, run_study
 
     study = parse_study(spec)
     start = time.perf_counter()
@@ -148,7 +148,7 @@ def timed_cli(spec: dict[str, Any], root: Path, workers: int) -> float:
 
 def scaling(args: argparse.Namespace, root: Path, address: str | None) -> None:
     """The studies of ``--scaling`` on 1 and ``--workers`` workers, in turn, and the ratios."""
-    from fftsm_tools.sweep import DaskCluster, LocalPool
+    from fftsm_tools.studies.sweep import DaskCluster, LocalPool
 
     with contextlib.ExitStack() as stack:
         start = time.perf_counter()

@@ -13,11 +13,11 @@ import pytest
 import yaml
 
 from fftsm_msgs_py.scenario_files import read_scenario
-from fftsm_tools.bench.perturbations import PERTURBATIONS, fractions, parse_names, run_seed
-from fftsm_tools.bench.plots import plot_robustness
-from fftsm_tools.bench.report import BENCH_JSON, load, write_outputs
-from fftsm_tools.bench.runner import BenchResult, BenchSettings, run_bench
 from fftsm_tools.cli import main
+from fftsm_tools.studies.bench.perturbations import PERTURBATIONS, fractions, parse_names, run_seed
+from fftsm_tools.studies.bench.plots import plot_robustness
+from fftsm_tools.studies.bench.report import BENCH_JSON, load, write_outputs
+from fftsm_tools.studies.bench.runner import BenchResult, BenchSettings, run_bench
 
 LAWS = ('nfsms', 'linear_boundary_layer')
 
@@ -224,8 +224,8 @@ def test_the_initial_error_study_is_that_of_its_run_records_with_the_theorem1_bo
     ||q0 - q_d(0)|| is that level, recomputed from the stored records; the bound is
     Theorem 1's with the law's tuned gains; the plotted line is those points."""
     from fftsm_controller.law.fixed_time import theorem1_bounds
-    from fftsm_tools.bench.plots import plot_settling
     from fftsm_tools.scenario import load_scenario
+    from fftsm_tools.studies.bench.plots import plot_settling
 
     out, _, doc = bench
     for law in LAWS:

@@ -176,8 +176,8 @@ def test_reproduce_says_which_case_diverged_and_exits_3(
 
 def test_a_study_records_a_diverged_run_with_its_divergence_batched_or_not(
         tmp_path: Path) -> None:
-    from fftsm_tools.sweep import load_study, run_study
-    from fftsm_tools.sweep.results import RESULTS_CSV, RUNS_DIR, read_results
+    from fftsm_tools.studies.sweep import load_study, run_study
+    from fftsm_tools.studies.sweep.results import RESULTS_CSV, RUNS_DIR, read_results
 
     spec = tmp_path / 'study.yaml'
     spec.write_text(yaml.safe_dump({

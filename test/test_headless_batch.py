@@ -18,7 +18,7 @@ from fftsm_sim.uncertainty import Uncertainty
 from fftsm_tools.headless import run_headless
 from fftsm_tools.headless_batch import BATCH_SERIES, batch_key, run_batch
 from fftsm_tools.scenario import Scenario, load_scenario, parse_scenario
-from fftsm_tools.sweep.runs import RunTask, batch_plan
+from fftsm_tools.studies.sweep.runs import RunTask, batch_plan
 
 BASE = load_scenario('paper_case1').with_duration(0.4)
 
@@ -221,8 +221,8 @@ def test_a_study_keeps_only_the_metrics_inputs_and_gets_the_same_metrics() -> No
 
 
 def test_the_study_names_each_runs_batch_group_as_the_plan_would() -> None:
-    from fftsm_tools.sweep import parse_study
-    from fftsm_tools.sweep.runs import batch_group
+    from fftsm_tools.studies.sweep import parse_study
+    from fftsm_tools.studies.sweep.runs import batch_group
 
     study = parse_study({'study': 's', 'base': 'paper_case1', 'duration': 0.1,
                          'vary': {'plant.uncertainty.mass_scale': [1.0, 1.3],

@@ -276,7 +276,7 @@ def test_a_bool_field_takes_a_bool_and_a_plain_field_a_number(broken: str) -> No
 
 
 def test_the_tuners_space_of_a_plugin_is_its_searched_fields_with_their_ranges() -> None:
-    from fftsm_tools.tuning.space import search_space
+    from fftsm_tools.studies.tuning.space import search_space
 
     space = search_space(TARGET)
     assert space.target == 'law_options'
@@ -292,7 +292,7 @@ def test_the_tuners_space_of_a_plugin_is_its_searched_fields_with_their_ranges()
 
 def test_only_the_tuned_fields_are_searched_by_default_the_others_on_request(
         broken: str) -> None:
-    from fftsm_tools.tuning.space import search_space
+    from fftsm_tools.studies.tuning.space import search_space
 
     law = f'{BROKEN}:MixedLaw'
     assert [d.name for d in search_space(law).dimensions] == ['a']
@@ -308,9 +308,9 @@ def test_a_plugin_trial_runs_as_its_scenario_and_list_space_shows_its_dimensions
         capsys: pytest.CaptureFixture[str]) -> None:
     from fftsm_tools.cli import main
     from fftsm_tools.headless import run_headless
-    from fftsm_tools.tuning.space import search_space
-    from fftsm_tools.tuning.study import trial_document
-    from fftsm_tools.tuning.trials import TrialTask, evaluate_trials
+    from fftsm_tools.studies.tuning.space import search_space
+    from fftsm_tools.studies.tuning.study import trial_document
+    from fftsm_tools.studies.tuning.trials import TrialTask, evaluate_trials
 
     space = search_space(TARGET, n=N)
     doc = trial_document(load_scenario('paper_case1', duration=0.05).document, space,
@@ -359,8 +359,8 @@ def test_the_bench_tunes_and_sweeps_a_plugin_like_a_builtin_law(tmp_path: Path) 
     import yaml
 
     from fftsm_msgs_py.scenario_files import read_scenario
-    from fftsm_tools.bench.report import write_outputs
-    from fftsm_tools.bench.runner import BenchSettings, run_bench
+    from fftsm_tools.studies.bench.report import write_outputs
+    from fftsm_tools.studies.bench.runner import BenchSettings, run_bench
 
     _, doc = read_scenario('paper_case1')
     doc['duration'] = 0.2

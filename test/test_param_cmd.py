@@ -14,8 +14,8 @@ import yaml
 from fftsm_tools.commands.param import parse_value
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.launch.procenv import fftsm_argv, ros_env
-from fftsm_tools.param_client import dump_document
-from fftsm_tools.ros_local import loopback_defaults, node_name
+from fftsm_tools.live.local_node import loopback_defaults, node_name
+from fftsm_tools.live.params import dump_document
 
 
 def test_values_parse_as_yaml_and_integers_stay_integers() -> None:

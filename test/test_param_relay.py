@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from fftsm_tools.launch.procenv import fftsm_argv, ros_env
-from fftsm_tools.param_relay import Relay, request, socket_path
+from fftsm_tools.live.relay import Relay, request, socket_path
 
 
 def _serving(relay: Relay, stop: threading.Event) -> threading.Thread:

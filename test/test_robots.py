@@ -346,7 +346,7 @@ def test_a_lockstep_run_of_each_arm_equals_its_headless_run(name: str, tmp_path:
 
 
 def test_a_study_of_another_arm_varies_each_of_its_joints(tmp_path: Path) -> None:
-    from fftsm_tools.sweep import parse_study
+    from fftsm_tools.studies.sweep import parse_study
 
     spec = {'study': 'arm6_joints', 'base': str(ROBOTS / 'arm6.yaml'), 'duration': 0.01,
             'vary': {'initial_error': {'magnitude': [0.05], 'direction': 'each_joint'}}}

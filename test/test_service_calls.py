@@ -1,7 +1,8 @@
-"""The tools' calls into a running stack when an answer does not come (ros_local.await_answer,
-LifecycleClient.change): requests that may be repeated are sent again, a transition only
-after the node's state shows that it has not been taken. Fakes stand for the executor and the
-services, and their clock is the real one: the waits are the ones the tools use."""
+"""The tools' calls into a running stack when an answer does not come
+(live.local_node.await_answer, LifecycleClient.change): requests that may be repeated are
+sent again, a transition only after the node's state shows that it has not been taken. Fakes
+stand for the executor and the services, and their clock is the real one: the waits are the
+ones the tools use."""
 
 from __future__ import annotations
 
@@ -12,10 +13,10 @@ from typing import Any
 
 import pytest
 
-from fftsm_tools import ros_local
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.lifecycle_client import GOAL_STATES, LifecycleClient
-from fftsm_tools.ros_local import NO_ANSWER, await_answer
+from fftsm_tools.live import local_node as ros_local
+from fftsm_tools.live.lifecycle import GOAL_STATES, LifecycleClient
+from fftsm_tools.live.local_node import NO_ANSWER, await_answer
 
 
 class FakeFuture:

@@ -20,7 +20,7 @@ import yaml
 
 from fftsm_controller.law.fixed_time import PAPER_PARAMETERS, ProposedSystem
 from fftsm_tools.cli import main
-from fftsm_tools.sweep import (
+from fftsm_tools.studies.sweep import (
     RESULTS_CSV,
     RUNS_DIR,
     SPEC_YAML,
@@ -478,7 +478,7 @@ def test_a_worker_that_dies_loses_its_batch_and_nothing_else_is_stored(tmp_path:
     """Every run of the dead worker's batch comes back 'lost' (not stored: the next invocation
     computes it); with a pool broken by the death, so do the batches it had not finished. A
     pool kept for several calls starts new workers for the next one."""
-    from fftsm_tools.sweep.runs import RunTask, batch_plan
+    from fftsm_tools.studies.sweep.runs import RunTask, batch_plan
 
     study = parse_study(_spec(duration=0.05))
     tasks = [RunTask(r.run_id, r.document, str(study.base_path), study.base_gains,
@@ -515,7 +515,7 @@ def test_the_options_choose_the_executor() -> None:
 
 def test_a_batch_in_this_process_reports_how_far_it_has_got() -> None:
     study = parse_study(_spec(duration=0.3, vary={'controller.gains.k_a': [0.8, 1.0, 1.2]}))
-    from fftsm_tools.sweep.runs import RunTask
+    from fftsm_tools.studies.sweep.runs import RunTask
 
     tasks = [RunTask(r.run_id, r.document, str(study.base_path), study.base_gains,
                      r.batch_group) for r in study.runs]
@@ -532,7 +532,7 @@ def test_every_factor_the_docs_and_the_studies_name_has_a_unit_on_its_axis() -> 
     plotted with a unit; a key of no known unit says so instead of guessing."""
     import re
 
-    from fftsm_tools.sweep.plots import axis_label
+    from fftsm_tools.studies.sweep.plots import axis_label
 
     root = Path(__file__).resolve().parents[1]
     docs = (root / 'docs' / 'sweeps.md').read_text(encoding='utf-8')

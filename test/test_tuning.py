@@ -19,9 +19,9 @@ from fftsm_tools.errors import ToolsError
 from fftsm_tools.headless import run_headless
 from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 from fftsm_tools.scenario import load_scenario, parse_scenario
-from fftsm_tools.tuning.evaluators import DaskEvaluator, InProcessEvaluator, PoolEvaluator
-from fftsm_tools.tuning.space import LAWS, search_space
-from fftsm_tools.tuning.study import (
+from fftsm_tools.studies.tuning.evaluators import DaskEvaluator, InProcessEvaluator, PoolEvaluator
+from fftsm_tools.studies.tuning.space import LAWS, search_space
+from fftsm_tools.studies.tuning.study import (
     OBJECTIVES,
     TuneSettings,
     best_trial,
@@ -29,7 +29,12 @@ from fftsm_tools.tuning.study import (
     run_tune,
     trial_document,
 )
-from fftsm_tools.tuning.trials import DIVERGED_VIOLATION, TrialOutcome, TrialTask, evaluate_trials
+from fftsm_tools.studies.tuning.trials import (
+    DIVERGED_VIOLATION,
+    TrialOutcome,
+    TrialTask,
+    evaluate_trials,
+)
 
 ROBOTS = Path(__file__).resolve().parent / 'data' / 'robots'
 
@@ -89,9 +94,9 @@ def test_a_baselines_inertia_scaled_gains_reach_its_diagonal_gains(tmp_path: Pat
     the scales under controller.gains (also in the node's parameters file)."""
     import numpy as np
 
-    from fftsm_tools.tuning.outputs import node_parameters
-    from fftsm_tools.tuning.space import joint_inertias
-    from fftsm_tools.tuning.study import TrialRecord
+    from fftsm_tools.studies.tuning.outputs import node_parameters
+    from fftsm_tools.studies.tuning.space import joint_inertias
+    from fftsm_tools.studies.tuning.study import TrialRecord
 
     base = load_scenario('paper_case1')
     m = np.array(joint_inertias(base))
@@ -296,7 +301,7 @@ def test_an_interrupted_study_resumes_and_repeats_no_finished_trial(tmp_path: Pa
 
 
 def test_the_best_trial_is_the_feasible_one_that_settles_first_else_the_closest() -> None:
-    from fftsm_tools.tuning.study import TrialRecord
+    from fftsm_tools.studies.tuning.study import TrialRecord
 
     def record(number: int, **values: object) -> TrialRecord:
         base = {'status': 'ok', 'settling_time_s': None, 'final_error_rad': 1e-2,
@@ -415,7 +420,7 @@ def test_a_lockstep_run_of_a_tuned_scenario_equals_its_headless_run(tmp_path: Pa
 
 
 def test_inertia_scaled_per_joint_gains_give_the_lighter_joints_the_larger_scales() -> None:
-    from fftsm_tools.tuning.space import inertia_scales, joint_inertias
+    from fftsm_tools.studies.tuning.space import inertia_scales, joint_inertias
 
     scenario = load_scenario(ROBOTS / 'arm6_disturbed.yaml')
     m = joint_inertias(scenario)

@@ -14,7 +14,7 @@ from fftsm_msgs_py.values import ValueChecks
 from fftsm_sim import _parsing
 from fftsm_sim.errors import SimError
 from fftsm_tools.scenario import ScenarioError, load_scenario, parse_scenario
-from fftsm_tools.sweep import SweepError, parse_study
+from fftsm_tools.studies.sweep import SweepError, parse_study
 
 
 class _MineError(ValueError):

@@ -420,11 +420,11 @@ def _cell(text: str) -> str:
     return text.replace('|', '\\|')
 
 
-#: How the tools call the nodes' services (``fftsm_tools.ros_local.await_answer``).
+#: How the tools call the nodes' services (``fftsm_tools.live.local_node.await_answer``).
 SERVICE_CALLS = (
     '`fftsm param`, `fftsm lifecycle`, the parameter relay of `fftsm run` and the live\n'
     "view's Parameters panel call the nodes' services\n"
-    '(`fftsm_tools.ros_local.await_answer`). A request that stays unanswered for 1 s is\n'
+    '(`fftsm_tools.live.local_node.await_answer`). A request that stays unanswered for 1 s is\n'
     'sent again, then after 2 s, 4 s and so on until `--timeout`; the first answer to any\n'
     "copy counts. The recorder asks each node for its parameters (the bag's\n"
     '`fftsm.parameters.*` entries) on the same schedule, without a deadline, until one\n'

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 # Subcommand -> its module, in the order ``fftsm --help`` lists them.
 COMMANDS: dict[str, str] = {
-    'fixed-time': 'fftsm_tools.fixed_time_study',
+    'fixed-time': 'fftsm_tools.studies.fixed_time',
     'simulate': 'fftsm_tools.commands.simulate',
     'reproduce': 'fftsm_tools.commands.reproduce',
     'compare': 'fftsm_tools.commands.compare',

@@ -62,7 +62,7 @@ def _fail(text: str) -> int:
 
 def _laws(text: str | None) -> tuple[str, ...]:
     from fftsm_tools.errors import ToolsError
-    from fftsm_tools.tuning.space import LAWS, search_space
+    from fftsm_tools.studies.tuning.space import LAWS, search_space
 
     if text is None:
         return LAWS
@@ -77,10 +77,10 @@ def _laws(text: str | None) -> tuple[str, ...]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fftsm_tools.bench.perturbations import parse_names
-    from fftsm_tools.bench.report import BENCH_MD, summary_line, write_outputs
-    from fftsm_tools.bench.runner import BenchSettings, run_bench
     from fftsm_tools.errors import ToolsError
+    from fftsm_tools.studies.bench.perturbations import parse_names
+    from fftsm_tools.studies.bench.report import BENCH_MD, summary_line, write_outputs
+    from fftsm_tools.studies.bench.runner import BenchSettings, run_bench
 
     for name in ('trials', 'levels', 'seeds'):
         value = getattr(args, name)

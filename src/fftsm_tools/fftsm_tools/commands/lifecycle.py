@@ -1,5 +1,5 @@
 """``fftsm lifecycle``: the state of a managed node, and its transitions, over the standard
-lifecycle services (``fftsm_tools.lifecycle_client``), as ``ros2 lifecycle`` does, for
+lifecycle services (``fftsm_tools.live.lifecycle``), as ``ros2 lifecycle`` does, for
 machines without ros2cli.
 
 Network as ``fftsm param``: loopback discovery unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` says
@@ -23,7 +23,7 @@ DEFAULT_TIMEOUT_S = 5.0
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    from fftsm_tools.lifecycle_client import TRANSITION_LABELS
+    from fftsm_tools.live.lifecycle import TRANSITION_LABELS
 
     parser = sub.add_parser(
         'lifecycle', help='get the state of a managed node or take one of its transitions',
@@ -45,15 +45,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fftsm_tools.ros_local import loopback_defaults, node_name
+    from fftsm_tools.live.local_node import loopback_defaults, node_name
 
     try:
         node = node_name(args.node)
         if not args.timeout > 0:
             raise ToolsError(f'--timeout must be > 0 s, got {args.timeout!r}')
         loopback_defaults(os.environ)
-        from fftsm_tools.lifecycle_client import LifecycleClient
-        from fftsm_tools.ros_local import local_node
+        from fftsm_tools.live.lifecycle import LifecycleClient
+        from fftsm_tools.live.local_node import local_node
 
         with local_node(f'fftsm_lifecycle_{os.getpid()}') as (local, executor):
             client = LifecycleClient(local, executor, node)

@@ -8,7 +8,7 @@ ROS default) if unset. So by default the command talks to the nodes of this mach
 
 Exit codes: 0 done; 1 the node refused the change, or has no such parameter; 2 bad arguments or
 a node that does not answer within ``--timeout``. The verbs and the parameter client are
-:mod:`fftsm_tools.param_client`; this module is the command line around them.
+:mod:`fftsm_tools.live.params`; this module is the command line around them.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from typing import Any
 import yaml
 
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.param_client import DEFAULT_TIMEOUT_S, VERBS, with_client
-from fftsm_tools.ros_local import loopback_defaults, node_name
+from fftsm_tools.live.local_node import loopback_defaults, node_name
+from fftsm_tools.live.params import DEFAULT_TIMEOUT_S, VERBS, with_client
 
 
 def parse_value(text: str) -> Any:
@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         name = getattr(args, 'name', '')
         if not args.dds:
             loopback_defaults(os.environ)
-            from fftsm_tools.param_relay import request, socket_path
+            from fftsm_tools.live.relay import request, socket_path
 
             answer = request(socket_path(os.environ['ROS_DOMAIN_ID']), {
                 'verb': args.verb, 'node': node, 'name': name, 'value': value,

@@ -19,7 +19,7 @@ from fftsm_tools.argtypes import int_at_least, positive_float
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.launch.params import node_parameters, parse_sets, pick_domain_id, rt_tuning
 from fftsm_tools.launch.stack import START_TIMEOUT_S, launch
-from fftsm_tools.live_view import DEFAULT_PORT
+from fftsm_tools.live.view import DEFAULT_PORT
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -11,7 +11,7 @@ from fftsm_tools.argtypes import int_at_least
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    from fftsm_tools.sweep.executors import DEFAULT_BATCH
+    from fftsm_tools.studies.sweep.executors import DEFAULT_BATCH
 
     parser = sub.add_parser(
         'sweep', help='run a study (grids, random samples) of headless runs; resumable',
@@ -45,8 +45,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fftsm_tools.sweep import SweepError, load_study, run_study
-    from fftsm_tools.sweep.executors import start_forkserver
+    from fftsm_tools.studies.sweep import SweepError, load_study, run_study
+    from fftsm_tools.studies.sweep.executors import start_forkserver
 
     if args.workers > 1 and not args.dry_run:
         start_forkserver()  # the workers' imports on another CPU while the study is parsed

@@ -77,7 +77,7 @@ def _fail(text: str) -> int:
 def run(args: argparse.Namespace) -> int:
     from fftsm_tools.errors import ToolsError
     from fftsm_tools.scenario import ScenarioError, load_scenario
-    from fftsm_tools.tuning.space import (
+    from fftsm_tools.studies.tuning.space import (
         joint_inertias,
         load_space_file,
         search_space,
@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
 def _check_out(out: Path) -> None:
     """``out`` is a directory this command may use: new, empty, or holding a study."""
     from fftsm_tools.errors import ToolsError
-    from fftsm_tools.tuning.study import STUDY_DB
+    from fftsm_tools.studies.tuning.study import STUDY_DB
 
     if out.exists() and not out.is_dir():
         raise ToolsError(f'--out {str(out)!r} is a file, not a directory')
@@ -130,9 +130,14 @@ def _check_out(out: Path) -> None:
 def _tune(args: argparse.Namespace, scenario: Any, space: Any, limit: tuple[float, ...]
           ) -> int:
     from fftsm_tools.errors import ToolsError
-    from fftsm_tools.tuning.evaluators import evaluator_for
-    from fftsm_tools.tuning.outputs import summary_line, write_outputs
-    from fftsm_tools.tuning.study import OBJECTIVES, TuneSettings, document_digest, run_tune
+    from fftsm_tools.studies.tuning.evaluators import evaluator_for
+    from fftsm_tools.studies.tuning.outputs import summary_line, write_outputs
+    from fftsm_tools.studies.tuning.study import (
+        OBJECTIVES,
+        TuneSettings,
+        document_digest,
+        run_tune,
+    )
 
     startup = args.startup if args.startup is not None else max(10, args.trials // 10)
     settings = TuneSettings(scenario.name, document_digest(scenario.document), space, limit,

@@ -71,8 +71,8 @@ class Progress:
         self._executor = EventsExecutor()
         self._executor.add_node(self._node)
         if self._relay_domain is not None:
-            from fftsm_tools.param_client import relay_handler
-            from fftsm_tools.param_relay import Relay, socket_path
+            from fftsm_tools.live.params import relay_handler
+            from fftsm_tools.live.relay import Relay, socket_path
 
             try:
                 self._relay = Relay(socket_path(self._relay_domain),
@@ -81,8 +81,8 @@ class Progress:
                 print(f'fftsm run: no parameter relay ({err}); fftsm param will use DDS',
                       file=sys.stderr)
         if self._live_port is not None:
-            from fftsm_tools.live_view import LiveView
-            from fftsm_tools.param_client import NodeParameters
+            from fftsm_tools.live.params import NodeParameters
+            from fftsm_tools.live.view import LiveView
 
             try:
                 self._live = LiveView(self._node, self._live_port, parameters=NodeParameters(
@@ -130,7 +130,7 @@ class Progress:
         if self._node is None:
             return ''
         from fftsm_msgs_py.contract import CONTROLLER_NODE
-        from fftsm_tools.lifecycle_client import LifecycleClient
+        from fftsm_tools.live.lifecycle import LifecycleClient
 
         client = LifecycleClient(self._node, self._executor, f'/{CONTROLLER_NODE}')
         deadline = time.monotonic() + timeout

@@ -45,8 +45,8 @@ from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import RECORDER_STATUS_QOS
 from fftsm_msgs_py.recorder_link import RECORDER_STATUS, TopicProgress, status_bytes
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.live.local_node import ResendSchedule, destroyable_subscription_options
 from fftsm_tools.recording.bag import BagWriter, known_type, rosbags_qos
-from fftsm_tools.ros_local import ResendSchedule, destroyable_subscription_options
 
 #: Reader history depth of every recording subscription: 5 s of a 1 kHz stream, so a recorder
 #: that falls behind for a while in real time (2 cores, pinned FIFO nodes) catches up without
@@ -269,7 +269,7 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
     def _ask_parameters(self) -> None:
         """Ask every node of the stack that has appeared for all its parameters, until one
         answer has come: unanswered, the question is asked again on the schedule of
-        :class:`~fftsm_tools.ros_local.ResendSchedule` (a reply can be lost for good through
+        :class:`~fftsm_tools.live.local_node.ResendSchedule` (a reply can be lost for good through
         Fast DDS: docs/interfaces.md, "Calls into a running stack")."""
         from rclpy.parameter_client import AsyncParameterClient
 

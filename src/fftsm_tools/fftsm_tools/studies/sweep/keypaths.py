@@ -9,7 +9,7 @@ import re
 from collections.abc import Sequence
 from typing import Any
 
-from fftsm_tools.sweep.errors import SweepError
+from fftsm_tools.studies.sweep.errors import SweepError
 
 _SEGMENT = re.compile(r'([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$')
 

@@ -16,7 +16,7 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any, ClassVar, Protocol
 
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.tuning.trials import TrialTask, evaluate_trials
+from fftsm_tools.studies.tuning.trials import TrialTask, evaluate_trials
 
 
 class Evaluator(Protocol):
@@ -67,7 +67,7 @@ class PoolEvaluator:
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
-        from fftsm_tools.sweep.executors import pool_context
+        from fftsm_tools.studies.sweep.executors import pool_context
 
         # (the studies' forkserver: it imports and warms the cores once, for every worker)
         self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=pool_context())

@@ -1,9 +1,10 @@
 """Where a study's runs are computed: one small protocol and three executors.
 
-An :class:`Executor` takes the pending :class:`~fftsm_tools.sweep.runs.RunTask` s and yields
-one record per task as each completes, in any order. Each executor computes the runs in
-batches of up to ``batch`` runs stepped together (:func:`~fftsm_tools.sweep.runs.batch_plan`,
-:func:`~fftsm_tools.sweep.runs.execute_batch`; ``batch=1``: one run at a time), as many
+An :class:`Executor` takes the pending :class:`~fftsm_tools.studies.sweep.runs.RunTask` s and
+yields one record per task as each completes, in any order. Each executor computes the runs
+in batches of up to ``batch`` runs stepped together
+(:func:`~fftsm_tools.studies.sweep.runs.batch_plan`,
+:func:`~fftsm_tools.studies.sweep.runs.execute_batch`; ``batch=1``: one run at a time), as many
 batches to a worker. A run that fails is an ``error`` record (the workers never raise); a
 worker that dies yields a ``lost`` record for each run of its batch instead, which is not
 stored, so the next invocation computes those runs again. Closing the generator cancels what
@@ -23,8 +24,8 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed, wait
 from types import TracebackType
 from typing import Any, ClassVar, Protocol, Self
 
-from fftsm_tools.sweep.errors import SweepError
-from fftsm_tools.sweep.runs import Records, RunTask, batch_plan, execute_batch, lost_record
+from fftsm_tools.studies.sweep.errors import SweepError
+from fftsm_tools.studies.sweep.runs import Records, RunTask, batch_plan, execute_batch, lost_record
 
 
 class Executor(Protocol):
@@ -77,8 +78,8 @@ class InProcess:
 
 
 #: What the local workers' forkserver imports before it forks any: the cores, warmed
-#: (:mod:`~fftsm_tools.sweep.warm`), so that no worker imports or loads kernels itself.
-FORKSERVER_PRELOAD = ['fftsm_tools.sweep.runs', 'fftsm_tools.sweep.warm']
+#: (:mod:`~fftsm_tools.studies.sweep.warm`), so that no worker imports or loads kernels itself.
+FORKSERVER_PRELOAD = ['fftsm_tools.studies.sweep.runs', 'fftsm_tools.studies.sweep.warm']
 
 
 def pool_context() -> multiprocessing.context.BaseContext:
@@ -105,7 +106,7 @@ def start_forkserver() -> None:
 
 def _worker_ready() -> int:
     """A worker's first task: it has started (warm) once this returns; its process id."""
-    from fftsm_tools.sweep.warm import warm
+    from fftsm_tools.studies.sweep.warm import warm
 
     warm()  # at once where the forkserver warmed it; the whole warm-up under spawn
     return os.getpid()
@@ -204,7 +205,8 @@ class DaskCluster:
         self._kept = False
 
     def start(self) -> Self:
-        """Connect, and warm every worker of the cluster (:mod:`~fftsm_tools.sweep.warm`)."""
+        """Connect, and warm every worker of the cluster
+        (:mod:`~fftsm_tools.studies.sweep.warm`)."""
         self._kept = True
         self._ensure()
         return self

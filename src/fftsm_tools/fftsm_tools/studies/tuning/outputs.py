@@ -12,8 +12,8 @@ from typing import Any
 
 import yaml
 
-from fftsm_tools.tuning.space import SearchSpace
-from fftsm_tools.tuning.study import TrialRecord, TuneResult, trial_document
+from fftsm_tools.studies.tuning.space import SearchSpace
+from fftsm_tools.studies.tuning.study import TrialRecord, TuneResult, trial_document
 
 SCENARIO_YAML = 'scenario.yaml'
 NODE_YAML = 'controller_node.yaml'
@@ -46,7 +46,7 @@ def _yaml_gains(values: Mapping[str, Any]) -> dict[str, Any]:
 def node_parameters(scenario_path: Path, space: SearchSpace, best: TrialRecord
                     ) -> dict[str, Any]:
     """The ``controller_node`` parameters file: the tuned scenario, the law and its gains."""
-    from fftsm_tools.tuning.space import shared_gain_names
+    from fftsm_tools.studies.tuning.space import shared_gain_names
 
     params: dict[str, Any] = {'scenario': str(scenario_path.resolve()), 'law': space.law}
     if space.target == 'gains':
@@ -132,7 +132,7 @@ def write_outputs(result: TuneResult, base: Mapping[str, Any], source: Path | No
             encoding='utf-8')
     write_trials_csv(result.trials, space, out / TRIALS_CSV)
     if plots and result.trials:
-        from fftsm_tools.tuning.plots import plot_convergence, plot_pareto
+        from fftsm_tools.studies.tuning.plots import plot_convergence, plot_pareto
 
         doc['plots'] = [plot_pareto(result, out / PARETO_PNG).name,
                         plot_convergence(result, out / CONVERGENCE_PNG).name]

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from fftsm_tools.plotting import pyplot
-from fftsm_tools.tuning.study import TuneResult
+from fftsm_tools.studies.tuning.study import TuneResult
 
 
 def pareto_points(result: TuneResult) -> dict[str, np.ndarray]:

@@ -14,10 +14,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from fftsm_tools.bench.perturbations import PERTURBATIONS
-from fftsm_tools.bench.plan import INITIAL_ERROR
-from fftsm_tools.bench.runner import BenchResult
-from fftsm_tools.bench.scores import (
+from fftsm_tools.metrics import POSITION_TOL
+from fftsm_tools.studies.bench.perturbations import PERTURBATIONS
+from fftsm_tools.studies.bench.plan import INITIAL_ERROR
+from fftsm_tools.studies.bench.runner import BenchResult
+from fftsm_tools.studies.bench.scores import (
     BREAK_FRACTION,
     SATURATION_SHARE,
     break_level,
@@ -26,8 +27,7 @@ from fftsm_tools.bench.scores import (
     succeeded,
     success_fractions,
 )
-from fftsm_tools.metrics import POSITION_TOL
-from fftsm_tools.sweep.results import write_json
+from fftsm_tools.studies.sweep.results import write_json
 
 BENCH_JSON = 'bench.json'
 #: (spelled in two parts: test_doc_references reads a bare file name ending in .md as a
@@ -173,7 +173,7 @@ def write_outputs(result: BenchResult, out: Path, plots: bool = True) -> dict[st
     write_json(out / TIMING_JSON, {'wall_s': round(result.wall_s, 3),
                                    'computed': result.computed})
     if plots:
-        from fftsm_tools.bench.plots import plot_heatmap, plot_robustness, plot_settling
+        from fftsm_tools.studies.bench.plots import plot_heatmap, plot_robustness, plot_settling
 
         plot_robustness(doc, out / CURVES_PNG)
         plot_heatmap(doc, out / HEATMAP_PNG)

@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Any, Literal
 
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.tuning.evaluators import Evaluator
-from fftsm_tools.tuning.space import SearchSpace
-from fftsm_tools.tuning.trials import TrialOutcome, TrialTask
+from fftsm_tools.studies.tuning.evaluators import Evaluator
+from fftsm_tools.studies.tuning.space import SearchSpace
+from fftsm_tools.studies.tuning.trials import TrialOutcome, TrialTask
 
 #: The SQLite file of the study in the output directory.
 STUDY_DB = 'study.db'
@@ -271,7 +271,7 @@ def trial_document(base: Mapping[str, Any], space: SearchSpace, params: Mapping[
         controller['gains'] = {**dict(controller.get('gains') or {}), **values}
         controller['law_options'] = {}
     else:  # (a baseline's per-joint scales are shared gains: under controller.gains)
-        from fftsm_tools.tuning.space import shared_gain_names
+        from fftsm_tools.studies.tuning.space import shared_gain_names
 
         shared = {k: v for k, v in values.items() if k in shared_gain_names(space.law)}
         if shared:

@@ -2,9 +2,9 @@
 
 :func:`load_study` and :func:`parse_study` turn a spec's factors (grids, decades, seeded
 draws over key paths of the scenario document, and the initial position error:
-:mod:`~fftsm_tools.sweep.factors`) into a :class:`Study`; every run's scenario is validated
-before anything runs (:class:`~fftsm_tools.sweep.runs.RunBuilder`), and a bad spec raises
-:class:`~fftsm_tools.sweep.errors.SweepError` naming the key path and the offending value.
+:mod:`~fftsm_tools.studies.sweep.factors`) into a :class:`Study`; every run's scenario is validated
+before anything runs (:class:`~fftsm_tools.studies.sweep.runs.RunBuilder`), and a bad spec raises
+:class:`~fftsm_tools.studies.sweep.errors.SweepError` naming the key path and the offending value.
 """
 
 from __future__ import annotations
@@ -24,17 +24,17 @@ import yaml
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.scenario_files import read_text
 from fftsm_tools.metrics import flatten_metrics
-from fftsm_tools.sweep.errors import SweepError
-from fftsm_tools.sweep.factors import (
+from fftsm_tools.studies.sweep.errors import SweepError
+from fftsm_tools.studies.sweep.factors import (
     INITIAL_ERROR,
     Factor,
     Level,
     initial_error_factor,
     key_path_factor,
 )
-from fftsm_tools.sweep.keypaths import parse_key_path, set_path, show_path
-from fftsm_tools.sweep.runs import Run, RunBuilder
-from fftsm_tools.sweep.values import count, number, plain
+from fftsm_tools.studies.sweep.keypaths import parse_key_path, set_path, show_path
+from fftsm_tools.studies.sweep.runs import Run, RunBuilder
+from fftsm_tools.studies.sweep.values import count, number, plain
 
 if TYPE_CHECKING:
     from fftsm_controller.law.gains import Gains

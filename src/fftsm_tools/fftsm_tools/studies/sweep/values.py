@@ -1,6 +1,6 @@
 """Values in a study spec: the checks of its numbers and counts (the shared
 :class:`~fftsm_msgs_py.values.ValueChecks`, raising
-:class:`~fftsm_tools.sweep.errors.SweepError`), and any value as plain JSON data (for
+:class:`~fftsm_tools.studies.sweep.errors.SweepError`), and any value as plain JSON data (for
 ``spec.yaml``, the run ids and the records).
 """
 
@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from fftsm_msgs_py.values import ValueChecks
-from fftsm_tools.sweep.errors import SweepError
+from fftsm_tools.studies.sweep.errors import SweepError
 
 
 def plain(value: Any, where: str) -> Any:

@@ -12,9 +12,9 @@ from typing import Any
 
 import yaml
 
-from fftsm_tools.sweep.errors import SweepError
-from fftsm_tools.sweep.executors import DEFAULT_BATCH, Executor, InProcess, executor_for
-from fftsm_tools.sweep.results import (
+from fftsm_tools.studies.sweep.errors import SweepError
+from fftsm_tools.studies.sweep.executors import DEFAULT_BATCH, Executor, InProcess, executor_for
+from fftsm_tools.studies.sweep.results import (
     RESULTS_CSV,
     RUNS_DIR,
     SPEC_YAML,
@@ -27,8 +27,8 @@ from fftsm_tools.sweep.results import (
     write_json,
     write_results,
 )
-from fftsm_tools.sweep.runs import RUN_FORMAT, RunTask
-from fftsm_tools.sweep.spec import Study
+from fftsm_tools.studies.sweep.runs import RUN_FORMAT, RunTask
+from fftsm_tools.studies.sweep.spec import Study
 
 
 def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | None = None,
@@ -43,7 +43,7 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
     Runs of one robot, step, duration and plant model are stepped together in batches of up
     to ``batch`` (1: one at a time); each run's result is the one it gives alone.
     ``executor`` computes them instead of the one these options choose (e.g. a
-    :class:`~fftsm_tools.sweep.executors.LocalPool` started once for several studies).
+    :class:`~fftsm_tools.studies.sweep.executors.LocalPool` started once for several studies).
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f'--workers: expected an integer >= 1, got {workers!r}')
@@ -114,7 +114,7 @@ def run_study(study: Study, out: Path, *, workers: int = 1, dask_address: str | 
                            diverged=sum(row['status'] == 'diverged' for row in rows))
     outcome.summary = summarize(study, rows, outcome)
     if plots:
-        from fftsm_tools.sweep.plots import plot_study
+        from fftsm_tools.studies.sweep.plots import plot_study
 
         outcome.summary['plots'] = [p.name for p in plot_study(study, rows, out)]
     write_json(out / SUMMARY_JSON, outcome.summary)

@@ -1,6 +1,6 @@
 """Plots of a study (``fftsm sweep``): settling time against the initial error, and per factor.
 
-Every function takes the table rows of :func:`fftsm_tools.sweep.results.table_rows` (one
+Every function takes the table rows of :func:`fftsm_tools.studies.sweep.results.table_rows` (one
 mapping per run, every metric included) and writes PNG files with the Agg backend.
 """
 
@@ -17,7 +17,7 @@ import numpy as np
 from fftsm_tools.plotting import pyplot
 
 if TYPE_CHECKING:
-    from fftsm_tools.sweep.spec import Study
+    from fftsm_tools.studies.sweep.spec import Study
 
 Row = Mapping[str, Any]
 

@@ -192,8 +192,8 @@ class LiveView:
     def _subscribe(self, topic: str) -> Any:
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+        from fftsm_tools.live.local_node import destroyable_subscription_options
         from fftsm_tools.recording.recorder import message_class
-        from fftsm_tools.ros_local import destroyable_subscription_options
 
         publishers = self._node.get_publishers_info_by_topic(topic)
         latched = bool(publishers) and all(

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from fftsm_tools.sweep.errors import SweepError
-from fftsm_tools.sweep.keypaths import parse_key_path
-from fftsm_tools.sweep.values import count, number, numbers, plain
+from fftsm_tools.studies.sweep.errors import SweepError
+from fftsm_tools.studies.sweep.keypaths import parse_key_path
+from fftsm_tools.studies.sweep.values import count, number, numbers, plain
 
 #: The factor that varies the initial position error (not a key path).
 INITIAL_ERROR = 'initial_error'

@@ -69,7 +69,7 @@ def plot_robustness(doc: Mapping[str, Any], path: Path) -> Curves:
 
 
 def _axis(kind: str, doc: Mapping[str, Any]) -> str:
-    from fftsm_tools.bench.perturbations import PERTURBATIONS
+    from fftsm_tools.studies.bench.perturbations import PERTURBATIONS
 
     return PERTURBATIONS[kind].axis if kind in PERTURBATIONS else kind
 

@@ -20,13 +20,18 @@ from typing import Any, ClassVar, Self
 
 import yaml
 
-from fftsm_tools.bench.perturbations import fractions as level_fractions
-from fftsm_tools.bench.plan import INITIAL_ERROR, Sweep, initial_error_sweep, perturbation_sweep
-from fftsm_tools.bench.scores import Nominal, effort, nominal_from_metrics
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.sweep.executors import DaskCluster, Executor, InProcess, LocalPool
-from fftsm_tools.sweep.results import RUNS_DIR, read_record, write_json
-from fftsm_tools.sweep.runs import RunTask, run_id
+from fftsm_tools.studies.bench.perturbations import fractions as level_fractions
+from fftsm_tools.studies.bench.plan import (
+    INITIAL_ERROR,
+    Sweep,
+    initial_error_sweep,
+    perturbation_sweep,
+)
+from fftsm_tools.studies.bench.scores import Nominal, effort, nominal_from_metrics
+from fftsm_tools.studies.sweep.executors import DaskCluster, Executor, InProcess, LocalPool
+from fftsm_tools.studies.sweep.results import RUNS_DIR, read_record, write_json
+from fftsm_tools.studies.sweep.runs import RunTask, run_id
 
 SETTINGS_JSON = 'settings.json'
 NOMINAL_YAML = 'nominal.yaml'
@@ -245,7 +250,7 @@ def _executor(settings: BenchSettings) -> Executor:
 def run_bench(settings: BenchSettings, out: Path, quiet: bool = False,
               tty: bool | None = None, log: Callable[[str], None] | None = None) -> BenchResult:
     """Run (or resume) the bench into ``out``; the outputs are written by
-    :func:`fftsm_tools.bench.report.write_outputs`.
+    :func:`fftsm_tools.studies.bench.report.write_outputs`.
 
     Raises:
         ToolsError: bad input (a law, a scenario, a torque limit, a key this fftsm_sim does
@@ -253,10 +258,10 @@ def run_bench(settings: BenchSettings, out: Path, quiet: bool = False,
         KeyboardInterrupt: what finished is stored; the same call resumes.
     """
     from fftsm_tools.scenario import ScenarioError, load_scenario
-    from fftsm_tools.tuning.evaluators import evaluator_for
-    from fftsm_tools.tuning.outputs import tuned_document, write_outputs
-    from fftsm_tools.tuning.space import joint_inertias, search_space, torque_limit
-    from fftsm_tools.tuning.study import (
+    from fftsm_tools.studies.tuning.evaluators import evaluator_for
+    from fftsm_tools.studies.tuning.outputs import tuned_document, write_outputs
+    from fftsm_tools.studies.tuning.space import joint_inertias, search_space, torque_limit
+    from fftsm_tools.studies.tuning.study import (
         OBJECTIVES,
         TuneSettings,
         document_digest,
@@ -348,7 +353,7 @@ def run_bench(settings: BenchSettings, out: Path, quiet: bool = False,
         stored = [len(_stored(s)) for s in sweeps]
         progress.total += sum(s.runs for s in sweeps)
         progress.advance(sum(stored))
-        from fftsm_tools.sweep.runner import run_study
+        from fftsm_tools.studies.sweep.runner import run_study
 
         with _executor(settings) as executor:
             counting = Counting(executor, progress)

@@ -17,9 +17,9 @@ from typing import Any
 
 import yaml
 
-from fftsm_tools.sweep.errors import SweepError
-from fftsm_tools.sweep.runs import RUN_FORMAT
-from fftsm_tools.sweep.spec import Study, metric_names
+from fftsm_tools.studies.sweep.errors import SweepError
+from fftsm_tools.studies.sweep.runs import RUN_FORMAT
+from fftsm_tools.studies.sweep.spec import Study, metric_names
 
 RESULTS_CSV = 'results.csv'
 SPEC_YAML = 'spec.yaml'

@@ -4,7 +4,7 @@ Each type sets one key path of the scenario document (the ``plant.actuator``,
 ``plant.sensor``, ``plant.uncertainty`` and ``plant.disturbance`` sections of
 docs/plant.md) from a level fraction ``f`` in [0, 1] (0: none, 1: the documented severe
 value) and a run seed. ``f = 0`` gives the same value for every seed, and the deterministic
-types ignore the seed, so that :mod:`~fftsm_tools.bench.plan` computes such runs once.
+types ignore the seed, so that :mod:`~fftsm_tools.studies.bench.plan` computes such runs once.
 """
 
 from __future__ import annotations

@@ -4,8 +4,8 @@
 
 :data:`VERBS` are ``fftsm param``'s list, get, set and dump on a call into one node: each
 prints what ``ros2 param`` prints and returns the command's exit code. :func:`with_client`
-runs one on a node of the tools' own (:mod:`fftsm_tools.ros_local`); :func:`relay_handler` is
-what ``fftsm run`` answers a relayed ``fftsm param`` with (:mod:`fftsm_tools.param_relay`),
+runs one on a node of the tools' own (:mod:`fftsm_tools.live.local_node`); :func:`relay_handler` is
+what ``fftsm run`` answers a relayed ``fftsm param`` with (:mod:`fftsm_tools.live.relay`),
 through its own node; :class:`NodeParameters` reads and sets the parameters for the live view.
 """
 
@@ -19,7 +19,7 @@ from typing import Any
 import yaml
 
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.ros_local import (
+from fftsm_tools.live.local_node import (
     NO_ANSWER,
     SPIN_SLICE_S,
     await_answer,
@@ -65,7 +65,7 @@ Call = Callable[[str, Any], Any]
 
 def relay_handler(local: Any, executor: Any) -> Callable[[dict[str, Any]], dict[str, Any]]:
     """What ``fftsm run`` answers a relayed ``fftsm param`` request with: the same verbs,
-    through its own node ``local`` and ``executor`` (fftsm_tools.param_relay)."""
+    through its own node ``local`` and ``executor`` (fftsm_tools.live.relay)."""
     import contextlib
     import io
 
@@ -98,7 +98,7 @@ def relay_handler(local: Any, executor: Any) -> Callable[[dict[str, Any]], dict[
 def _caller(client: Any, executor: Any, node: str, deadline: float, timeout: float) -> Call:
     """Wait for ``node``'s parameter services, then ``call(method, arg)`` on ``client``,
     each answer awaited within what is left of ``timeout`` (the request sent again while it
-    goes unanswered: fftsm_tools.ros_local.await_answer)."""
+    goes unanswered: fftsm_tools.live.local_node.await_answer)."""
     while not client.services_are_ready():
         if time.monotonic() >= deadline:
             raise ToolsError(f'node {node!r} did not answer within {timeout:g} s (is it '

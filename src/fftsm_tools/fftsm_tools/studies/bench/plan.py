@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fftsm_tools.bench.perturbations import PERTURBATIONS, run_seed
-from fftsm_tools.sweep.spec import Study, parse_study
+from fftsm_tools.studies.bench.perturbations import PERTURBATIONS, run_seed
+from fftsm_tools.studies.sweep.spec import Study, parse_study
 
 #: The metrics each study's results.csv shows (its run records hold every metric).
 METRICS = ['settling_time_s.position', 'final_abs_error.position', 'saturation_count',

@@ -5,7 +5,7 @@ Lifecycle).
 ``NODE/get_state``, ``NODE/get_available_transitions`` and ``NODE/change_state`` (by the
 transition's label: configure, activate, deactivate, cleanup, shutdown), each answer awaited
 through the caller's own node and executor within a deadline. The two queries are sent again
-while they go unanswered (fftsm_tools.ros_local.await_answer); a transition is not sent twice
+while they go unanswered (fftsm_tools.live.local_node.await_answer); a transition is not sent twice
 blindly: the node's state tells first whether it has been taken.
 """
 
@@ -15,7 +15,7 @@ import time
 from typing import Any
 
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.ros_local import NO_ANSWER, SPIN_SLICE_S, await_answer
+from fftsm_tools.live.local_node import NO_ANSWER, SPIN_SLICE_S, await_answer
 
 #: The transitions' labels, as ``lifecycle_msgs/Transition`` and the node's log name them.
 TRANSITION_LABELS = ('configure', 'activate', 'deactivate', 'cleanup', 'shutdown')

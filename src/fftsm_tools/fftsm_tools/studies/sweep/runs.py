@@ -20,10 +20,10 @@ import numpy as np
 from fftsm_controller.law.fixed_time import theorem1_bounds
 from fftsm_msgs_py.divergence import Divergence
 from fftsm_tools.metrics import flatten_metrics
-from fftsm_tools.sweep.errors import SweepError
-from fftsm_tools.sweep.factors import INITIAL_ERROR, Q0_PATH, Factor, Level
-from fftsm_tools.sweep.keypaths import set_path
-from fftsm_tools.sweep.values import plain
+from fftsm_tools.studies.sweep.errors import SweepError
+from fftsm_tools.studies.sweep.factors import INITIAL_ERROR, Q0_PATH, Factor, Level
+from fftsm_tools.studies.sweep.keypaths import set_path
+from fftsm_tools.studies.sweep.values import plain
 
 if TYPE_CHECKING:
     from fftsm_controller.law.gains import Gains
