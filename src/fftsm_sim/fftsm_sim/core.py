@@ -94,7 +94,8 @@ class SimCore:
 def io_devices(config: PlantConfig, model: pin.Model, joint_names: Sequence[str], dt: float
                ) -> tuple[Actuator | None, Sensor | None, Pushes | None]:
     """The actuator, sensor and pushes a plant section configures on the plant ``model``,
-    each None when the section leaves it ideal (:mod:`fftsm_sim.actuation`)."""
+    each None when the section leaves it ideal (:mod:`fftsm_sim.actuation`); ``dt`` the step,
+    s (the actuator's lag and delay, and a push spread over one step, depend on it)."""
     n = len(joint_names)
     idx_v = [model.joints[model.getJointId(j)].idx_v for j in joint_names]
     actuator = None if not config.actuator.shapes_command else \

@@ -140,7 +140,9 @@ class BatchStepper:
 
     def accelerations(self, X: NDArray[np.float64], V: NDArray[np.float64],
                       TAU: NDArray[np.float64], out: NDArray[np.float64]) -> None:
-        """``out[r] = aba(X[r], V[r], TAU[r])`` for every row (:func:`_pose_free`)."""
+        """``out[r] = aba(X[r], V[r], TAU[r])`` for every row (:func:`_pose_free`): the
+        free-floating dynamics' accelerations (base m/s^2 and rad/s^2, joints rad/s^2) for the
+        torques ``TAU`` (N*m)."""
         _pose_free(X, self._XS)
         self._aba(self._XS, V, TAU, out)
 

@@ -195,12 +195,13 @@ class FreeFloatingPlant:
 
     @property
     def velocity(self) -> NDArray[np.float64]:
-        """Full velocity [base twist, qdot] in model order (a copy)."""
+        """Full velocity [base twist (m/s, rad/s), qdot (rad/s)] in model order (a copy)."""
         return self._v.copy()
 
     def state_views(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Read-only views of :attr:`configuration` and :attr:`velocity` (no copies: for a
-        recorder that copies them out at once; the next step changes them)."""
+        """Read-only views of :attr:`configuration` (base position m, quaternion, q rad) and
+        :attr:`velocity` (base twist m/s and rad/s, qdot rad/s) (no copies: for a recorder that
+        copies them out at once; the next step changes them)."""
         return self._x_view, self._v_view
 
     # -- dynamics ------------------------------------------------------------------------------
@@ -338,7 +339,8 @@ class PlantBatch:
 
     def reset(self, row: int, q: ArrayLike, qdot: ArrayLike,
               base_twist: ArrayLike | None = None) -> None:
-        """:meth:`FreeFloatingPlant.reset` of one row (the template plant computes it)."""
+        """:meth:`FreeFloatingPlant.reset` of one row (the template plant computes it): ``q``
+        in rad, ``qdot`` in rad/s, ``base_twist`` in m/s and rad/s."""
         self._template.reset(q, qdot, base_twist)
         self.X[row] = self._template._x
         self.V[row] = self._template._v

@@ -89,7 +89,8 @@ class LawBatch:
 
     @property
     def c_hat(self) -> Matrix:
-        """A copy of every run's adaptive estimates, shape (batch, 3)."""
+        r"""A copy of every run's adaptive estimates :math:`\hat c_1^2, \hat c_2^2, \hat c_3^2`
+        (eq. (24)), shape (batch, 3)."""
         return self._c_hat.copy()
 
     def step(self, q: Matrix, qdot: Matrix, q_d: Matrix, qdot_d: Matrix, qddot_d: Matrix,

@@ -197,7 +197,8 @@ class AdaptiveSlidingModeController:
         return self._c_hat.copy()
 
     def reset(self, c_hat0: Vector | None = None) -> None:
-        """Return the adaptive state to ``c_hat0`` (default: the constructor's, else 0)."""
+        """Return the adaptive state of eq. (24) to ``c_hat0`` (default: the
+        constructor's, else 0)."""
         if c_hat0 is not None:
             self._c_hat0 = self._checked_c_hat(c_hat0)
         self._c_hat = self._c_hat0.copy()

@@ -206,7 +206,8 @@ class NiSystem(_OddSystem):
         _require('beta', self.beta, '0 < beta < 1', source, lambda v: 0.0 < v < 1.0)
 
     def rate(self, r: FloatArray) -> FloatArray:
-        r""":math:`f(r) = k_1 r^{\phi(r)} + k_2 r^{\beta}` at :math:`r \ge 0`."""
+        r""":math:`f(r) = k_1 r^{\phi(r)} + k_2 r^{\beta}` at :math:`r \ge 0` (Remark 2's
+        system of Ni et al.), in 1/s times the units of ``r``."""
         r = _magnitudes(r)
         phi = _switched(r, self.alpha, 1.0)
         return self.k1 * r**phi + self.k2 * r**self.beta
@@ -256,7 +257,8 @@ class CaoSystem(_OddSystem):
         _require('beta', self.beta, '0 < beta < 1', source, lambda v: 0.0 < v < 1.0)
 
     def rate(self, r: FloatArray) -> FloatArray:
-        r""":math:`f(r) = k_1 r^{1 + \alpha(1 + \operatorname{sgn}(r-1))/2} + k_2 r^{\beta}`."""
+        r""":math:`f(r) = k_1 r^{1 + \alpha(1 + \operatorname{sgn}(r-1))/2} + k_2 r^{\beta}`
+        (Remark 2's system of Cao et al.), in 1/s times the units of ``r``."""
         r = _magnitudes(r)
         return self.k1 * r ** _switched(r, 1.0 + self.alpha, 1.0) + self.k2 * r**self.beta
 
@@ -300,7 +302,8 @@ class ClassicFixedTimeSystem(_OddSystem):
         _require('beta', self.beta, '0 < beta < 1', source, lambda v: 0.0 < v < 1.0)
 
     def rate(self, r: FloatArray) -> FloatArray:
-        r""":math:`f(r) = k_1 r^{\alpha} + k_2 r^{\beta}` at :math:`r \ge 0`."""
+        r""":math:`f(r) = k_1 r^{\alpha} + k_2 r^{\beta}` at :math:`r \ge 0` (Polyakov 2012,
+        Lemma 1 with k = 1), in 1/s times the units of ``r``."""
         r = _magnitudes(r)
         return self.k1 * r**self.alpha + self.k2 * r**self.beta
 
@@ -325,7 +328,10 @@ class DecayingSystem(Protocol):
     """What :func:`~fftsm_controller.law.settling.settling_time` needs: the decay rate f(r) of
     an odd scalar system."""
 
-    def rate(self, r: FloatArray) -> FloatArray: ...
+    def rate(self, r: FloatArray) -> FloatArray:
+        r"""The decay rate :math:`f(r) \ge 0` of :math:`\dot y = -f(|y|)\,\mathrm{sign}(y)`
+        at the magnitudes ``r``, in 1/s times the units of ``r``."""
+        ...
 
 
 class FixedTimeSystem(DecayingSystem, Protocol):
@@ -334,9 +340,15 @@ class FixedTimeSystem(DecayingSystem, Protocol):
     name: ClassVar[str]
     label: ClassVar[str]
 
-    def rhs(self, y: float) -> float: ...
+    def rhs(self, y: float) -> float:
+        r""":math:`\dot y` at ``y`` (the system's equation, e.g. eq. (3) for the proposed one),
+        in the units of ``y`` per second."""
+        ...
 
-    def bound(self) -> float: ...
+    def bound(self) -> float:
+        """The system's upper bound on the settling time from any ``y(0)``, s (eq. (6) for the
+        proposed one, Remark 2 for the others)."""
+        ...
 
 
 def comparison_systems(

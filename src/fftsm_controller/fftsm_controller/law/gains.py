@@ -74,7 +74,8 @@ class GainSpec:
         return f'{lo}{subject}{hi}'
 
     def check(self, value: float) -> bool:
-        """True when the scalar ``value`` (one element for vectors) is admissible."""
+        """True when the scalar ``value`` (one element for vectors; in the gain's units, as
+        the schema gives them) is admissible."""
         if not math.isfinite(value):
             return False
         if self.lower is not None and (value < self.lower or
@@ -191,7 +192,8 @@ class Gains:
         return make_gains({})
 
     def as_dict(self) -> dict[str, float | tuple[float, ...]]:
-        """Name -> value, in schema order (vectors as tuples)."""
+        """Name -> value, in schema order (vectors as tuples), in the units the schema gives
+        each gain."""
         return {spec.name: getattr(self, spec.name) for spec in GAIN_SPECS}
 
     def replace(self, changes: Mapping[str, Any]) -> Gains:

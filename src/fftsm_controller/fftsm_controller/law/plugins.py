@@ -299,7 +299,8 @@ def _named(law: str, err: Exception, lead: str = '') -> LawError:
 def searched_fields(law: str, gains_type: type[Any]
                     ) -> tuple[tuple[str, SearchRange, float], ...]:
     """``(field, search range, default)`` of every field of ``law``'s gains record type with
-    ``metadata['search']``, in field order: the law's dimensions for ``fftsm tune``.
+    ``metadata['search']``, in field order: the law's dimensions for ``fftsm tune`` (each range
+    and default in the units of its gain).
 
     Raises:
         LawError: a ``search`` entry that is not a SearchRange, or whose default is not a
@@ -352,8 +353,9 @@ def make_comparison_law(name: str, gains: Gains, n: int,
 
 def make_law(name: str, gains: Gains, n: int, options: Mapping[str, Any] | None = None,
              c_hat0: NDArray[np.float64] | None = None) -> ControlLaw:
-    """The law ``name`` for ``n`` joints: the proposed law (``gains``, ``c_hat0``), a
-    comparison law (``gains`` and ``options``) or a plug-in (its gains from ``options``).
+    """The law ``name`` for ``n`` joints: the proposed law (``gains``, ``c_hat0``: the initial
+    estimates of eq. (24)), a comparison law (``gains`` and ``options``) or a plug-in (its
+    gains from ``options``).
 
     Raises:
         LawError: an unknown or broken law, a bad option, or the plug-in's constructor

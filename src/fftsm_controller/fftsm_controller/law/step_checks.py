@@ -22,8 +22,9 @@ Matrix = NDArray[np.float64]
 def check_step_shapes(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector,
                       qddot_d: Vector, H0: Matrix, C0qdot: Vector, dt: float,
                       rows: int | None = None) -> None:
-    """The shape and ``dt`` checks of every law's ``step`` (with ``rows``: of a batch's,
-    every array with that many rows first).
+    """The shape and ``dt`` (s) checks of every law's ``step`` (with ``rows``: of a batch's,
+    every array with that many rows first); ``q`` in rad, ``qdot`` in rad/s, ``H0`` and
+    ``C0qdot`` the nominal terms of eq. (20)'s model.
 
     Raises:
         LawError: naming the first offending input (shape, then ``dt``).
@@ -49,7 +50,8 @@ def check_step_shapes(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vect
 
 def check_step_finite(q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
                       H0: Matrix, C0qdot: Vector) -> None:
-    """Raise :class:`LawError` naming the first input of ``step`` that is not finite."""
+    """Raise :class:`LawError` naming the first input of ``step`` that is not finite (the
+    state in rad and rad/s, the reference, and the nominal terms of eq. (20))."""
     for name, x in (('q', q), ('qdot', qdot), ('q_d', q_d), ('qdot_d', qdot_d),
                     ('qddot_d', qddot_d), ('C0qdot', C0qdot), ('H0', H0)):
         if not np.isfinite(x).all():
@@ -58,7 +60,8 @@ def check_step_finite(q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddo
 
 def check_step_inputs(n: int, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector,
                       qddot_d: Vector, H0: Matrix, C0qdot: Vector, dt: float) -> None:
-    """The boundary checks of every law's ``step``: shapes, ``dt``, finiteness.
+    """The boundary checks of every law's ``step``: shapes, ``dt`` (s), finiteness (the
+    state in rad and rad/s, the nominal terms of eq. (20)).
 
     Raises:
         LawError: naming the first offending input (shape, then ``dt``, then finiteness).

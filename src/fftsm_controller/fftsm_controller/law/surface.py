@@ -23,7 +23,9 @@ _TWO_OVER_PI = 2.0 / math.pi
 
 @kernel
 def sig(x: float, p: float) -> float:
-    r"""Signed power :math:`\mathrm{sig}^p(x) = |x|^p \operatorname{sign}(x)` of a number."""
+    r"""Signed power :math:`\mathrm{sig}^p(x) = |x|^p \operatorname{sign}(x)` of a number, the
+    paper's notation of eqs. (3) and (7) (dimensionless ``p``; the result in the units of ``x``
+    to the ``p``)."""
     sign = 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0
     result: float = abs(x) ** p * sign
     return result
@@ -61,8 +63,9 @@ def exponent_switch(norm_e1: float, alpha: float, beta: float) -> tuple[float, f
 
 
 def exponent_table(alpha: float, beta: float) -> tuple[float, float, float, float, float, float]:
-    """The pairs :func:`exponent_switch` gives above, below and at ``||e1|| = 1``, flat, in the
-    order :func:`switched_exponents` takes them (the kernels' constants)."""
+    """The pairs :func:`exponent_switch` gives above, below and at ``||e1|| = 1`` (the
+    exponents of eqs. (8)-(9), dimensionless), flat, in the order :func:`switched_exponents`
+    takes them (the kernels' constants)."""
     (a1, b1), (a2, b2), (a3, b3) = (exponent_switch(probe, alpha, beta)
                                     for probe in (2.0, 0.5, 1.0))
     return a1, b1, a2, b2, a3, b3
@@ -176,7 +179,8 @@ class SurfaceTerms(NamedTuple):
 
 
 def per_joint(values: tuple[float, ...], n: int, name: str) -> Vector:
-    """A per-joint gain (one entry for every joint, or ``n``) as ``n`` values (read-only).
+    """A per-joint gain (one entry for every joint, or ``n``) as ``n`` values (read-only), in
+    the gain's units (``k_joint``: the dimensionless ``kappa_i`` of eq. (7')).
 
     Raises:
         LawError: neither one entry nor ``n``.
@@ -190,7 +194,7 @@ def per_joint(values: tuple[float, ...], n: int, name: str) -> Vector:
 
 
 def scalar_array(x: float) -> Vector:
-    """``x`` as a read-only 0-d float64 array.
+    """``x`` as a read-only 0-d float64 array, in the units of ``x``.
 
     The hot loops multiply 7-element arrays by gains: a 0-d array operand costs numpy about
     half what a Python float does (no scalar conversion per call) and gives the same numbers.
@@ -291,7 +295,8 @@ class NfsmsSurface:
         self._kappa: dict[int, Vector] = {}
 
     def kappa(self, n: int) -> Vector:
-        """The per-joint surface scales ``kappa`` of ``k_joint`` for ``n`` joints (read-only).
+        """The per-joint surface scales ``kappa`` of ``k_joint`` for ``n`` joints (eq. (7'),
+        dimensionless; read-only).
 
         Raises:
             LawError: ``k_joint`` has neither one entry nor ``n``.
@@ -308,7 +313,8 @@ class NfsmsSurface:
 
     @property
     def constants(self) -> Vector:
-        """The derived constants of :func:`_nfsms_kernel` for these gains (read-only)."""
+        """The derived constants of :func:`_nfsms_kernel` for these gains (the coefficients of
+        eqs. (10)-(15) and the exponents of eqs. (8)-(9); read-only)."""
         view = self._constants.view()
         view.flags.writeable = False
         return view
