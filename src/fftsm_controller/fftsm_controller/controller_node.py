@@ -427,7 +427,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         if self._declaring:  # cross-field rules run once all are declared
             return SetParametersResult(successful=True)
         if self._core is not None:
-            gains, reason = propose_gains(self._pending_gains or self._core.law.gains, changes)
+            gains, reason = propose_gains(self._pending_gains or self._core.gains, changes)
         else:  # unconfigured: the parameters' values are the set configure will read
             gains, reason = _propose_declared(self, changes)
         if reason:
@@ -455,7 +455,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         """The gains the law uses now (an accepted change shows here from the next step);
         unconfigured, those configure would read."""
         if self._core is not None:
-            gains: Gains = self._core.law.gains
+            gains: Gains = self._core.gains
             return gains
         return self._read_config().gains
 
@@ -608,7 +608,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         assert core is not None
         t = stamp_ns / 1e9
         if self._pending_gains is not None:
-            core.law.gains = self._pending_gains
+            core.set_gains(self._pending_gains)
             self._pending_gains = None
         last = core.last_time
         if last is not None and t < last and (t == 0.0 or self._resumed_after_gap):
@@ -633,7 +633,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         try:
             ref, out = core.update(t, q, qdot)
         except (FftsmControllerError, LawError) as err:
-            divergence = check.state(t, q, qdot, core.trajectory.sample(t).q_d)
+            divergence = check.state(t, q, qdot, core.reference(t).q_d)
             if divergence is not None:
                 self._diverged(divergence)
             else:
@@ -690,7 +690,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         the state time at which it is taken up)."""
         core = self._core
         assert core is not None
-        now = core.trajectory.sample(t)
+        now = core.reference(t)
         try:
             trajectory = PiecewiseQuintic.through(
                 [t, *(t + points.times)], [now.q_d, *points.positions],
@@ -701,7 +701,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         except TrajectoryError as err:
             self._reject_trajectory(str(err))
             return
-        core.trajectory = trajectory
+        core.follow(trajectory)
         self.get_logger().info(f'following a joint trajectory of {points.times.size} point(s) '
                                f'from t = {t:.3f} s')
 

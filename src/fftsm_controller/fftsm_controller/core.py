@@ -60,6 +60,28 @@ class ControllerCore:
         """Time stamp (s) of the last state used, None before the first update."""
         return self._t_prev
 
+    @property
+    def gains(self) -> Any:
+        """The gains record the law uses now."""
+        return self.law.gains
+
+    def set_gains(self, gains: Any) -> None:
+        """Use ``gains`` (a record of the law's gains type) from the next update on (a runtime
+        change: the adaptive state and the step clock stay as they are).
+
+        Raises:
+            LawError: not a record the law takes.
+        """
+        self.law.gains = gains
+
+    def reference(self, t: float) -> Reference:
+        """The reference the core tracks, at ``t`` (s)."""
+        return self.trajectory.sample(t)
+
+    def follow(self, trajectory: Trajectory) -> None:
+        """Track ``trajectory`` from the next update on (the adaptive state stays)."""
+        self.trajectory = trajectory
+
     def reset(self) -> None:
         """Forget the last time stamp and return the law's state to its initial value."""
         self._t_prev = None

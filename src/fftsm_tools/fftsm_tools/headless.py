@@ -248,7 +248,7 @@ def run_headless(scenario: Scenario, progress: bool = False,
         q, qdot = plant.q, plant.qdot
         q_seen, qdot_seen = (q, qdot) if sensor is None else sim.measured()
         if k in schedule:
-            controller.law.gains = controller.law.gains.replace(schedule[k])
+            controller.set_gains(controller.gains.replace(schedule[k]))
         try:
             ref, out = controller.update(t, q_seen, qdot_seen)
         except (FftsmControllerError, LawError):
