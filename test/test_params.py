@@ -6,11 +6,14 @@ from pathlib import Path
 
 import pytest
 
+from fftsm_controller.errors import FftsmControllerError
 from fftsm_controller.law.gains import Gains
 from fftsm_controller.params import (
     check_gain_value,
+    check_node_value,
     controller_yaml,
     parameters_markdown,
+    parse_c_hat0,
     propose_gains,
 )
 
@@ -39,6 +42,38 @@ def test_a_single_value_check_names_only_that_parameter() -> None:
     assert check_gain_value('k_b', 0.3) is None
     reason = check_gain_value('k_b', -1)
     assert reason is not None and reason.startswith('k_b=-1')
+
+
+@pytest.mark.parametrize('value', [[0.5, 0.2, 0.1], [1, 2, 3], (0.0, 0.0, 0.0), [1.0, 2.0],
+                                   [1.0, 2.0, 3.0, 4.0], [float('nan'), 0.0, 0.0],
+                                   [0.0, float('inf'), 0.0], []])
+def test_c_hat0_is_one_check_for_the_parameter_and_the_scenario(value: list[float]) -> None:
+    """parse_c_hat0 (a scenario's controller.c_hat0, the value configure reads) accepts
+    exactly what the node parameter's rule accepts, and gives the values as floats."""
+    accepted = check_node_value('c_hat0', value) is None
+    if accepted:
+        c = parse_c_hat0(value)
+        assert c == tuple(float(x) for x in value) and all(type(x) is float for x in c)
+    else:
+        with pytest.raises(FftsmControllerError,
+                           match=r'^controller\.c_hat0: expected 3 finite numbers, got '):
+            parse_c_hat0(value, 'controller.c_hat0')
+    assert accepted == (len(value) == 3 and all(abs(x) < float('inf') for x in value))
+
+
+def test_a_scenario_c_hat0_is_read_as_numbers_first_with_its_key_path() -> None:
+    from fftsm_controller.core import parse_controller_config
+
+    section = {'trajectory': {'type': 'sinusoid', 'center': [0.0] * 7},
+               'c_hat0': ['0.5', '0', '1e-3']}
+    config = parse_controller_config(section, Gains.paper())
+    assert config.c_hat0 == (0.5, 0.0, 1e-3)  # (as YAML strings always were)
+    with pytest.raises(FftsmControllerError,
+                       match=r"^ctl\.c_hat0: expected 3 numbers, got \['a', 'b', 'c'\]$"):
+        parse_controller_config({**section, 'c_hat0': ['a', 'b', 'c']}, Gains.paper(), 'ctl')
+    with pytest.raises(FftsmControllerError, match=r'^controller\.c_hat0: expected 3 numbers, '
+                                                   r'got 7$'):
+        parse_controller_config({**section, 'c_hat0': 7}, Gains.paper())
 
 
 def test_sim_config_and_docs_are_generated_from_the_sim_schema() -> None:

@@ -59,6 +59,7 @@ from fftsm_controller.params import (
     NODE_PARAMS,
     TRAJECTORY_PARAMS,
     check_node_value,
+    parse_c_hat0,
     propose_gains,
     real_parameters,
     trajectory_spec,
@@ -407,10 +408,7 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         traj = config.trajectory_spec if self.get_parameter('scenario').value else \
             trajectory_spec({p.name: self.get_parameter(p.name).value
                              for p in TRAJECTORY_PARAMS})
-        c_hat0 = tuple(float(x) for x in self.get_parameter('c_hat0').value)
-        if len(c_hat0) != 3:
-            raise FftsmControllerError(f'c_hat0 must have 3 values, got {list(c_hat0)!r}')
-        return ControllerConfig(gains, traj, (c_hat0[0], c_hat0[1], c_hat0[2]),
+        return ControllerConfig(gains, traj, parse_c_hat0(self.get_parameter('c_hat0').value),
                                 str(self.get_parameter('law').value), config.law_options)
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:

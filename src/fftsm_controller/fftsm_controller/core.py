@@ -19,6 +19,7 @@ from fftsm_controller.errors import FftsmControllerError
 from fftsm_controller.law.control import LawOutput
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains, GainsError, make_gains
+from fftsm_controller.params import parse_c_hat0
 from fftsm_controller.trajectory import Reference, Trajectory, parse_trajectory
 
 Vector = NDArray[np.float64]
@@ -158,15 +159,9 @@ def parse_controller_config(mapping: Mapping[str, Any], base_gains: Gains,
         raise FftsmControllerError(f'{path}.gains: {err}') from err
     if 'trajectory' not in mapping:
         raise FftsmControllerError(f'{path}.trajectory: missing')
-    c_hat0 = mapping.get('c_hat0', [0.0, 0.0, 0.0])
-    try:
-        c = tuple(float(x) for x in c_hat0)
-    except (TypeError, ValueError) as err:
-        raise FftsmControllerError(f'{path}.c_hat0: expected 3 numbers, got {c_hat0!r}') from err
-    if len(c) != 3 or not all(math.isfinite(x) for x in c):
-        raise FftsmControllerError(f'{path}.c_hat0: expected 3 finite numbers, got {c_hat0!r}')
+    c_hat0 = parse_c_hat0(mapping.get('c_hat0', [0.0, 0.0, 0.0]), f'{path}.c_hat0')
     options = mapping.get('law_options') or {}
-    config = ControllerConfig(gains, mapping['trajectory'], (c[0], c[1], c[2]),
+    config = ControllerConfig(gains, mapping['trajectory'], c_hat0,
                               str(mapping.get('law', 'nfsms')), options)
     if n is not None:
         config.trajectory(n)  # validate now, with the key path

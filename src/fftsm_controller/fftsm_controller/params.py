@@ -12,6 +12,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from fftsm_controller.errors import FftsmControllerError
 from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains, GainsError, GainSpec
 from fftsm_msgs_py.contract import CONTROLLER_NODE, JOINT_NAMES
 from fftsm_msgs_py.param_spec import (
@@ -137,6 +138,24 @@ def check_gain_value(name: str, value: Any) -> str | None:
     except GainsError as err:
         return '; '.join(p for p in err.problems if p.startswith(f'{name}=')) or str(err)
     return None
+
+
+def parse_c_hat0(value: Any, path: str = 'c_hat0') -> tuple[float, float, float]:
+    """``value`` as the initial adaptive estimates c_hat_m(0) of eq. (24): the one check of
+    c_hat0, the rule of its parameter (3 finite numbers), for a scenario's
+    ``controller.c_hat0`` too (whose entries are read as numbers first). ``path`` names the
+    value in the error.
+
+    Raises:
+        FftsmControllerError: not 3 numbers, or not finite.
+    """
+    try:
+        c = [float(x) for x in value]
+    except (TypeError, ValueError) as err:
+        raise FftsmControllerError(f'{path}: expected 3 numbers, got {value!r}') from err
+    if CONTROLLER_PARAMS['c_hat0'].check(c) is not None:
+        raise FftsmControllerError(f'{path}: expected 3 finite numbers, got {value!r}')
+    return c[0], c[1], c[2]
 
 
 def real_parameters() -> tuple[frozenset[str], frozenset[str]]:
