@@ -8,11 +8,18 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from functools import partial
 
 import pytest
 
 from fftsm_controller.errors import FftsmControllerError
-from fftsm_controller.lifecycle import TRANSITIONS, ControllerLifecycle, Phase, StateAction
+from fftsm_controller.lifecycle import (
+    TRANSITIONS,
+    ControllerLifecycle,
+    Outcome,
+    Phase,
+    StateAction,
+)
 
 MS = 1e-3  # s
 
@@ -137,6 +144,54 @@ def test_a_finalized_lifecycle_has_no_error_transition() -> None:
     lc = ControllerLifecycle(autostart=False)
     _through(lc, 'shutdown')
     assert lc.fail('late') is None and lc.error == ''
+
+
+def test_a_transition_run_whole_sends_the_zero_command_before_the_work_exactly_when_due(
+        ) -> None:
+    lc, twin = ControllerLifecycle(autostart=False), ControllerLifecycle(autostart=False)
+    for name in ('configure', 'activate', 'deactivate', 'activate', 'shutdown'):
+        calls: list[str] = []
+        outcome = lc.run(name, partial(calls.append, 'work'), partial(calls.append, 'zero'))
+        due = twin.begin(name)  # (the same steps by hand)
+        twin.finish(name)
+        assert outcome == (Outcome.SUCCESS, '')
+        assert calls == (['zero', 'work'] if due else ['work']) and lc.phase is twin.phase
+    assert lc.phase is Phase.FINALIZED and lc.activations == 2
+
+
+def test_a_refused_transition_leaves_the_state_as_it_was_with_the_reason() -> None:
+    from fftsm_controller.errors import FftsmControllerError
+
+    lc = ControllerLifecycle(autostart=True)
+    calls: list[str] = []
+
+    def refuse() -> None:
+        calls.append('work')
+        raise FftsmControllerError('no robot description yet')
+
+    assert lc.run('configure', refuse, lambda: calls.append('zero')) == (
+        Outcome.REFUSED, 'no robot description yet')
+    assert lc.phase is Phase.UNCONFIGURED and lc.error == '' and lc.autostart_pending
+    # A transition the state has not: refused by the checks, before any work.
+    assert lc.run('activate', lambda: calls.append('work'), lambda: None) == (
+        Outcome.REFUSED, "no transition 'activate' from 'unconfigured'")
+    assert calls == ['work']
+
+
+def test_a_defect_in_a_transition_goes_to_error_processing_once() -> None:
+    lc = ControllerLifecycle(autostart=False)
+    lc.run('configure', lambda: None, lambda: None)
+
+    def broken() -> None:
+        raise RuntimeError('a defect')
+
+    assert lc.run('activate', broken, lambda: None) == (
+        Outcome.ERROR, 'activate failed (RuntimeError: a defect)')
+    assert lc.error == 'activate failed (RuntimeError: a defect)' and lc.phase is Phase.INACTIVE
+    calls: list[str] = []
+    # While it is processed, any transition reports it and does nothing.
+    assert lc.run('cleanup', lambda: calls.append('work'), lambda: None) == (Outcome.ERROR, '')
+    assert calls == [] and not lc.error_processed() and lc.phase is Phase.UNCONFIGURED
 
 
 def test_the_lifecycle_module_loads_without_rclpy() -> None:

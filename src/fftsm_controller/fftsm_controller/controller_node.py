@@ -52,7 +52,7 @@ from fftsm_controller.core import ControllerConfig, ControllerCore, parse_contro
 from fftsm_controller.errors import FftsmControllerError
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains, GainsError, make_gains
-from fftsm_controller.lifecycle import ControllerLifecycle, Phase, StateAction
+from fftsm_controller.lifecycle import ControllerLifecycle, Outcome, Phase, StateAction
 from fftsm_controller.params import (
     CONTROLLER_PARAMS,
     GAIN_PARAMS,
@@ -242,28 +242,21 @@ class ControllerNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as 
         return _SUCCESS
 
     def _transition(self, name: str, body: Callable[[], None]) -> TransitionCallbackReturn:
-        """One transition: the lifecycle's checks, one zero command if it stops commanding,
-        ``body``; a refusal (FftsmControllerError) leaves the state as it was, any other
-        error goes to error processing. Both are logged with their reason (rclpy would
-        swallow the exception)."""
-        if self._lifecycle.error:
-            return _ERROR  # (the transition reports an error from a callback: _fail)
-        try:
-            if self._lifecycle.begin(name):
-                self._send_zero()
-            body()
-            self._lifecycle.finish(name)
-        except FftsmControllerError as err:
+        """One transition (ControllerLifecycle.run): a refusal leaves the state as it was (a
+        refused configure releases what it made), a defect goes to error processing; both
+        are logged with their reason (rclpy would swallow the exception)."""
+        outcome, why = self._lifecycle.run(name, body, self._send_zero)
+        if outcome is Outcome.REFUSED:
             if name == 'configure':
                 self._release()
-            self._refusal = str(err)
+            self._refusal = why
             if not self._autostarting:
                 self.get_logger().error(f'{name} refused, still {self._lifecycle.phase.value}: '
-                                        f'{err}')
+                                        f'{why}')
             return _FAILURE
-        except Exception as err:  # a defect: error processing releases everything
-            self._lifecycle.error = f'{name} failed ({type(err).__name__}: {err})'
-            self.get_logger().error(f'{self._lifecycle.error}: to error processing')
+        if outcome is Outcome.ERROR:
+            if why:
+                self.get_logger().error(f'{why}: to error processing')
             return _ERROR
         self.get_logger().info(f'{name}: {self._lifecycle.phase.value}')
         return _SUCCESS

@@ -8,6 +8,9 @@ to ``rclpy.lifecycle`` and does what it says:
 - :meth:`~ControllerLifecycle.begin` / :meth:`~ControllerLifecycle.finish`: a transition of
   the standard state machine (configure, activate, deactivate, cleanup, shutdown); ``begin``
   says whether one zero-torque command is due first (the node was commanding).
+  :meth:`~ControllerLifecycle.run` takes a transition whole with the node's work in it: a
+  refusal (``FftsmControllerError``) leaves the state as it was, any other error is a defect
+  that goes to error processing.
 - :meth:`~ControllerLifecycle.on_state`: a joint state measured at ``t``: no command
   (unconfigured, inactive), a command, or, for the first state measured since an activation,
   a restart of the law from that state (bumpless: ``ControllerCore.reset``, so ``dt = 0`` and
@@ -26,6 +29,7 @@ to ``rclpy.lifecycle`` and does what it says:
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 
 from fftsm_controller.errors import FftsmControllerError
 
@@ -48,6 +52,14 @@ class StateAction(enum.Enum):
     STALE = 'stale'
     RESTART = 'restart'  #: reset the law (ControllerCore.reset) at this state, then command
     COMMAND = 'command'  #: step the law and command
+
+
+class Outcome(enum.Enum):
+    """How a transition the node ran ended (:meth:`ControllerLifecycle.run`)."""
+
+    SUCCESS = 'success'  #: its goal state is the current one
+    REFUSED = 'refused'  #: refused with a reason: the state is as it was
+    ERROR = 'error'  #: a defect, or an error being processed: to error processing
 
 
 #: Transition label -> (the states it leaves, the state it reaches).
@@ -119,6 +131,28 @@ class ControllerLifecycle:
         if transition == 'activate':
             self.activations += 1
             self._restart_due = True
+
+    def run(self, transition: str, work: Callable[[], None], zero: Callable[[], None]
+            ) -> tuple[Outcome, str]:
+        """``transition`` with the node's ``work`` in it: :meth:`begin` (``zero()`` first when
+        a zero-torque command is due), ``work()``, :meth:`finish`. The outcome and its reason:
+        refused (an ``FftsmControllerError`` of any of them: the state is as it was), error
+        (any other exception, now :attr:`error`; '' when an error was already being
+        processed: the transition reports it), or success ('').
+        """
+        if self.error:
+            return Outcome.ERROR, ''  # (the transition reports an error from a callback)
+        try:
+            if self.begin(transition):
+                zero()
+            work()
+            self.finish(transition)
+        except FftsmControllerError as err:
+            return Outcome.REFUSED, str(err)
+        except Exception as err:  # a defect: error processing releases everything
+            self.error = f'{transition} failed ({type(err).__name__}: {err})'
+            return Outcome.ERROR, self.error
+        return Outcome.SUCCESS, ''
 
     def on_state(self, t: float) -> StateAction:
         """What to do with a valid joint state measured at ``t`` (s)."""
