@@ -19,6 +19,7 @@ from fftsm_controller.errors import FftsmControllerError
 from fftsm_controller.law.control import LawOutput
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains, GainsError, make_gains
+from fftsm_controller.params import parse_c_hat0
 from fftsm_controller.trajectory import Reference, Trajectory, parse_trajectory
 
 Vector = NDArray[np.float64]
@@ -59,6 +60,28 @@ class ControllerCore:
     def last_time(self) -> float | None:
         """Time stamp (s) of the last state used, None before the first update."""
         return self._t_prev
+
+    @property
+    def gains(self) -> Any:
+        """The gains record the law uses now."""
+        return self.law.gains
+
+    def set_gains(self, gains: Any) -> None:
+        """Use ``gains`` (a record of the law's gains type) from the next update on (a runtime
+        change: the adaptive state and the step clock stay as they are).
+
+        Raises:
+            LawError: not a record the law takes.
+        """
+        self.law.gains = gains
+
+    def reference(self, t: float) -> Reference:
+        """The reference the core tracks, at ``t`` (s)."""
+        return self.trajectory.sample(t)
+
+    def follow(self, trajectory: Trajectory) -> None:
+        """Track ``trajectory`` from the next update on (the adaptive state stays)."""
+        self.trajectory = trajectory
 
     def reset(self) -> None:
         """Forget the last time stamp and return the law's state to its initial value."""
@@ -136,15 +159,9 @@ def parse_controller_config(mapping: Mapping[str, Any], base_gains: Gains,
         raise FftsmControllerError(f'{path}.gains: {err}') from err
     if 'trajectory' not in mapping:
         raise FftsmControllerError(f'{path}.trajectory: missing')
-    c_hat0 = mapping.get('c_hat0', [0.0, 0.0, 0.0])
-    try:
-        c = tuple(float(x) for x in c_hat0)
-    except (TypeError, ValueError) as err:
-        raise FftsmControllerError(f'{path}.c_hat0: expected 3 numbers, got {c_hat0!r}') from err
-    if len(c) != 3 or not all(math.isfinite(x) for x in c):
-        raise FftsmControllerError(f'{path}.c_hat0: expected 3 finite numbers, got {c_hat0!r}')
+    c_hat0 = parse_c_hat0(mapping.get('c_hat0', [0.0, 0.0, 0.0]), f'{path}.c_hat0')
     options = mapping.get('law_options') or {}
-    config = ControllerConfig(gains, mapping['trajectory'], (c[0], c[1], c[2]),
+    config = ControllerConfig(gains, mapping['trajectory'], c_hat0,
                               str(mapping.get('law', 'nfsms')), options)
     if n is not None:
         config.trajectory(n)  # validate now, with the key path
