@@ -32,13 +32,26 @@ class Law(Protocol):
     gains: Any
 
     def step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
-             H0: NDArray[np.float64], C0qdot: Vector, dt: float) -> LawOutput: ...
+             H0: NDArray[np.float64], C0qdot: Vector, dt: float) -> LawOutput:
+        """One control step: the torques (N*m) for the state ``q`` (rad), ``qdot`` (rad/s),
+        the reference and its derivatives, the nominal terms ``H0`` (kg*m^2) and ``C0qdot``
+        (N*m) of eq. (21), after ``dt`` (s) since the last step (eqs. (20)-(24) for the
+        proposed law)."""
+        ...
 
-    def reset(self) -> None: ...
+    def reset(self) -> None:
+        """Back to the law's initial internal state (the adaptive estimates of eq. (24) for
+        the proposed law)."""
+        ...
 
 
 class NominalTerms(Protocol):
-    def terms(self, q: Vector, qdot: Vector) -> tuple[NDArray[np.float64], Vector]: ...
+    """The nominal model the core evaluates at each state (:mod:`fftsm_controller.nominal`)."""
+
+    def terms(self, q: Vector, qdot: Vector) -> tuple[NDArray[np.float64], Vector]:
+        """``(H0, C0 qdot)`` at ``q`` (rad), ``qdot`` (rad/s): the reduced inertia (kg*m^2)
+        and the Coriolis and centrifugal torques (N*m) of eq. (21)."""
+        ...
 
 
 class ControllerCore:
@@ -129,6 +142,8 @@ class ControllerConfig:
     law_options: Mapping[str, Any] = field(default_factory=dict)
 
     def trajectory(self, n: int) -> Trajectory:
+        """The reference trajectory of ``controller.trajectory`` for ``n`` joints (positions
+        in rad, times in s)."""
         return parse_trajectory(self.trajectory_spec, n, 'controller.trajectory')
 
     def make_law(self, n: int) -> Law:
