@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
-# Mutation testing of the law core with cosmic-ray (docs/testing.md): every mutant of
-# config/mutation/law.toml's modules against the law's own tests; prints the score and the
-# survivors. It mutates a throw-away copy of HEAD (a git worktree), never this checkout.
-# Takes 40-60 minutes a config on 2 cores.
+# Mutation testing with cosmic-ray (docs/testing.md): every mutant of a config's modules
+# against that config's tests. It mutates a throw-away copy of HEAD (a git worktree), never
+# this checkout: commit first. The report goes to docs/mutation/<config>/ (summary.json: the
+# counts, the commit, the wall time; report.txt: every mutant; survivors.txt: the survivors
+# with their diffs), to be committed: docs/testing.md's figures are read from it (a test).
+# A full run takes from minutes (watchdogs, codecs) to hours (law_rest) on 2 cores.
 # Usage: bash scripts/mutation.sh [CONFIG.toml] [--since REV]
-# (config/mutation/law.toml by default; law_rest.toml and watchdogs.toml are the others).
+# (config/mutation/law.toml by default; the others are in config/mutation/).
 # --since REV mutates only the lines changed since REV (cosmic-ray's git filter): the run
-# that follows a full one, after a change to the modules it covers.
+# that follows a full one, after a change to the modules it covers; its report goes to
+# docs/mutation/<config>-since-<rev>/.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/venv.sh"
@@ -20,6 +23,12 @@ while [ $# -gt 0 ]; do
     esac
 done
 config="$(realpath "${args[0]:-$root/config/mutation/law.toml}")"
+config_shown="$(realpath --relative-base="$root" "$config")"
+commit="$(git -C "$root" rev-parse HEAD)"
+if [ -n "$(git -C "$root" status --porcelain --untracked-files=no)" ]; then
+    echo "note: uncommitted changes are not mutated: the run is of HEAD ${commit:0:7}" >&2
+fi
+started=$SECONDS
 name="$(basename "$config" .toml)${since:+-since-${since:0:7}}"  # the reports' names
 work="$(mktemp -d)"
 trap 'git -C "$root" worktree remove --force "$work/tree" >/dev/null 2>&1 || true; rm -rf "$work"' EXIT
@@ -43,6 +52,7 @@ if [ -n "$since" ]; then
 fi
 cosmic-ray baseline "$config" 2>&1 | tail -3
 cosmic-ray exec "$config" "$session"
-cr-report "$session" --surviving-only --show-diff > "$root/mutation-$name-survivors.txt"
-cr-report "$session" | tee "$root/mutation-$name-report.txt" | tail -3
-echo "survivors with their diffs: $root/mutation-$name-survivors.txt; every mutant: $root/mutation-$name-report.txt"
+out="$root/docs/mutation/$name"
+python "$root/scripts/mutation_report.py" "$session" "$out" --config "$config_shown" \
+    --commit "$commit" ${since:+--since "$since"} --wall-time $((SECONDS - started))
+echo "report: $out/ (summary.json, report.txt: every mutant, survivors.txt: with their diffs)"
