@@ -190,3 +190,9 @@ def test_blank_metrics_blanks_the_named_keys_nested_or_not_and_copies() -> None:
     assert metrics['settling_time_s']['velocity'] == 0.9 and metrics['peak_torque_Nm'] == 5.0
     assert out['not_computable'] is not reasons
     assert blank_metrics({'a': 1}, {}) == {'a': 1, 'not_computable': {}}
+
+
+def test_two_states_with_steps_missing_between_them_are_a_gap() -> None:
+    c = assess(stamps([0, 3]), RunFacts(3, DT, 3, True, 3 * DT))
+    assert c.gaps == (Gap(0.0, 0.012, 2),) and c.late_start is None and c.cut_end is None
+    assert c.not_computable['chattering_index'] == 'states are missing in the middle of the run'

@@ -1,0 +1,51 @@
+"""The recorder status's one-pass reader reads every well-formed status itself.
+
+``status_from_bytes`` tries ``_status_fast`` and falls back to the checked reader: a fast
+reader that gives up on a well-formed message still answers right, only slowly (both
+lockstep nodes read every status). Here the fast reader alone must give back what rosbags'
+serializer wrote (an encoder independent of fftsm's), for names, topics and counts of every
+length modulo 4, so that every string starts at each alignment.
+config/mutation/watchdogs.toml runs these.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from fftsm_msgs_py.recorder_link import (
+    RECORDER_STATUS_TYPE,
+    TopicProgress,
+    _status_fast,
+    status_bytes,
+)
+from fftsm_tools.bag import typestore
+
+
+def rosbags_status(name: str, message: str, hardware: str,
+                   values: list[tuple[str, str]]) -> bytes:
+    store = typestore()
+    kv = store.types['diagnostic_msgs/msg/KeyValue']
+    msg = store.types[RECORDER_STATUS_TYPE](
+        level=0, name=name, message=message, hardware_id=hardware,
+        values=[kv(key=k, value=v) for k, v in values])
+    return bytes(store.serialize_cdr(msg, RECORDER_STATUS_TYPE))
+
+
+@pytest.mark.parametrize('lengths', list(itertools.product(range(1, 5), range(1, 5))))
+def test_the_fast_reader_reads_a_well_formed_status_at_every_alignment(
+        lengths: tuple[int, int]) -> None:
+    a, b = lengths
+    values = {f'/{"t" * (a + k)}': TopicProgress(10 ** (b + k) + k, k) for k in range(4)}
+    raw = rosbags_status('r' * a, 'm' * b, 'h' * (a + b),
+                         [(k, f'{p.recorded} {p.matched}') for k, p in values.items()])
+    assert _status_fast(raw) == values
+    assert _status_fast(status_bytes('/' + 'r' * (a + b), values)) == values
+
+
+def test_the_fast_reader_reads_a_status_without_topics_and_refuses_none_well_formed() -> None:
+    assert _status_fast(rosbags_status('rec', 'recording', 'fftsm_recorder', [])) == {}
+    assert _status_fast(status_bytes('/fftsm_recorder', {})) == {}
+    one = {'/clock': TopicProgress(1501, 2)}
+    assert _status_fast(status_bytes('/fftsm_recorder', one)) == one
