@@ -212,3 +212,15 @@ def test_the_attitude_angle_of_each_sample_matches_the_rotation_matrices() -> No
     identity = np.array([0.0, 0.0, 0.0, 1.0])
     want = [angle_between(identity, row) for row in q]
     np.testing.assert_allclose(metrics.attitude_angle(q), want, atol=1e-7)
+
+
+def test_a_long_run_that_never_settles_has_no_settling_time() -> None:
+    # Past 256 samples: the last index is an integer CPython does not keep one object for.
+    for k in (257, 258, 1000):
+        t = np.arange(k) * 1e-3
+        x = np.zeros((k, 2))
+        x[-1, 1] = 1.0
+        assert settling_time(t, x, 0.01) is None
+        x[-1, 1] = 0.0
+        x[-2, 0] = 1.0
+        assert settling_time(t, x, 0.01) == t[-1]
