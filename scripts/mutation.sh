@@ -10,15 +10,19 @@
 # --since REV mutates only the lines changed since REV (cosmic-ray's git filter): the run
 # that follows a full one, after a change to the modules it covers; its report goes to
 # docs/mutation/<config>-since-<rev>/.
+# --recheck runs the survivors of the committed docs/mutation/<config>/survivors.txt again,
+# against HEAD's tests (minutes), and writes docs/mutation/<config>/recheck.json.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/venv.sh"
 source "$root/scripts/ros_env.sh"
 since=''
+recheck=''
 args=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --since) since="$(git -C "$root" rev-parse "$2")"; shift 2 ;;
+        --recheck) recheck=1; shift ;;
         *) args+=("$1"); shift ;;
     esac
 done
@@ -43,6 +47,11 @@ export PATH="$root/.venv/bin:$PATH"
 # mutant afresh (its cache keys on the file), a few seconds each; the source, and so what a
 # mutant changes, is the same (docs/testing.md).
 export NUMBA_DISABLE_JIT=1
+if [ -n "$recheck" ]; then
+    python "$root/scripts/mutation_recheck.py" "$root/docs/mutation/$name/survivors.txt" \
+        "$config" "$root/docs/mutation/$name/recheck.json" --commit "$commit"
+    exit 0
+fi
 session="$work/session.sqlite"
 cosmic-ray init "$config" "$session"
 cr-filter-operators "$session" "$config"

@@ -1,0 +1,71 @@
+"""Run a committed report's survivors again, against the tests of today's HEAD.
+
+    python scripts/mutation_recheck.py SURVIVORS.txt CONFIG.toml OUT.json --commit HASH
+
+scripts/mutation.sh CONFIG --recheck calls it in its throw-away worktree of HEAD (the current
+directory): each survivor's diff of ``docs/mutation/<config>/survivors.txt`` is applied in
+turn, the config's test command run, and the diff taken back. OUT.json gets the commit, the
+survivors read, those the tests now kill and those that still live (with where they are):
+the tests written after a full run are checked against its survivors in minutes, where a
+second full run takes as long as the first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shlex
+import subprocess
+import time
+import tomllib
+from pathlib import Path
+
+WHERE = re.compile(r'^(\S+):(\d+):(\d+) (\S+) (\d+)$', re.M)
+
+
+def survivors(text: str) -> list[tuple[str, str]]:
+    """(where, unified diff) of each survivor of a survivors.txt."""
+    marks = list(WHERE.finditer(text))
+    out = []
+    for mark, following in zip(marks, [*marks[1:], None], strict=True):
+        body = text[mark.end() : following.start() if following else len(text)]
+        diff = body.split('--- mutation diff ---\n', 1)[1].strip('\n') + '\n'
+        out.append((mark.group(0), diff))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('survivors', type=Path)
+    parser.add_argument('config', type=Path)
+    parser.add_argument('out', type=Path)
+    parser.add_argument('--commit', required=True)
+    args = parser.parse_args()
+    config = tomllib.loads(args.config.read_text())['cosmic-ray']
+    command, timeout = shlex.split(config['test-command']), float(config['timeout'])
+    started = time.monotonic()
+    killed, living, unapplied = [], [], []
+    for where, diff in survivors(args.survivors.read_text()):
+        patch = ['patch', '-p1', '-s', '--no-backup-if-mismatch']
+        if subprocess.run(patch, input=diff, text=True, capture_output=True).returncode:
+            unapplied.append(where)
+            continue
+        try:
+            run = subprocess.run(command, capture_output=True, timeout=timeout)
+            dead = run.returncode != 0
+        except subprocess.TimeoutExpired:
+            dead = True
+        subprocess.run([*patch, '-R'], input=diff, text=True, check=True, capture_output=True)
+        (killed if dead else living).append(where)
+        print(f"{'killed' if dead else 'survives'}: {where}", flush=True)
+    result = {'commit': args.commit, 'survivors': len(killed) + len(living) + len(unapplied),
+              'killed': len(killed), 'surviving': len(living), 'not_applied': unapplied,
+              'still_surviving': living, 'wall_time_s': round(time.monotonic() - started)}
+    args.out.write_text(json.dumps(result, indent=2) + '\n')
+    print(f"{result['survivors']} survivors: {len(killed)} now killed, {len(living)} survive, "
+          f'{len(unapplied)} not applied; {result["wall_time_s"]} s')
+
+
+if __name__ == '__main__':
+    main()
