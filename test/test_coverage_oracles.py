@@ -196,3 +196,20 @@ def test_two_states_with_steps_missing_between_them_are_a_gap() -> None:
     c = assess(stamps([0, 3]), RunFacts(3, DT, 3, True, 3 * DT))
     assert c.gaps == (Gap(0.0, 0.012, 2),) and c.late_start is None and c.cut_end is None
     assert c.not_computable['chattering_index'] == 'states are missing in the middle of the run'
+
+
+def test_the_gap_rule_and_the_dt_at_their_edges() -> None:
+    # Exactly 1.5 dt between two states is not a gap (more than 1.5 dt is).
+    assert assess([0, 6_000_000], RunFacts(dt_s=DT)).gaps == ()
+    # Two stamps alone give the dt.
+    assert assess([0, 4_000_000], RunFacts()).dt_s == DT
+    # A dt of a whole second is read to the nanosecond.
+    c = assess([0, 1_000_000_000, 3_000_000_000], RunFacts(3, 1.0, 3, True, 3.0))
+    assert c.dt_s == 1.0 and c.gaps == (Gap(1.0, 3.0, 1),)
+
+
+def test_the_interruption_time_is_the_last_state_rounded_to_the_millisecond() -> None:
+    for last_ns, shown in ((1_000_499_999, '1.000'), (1_000_500_001, '1.001')):
+        c = assess([0, 4_000_000, last_ns], RunFacts(None, DT, 0, False, None))
+        assert c.interrupted == ("the run was interrupted: the simulator's last status is at "
+                                 f't = {shown} s, not at its end')
