@@ -213,3 +213,34 @@ def test_the_interruption_time_is_the_last_state_rounded_to_the_millisecond() ->
         c = assess([0, 4_000_000, last_ns], RunFacts(None, DT, 0, False, None))
         assert c.interrupted == ("the run was interrupted: the simulator's last status is at "
                                  f't = {shown} s, not at its end')
+
+
+def test_the_records_are_frozen() -> None:
+    import dataclasses
+
+    for record in (Gap(None, 0.1, 1), RunFacts(), Completeness(1, None, DT)):
+        field = dataclasses.fields(record)[0].name
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(record, field, None)
+
+
+def test_an_empty_bag_without_a_dt_has_no_dt_and_nothing_missing() -> None:
+    c = assess([], RunFacts())
+    assert (c.states, c.dt_s, c.late_start, c.gaps, c.cut_end) == (0, 0.0, None, (), None)
+
+
+def test_a_stamp_off_the_grid_counts_to_the_nearest_step() -> None:
+    # 1.8 steps late: 2 states missing, not 1.
+    assert assess([7_200_000, 11_200_000], RunFacts(dt_s=DT)).late_start == Gap(None, 0.0072,
+                                                                                  2)
+
+
+def test_a_status_older_than_the_last_state_cuts_nothing() -> None:
+    # The simulator's latest status counted 8 steps; the bag holds states up to step 10.
+    c = assess(stamps(list(range(11))), RunFacts(8, DT, 10, True, 8 * DT))
+    assert c.cut_end is None and c.complete
+
+
+def test_a_bag_cut_before_half_the_run_misses_the_rest() -> None:
+    c = assess(stamps([0, 1, 2]), RunFacts(10, DT, 10, True, 10 * DT))
+    assert c.cut_end == Gap(0.008, None, 8)

@@ -224,3 +224,19 @@ def test_a_long_run_that_never_settles_has_no_settling_time() -> None:
         x[-1, 1] = 0.0
         x[-2, 0] = 1.0
         assert settling_time(t, x, 0.01) == t[-1]
+
+
+def test_a_run_that_never_settles_measures_from_its_midpoint_with_an_odd_step_count() -> None:
+    t = np.array([0.0, 1.0, 2.0, 3.0])  # midpoint 1.5 s: the window is t = 2 and 3 s
+    e = np.ones((4, 1))
+    tau = np.array([[0.0], [100.0], [0.0], [2.0]])
+    assert compute_metrics(t, e, e, tau)['chattering_index'] == pytest.approx(2.0)
+
+
+def test_equal_attitudes_whose_dot_product_rounds_above_one_drift_zero() -> None:
+    q = np.array([0.9053558666731177, 0.4463745723640113, -0.5369532353602852,
+                  0.5811181041963531])
+    assert abs(float(np.dot(q, q)) / float(np.linalg.norm(q) ** 2)) > 1.0  # the rounding
+    z = np.zeros((2, 1))
+    m = compute_metrics(np.arange(2.0), z, z, z, base_quat_xyzw=np.array([q, q]))
+    assert m['base_attitude_drift_rad'] == 0.0
