@@ -49,3 +49,11 @@ def test_the_fast_reader_reads_a_status_without_topics_and_refuses_none_well_for
     assert _status_fast(status_bytes('/fftsm_recorder', {})) == {}
     one = {'/clock': TopicProgress(1501, 2)}
     assert _status_fast(status_bytes('/fftsm_recorder', one)) == one
+
+
+def test_the_fast_reader_reads_empty_names_and_messages() -> None:
+    values = {'/clock': TopicProgress(3, 1)}
+    for name, message, hardware in (('', 'm', 'h'), ('r', '', 'h'), ('r', 'm', ''),
+                                    ('', '', '')):
+        raw = rosbags_status(name, message, hardware, [('/clock', '3 1')])
+        assert _status_fast(raw) == values, (name, message, hardware)
