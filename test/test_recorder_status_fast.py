@@ -14,11 +14,13 @@ import itertools
 
 import pytest
 
+from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.recorder_link import (
     RECORDER_STATUS_TYPE,
     TopicProgress,
     _status_fast,
     status_bytes,
+    status_from_bytes,
 )
 from fftsm_tools.bag import typestore
 
@@ -57,3 +59,14 @@ def test_the_fast_reader_reads_empty_names_and_messages() -> None:
                                     ('', '', '')):
         raw = rosbags_status(name, message, hardware, [('/clock', '3 1')])
         assert _status_fast(raw) == values, (name, message, hardware)
+
+
+def test_a_header_string_of_length_zero_is_refused_by_both_readers() -> None:
+    # A CDR string's length counts its NUL: 0 is malformed. The name's 1 (its NUL alone) and
+    # padding replaced by a 0 length: what follows stays aligned and well-formed.
+    raw = rosbags_status('', 'm', 'h', [('/clock', '3 1')])
+    assert raw[8:16] == b'\x01\x00\x00\x00\x00\x00\x00\x00'
+    bad = raw[:8] + b'\x00\x00\x00\x00' + raw[16:]
+    assert _status_fast(bad) is None
+    with pytest.raises(InterfaceError, match='recorder status'):
+        status_from_bytes(bad)
