@@ -70,3 +70,12 @@ def test_a_header_string_of_length_zero_is_refused_by_both_readers() -> None:
     assert _status_fast(bad) is None
     with pytest.raises(InterfaceError, match='recorder status'):
         status_from_bytes(bad)
+
+
+def test_a_key_of_length_zero_is_refused_by_both_readers() -> None:
+    raw = rosbags_status('', '', '', [('', '3 1')])
+    assert raw[32:44] == b'\x01\x00\x00\x00' + b'\x01\x00\x00\x00\x00\x00\x00\x00'
+    bad = raw[:36] + b'\x00\x00\x00\x00' + raw[44:]
+    assert _status_fast(bad) is None
+    with pytest.raises(InterfaceError, match='recorder status'):
+        status_from_bytes(bad)
