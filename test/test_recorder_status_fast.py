@@ -79,3 +79,12 @@ def test_a_key_of_length_zero_is_refused_by_both_readers() -> None:
     assert _status_fast(bad) is None
     with pytest.raises(InterfaceError, match='recorder status'):
         status_from_bytes(bad)
+
+
+@pytest.mark.parametrize('head', [b'\x00\x00', b'\x00\x02', b'\x01\x01'])
+def test_a_status_in_another_encapsulation_is_refused_by_both_readers(head: bytes) -> None:
+    raw = status_bytes('/fftsm_recorder', {'/clock': TopicProgress(3, 1)})
+    bad = head + raw[2:]
+    assert _status_fast(bad) is None
+    with pytest.raises(InterfaceError, match='not little-endian plain CDR'):
+        status_from_bytes(bad)
