@@ -1,0 +1,144 @@
+"""docs/testing.md's mutation figures are those of the committed reports (docs/mutation/).
+
+scripts/mutation.sh writes ``docs/mutation/<config>/summary.json``, ``report.txt`` and
+``survivors.txt``. The table of docs/testing.md's "Committed reports" section gives, per
+config, the commit, the counts and the wall time; this test reads both and wants them equal,
+and each report consistent with itself (its counts add up, its lists hold what it counts).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'scripts'))
+import mutation_recheck
+
+ROOT = Path(__file__).resolve().parents[1]
+REPORTS = ROOT / 'docs' / 'mutation'
+COLUMNS = ('config', 'commit', 'mutants', 'left out', 'run', 'killed', 'survived',
+           'explained', 'wall time')
+
+
+RECHECK_COLUMNS = ('config', 'survivors', 'rechecked at', 'now killed', 'still surviving',
+                   'explained')
+
+
+def doc_table(text: str, heading: str = '### Committed reports',
+              columns: tuple[str, ...] = COLUMNS) -> dict[str, dict[str, str]]:
+    """The rows of the first table under ``heading``, by config."""
+    section = text.split(heading + '\n', 1)[1].split('\n#', 1)[0]
+    lines = [ln for ln in section.splitlines() if ln.startswith('|')]
+    header = [c.strip() for c in lines[0].strip('|').split('|')]
+    assert tuple(header) == columns, header
+    rows = {}
+    for line in lines[2:]:
+        if not line.startswith('|'):
+            break
+        cells = [c.strip().strip('`') for c in line.strip().strip('|').split('|')]
+        rows[cells[0]] = dict(zip(header, cells, strict=True))
+    return rows
+
+
+def summaries() -> dict[str, dict[str, Any]]:
+    return {p.parent.name: json.loads(p.read_text()) for p in REPORTS.glob('*/summary.json')}
+
+
+def minutes(seconds: float) -> str:
+    return f'{round(seconds / 60)} min'
+
+
+def check(row: dict[str, str], summary: dict[str, Any]) -> list[str]:
+    """The cells of ``row`` that differ from ``summary``."""
+    want = {
+        'commit': summary['commit'][:7],
+        'mutants': str(summary['mutants']),
+        'left out': str(summary['left_out']),
+        'run': str(summary['run']),
+        'killed': str(summary['killed'] + summary['timeouts']),
+        'survived': str(summary['survived']),
+        'wall time': minutes(summary['wall_time_s']),
+    }
+    return [f'{k}: docs say {row[k]!r}, the report {v!r}' for k, v in want.items()
+            if row[k] != v]
+
+
+def test_every_report_has_its_row_in_docs_testing_and_the_figures_agree() -> None:
+    rows = doc_table((ROOT / 'docs' / 'testing.md').read_text())
+    reports = summaries()
+    assert reports, 'no committed report under docs/mutation/'
+    assert set(rows) == set(reports)
+    for name, summary in reports.items():
+        assert check(rows[name], summary) == [], name
+        explained = int(rows[name]['explained'])
+        assert 0 <= explained <= summary['survived'], name
+
+
+def rechecks() -> dict[str, dict[str, Any]]:
+    return {p.parent.name: json.loads(p.read_text()) for p in REPORTS.glob('*/recheck.json')}
+
+
+def check_recheck(row: dict[str, str], recheck: dict[str, Any]) -> list[str]:
+    want = {'survivors': str(recheck['survivors']), 'rechecked at': recheck['commit'][:7],
+            'now killed': str(recheck['killed']), 'still surviving': str(recheck['surviving'])}
+    return [f'{k}: docs say {row[k]!r}, the recheck {v!r}' for k, v in want.items()
+            if row[k] != v]
+
+
+def test_every_recheck_has_its_row_in_docs_testing_and_the_figures_agree() -> None:
+    rows = doc_table((ROOT / 'docs' / 'testing.md').read_text(), '### Survivors rechecked',
+                     RECHECK_COLUMNS)
+    found = rechecks()
+    assert set(rows) == set(found)
+    for name, recheck in found.items():
+        assert check_recheck(rows[name], recheck) == [], name
+        assert recheck['survivors'] == summaries()[name]['survived'], name
+        assert recheck['not_applied'] == [], name
+        # Every survivor still alive is one docs/testing.md explains.
+        assert int(rows[name]['explained']) == recheck['surviving'], name
+
+
+def test_a_changed_figure_is_caught() -> None:
+    summary = {'commit': 'a' * 40, 'mutants': 10, 'left_out': 2, 'run': 8, 'killed': 6,
+               'timeouts': 1, 'survived': 1, 'wall_time_s': 125}
+    row = {'config': 'x', 'commit': 'aaaaaaa', 'mutants': '10', 'left out': '2', 'run': '8',
+           'killed': '7', 'survived': '1', 'explained': '1', 'wall time': '2 min'}
+    assert check(row, summary) == []
+    for key in ('commit', 'mutants', 'left out', 'run', 'killed', 'survived', 'wall time'):
+        assert len(check({**row, key: row[key] + '0'}, summary)) == 1, key
+    text = ('### Committed reports\n\n| ' + ' | '.join(COLUMNS) + ' |\n|' + '---|' * 9 + '\n'
+            '| `x` | `aaaaaaa` | 10 | 2 | 8 | 7 | 1 | 1 | 2 min |\n')
+    assert doc_table(text) == {'x': row}
+    recheck = {'commit': 'b' * 40, 'survivors': 5, 'killed': 3, 'surviving': 2}
+    row = {'config': 'x', 'survivors': '5', 'rechecked at': 'bbbbbbb', 'now killed': '3',
+           'still surviving': '2', 'explained': '2'}
+    assert check_recheck(row, recheck) == []
+    for key in ('survivors', 'rechecked at', 'now killed', 'still surviving'):
+        assert len(check_recheck({**row, key: row[key] + '1'}, recheck)) == 1, key
+
+
+@pytest.mark.parametrize('name', sorted(summaries()))
+def test_each_report_is_consistent_with_itself(name: str) -> None:
+    s = summaries()[name]
+    folder = REPORTS / name
+    assert re.fullmatch('[0-9a-f]{40}', s['commit'])
+    assert s['mutants'] == s['left_out'] + s['run'] + s['pending'] + s['other']
+    assert s['run'] == s['killed'] + s['timeouts'] + s['incompetent'] + s['survived']
+    assert s['left_out'] == sum(s['left_out_by'].values())
+    assert s['pending'] == 0 and s['other'] == 0, 'an unfinished or broken run'
+    assert (s['since'] is None) == ('-since-' not in name)
+    report = (folder / 'report.txt').read_text().splitlines()
+    assert len(report) == s['mutants']
+    assert sum(line.endswith(': survived') for line in report) == s['survived']
+    assert sum(line.endswith(': killed') for line in report) == s['killed']
+    survivors = (folder / 'survivors.txt').read_text()
+    assert len(re.findall(r'^\S+:\d+:\d+ \S+ \d+$', survivors, re.M)) == s['survived']
+    # The recheck reads the same survivors, each with a diff.
+    read = mutation_recheck.survivors(survivors)
+    assert len(read) == s['survived']
+    assert all(diff.startswith('--- a/') and '\n+++ b/' in diff for _, diff in read)
