@@ -90,7 +90,8 @@ class ControllerNode(ManagedNode):
         window = int(self._value('recorder_window')) if self._value('use_sim_time') else 0
         self._intro_topics = {name: self.resolve_topic_name(name)
                               for name in contract.INTROSPECTION}
-        self._recorder = RecorderGate((contract.COMMANDS, *self._intro_topics.values()), window)
+        gated = contract.published_by(contract.CONTROLLER_NODE, per_step=True)
+        self._recorder = RecorderGate(tuple(map(self.resolve_topic_name, gated)), window)
         self._hold: StateHold[tuple[bytes, float]] = StateHold(self._recorder)
         self._status_sub = self.create_subscription(
             DiagnosticStatus, RECORDER_STATUS, self._guarded(self._on_recorder_status),
