@@ -31,7 +31,7 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 #: A child that times one headless run of the scenario with each law (after a warm-up).
 SINGLE = """
 import sys, time
-from fftsm_tools.headless import run_headless
+from fftsm_tools.headless.loop import run_headless
 from fftsm_tools.scenario import load_scenario, parse_scenario
 from fftsm_tools.studies.tuning.space import LAWS
 base = load_scenario(sys.argv[1])

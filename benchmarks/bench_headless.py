@@ -6,7 +6,7 @@
 
 Prints
 
-* the real-time factor of ``fftsm_tools.headless.run_headless`` (simulated s per wall s, the
+* the real-time factor of ``fftsm_tools.headless.loop.run_headless`` (simulated s per wall s, the
   whole loop with recording and the set-up, the scenario's full duration unless
   ``--duration``): the best of ``--runs`` runs after one short warm-up run (which loads the
   compiled kernels);
@@ -28,6 +28,7 @@ Not a test: numbers depend on the machine and its load (docs/performance.md quot
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import os
 import statistics
@@ -37,10 +38,19 @@ from typing import Any
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 
+def headless_loop() -> Any:
+    """The headless loop's module: ``fftsm_tools.headless.loop``, or ``fftsm_tools.headless`` in
+    a ``--baseline-rev`` checkout from before the headless package."""
+    try:
+        return importlib.import_module('fftsm_tools.headless.loop')
+    except ModuleNotFoundError:
+        return importlib.import_module('fftsm_tools.headless')
+
+
 def real_time_factor(scenario: Any, runs: int = 3) -> tuple[float, float]:
     """(simulated s / wall s, wall s) of the best of ``runs`` full ``run_headless`` of
     ``scenario``, after one 0.1 s warm-up run."""
-    from fftsm_tools.headless import run_headless
+    run_headless = headless_loop().run_headless
 
     run_headless(scenario.with_duration(0.1))
     wall = math.inf
@@ -102,7 +112,9 @@ def baseline_pairs(rev: str, scenario: str, pairs: int) -> None:
 def split_step_cost(scenario: Any, steps: int) -> tuple[dict[str, float], tuple[Any, ...]]:
     """Microseconds per step of each part of the headless loop (the run_headless body), and the
     law's inputs at the last step."""
-    from fftsm_tools.headless import allocate_series, build_cores, record_sample
+    loop = headless_loop()
+    allocate_series, build_cores, record_sample = (loop.allocate_series, loop.build_cores,
+                                                   loop.record_sample)
 
     controller, sim = build_cores(scenario)
     plant, nominal, law, trajectory = sim.plant, controller.nominal, controller.law, \
@@ -158,9 +170,7 @@ def law_step_cost(scenario: Any, inputs: tuple[Any, ...], calls: int, repeats: i
 
 def initial_inputs(scenario: Any) -> tuple[Any, ...]:
     """The law's inputs at t = 0 of ``scenario``."""
-    from fftsm_tools.headless import build_cores
-
-    controller, sim = build_cores(scenario)
+    controller, sim = headless_loop().build_cores(scenario)
     q, qdot = sim.plant.q, sim.plant.qdot
     ref = controller.trajectory.sample(0.0)
     H0, C0qdot = (x.copy() for x in controller.nominal.terms(q, qdot))

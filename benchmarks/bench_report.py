@@ -44,15 +44,30 @@ import json, shutil, sys, time
 kind, bag, out = sys.argv[1:4]
 spent = {}
 if kind == 'add-tf':
-    from fftsm_tools.recording.tf import add_tf
+    try:
+        from fftsm_tools.recording.tf import add_tf
+    except ModuleNotFoundError:  # a --baseline-rev from before the recording package
+        from fftsm_tools.bag_tf import add_tf
     shutil.copytree(bag, out)
     start = time.perf_counter()
     add_tf(out, keep_original=False)
     print(json.dumps({'add-tf': time.perf_counter() - start}))
     raise SystemExit(0)
-import fftsm_tools.metrics, fftsm_tools.plots, fftsm_tools.replay, fftsm_tools.report as report
-originals = {'read': report.read_bag, 'metrics': fftsm_tools.metrics.compute_metrics,
-             'plots': fftsm_tools.plots.plot_run, 'replay': fftsm_tools.replay.write_replay,
+import importlib
+import fftsm_tools.report as report
+
+def first_module(new, old):
+    # A --baseline-rev from before the analysis and figures packages has the old flat names.
+    try:
+        return importlib.import_module(new)
+    except ModuleNotFoundError:
+        return importlib.import_module(old)
+
+metrics = first_module('fftsm_tools.analysis.metrics', 'fftsm_tools.metrics')
+plots = first_module('fftsm_tools.figures.runs', 'fftsm_tools.plots')
+replay = first_module('fftsm_tools.figures.replay', 'fftsm_tools.replay')
+originals = {'read': report.read_bag, 'metrics': metrics.compute_metrics,
+             'plots': plots.plot_run, 'replay': replay.write_replay,
              'html': report.index_html}
 
 def timed(key, f):

@@ -34,7 +34,7 @@ DEFAULT_SCENARIO = ROOT / 'test' / 'data' / 'robots' / 'arm6_disturbed.yaml'
 #: A child that times one headless run of the scenario (after a 0.1 s warm-up run).
 SINGLE = """
 import sys, time
-from fftsm_tools.headless import run_headless
+from fftsm_tools.headless.loop import run_headless
 from fftsm_tools.scenario import load_scenario
 scenario = load_scenario(sys.argv[1])
 run_headless(scenario.with_duration(0.1))

@@ -7,7 +7,8 @@ directory): each survivor's diff of ``docs/mutation/<config>/survivors.txt`` is 
 turn, the config's test command run, and the diff taken back. OUT.json gets the commit, the
 survivors read, those the tests now kill and those that still live (with where they are):
 the tests written after a full run are checked against its survivors in minutes, where a
-second full run takes as long as the first.
+second full run takes as long as the first. A module moved since the report's commit (git's
+rename detection) has its survivors applied where it now is.
 """
 
 from __future__ import annotations
@@ -35,6 +36,24 @@ def survivors(text: str) -> list[tuple[str, str]]:
     return out
 
 
+def renames(commit: str, repo: Path = Path()) -> dict[str, str]:
+    """Old path -> new path of every file git finds renamed between ``commit`` and HEAD."""
+    listing = subprocess.run(['git', 'diff', '-M', '--name-status', '--diff-filter=R', commit,
+                              'HEAD'], cwd=repo, capture_output=True, text=True,
+                             check=True).stdout
+    return dict(line.split('\t')[1:3] for line in listing.splitlines() if line.strip())
+
+
+def moved(diff: str, paths: dict[str, str]) -> str:
+    """``diff`` with its file headers following ``paths`` (old -> new): a report names the files
+    of its commit, and a survivor of a module moved since is applied where it now is."""
+    def follow(header: re.Match[str]) -> str:
+        return header.group(1) + paths.get(header.group(2), header.group(2))
+    head, hunks = diff.split('\n@@', 1) if '\n@@' in diff else (diff, None)
+    head = re.sub(r'^((?:---|\+\+\+) [ab]/)(\S+)', follow, head, flags=re.M)
+    return head if hunks is None else f'{head}\n@@{hunks}'
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('survivors', type=Path)
@@ -46,7 +65,9 @@ def main() -> None:
     command, timeout = shlex.split(config['test-command']), float(config['timeout'])
     started = time.monotonic()
     killed, living, unapplied = [], [], []
-    for where, diff in survivors(args.survivors.read_text()):
+    paths = renames(args.commit)
+    for where, original in survivors(args.survivors.read_text()):
+        diff = moved(original, paths)
         patch = ['patch', '-p1', '-s', '--no-backup-if-mismatch']
         if subprocess.run(patch, input=diff, text=True, capture_output=True).returncode:
             unapplied.append(where)

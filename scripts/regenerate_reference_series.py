@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fftsm_tools.headless import run_headless
+from fftsm_tools.headless.loop import run_headless
 from fftsm_tools.scenario import load_scenario
 
 DATA = Path(__file__).resolve().parents[1] / 'test' / 'data'

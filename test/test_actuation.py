@@ -16,8 +16,8 @@ import pytest
 
 from fftsm_sim.actuation import NOISE_BLOCK, Actuator, ActuatorConfig, Sensor, SensorConfig
 from fftsm_sim.errors import SimError
-from fftsm_tools.headless import run_headless
-from fftsm_tools.headless_batch import run_batch
+from fftsm_tools.headless.batch import run_batch
+from fftsm_tools.headless.loop import run_headless
 from fftsm_tools.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 
 DT = 1e-3

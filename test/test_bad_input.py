@@ -228,7 +228,7 @@ def test_torques_are_drawn_on_a_symlog_axis_and_overlaid_runs_apart(
     import matplotlib.figure
     import numpy as np
 
-    from fftsm_tools.plots import TORQUE_LINTHRESH, plot_run
+    from fftsm_tools.figures.runs import TORQUE_LINTHRESH, plot_run
 
     figures: dict[str, Any] = {}
 

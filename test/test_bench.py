@@ -95,7 +95,7 @@ def test_every_law_is_tuned_under_the_same_budget_and_torque_limit(bench: Any) -
 
 def test_the_nominal_effort_is_the_sum_of_squared_torques_of_a_headless_run(bench: Any
                                                                            ) -> None:
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario
 
     out, _, doc = bench

@@ -272,7 +272,7 @@ def _stamp(msg: Any) -> int:
 
 def test_a_recorded_lockstep_run_stays_exact_across_a_deactivate_activate_cycle(
         tmp_path: Path) -> None:
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario
 
     # Long enough that the run is still going when the CLI, a new process, has reached the

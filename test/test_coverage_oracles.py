@@ -1,4 +1,4 @@
-"""fftsm_tools.coverage against an oracle that counts the missing steps one by one.
+"""fftsm_tools.analysis.coverage against an oracle that counts the missing steps one by one.
 
 A bag here is a set of step indices; its stamps are ``step * dt``. The oracle takes the
 run's steps ``0..N``, removes those the bag holds, and groups what is left into runs:
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fftsm_tools.coverage import NEEDS, Completeness, Gap, RunFacts, assess, blank_metrics
+from fftsm_tools.analysis.coverage import NEEDS, Completeness, Gap, RunFacts, assess, blank_metrics
 
 DT = 0.004  # s: 4 ms steps, 4_000_000 ns
 

@@ -23,7 +23,7 @@ from fftsm_msgs_py.divergence import (
     parse_bounds,
 )
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_tools.headless import RunResult, build_cores, run_headless
+from fftsm_tools.headless.loop import RunResult, build_cores, run_headless
 from fftsm_tools.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 
 DATA = Path(__file__).parent / 'data' / 'robots'

@@ -421,7 +421,7 @@ def test_a_killed_realtime_controller_is_replaced_while_simulator_and_recorder_r
 @pytest.mark.ros
 def test_a_killed_simulator_stops_the_commands_and_a_new_one_is_controlled_from_t_0(
         tmp_path: Path) -> None:
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario
 
     duration = 1.0

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 import yaml
 
+from fftsm_tools.analysis.metrics import compute_metrics
 from fftsm_tools.cli import main
 from fftsm_tools.commands.reproduce import PAPER_CASES
-from fftsm_tools.headless import RunResult, build_cores, run_headless
-from fftsm_tools.metrics import compute_metrics
+from fftsm_tools.headless.loop import RunResult, build_cores, run_headless
 from fftsm_tools.scenario import ScenarioError, load_scenario
 
 
@@ -246,7 +246,7 @@ def test_a_recorded_sample_lands_in_each_series_under_its_own_name(n: int) -> No
     """record_sample's one compiled call against the store of each named value in turn."""
     from types import SimpleNamespace
 
-    from fftsm_tools.headless import SERIES, allocate_series, record_sample
+    from fftsm_tools.headless.loop import SERIES, allocate_series, record_sample
 
     rng = np.random.default_rng(n)
     vectors = ('q_d', 'qdot_d', 'qddot_d', 'e1', 'e2', 'tau', 'u_eq', 'u_sw', 'u_ad', 's')
@@ -321,7 +321,7 @@ def test_no_kernel_compiles_once_the_cores_and_codecs_are_built() -> None:
 def test_a_recorded_value_of_the_wrong_size_is_refused() -> None:
     from types import SimpleNamespace
 
-    from fftsm_tools.headless import allocate_series, record_sample
+    from fftsm_tools.headless.loop import allocate_series, record_sample
 
     z = np.zeros(7)
     plant = SimpleNamespace(state_views=lambda: (np.zeros(14), np.zeros(13)))

@@ -1,4 +1,4 @@
-"""Runs stepped together (fftsm_tools.headless_batch and the cores' batch paths) against the
+"""Runs stepped together (fftsm_tools.headless.batch and the cores' batch paths) against the
 same runs stepped alone: every series and metric equal, bit for bit; a failing run leaves the
 batch with its own error at its own step; the batch plan of the sweeps. (The law's batch:
 test_law_batch.py.)"""
@@ -15,8 +15,8 @@ import pytest
 from fftsm_controller.nominal import NominalModel
 from fftsm_sim.plant import FreeFloatingPlant, PlantBatch
 from fftsm_sim.uncertainty import Uncertainty
-from fftsm_tools.headless import run_headless
-from fftsm_tools.headless_batch import BATCH_SERIES, batch_key, run_batch
+from fftsm_tools.headless.batch import BATCH_SERIES, batch_key, run_batch
+from fftsm_tools.headless.loop import run_headless
 from fftsm_tools.scenario import Scenario, load_scenario, parse_scenario
 from fftsm_tools.studies.sweep.runs import RunTask, batch_plan
 

@@ -16,7 +16,7 @@ import pinocchio as pin
 import pytest
 
 from fftsm_controller.nominal import NominalModel
-from fftsm_tools.headless import SERIES, build_cores, run_headless, sample_shape
+from fftsm_tools.headless.loop import SERIES, build_cores, run_headless, sample_shape
 from fftsm_tools.scenario import load_scenario
 
 DURATION = 0.05  # s: 51 samples, past the start's largest torques

@@ -96,8 +96,8 @@ def _plugin_scenario(options: dict[str, Any], law: str = TARGET) -> Any:
 
 def test_a_scenario_with_a_plugin_law_runs_headless_as_a_hand_loop_of_the_law() -> None:
     from fftsm_controller.nominal import NominalModel
-    from fftsm_tools.headless import run_headless
-    from fftsm_tools.headless_batch import batch_key
+    from fftsm_tools.headless.batch import batch_key
+    from fftsm_tools.headless.loop import run_headless
 
     scenario = _plugin_scenario({'k1': 6.0})
     assert batch_key(scenario) is None  # (no batch kernel: run alone)
@@ -307,7 +307,7 @@ def test_only_the_tuned_fields_are_searched_by_default_the_others_on_request(
 def test_a_plugin_trial_runs_as_its_scenario_and_list_space_shows_its_dimensions(
         capsys: pytest.CaptureFixture[str]) -> None:
     from fftsm_tools.cli import main
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.studies.tuning.space import search_space
     from fftsm_tools.studies.tuning.study import trial_document
     from fftsm_tools.studies.tuning.trials import TrialTask, evaluate_trials
@@ -341,7 +341,7 @@ def test_compare_runs_a_plugin_named_in_laws_with_its_docstring_as_description(
     assert document['descriptions'] == {
         TARGET: 'Super-twisting sliding-mode control on the linear surface s = e2 + lam e1.'}
     assert document['laws'][TARGET]['law_options'] == {'k1': 6.0}
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
 
     direct = run_headless(_plugin_scenario({'k1': 6.0})).metrics
     assert document['laws'][TARGET]['peak_torque_Nm'] == direct['peak_torque_Nm']

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from fftsm_tools.metrics import (
+from fftsm_tools.analysis.metrics import (
     attitude_angle,
     chattering_index,
     compute_metrics,

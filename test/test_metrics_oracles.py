@@ -1,4 +1,4 @@
-"""fftsm_tools.metrics against plain-loop oracles written from docs/design.md's definitions.
+"""fftsm_tools.analysis.metrics against plain-loop oracles from docs/design.md's definitions.
 
 Each metric is computed here a second way (Python loops over samples and joints; the base
 drift from rotation matrices rather than quaternion dot products), on random signals whose
@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from fftsm_tools import metrics
-from fftsm_tools.metrics import (
+from fftsm_tools.analysis import metrics
+from fftsm_tools.analysis.metrics import (
     POSITION_TOL,
     VELOCITY_TOL,
     chattering_index,

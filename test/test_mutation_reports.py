@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
 import sys
 from pathlib import Path
 from typing import Any
@@ -142,3 +143,33 @@ def test_each_report_is_consistent_with_itself(name: str) -> None:
     read = mutation_recheck.survivors(survivors)
     assert len(read) == s['survived']
     assert all(diff.startswith('--- a/') and '\n+++ b/' in diff for _, diff in read)
+
+
+def test_a_survivor_of_a_moved_module_is_applied_where_the_module_now_is() -> None:
+    diff = ('--- a/src/pkg/old.py\n+++ b/src/pkg/old.py\n@@ -1,3 +1,3 @@\n'
+            ' x = 1\n--- a/src/pkg/old.py is text here\n-y = 2\n+y = 3\n')
+    paths = {'src/pkg/old.py': 'src/pkg/room/new.py', 'src/pkg/other.py': 'src/pkg/o2.py'}
+    out = mutation_recheck.moved(diff, paths).splitlines()
+    assert out[:2] == ['--- a/src/pkg/room/new.py', '+++ b/src/pkg/room/new.py']
+    # A removed line that looks like a header, inside a hunk, is left as it is.
+    assert out[2:] == diff.splitlines()[2:]
+    # A file that did not move keeps its name.
+    assert mutation_recheck.moved(diff, {}) == diff
+
+
+def test_the_renames_are_those_git_finds_between_the_commit_and_head(tmp_path: Path) -> None:
+    def git(*args: str) -> str:
+        return subprocess.run(['git', '-c', 'user.name=t', '-c', 'user.email=t@t', *args],
+                              cwd=tmp_path, check=True, capture_output=True, text=True).stdout
+    git('init', '-q')
+    (tmp_path / 'pkg').mkdir()
+    for name in ('old.py', 'kept.py'):
+        (tmp_path / 'pkg' / name).write_text(''.join(f'line {i} of {name}\n' for i in range(40)))
+    git('add', '.')
+    git('commit', '-qm', 'first')
+    first = git('rev-parse', 'HEAD').strip()
+    (tmp_path / 'pkg' / 'room').mkdir()
+    git('mv', 'pkg/old.py', 'pkg/room/new.py')
+    git('commit', '-qm', 'moved')
+    assert mutation_recheck.renames(first, tmp_path) == {'pkg/old.py': 'pkg/room/new.py'}
+    assert mutation_recheck.renames(git('rev-parse', 'HEAD').strip(), tmp_path) == {}

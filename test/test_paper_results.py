@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fftsm_tools.headless import run_headless
+from fftsm_tools.headless.loop import run_headless
 from fftsm_tools.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -47,7 +47,7 @@ def _missing(bag: Path, steps: int) -> dict[str, int]:
 
 
 def test_two_cpu_hogs_beside_a_recorded_lockstep_run_cost_no_message(tmp_path: Path) -> None:
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario
 
     duration = 1.0

@@ -24,11 +24,11 @@ from fftsm_msgs_py.contract import (
     ROBOT_DESCRIPTION,
     expand_private,
 )
+from fftsm_tools.analysis.metrics import compute_metrics
 from fftsm_tools.cli import main as fftsm_main
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.headless import SERIES
+from fftsm_tools.headless.loop import SERIES
 from fftsm_tools.launch.procenv import fftsm_argv, ros_env
-from fftsm_tools.metrics import compute_metrics
 from fftsm_tools.recording.bag import BagWriter, typestore
 from fftsm_tools.report import read_bag, write_report, write_reports
 
@@ -359,7 +359,7 @@ def test_the_report_directory_holds_metrics_plots_and_a_page_that_shows_them(
     series = np.load(out / 'timeseries.npz')
     np.testing.assert_array_equal(series['tau'], run.tau)
     # The error figures draw every joint of the series on a panel of its own, beside the norm.
-    from fftsm_tools.plots import FIGURE_DATA
+    from fftsm_tools.figures.runs import FIGURE_DATA
 
     drawn = np.load(out / FIGURE_DATA)
     for figure, key in (('position_error', 'e1'), ('velocity_error', 'e2')):
@@ -526,7 +526,7 @@ def test_the_report_of_a_recorded_lockstep_run_has_the_headless_metrics(
         tmp_path: Path) -> None:
     from bag_helpers import distinct_stamps, joint_states_of, once_per_stamp
 
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario
 
     duration = 1.5
@@ -562,7 +562,7 @@ def test_a_gain_set_during_a_recorded_run_is_on_the_time_axis_where_it_took_effe
         tmp_path: Path) -> None:
     from ros_helpers import wait_for
 
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario
 
     duration = 8.0  # long enough that the change surely comes mid-run (4 s of wall time at 2x)
@@ -606,8 +606,8 @@ def test_the_report_replays_the_motion_and_a_browser_shows_it(tmp_path: Path) ->
     from PIL import Image
 
     from fftsm_sim.description import URDF_PATH
+    from fftsm_tools.figures.replay import ARM_COLOUR, joint_origins
     from fftsm_tools.recording.tf import LinkTransforms
-    from fftsm_tools.replay import ARM_COLOUR, joint_origins
 
     arm = URDF_PATH.read_text(encoding='utf-8')  # (the tiny URDF has no links to draw)
     run = _Run()

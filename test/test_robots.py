@@ -14,7 +14,7 @@ import yaml
 
 from fftsm_sim.errors import SimError
 from fftsm_sim.robot import BASE_LINK, compose, parse_base, parse_robot
-from fftsm_tools.headless import run_headless
+from fftsm_tools.headless.loop import run_headless
 from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 from fftsm_tools.scenario import ScenarioError, load_scenario, parse_scenario
 
@@ -226,7 +226,7 @@ def test_the_base_inertia_takes_three_principal_values_or_a_matrix() -> None:
 
 def test_the_base_uncertainty_makes_the_plant_differ_from_the_model_there() -> None:
     scenario = load_scenario(ROBOTS / 'arm6.yaml')
-    from fftsm_tools.headless import build_cores
+    from fftsm_tools.headless.loop import build_cores
 
     controller, sim = build_cores(scenario)
     plant_base = sim.plant.model.inertias[1].mass

@@ -46,7 +46,7 @@ class Probe:
 
 
 def test_lockstep_ros_run_reproduces_the_headless_run_to_round_off(tmp_path: Path) -> None:
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario
 
     duration = 2.0
@@ -86,7 +86,7 @@ def test_lockstep_nodes_apply_the_actuators_sensors_and_pushes_as_the_headless_r
 
     import yaml
 
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario, parse_scenario
 
     duration = 0.6
@@ -148,7 +148,7 @@ def _set_parameters(probe: Probe, node_name: str, **values: object) -> object:
 
 def test_gain_change_mid_run_takes_effect_at_the_next_step_and_bad_values_change_nothing(
         tmp_path: Path) -> None:
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario
 
     duration = 3.0

@@ -108,7 +108,7 @@ def check_metadata(bag: Path) -> dict[str, Any]:
 
 def test_a_lockstep_run_writes_a_bag_both_readers_agree_on_and_the_headless_numbers(
         tmp_path: Path) -> None:
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario
 
     duration = 1.5
@@ -182,7 +182,7 @@ def test_a_recorded_run_with_actuators_reports_the_command_and_what_the_joints_g
     q_measured is what the controller saw."""
     import copy
 
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario, parse_scenario
 
     duration = 0.5
@@ -230,7 +230,7 @@ def test_a_realtime_report_draws_every_series_it_has(tmp_path: Path) -> None:
     """A recorded real-time run decimates its introspection (every 10th command): the report
     still draws e1 and e2 at every answered state and the decimated series as the samples it
     has, never an empty axis."""
-    from fftsm_tools.plots import FIGURE_DATA
+    from fftsm_tools.figures.runs import FIGURE_DATA
 
     code, out = finish(launch(tmp_path, '--scenario', 'paper_case1', '--mode', 'realtime',
                               '--duration', '2'))
@@ -284,8 +284,8 @@ def test_sigint_mid_run_leaves_a_finalised_readable_bag(tmp_path: Path) -> None:
     assert report.metrics['not_computable']['final_abs_error.position'] == \
         'the run was interrupted'
     # Without a report, the run still ends with the summary line of the bag's metrics.
+    from fftsm_tools.analysis.summary import summary_line
     from fftsm_tools.report import metrics_document
-    from fftsm_tools.run_summary import summary_line
 
     last = out.strip().splitlines()[-1]
     assert last == f'fftsm run: {summary_line(metrics_document(report))}; no report (fftsm ' \
@@ -309,7 +309,7 @@ def test_an_unrecorded_run_ends_with_the_simulators_missed_steps_and_says_what_i
 
 
 def test_the_run_summary_says_did_not_settle_and_not_computable_in_words() -> None:
-    from fftsm_tools.run_summary import summary_line
+    from fftsm_tools.analysis.summary import summary_line
 
     metrics = {'settling_time_s': {'position': 0.70712, 'velocity': None},
                'tolerances': {'position_rad': 1e-3, 'velocity_rad_s': 1e-2},

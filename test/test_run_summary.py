@@ -1,11 +1,11 @@
-"""``fftsm_tools.run_summary``: the line a run without a bag ends with, from the simulator's
+"""``fftsm_tools.analysis.summary``: the line a run without a bag ends with, from the simulator's
 diagnostics or its final log line, never a number it does not have."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from fftsm_tools.run_summary import unrecorded_summary
+from fftsm_tools.analysis.summary import unrecorded_summary
 
 LOG = ('[INFO] [1.0] [sim_node]: consumers matched: stepping\n'
        '[INFO] [2.0] [sim_node]: duration reached at t = 5.000 s: steps 5000, '

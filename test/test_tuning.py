@@ -16,7 +16,7 @@ import yaml
 from fftsm_controller.law.comparison import LinearBoundaryLayerGains
 from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.headless import run_headless
+from fftsm_tools.headless.loop import run_headless
 from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 from fftsm_tools.scenario import load_scenario, parse_scenario
 from fftsm_tools.studies.tuning.evaluators import DaskEvaluator, InProcessEvaluator, PoolEvaluator

@@ -163,7 +163,7 @@ class TopicSpec(NamedTuple):
     summary: str
     fields: tuple[Field, ...]
     #: A per-joint JointState of the controller: (series name, JointState field) of each
-    #: vector it carries (the series are those of fftsm_tools.headless and the reports).
+    #: vector it carries (the series are those of fftsm_tools.headless.loop and the reports).
     series: tuple[tuple[str, str], ...] = ()
 
 

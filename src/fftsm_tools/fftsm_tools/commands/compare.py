@@ -168,12 +168,13 @@ def law_summary(series: Mapping[str, NDArray[np.float64]], metrics: Mapping[str,
                 ) -> dict[str, Any]:
     """The comparison figures of one run: its metrics, plus a common window.
 
-    The run's own metrics (:func:`fftsm_tools.metrics.compute_metrics`: settling times, final
-    errors, RMS after settling, peak torque, chattering index after settling, ...) and, under
-    ``second_half``, the RMS errors and the chattering index over the second half of the run,
-    the same window for every law, so laws that settle late or never compare on equal terms.
+    The run's own metrics (:func:`~fftsm_tools.analysis.metrics.compute_metrics`: settling
+    times, final errors, RMS after settling, peak torque, chattering index after settling,
+    ...) and, under ``second_half``, the RMS errors and the chattering index over the second
+    half of the run, the same window for every law, so laws that settle late or never compare
+    on equal terms.
     """
-    from fftsm_tools.metrics import chattering_index, rms_after
+    from fftsm_tools.analysis.metrics import chattering_index, rms_after
 
     if 'divergence' in metrics:  # (the series end with the sample that tripped the check)
         series = {name: values[:-1] for name, values in series.items()}
@@ -241,7 +242,7 @@ def comparison_markdown(laws: Mapping[str, Mapping[str, Any]],
 def plot_torque_overlay(runs: Mapping[str, Mapping[str, NDArray[np.float64]]],
                         path: Path) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """``max_i |tau_i|`` of several runs against time, log axis (N*m); the lines drawn."""
-    from fftsm_tools.plotting import pyplot
+    from fftsm_tools.figures.backend import pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.2), constrained_layout=True)
@@ -264,7 +265,7 @@ def run_comparison(scenario: Any, laws: Sequence[str], progress: bool = False,
                    options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
     """Run ``scenario`` once per law (with its ``options``, if any); return law -> RunResult,
     in ``laws`` order."""
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
 
     results = {}
     for i, name in enumerate(laws, 1):
@@ -277,9 +278,9 @@ def run_comparison(scenario: Any, laws: Sequence[str], progress: bool = False,
 
 def run(args: argparse.Namespace) -> int:
     from fftsm_msgs_py.divergence import EXIT_DIVERGED
+    from fftsm_tools.analysis.metrics import POSITION_TOL, VELOCITY_TOL
     from fftsm_tools.errors import ToolsError
-    from fftsm_tools.headless import write_run
-    from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL
+    from fftsm_tools.headless.loop import write_run
     from fftsm_tools.scenario import ScenarioError, load_scenario
 
     descriptions = law_names()
@@ -318,7 +319,7 @@ def run(args: argparse.Namespace) -> int:
         for name, result in results.items():
             write_run(result, out / name, plots=False)
     if not args.no_plots:
-        from fftsm_tools.plots import plot_overlay_norm, save_figure_data
+        from fftsm_tools.figures.runs import plot_overlay_norm, save_figure_data
 
         runs = {name: r.series for name, r in results.items()}
         save_figure_data(out, {

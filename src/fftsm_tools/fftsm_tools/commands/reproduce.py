@@ -53,14 +53,14 @@ def summary_markdown(cases: dict[str, dict[str, Any]]) -> str:
 def run(args: argparse.Namespace) -> int:
     from fftsm_msgs_py.contract import C_HAT_LABELS
     from fftsm_msgs_py.divergence import EXIT_DIVERGED
-    from fftsm_tools.headless import run_headless, write_run
-    from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL
-    from fftsm_tools.plots import (
+    from fftsm_tools.analysis.metrics import POSITION_TOL, VELOCITY_TOL
+    from fftsm_tools.figures.runs import (
         TORQUE_LINTHRESH,
         plot_joints,
         plot_overlay_norm,
         save_figure_data,
     )
+    from fftsm_tools.headless.loop import run_headless, write_run
     from fftsm_tools.scenario import ScenarioError, load_scenario
 
     out: Path = args.out

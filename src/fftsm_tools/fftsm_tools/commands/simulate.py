@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from fftsm_msgs_py.divergence import EXIT_DIVERGED
-    from fftsm_tools.headless import run_headless, write_run
+    from fftsm_tools.headless.loop import run_headless, write_run
     from fftsm_tools.scenario import ScenarioError, load_scenario
 
     try:

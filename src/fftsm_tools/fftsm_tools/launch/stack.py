@@ -13,10 +13,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from fftsm_tools.analysis.summary import summary_line, unrecorded_summary
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.launch.params import write_params
 from fftsm_tools.launch.progress import Progress
-from fftsm_tools.run_summary import summary_line, unrecorded_summary
 
 #: The recorder's nice value in real time (raising it needs no privilege).
 RECORDER_NICE = 10

@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fftsm_msgs_py.divergence import Divergence
-from fftsm_tools.coverage import RunFacts, assess, blank_metrics
-from fftsm_tools.metrics import compute_metrics
+from fftsm_tools.analysis.coverage import RunFacts, assess, blank_metrics
+from fftsm_tools.analysis.metrics import compute_metrics
 
 if TYPE_CHECKING:
     from fftsm_tools.report.model import BagReport

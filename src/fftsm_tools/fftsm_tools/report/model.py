@@ -10,12 +10,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_tools.coverage import Completeness
+from fftsm_tools.analysis.coverage import Completeness
 from fftsm_tools.recording.description import BagDescription
 
 Array = NDArray[np.float64]
 
-#: The report's animation of the run (fftsm_tools.replay).
+#: The report's animation of the run (fftsm_tools.figures.replay).
 REPLAY = 'replay.gif'
 
 #: rcl_interfaces/ParameterValue.type -> the field holding the value.
@@ -51,7 +51,7 @@ class BagReport:
     coverage: dict[str, int]  #: rows with a value, per series key
     notes: tuple[str, ...]
     scenario: str | None = None  #: the controller's ``scenario`` parameter, if known
-    #: What the bag holds of the run (fftsm_tools.coverage); None for reports of old callers.
+    #: What the bag holds of the run (analysis.coverage); None for reports of old callers.
     completeness: Completeness | None = None
     #: Per metric: the rows it was computed over.
     metric_rows: dict[str, str] = field(default_factory=dict)

@@ -10,7 +10,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from fftsm_tools.metrics import flatten_metrics
+from fftsm_tools.analysis.metrics import flatten_metrics
 from fftsm_tools.recording.description import differences
 from fftsm_tools.report.documents import metrics_document
 from fftsm_tools.report.model import REPLAY, BagReport, format_value

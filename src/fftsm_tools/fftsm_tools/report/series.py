@@ -1,8 +1,8 @@
 """A bag's arrays (:class:`~fftsm_tools.report.reading.Collected`) as the headless time series,
 their metrics and the parameter changes on the run's time axis (docs/reports.md "How the
 series are rebuilt": one row per state stamp, ``tau_k = effort_{k+1}``, ``c_hat`` by message
-order). A row that a topic lacks is NaN, and coverage (:mod:`fftsm_tools.coverage`) decides
-which metrics the data can give.
+order). A row that a topic lacks is NaN, and coverage (:mod:`~fftsm_tools.analysis.coverage`)
+decides which metrics the data can give.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from fftsm_msgs_py.contract import (
     REFERENCE,
     expand_private,
 )
-from fftsm_tools.coverage import RunFacts, assess, blank_metrics
+from fftsm_tools.analysis.coverage import RunFacts, assess, blank_metrics
+from fftsm_tools.analysis.metrics import compute_metrics
 from fftsm_tools.errors import ToolsError
-from fftsm_tools.metrics import compute_metrics
 from fftsm_tools.report.model import Array, BagReport, ParameterChange
 from fftsm_tools.report.reading import Collected
 

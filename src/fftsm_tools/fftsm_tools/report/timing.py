@@ -61,8 +61,8 @@ def plot_timing(runs: Mapping[str, Mapping[str, NodeTiming]], path: Path) -> Pat
     """The histograms of every run (bag name -> node -> timing), one panel per node and
     quantity, as fractions of each run's samples on logarithmic axes; None when no run has
     any."""
-    from fftsm_tools.plots import PNG
-    from fftsm_tools.plotting import pyplot
+    from fftsm_tools.figures.backend import pyplot
+    from fftsm_tools.figures.runs import PNG
 
     nodes = [n for n in (SIM_NODE, CONTROLLER_NODE) if any(n in r for r in runs.values())]
     if not nodes:

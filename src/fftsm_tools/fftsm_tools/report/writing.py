@@ -46,10 +46,10 @@ def read_bag(path: Path | str, controller_node: str = CONTROLLER_NODE,
 
 
 def write_replay_of(report: BagReport, path: Path) -> Path | None:
-    """The run's motion as ``replay.gif`` (:mod:`fftsm_tools.replay`), when the bag has the
+    """The run's motion as ``replay.gif`` (:mod:`fftsm_tools.figures.replay`), when the bag has the
     robot description and states to draw; a description that does not build is a note."""
     from fftsm_msgs_py.errors import InterfaceError
-    from fftsm_tools.replay import write_replay
+    from fftsm_tools.figures.replay import write_replay
 
     if not report.urdf or not report.joint_names:
         return None
@@ -98,7 +98,7 @@ def write_reports(reports: Sequence[BagReport], out: Path, plots: bool = True) -
         written.append(npz)
     images: list[Path] = []
     if plots:
-        from fftsm_tools.plots import plot_run
+        from fftsm_tools.figures.runs import plot_run
 
         events = [(ch.t, ch.label if single else f'{n}: {ch.label}')
                   for n, r in by_name.items() for ch in r.changes]

@@ -210,7 +210,7 @@ def to_json(
 
 def plot(path: Path, tol: float, results: Sequence[SystemResult]) -> None:
     """Settling time vs y(0) on a log axis, with each bound as a dashed line of the same colour."""
-    from fftsm_tools.plotting import pyplot
+    from fftsm_tools.figures.backend import pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(11.0, 5.0))

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from fftsm_tools.plotting import pyplot
+from fftsm_tools.figures.backend import pyplot
 
 Line = tuple[list[float], list[float]]
 Curves = dict[str, dict[str, Line]]

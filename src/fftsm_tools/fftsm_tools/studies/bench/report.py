@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from fftsm_tools.metrics import POSITION_TOL
+from fftsm_tools.analysis.metrics import POSITION_TOL
 from fftsm_tools.studies.bench.perturbations import PERTURBATIONS
 from fftsm_tools.studies.bench.plan import INITIAL_ERROR
 from fftsm_tools.studies.bench.runner import BenchResult

@@ -205,7 +205,7 @@ def _nominal_run(doc: dict[str, Any], path: Path, store: Path) -> Nominal:
     """The law's nominal run, headless, from the store when it holds this document's."""
     from fftsm_controller.law.gains import load_gains_yaml
     from fftsm_msgs_py.scenario_files import config_dir
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
 
     key = run_id(doc, load_gains_yaml(config_dir() / 'controller.yaml'))
     try:

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from fftsm_tools.plotting import pyplot
+from fftsm_tools.figures.backend import pyplot
 
 if TYPE_CHECKING:
     from fftsm_tools.studies.sweep.spec import Study

@@ -19,7 +19,7 @@ import numpy as np
 
 from fftsm_controller.law.fixed_time import theorem1_bounds
 from fftsm_msgs_py.divergence import Divergence
-from fftsm_tools.metrics import flatten_metrics
+from fftsm_tools.analysis.metrics import flatten_metrics
 from fftsm_tools.studies.sweep.errors import SweepError
 from fftsm_tools.studies.sweep.factors import INITIAL_ERROR, Q0_PATH, Factor, Level
 from fftsm_tools.studies.sweep.keypaths import set_path
@@ -165,7 +165,7 @@ def execute_run(task: RunTask) -> dict[str, Any]:
     """Compute one run headless (runs in a worker). Any failure of the run is returned as an
     ``error`` record, and a divergence as a ``diverged`` one, never raised: one bad run must
     not stop a study."""
-    from fftsm_tools.headless import run_headless
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import parse_scenario
 
     start = time.perf_counter()
@@ -195,11 +195,11 @@ def execute_run(task: RunTask) -> dict[str, Any]:
 
 
 def batch_group(scenario: Scenario) -> str | None:
-    """A short name of the scenario's :func:`~fftsm_tools.headless_batch.batch_key` (runs with
+    """A short name of the scenario's :func:`~fftsm_tools.headless.batch.batch_key` (runs with
     one name can be stepped together), None when it cannot be batched."""
     import pickle
 
-    from fftsm_tools.headless_batch import batch_key
+    from fftsm_tools.headless.batch import batch_key
 
     key = batch_key(scenario)
     return None if key is None else hashlib.sha256(pickle.dumps(key)).hexdigest()[:16]
@@ -207,7 +207,7 @@ def batch_group(scenario: Scenario) -> str | None:
 
 def batch_plan(tasks: Sequence[RunTask], batch: int, workers: int = 1) -> list[list[RunTask]]:
     """The tasks in batches that :func:`execute_batch` steps together: runs of one
-    :func:`~fftsm_tools.headless_batch.batch_key` (in study order), at most ``batch`` a batch.
+    :func:`~fftsm_tools.headless.batch.batch_key` (in study order), at most ``batch`` a batch.
     A group is cut into the fewest batches that keep to ``batch`` and that ``workers`` can
     share evenly (a multiple of ``workers``, where there are enough runs), of sizes that
     differ by one at most: every worker gets as many runs, and no batch is a small remainder
@@ -252,7 +252,7 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1,
     :func:`execute_run` gives it: the same metrics, errors and error times. ``wall_s`` is the
     batch's time shared out evenly; a warning raised while the batch steps is noted on every
     run of it. ``progress`` gets the fraction of the batch's steps made, every 100 steps."""
-    from fftsm_tools.headless_batch import run_batch
+    from fftsm_tools.headless.batch import run_batch
     from fftsm_tools.scenario import parse_scenario
 
     if len(tasks) == 1:

@@ -23,7 +23,7 @@ import yaml
 
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.scenario_files import read_text
-from fftsm_tools.metrics import flatten_metrics
+from fftsm_tools.analysis.metrics import flatten_metrics
 from fftsm_tools.studies.sweep.errors import SweepError
 from fftsm_tools.studies.sweep.factors import (
     INITIAL_ERROR,
@@ -101,8 +101,8 @@ class Study:
 
 
 def metric_names() -> tuple[str, ...]:
-    """Every flattened metric name of :func:`fftsm_tools.metrics.compute_metrics`."""
-    from fftsm_tools.metrics import compute_metrics
+    """Every flattened metric name of :func:`fftsm_tools.analysis.metrics.compute_metrics`."""
+    from fftsm_tools.analysis.metrics import compute_metrics
 
     t = np.array([0.0, 1.0])
     zeros = np.zeros((2, _N_JOINTS))

@@ -21,8 +21,8 @@ def warm() -> bool:
     if _warm[0]:
         return True
     try:
-        from fftsm_tools.headless import run_headless
-        from fftsm_tools.headless_batch import run_batch
+        from fftsm_tools.headless.batch import run_batch
+        from fftsm_tools.headless.loop import run_headless
         from fftsm_tools.scenario import load_scenario
 
         with warnings.catch_warnings():

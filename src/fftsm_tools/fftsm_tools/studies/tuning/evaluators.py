@@ -54,7 +54,7 @@ class InProcessEvaluator:
 
 def _warm() -> int:
     """Import the run's modules in a fresh worker (so the first round does not pay for it)."""
-    import fftsm_tools.headless_batch  # noqa: F401
+    import fftsm_tools.headless.batch  # noqa: F401
 
     return os.getpid()
 

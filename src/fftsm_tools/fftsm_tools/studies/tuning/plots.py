@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fftsm_tools.plotting import pyplot
+from fftsm_tools.figures.backend import pyplot
 from fftsm_tools.studies.tuning.study import TuneResult
 
 

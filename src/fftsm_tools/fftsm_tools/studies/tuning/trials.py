@@ -3,7 +3,7 @@ docs/tuning.md's objectives and constraints.
 
 :func:`evaluate_trials` runs in a worker (in this process, a local worker process or a Dask
 worker): the trials of one law, robot and plant are stepped together
-(:func:`~fftsm_tools.headless_batch.run_batch`), each giving the result it gives alone. A
+(:func:`~fftsm_tools.headless.batch.run_batch`), each giving the result it gives alone. A
 trial's outcome is a plain mapping (picklable, JSON-able); :class:`TrialOutcome` reads it.
 """
 
@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_tools.metrics import POSITION_TOL, compute_metrics
+from fftsm_tools.analysis.metrics import POSITION_TOL, compute_metrics
 
 if TYPE_CHECKING:
     from fftsm_tools.scenario import Scenario
@@ -65,8 +65,8 @@ def _outcome(t: NDArray[np.float64], e1: NDArray[np.float64], e2: NDArray[np.flo
 def evaluate_trials(tasks: Sequence[TrialTask], threads: int = 1) -> list[dict[str, Any]]:
     """The outcome of every trial (in order); a run that fails is a ``diverged`` or ``error``
     outcome, never an exception (one bad trial must not stop a study)."""
-    from fftsm_tools.headless import run_headless
-    from fftsm_tools.headless_batch import batch_key, run_batch
+    from fftsm_tools.headless.batch import batch_key, run_batch
+    from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import parse_scenario
 
     scenarios: list[Scenario | None] = []

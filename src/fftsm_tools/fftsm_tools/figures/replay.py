@@ -73,7 +73,7 @@ def write_replay(series: Mapping[str, Array], urdf: str, joints: Sequence[str], 
                  title: str = '') -> Path | None:
     """Write the replay of a run's ``series`` to ``path`` (GIF); None when the series has no
     states."""
-    from fftsm_tools.plotting import pyplot
+    from fftsm_tools.figures.backend import pyplot
 
     t, q = np.asarray(series['t']), np.asarray(series['q'])
     good = np.flatnonzero(np.isfinite(q).all(axis=1))

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from fftsm_msgs_py.divergence import Divergence, DivergenceCheck, effort_limits
 from fftsm_msgs_py.jit import kernel
-from fftsm_tools.metrics import compute_metrics
+from fftsm_tools.analysis.metrics import compute_metrics
 from fftsm_tools.scenario import Scenario
 
 #: Stands for the number of joints n in the shapes of :data:`SERIES`.
@@ -51,8 +51,8 @@ def sample_shape(name: str, n: int) -> tuple[int, ...]:
 
 
 def series_metrics(series: Mapping[str, NDArray[np.float64]], model: Any) -> dict[str, Any]:
-    """:func:`~fftsm_tools.metrics.compute_metrics` of a run's series, with the arm's effort
-    limits from the plant's Pinocchio ``model`` (past its 6 free-flyer entries)."""
+    """:func:`~fftsm_tools.analysis.metrics.compute_metrics` of a run's series, with the arm's
+    effort limits from the plant's Pinocchio ``model`` (past its 6 free-flyer entries)."""
     return compute_metrics(series['t'], series['e1'], series['e2'], series['tau'],
                            base_quat_xyzw=series['base_quaternion'],
                            effort_limit=effort_limit(model))
@@ -315,6 +315,6 @@ def write_run(result: RunResult, out: Path, plots: bool = True) -> None:
     (out / 'scenario.yaml').write_text(yaml.safe_dump(dict(result.scenario.document),
                                                       sort_keys=False), encoding='utf-8')
     if plots:
-        from fftsm_tools.plots import plot_run
+        from fftsm_tools.figures.runs import plot_run
 
         plot_run({result.scenario.name: result.series}, out)

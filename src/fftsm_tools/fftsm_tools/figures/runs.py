@@ -1,7 +1,7 @@
 """Plots of runs (headless time series or series read back from bags), one or several overlaid.
 
 Every function takes ``runs``: run label -> series mapping with the keys of
-:data:`fftsm_tools.headless.SERIES` (those present are plotted) and writes PNG files. A series
+:data:`fftsm_tools.headless.loop.SERIES` (those present are plotted) and writes PNG files. A series
 read from a bag may lack rows (NaN: decimated introspection, a lost message): only the rows it
 has are drawn, as dots joined by a line when some are missing, never as an empty axis. Every
 function returns the arrays it drew (:data:`Drawn`), which :func:`plot_run` also saves beside
@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fftsm_tools.metrics import POSITION_TOL, VELOCITY_TOL, attitude_angle
-from fftsm_tools.plotting import pyplot
+from fftsm_tools.analysis.metrics import POSITION_TOL, VELOCITY_TOL, attitude_angle
+from fftsm_tools.figures.backend import pyplot
 
 Series = Mapping[str, NDArray[np.float64]]
 #: PNG encoding of the figures: zlib's fastest level (the files are a few percent larger).

@@ -1,7 +1,7 @@
 """Many headless runs stepped together: the plants, the nominal model and the law over arrays
 with a leading run axis (batched studies, docs/performance.md).
 
-The loop is :func:`~fftsm_tools.headless.run_headless`'s, for every run of a batch at once:
+The loop is :func:`~fftsm_tools.headless.loop.run_headless`'s, for every run of a batch at once:
 the same cores (``PlantBatch`` on the plant's stepper, ``NominalModel.batch_terms``,
 ``LawBatch`` on the law's kernels), so each run's series equal its single run's bit for bit
 (``test_headless_batch.py``). Runs can share a batch when :func:`batch_key` is equal: one
@@ -24,11 +24,11 @@ from numpy.typing import NDArray
 
 from fftsm_controller.law.batch import BATCHABLE_LAWS, LawBatch
 from fftsm_msgs_py.divergence import Divergence, DivergenceCheck, effort_limits
-from fftsm_tools.headless import build_cores, fill_ideal_io, run_metrics, sample_shape
+from fftsm_tools.headless.loop import build_cores, fill_ideal_io, run_metrics, sample_shape
 from fftsm_tools.scenario import Scenario
 
 #: The series a batched run keeps (the metrics' inputs and the state), with their
-#: :data:`~fftsm_tools.headless.SERIES` names.
+#: :data:`~fftsm_tools.headless.loop.SERIES` names.
 BATCH_SERIES: tuple[str, ...] = ('t', 'q', 'qdot', 'e1', 'e2', 'tau', 's', 'c_hat',
                                  'base_quaternion', 'tau_applied', 'q_measured',
                                  'qdot_measured')
@@ -154,7 +154,7 @@ def run_batch(scenarios: Sequence[Scenario], on_step: Callable[[int], None] | No
                 qdot: NDArray[np.float64], q_d: NDArray[np.float64],
                 qdot_d: NDArray[np.float64]) -> None:
         """Sample ``k`` of the run of batch row ``row``, whose state the law gave no command
-        for, as :func:`~fftsm_tools.headless.record_refused` records it."""
+        for, as :func:`~fftsm_tools.headless.loop.record_refused` records it."""
         r = int(alive[row])
         for values in recorded.values():
             values[k, r] = np.nan
