@@ -1,5 +1,6 @@
 """Regenerate test/data/paper_case{1,2,3,4}_1s.npz, the stored time series that
-test/test_paper_results.py holds the headless runs of the four paper cases (first 1 s) against.
+test/features/test_paper_results.py holds the headless runs of the four paper cases (first
+1 s) against.
 
     .venv/bin/python scripts/regenerate_reference_series.py
 

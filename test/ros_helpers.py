@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import subprocess
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -10,6 +11,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 from fftsm_tools.launch.processes import ChildProcess, node_argv
 
 
@@ -121,3 +123,21 @@ def record_lockstep_run(tmp_path: Path, duration: float, *, recorder_args: tuple
         codes = {p.name: p.stop() for p in reversed(procs)}
     assert codes['recorder'] == 0, rec.tail()
     return bag, rec.tail(5)
+
+
+def launch(tmp_path: Path, *args: str) -> subprocess.Popen[bytes]:
+    """``fftsm run --quiet --out TMP/run ARGS`` as a child process, its output on a pipe."""
+    return subprocess.Popen(fftsm_argv('run', '--quiet', '--out', str(tmp_path / 'run'), *args),
+                            env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL)
+
+
+def finish(proc: subprocess.Popen[bytes], timeout: float = 120.0) -> tuple[int, str]:
+    """The exit status and output of a :func:`launch`; a run that does not end fails the test."""
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired as err:
+        proc.kill()
+        out, _ = proc.communicate()
+        raise AssertionError('fftsm run did not end:\n' + out.decode(errors='replace')) from err
+    return proc.returncode, out.decode(errors='replace')

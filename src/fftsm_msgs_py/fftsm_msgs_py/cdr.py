@@ -16,8 +16,8 @@ is a uint32 length that counts a terminating NUL, then the bytes and the NUL.
 Decoders take any conforming writer's bytes (padding contents are ignored, trailing bytes are
 allowed) and raise :class:`~fftsm_msgs_py.errors.InterfaceError` for truncated, malformed or
 non-finite data, with the same rules as the message codecs in :mod:`fftsm_msgs_py.codecs`
-(``test/test_msgs_cdr.py`` checks one against the other and against rclpy's and rosbags'
-own (de)serializers).
+(``test/unit/fftsm_msgs_py/test_cdr.py`` checks one against the other and against rclpy's
+and rosbags' own (de)serializers).
 """
 
 from __future__ import annotations

@@ -445,7 +445,7 @@ SERVICE_CALLS = (
     "transition's goal state, the transition was taken (its reply was lost) and the call\n"
     'succeeded; otherwise the transition is sent again. A copy that the node refuses\n'
     'because it has already taken the first counts as a success too.\n'
-    '`test/test_service_calls.py` plays each case against fake services.'
+    '`test/unit/fftsm_tools/live/test_local_node.py` plays each case against fake services.'
 )
 
 def fields_markdown() -> str:

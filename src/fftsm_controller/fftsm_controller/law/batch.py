@@ -168,7 +168,7 @@ class LawBatch:
 
 #: The laws, by name, whose built law is :func:`batchable` (an NFSMS controller: the proposed
 #: law and ``nfsms_no_adaptive``): which runs can share a batch, known before any law is built
-#: (``fftsm_tools.headless.batch.batch_key``; ``test_headless_batch.py`` checks the two agree
+#: (``fftsm_tools.headless.batch.batch_key``; ``test_batch.py`` checks the two agree
 #: on every law there is).
 BATCHABLE_LAWS: tuple[str, ...] = ('nfsms', 'nfsms_no_adaptive')
 

@@ -4,7 +4,7 @@ with a leading run axis (batched studies, docs/performance.md).
 The loop is :func:`~fftsm_tools.headless.loop.run_headless`'s, for every run of a batch at once:
 the same cores (``PlantBatch`` on the plant's stepper, ``NominalModel.batch_terms``,
 ``LawBatch`` on the law's kernels), so each run's series equal its single run's bit for bit
-(``test_headless_batch.py``). Runs can share a batch when :func:`batch_key` is equal: one
+(``test_batch.py``). Runs can share a batch when :func:`batch_key` is equal: one
 robot, step, duration, plant model (uncertainty), integrator, and an NFSMS law; they may differ
 in gains, initial state, reference and disturbance. A run that fails leaves the batch with the
 error its single run would raise, at the same step, and one that diverges with its single run's

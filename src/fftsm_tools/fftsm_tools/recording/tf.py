@@ -42,7 +42,7 @@ ORIGINAL_SUFFIX = '.orig'  # the bag's MCAP file before the transforms were adde
 _SCRATCH = '.add_tf'
 _RULE = '=' * 80
 #: The ros2msg schema of tf2_msgs/TFMessage, as rosbag2 writes it (the definition, then each
-#: nested type's), and its type description hash (``test_bag_tf.py`` checks both against the
+#: nested type's), and its type description hash (``test_tf.py`` checks both against the
 #: rosbags typestore's).
 TF_SCHEMA = '\n'.join([
     'geometry_msgs/TransformStamped[] transforms', _RULE,

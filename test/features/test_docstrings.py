@@ -10,8 +10,8 @@ import re
 from pathlib import Path
 
 import pytest
+from repo_paths import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 CONTROLLER = ROOT / 'src' / 'fftsm_controller' / 'fftsm_controller'
 SIM = ROOT / 'src' / 'fftsm_sim' / 'fftsm_sim'
 #: The law, the plant and the two cores.

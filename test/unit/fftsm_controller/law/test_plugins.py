@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from repo_paths import ROOT
 
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains
@@ -31,7 +32,6 @@ from fftsm_controller.params import check_node_value
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.scenario import ScenarioError, load_scenario, parse_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / 'examples' / 'plugin_law'
 sys.path.insert(0, str(EXAMPLE))  # (the example as a user without installing it has it)
 

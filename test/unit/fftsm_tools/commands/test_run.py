@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 import yaml
 from bag_helpers import once_per_stamp
-
-from fftsm_tools.launch.procenv import fftsm_argv, ros_env
+from ros_helpers import finish, launch
 
 pytestmark = pytest.mark.ros
 
@@ -51,22 +50,6 @@ def test_the_launcher_pins_sim_and_controller_apart_in_lockstep_and_set_override
                               parse_sets([]), True)
     assert 'cpu_affinity' not in untuned['sim_node']
     assert 'thread_priority' not in untuned['controller_node']
-
-
-def launch(tmp_path: Path, *args: str) -> subprocess.Popen[bytes]:
-    return subprocess.Popen(fftsm_argv('run', '--quiet', '--out', str(tmp_path / 'run'), *args),
-                            env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL)
-
-
-def finish(proc: subprocess.Popen[bytes], timeout: float = 120.0) -> tuple[int, str]:
-    try:
-        out, _ = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired as err:
-        proc.kill()
-        out, _ = proc.communicate()
-        raise AssertionError('fftsm run did not end:\n' + out.decode(errors='replace')) from err
-    return proc.returncode, out.decode(errors='replace')
 
 
 def read_rosbags(bag: Path, topic: str) -> list[tuple[int, Any]]:
@@ -245,15 +228,26 @@ def test_a_realtime_report_draws_every_series_it_has(tmp_path: Path) -> None:
                    'adaptive_estimates', 'position_error_norm', 'velocity_error_norm'):
         lines = {k: n for k, n in points.items() if k.startswith(f'{figure}|')}
         assert lines and all(n >= 2 for n in lines.values()), (figure, lines)
-    # e1 from /joint_states and ~/reference at every state the controller answered (most: a
-    # loaded machine made it skip 17 % of them once, so not "nearly all"); the decimated ~/s
-    # at one in ten of its answers; every drawn point is a finite sample.
-    info = check_metadata(tmp_path / 'run' / 'bag')
-    answered = {e['topic_metadata']['name']: e['message_count']
-                for e in info['topics_with_message_count']}['/controller_node/reference']
-    assert points['position_error|joint 1'] == details['coverage']['e1'] >= 0.5 * states
-    assert details['coverage']['e1'] <= answered
-    assert answered // 10 - 2 <= points['sliding_variable|joint 1'] <= answered // 10 + 1
+    # e1 from /joint_states and ~/reference at every state of the bag the controller answered,
+    # the decimated ~/s (one in ten answers: ten steps apart at least) at every state of the
+    # bag it has a sample of, each counted here from the bag's stamps; every drawn point a
+    # finite sample.
+    # How many states a real-time run answers depends on the machine's load (a loaded machine
+    # answered 83 % once, and 58 % at a load average of 9); the benchmarks measure that.
+    bag = tmp_path / 'run' / 'bag'
+    check_metadata(bag)
+
+    def stamps(topic: str) -> set[int]:
+        return {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                for _, m in read_rosbags(bag, topic)}
+    state_stamps = stamps('/joint_states')
+    answered = stamps('/controller_node/reference') & state_stamps
+    sampled = stamps('/controller_node/s') & state_stamps
+    assert len(state_stamps) == states
+    assert points['position_error|joint 1'] == details['coverage']['e1'] == len(answered)
+    assert len(answered) >= 0.25 * states
+    assert points['sliding_variable|joint 1'] == len(sampled) >= 0.025 * states
+    assert np.diff(sorted(stamps('/controller_node/s'))).min() >= 10 * 1_000_000  # dt: 1 ms
     assert set(points) >= {'adaptive_estimates|c1_sq', 'adaptive_estimates|c3_sq'}
     for key in drawn.files:
         assert np.isfinite(drawn[key]).all(), key

@@ -16,11 +16,11 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from repo_paths import ROOT
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'scripts'))
+sys.path.insert(0, str(ROOT / 'scripts'))
 import mutation_recheck
 
-ROOT = Path(__file__).resolve().parents[1]
 REPORTS = ROOT / 'docs' / 'mutation'
 COLUMNS = ('config', 'commit', 'mutants', 'left out', 'run', 'killed', 'survived',
            'explained', 'wall time')

@@ -5,7 +5,7 @@ a computed name (``importlib.import_module``) is not seen; the project makes tho
 the user's plug-in laws, of the subcommands ``fftsm_tools.cli`` lists and of ROS message
 types.
 
-``python test/test_import_graph.py`` prints the cycles the test would fail on.
+``python test/features/test_import_graph.py`` prints the cycles the test would fail on.
 """
 
 from __future__ import annotations
@@ -15,7 +15,9 @@ import sys
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
-SRC = Path(__file__).resolve().parent.parent / 'src'
+from repo_paths import ROOT
+
+SRC = ROOT / 'src'
 PACKAGES = ('fftsm_msgs_py', 'fftsm_controller', 'fftsm_sim', 'fftsm_tools')
 
 Graph = dict[str, set[str]]

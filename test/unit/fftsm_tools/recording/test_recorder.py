@@ -33,6 +33,7 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from repo_paths import ROOT, TESTS
 from rosbags.interfaces import QosDurability, QosHistory, QosReliability
 from rosbags.rosbag2 import Reader
 
@@ -56,7 +57,7 @@ from fftsm_tools.recording.recorder import (
     serves,
 )
 
-TALKER = Path(__file__).with_name('support_talker.py')
+TALKER = TESTS / 'support_talker.py'
 EXTRA = '/test/extra'
 URDF = '<robot name="talker"/>'
 EXPLICIT = (JOINT_STATES, COMMANDS, ROBOT_DESCRIPTION, EXTRA)
@@ -86,7 +87,7 @@ def test_default_topics_cover_the_contract_introspection_and_rcl_topics() -> Non
 
 
 def test_docs_recording_md_lists_every_default_topic() -> None:
-    text = (Path(__file__).resolve().parents[1] / 'docs' / 'recording.md').read_text('utf8')
+    text = (ROOT / 'docs' / 'recording.md').read_text('utf8')
     missing = [t.name for t in default_topics() if f'`{t.name}`' not in text]
     assert not missing, missing
 

@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
+from repo_paths import DATA
 
 from fftsm_sim.errors import SimError
 from fftsm_sim.robot import BASE_LINK, compose, parse_base, parse_robot
@@ -18,7 +19,7 @@ from fftsm_tools.headless.loop import run_headless
 from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 from fftsm_tools.scenario import ScenarioError, load_scenario, parse_scenario
 
-ROBOTS = Path(__file__).resolve().parent / 'data' / 'robots'
+ROBOTS = DATA / 'robots'
 ARMS = {'arm6': 6, 'arm7_gripper': 7}
 
 

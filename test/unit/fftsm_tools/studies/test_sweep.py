@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from repo_paths import ROOT
 
 from fftsm_controller.law.fixed_time import PAPER_PARAMETERS, ProposedSystem
 from fftsm_tools.cli import main
@@ -156,7 +157,7 @@ def test_a_spec_file_error_names_the_file_and_yaml_reads_1e_minus_3_as_a_number(
 
 
 def test_a_base_scenario_path_is_read_relative_to_the_spec_file(tmp_path: Path) -> None:
-    base = yaml.safe_load((Path(__file__).parents[1] / 'config' / 'scenarios' /
+    base = yaml.safe_load((ROOT / 'config' / 'scenarios' /
                            'paper_case2.yaml').read_text(encoding='utf-8'))
     (tmp_path / 'scenarios').mkdir()
     (tmp_path / 'scenarios' / 'mine.yaml').write_text(yaml.safe_dump(base), encoding='utf-8')
@@ -534,7 +535,7 @@ def test_every_factor_the_docs_and_the_studies_name_has_a_unit_on_its_axis() -> 
 
     from fftsm_tools.studies.sweep.plots import axis_label
 
-    root = Path(__file__).resolve().parents[1]
+    root = ROOT
     docs = (root / 'docs' / 'sweeps.md').read_text(encoding='utf-8')
     section = docs[docs.index('### Factors: key paths'):docs.index('| form | values |')]
     named = set(re.findall(r'`((?:controller|plant|robot)\.[\w.\[\]]+|duration|dt)`',

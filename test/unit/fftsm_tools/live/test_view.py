@@ -18,8 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from ros_helpers import Spinner, ros_context, wait_for
-from test_run import finish, launch
+from ros_helpers import Spinner, finish, launch, ros_context, wait_for
 
 from fftsm_msgs_py import contract
 from fftsm_tools.recording.bag import typestore

@@ -7,7 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from repo_paths import ROOT
+
 SCRIPT = ROOT / 'scripts' / 'ros_test_loops.py'
 
 

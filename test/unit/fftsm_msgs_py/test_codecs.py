@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -14,6 +13,7 @@ from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSCompatibility, QoSProfile, ReliabilityPolicy, qos_check_compatible
 from rclpy.time import Time as RclpyTime
+from repo_paths import ROOT
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -22,7 +22,6 @@ from fftsm_msgs_py.contract import JOINT_NAMES, N_JOINTS
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_tools.launch.procenv import ros_env
 
-ROOT = Path(__file__).resolve().parents[1]
 RNG_SEED = 0
 
 

@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from bag_helpers import check_bag, read_mcap, read_rosbags
+from repo_paths import DATA
 
 from fftsm_msgs_py import contract
 from fftsm_msgs_py.cdr import JointStateWriter, OdometryWriter, clock_bytes
@@ -26,7 +27,7 @@ from fftsm_tools.errors import ToolsError
 from fftsm_tools.recording.bag import BagWriter, typestore
 from fftsm_tools.recording.tf import TF, TF_HASH, TF_SCHEMA, TF_STATIC, LinkTransforms, add_tf
 
-DATA = Path(__file__).parent / 'data' / 'robots'
+DATA = DATA / 'robots'
 MS = 1_000_000
 
 

@@ -7,7 +7,8 @@ import re
 import subprocess
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from repo_paths import ROOT
+
 TEXT = {'.py', '.md', '.yaml', '.yml', '.toml', '.sh', '.cfg', '.xml', '.txt', '.urdf', ''}
 LINK = re.compile(r'\[[^\]]*\]\(([^)#\s]+)(?:#[^)]*)?\)')
 DOC = re.compile(r'(?<![\w./-])([\w./-]*[A-Za-z_]\w*\.md)\b')
@@ -21,7 +22,7 @@ def _files() -> list[Path]:
     names = subprocess.run(['git', 'ls-files', '--cached', '--others', '--exclude-standard'],
                            cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
     return [ROOT / n for n in names if Path(n).suffix in TEXT and (ROOT / n).is_file()
-            and not n.startswith('test/data/') and n != 'test/test_doc_references.py']
+            and not n.startswith('test/data/') and n != 'test/features/test_doc_references.py']
 
 
 def _exists(name: str, where: Path) -> bool:

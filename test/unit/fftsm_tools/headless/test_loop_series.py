@@ -4,7 +4,7 @@ from its formula, the law's series from a fresh law replayed on the recorded sta
 base's pose and twist from the conservation of the system's momentum (no external force or
 torque acts on a free-floating robot whose joints are driven: the paper's plant starts at
 rest, so its momentum stays zero). A batch's series equal these runs' bit for bit
-(test_headless_batch.py), so the same checks hold for them."""
+(test_batch.py), so the same checks hold for them."""
 
 from __future__ import annotations
 

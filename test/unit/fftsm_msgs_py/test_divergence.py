@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from repo_paths import DATA
 
 from fftsm_msgs_py.divergence import (
     EXIT_DIVERGED,
@@ -26,7 +27,7 @@ from fftsm_msgs_py.errors import InterfaceError
 from fftsm_tools.headless.loop import RunResult, build_cores, run_headless
 from fftsm_tools.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 
-DATA = Path(__file__).parent / 'data' / 'robots'
+DATA = DATA / 'robots'
 DIVERGES = DATA / 'arm6_diverges.yaml'
 
 
@@ -204,7 +205,7 @@ def test_a_study_records_a_diverged_run_with_its_divergence_batched_or_not(
 
 def test_a_lockstep_run_that_diverges_ends_with_the_headless_line_and_its_report_says_it(
         tmp_path: Path) -> None:
-    from test_run import finish, launch
+    from ros_helpers import finish, launch
 
     headless = run_headless(load_scenario(DIVERGES))
     divergence = headless.divergence

@@ -6,15 +6,14 @@ stored time series (regenerated only by scripts/regenerate_reference_series.py, 
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import ROOT
 
 from fftsm_tools.headless.loop import run_headless
 from fftsm_tools.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / 'test' / 'data' / 'paper_case1_1s.npz'
 
 

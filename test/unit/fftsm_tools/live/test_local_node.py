@@ -182,8 +182,10 @@ def _answered(executor: FakeExecutor, answer: Any, delay: float = 0.01) -> FakeF
 
 def test_a_refused_copy_after_the_first_was_taken_is_still_a_success() -> None:
     # The first request reaches the node late, after its silence: the state then still says
-    # inactive, so a copy goes out. The node takes the first (its answer lost) and refuses the
-    # copy, whose answer is the one that comes back.
+    # inactive, so a copy goes out. The node takes the first (its answer lost) as the copy
+    # goes out, and refuses the copy, whose answer is the one that comes back. (The node
+    # takes the first when the copy is sent, not at a fixed time: on a loaded machine a
+    # silence can come late, and the state would then already say active.)
     executor = FakeExecutor()
     node = FakeLifecycleNode(executor, 'inactive')
     client = _client(node)
@@ -192,9 +194,9 @@ def test_a_refused_copy_after_the_first_was_taken_is_still_a_success() -> None:
     def late_first(request: Any) -> Any:
         sent.append(request)
         if len(sent) == 1:
-            executor.later(0.3, lambda: setattr(node, 'state', 'active'))
             return FakeFuture()
-        return _answered(executor, SimpleNamespace(success=False), delay=0.35)
+        node.state = 'active'
+        return _answered(executor, SimpleNamespace(success=False))
 
     client._change = _change_service(late_first)
     assert client.change('activate', time.monotonic() + 5.0) is True

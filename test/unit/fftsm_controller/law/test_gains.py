@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from repo_paths import ROOT
 
 from fftsm_controller.law.gains import (
     GAIN_NAMES,
@@ -16,7 +17,7 @@ from fftsm_controller.law.gains import (
     make_gains,
 )
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = ROOT
 
 
 def test_paper_gains_are_the_section_4_values() -> None:

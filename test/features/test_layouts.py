@@ -7,15 +7,15 @@ import json
 import re
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
+from repo_paths import ROOT
 
 from fftsm_msgs_py import contract
 from fftsm_tools.recording.tf import TF, TF_STATIC
 
-LAYOUTS = Path(__file__).resolve().parents[1] / 'config' / 'layouts'
+LAYOUTS = ROOT / 'config' / 'layouts'
 #: Every topic of the contract, ``~/`` names under the controller node.
 TOPICS = {contract.expand_private(name): spec for name, spec in contract.FIELDS.items()}
 #: Topics a layout may name without fields: the nodes' statuses and the transforms.

@@ -68,13 +68,13 @@ def test_the_socket_is_per_user_and_per_domain() -> None:
     assert f'-{os.getuid()}-7.sock' in str(socket_path(7))
 
 
-@pytest.mark.ros
 def _node_logs(run: Path) -> str:
     """The last lines of the launched nodes' logs, for an assertion's message."""
     return ''.join(f'\n--- {log.name}\n' + '\n'.join(log.read_text().splitlines()[-20:])
                    for log in sorted((run / 'logs').glob('*.log')))
 
 
+@pytest.mark.ros
 def test_fftsm_param_retunes_a_launched_stack_through_the_launcher(tmp_path: Path) -> None:
     domain = int(ros_env()['ROS_DOMAIN_ID'])
     # (3600 simulated s: a lockstep run goes at 5x real time or more, and must outlive the

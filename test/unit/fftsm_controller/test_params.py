@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from repo_paths import ROOT
 
 from fftsm_controller.errors import FftsmControllerError
 from fftsm_controller.law.gains import Gains
@@ -17,7 +18,7 @@ from fftsm_controller.params import (
     propose_gains,
 )
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = ROOT
 
 
 def test_config_and_docs_are_generated_from_the_schema() -> None:

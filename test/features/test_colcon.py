@@ -9,10 +9,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from repo_paths import ROOT
 
 from fftsm_tools.launch.processes import ChildProcess
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = ROOT
 PACKAGES = ('fftsm_msgs_py', 'fftsm_controller', 'fftsm_sim', 'fftsm_tools')
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from repo_paths import DATA
 
 from fftsm_controller.law.comparison import LinearBoundaryLayerGains
 from fftsm_controller.law.gains import GAIN_SPECS, SPECS_BY_NAME, Gains
@@ -36,7 +37,7 @@ from fftsm_tools.studies.tuning.trials import (
     evaluate_trials,
 )
 
-ROBOTS = Path(__file__).resolve().parent / 'data' / 'robots'
+ROBOTS = DATA / 'robots'
 
 
 # --- the space -------------------------------------------------------------------------------

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from repo_paths import DATA, ROOT
 
 from fftsm_tools.launch.procenv import fftsm_argv, ros_env
 
@@ -94,7 +95,7 @@ WRITERS = {
     'report': ['BAG'],
     'run': ['--duration', '1000'],
     'record': ['--duration', '1000'],
-    'sweep': [str(Path(__file__).resolve().parents[1] / 'config' / 'studies'
+    'sweep': [str(ROOT / 'config' / 'studies'
                   / 'initial_error_step.yaml')],
     'tune': ['paper_case1', '--trials', '100000'],
     'bench': ['--trials', '100000'],
@@ -256,7 +257,7 @@ def test_torques_are_drawn_on_a_symlog_axis_and_overlaid_runs_apart(
 @pytest.mark.parametrize('command', ['simulate', 'run'])
 def test_a_robot_the_loader_refuses_is_one_line_before_anything_starts(
         command: str, tmp_path: Path) -> None:
-    urdf = Path(__file__).resolve().parent / 'data' / 'robots' / 'arm6.urdf'
+    urdf = DATA / 'robots' / 'arm6.urdf'
     scenario = tmp_path / 'bad_robot.yaml'
     scenario.write_text(
         'name: bad_robot\nduration: 0.1\ndt: 0.001\n'
