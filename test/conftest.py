@@ -8,10 +8,14 @@ from __future__ import annotations
 
 import os
 
-# Network rule: loopback discovery only; a per-run domain so parallel runs do not talk.
+from fftsm_msgs_py.domain_lease import lease_domain_id
+
+# Network rule: loopback discovery only; a domain no other process of ours holds, so that
+# parallel runs (two worktrees, a run beside the suite) do not talk. A child pytest of a test
+# inherits its parent's domain.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 if 'FFTSM_TEST_DOMAIN_ID' not in os.environ:
-    os.environ['FFTSM_TEST_DOMAIN_ID'] = str(1 + os.getpid() % 100)
+    os.environ['FFTSM_TEST_DOMAIN_ID'] = str(lease_domain_id())
 os.environ['ROS_DOMAIN_ID'] = os.environ['FFTSM_TEST_DOMAIN_ID']
 # The nodes' Fast DDS profile (announcements every 0.2 s) for the test process's own nodes too.
 from fftsm_msgs_py.dds_profile import use_default_profile

@@ -38,6 +38,7 @@ from fftsm_msgs_py.divergence import DivergenceBounds, parse_bounds
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.param_spec import ParamSpec
 from fftsm_msgs_py.scenario_files import read_scenario
+from fftsm_msgs_py.values import ValueChecks
 
 #: A parameter's current value by name (the node's ``get_parameter(name).value``).
 Values = Callable[[str], Any]
@@ -52,11 +53,7 @@ def robot_joints(doc: Any) -> tuple[str, ...] | None:
     joints = robot.get('joints') if isinstance(robot, dict) else None
     if joints is None:
         return None
-    if isinstance(joints, str) or not isinstance(joints, list) or \
-            not all(isinstance(j, str) for j in joints):
-        raise FftsmControllerError(f'robot.joints: expected a list of joint names, got '
-                                   f'{joints!r}')
-    return tuple(joints)
+    return ValueChecks(FftsmControllerError).as_names(joints, 'robot.joints')
 
 
 class NodeScenario:

@@ -41,6 +41,15 @@ class ValueChecks:
                 raise self.error(
                     f'{path}.{key}: unknown key {key!r}; expected one of {sorted(allowed)!r}')
 
+    def as_names(self, value: object, path: str, what: str = 'joint names'
+                 ) -> tuple[str, ...]:
+        """Return ``value``, a list of strings (``what``: the robot's joints, for example),
+        as a tuple, or raise naming ``path``."""
+        if isinstance(value, str) or not isinstance(value, Sequence) or \
+                not all(isinstance(v, str) for v in value):
+            raise self.error(f'{path}: expected a list of {what}, got {value!r}')
+        return tuple(value)
+
     def as_float(self, value: object, path: str, *, minimum: float | None = None,
                  strictly_positive: bool = False, expect: str | None = None) -> float:
         """Return ``value`` as a finite float (bools rejected), optionally bounded below."""

@@ -12,6 +12,7 @@ from fftsm_sim.errors import SimError
 _checks = ValueChecks(SimError)
 as_mapping = _checks.as_mapping
 check_keys = _checks.check_keys
+as_names = _checks.as_names
 as_float = _checks.as_float
 as_int = _checks.as_int
 as_vector = _checks.as_vector

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.free_flyer import free_flyer_model
-from fftsm_sim._parsing import as_float, as_mapping, as_vector, check_keys
+from fftsm_sim._parsing import as_float, as_mapping, as_names, as_vector, check_keys
 from fftsm_sim.errors import SimError
 
 _ROBOT_KEYS = ('urdf', 'joints', 'locked', 'base')
@@ -89,10 +89,8 @@ def parse_robot(section: object, directory: Path | None, path: str = 'robot') ->
     locked = _locked(section.get('locked'), f'{path}.locked')
     base = None if section.get('base') is None else parse_base(section['base'], f'{path}.base')
     joints = section.get('joints')
-    if joints is not None and (isinstance(joints, str) or not isinstance(joints, Sequence)
-                               or not all(isinstance(j, str) for j in joints)):
-        raise SimError(f'{path}.joints: expected a list of joint names, got {joints!r}')
-    urdf, names = compose(text, locked, base, None if joints is None else tuple(joints),
+    urdf, names = compose(text, locked, base,
+                          None if joints is None else as_names(joints, f'{path}.joints'),
                           f'{path} ({file.name})')
     return Robot(urdf, names, str(file))
 

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from repo_paths import DATA
 
 from fftsm_controller.trajectory import TrajectoryError, parse_trajectory
 from fftsm_msgs_py.values import ValueChecks
@@ -79,3 +80,29 @@ def test_every_parser_refuses_through_the_same_checks_with_its_own_error() -> No
     with pytest.raises(SweepError, match=r'^samples: expected an integer >= 1, got 1\.5'):
         parse_study({'study': 's', 'base': 'paper_case1', 'samples': 1.5,
                      'vary': {'controller.gains.k_a': [1.0]}})
+
+
+@pytest.mark.parametrize('joints', ['j1', [1, 2], ['j1', None], {'j1': 1}, 3.0])
+def test_a_joint_list_is_refused_alike_by_the_robot_parser_and_the_controller_node(
+        joints: object) -> None:
+    from fftsm_controller.errors import FftsmControllerError
+    from fftsm_controller.node_params import robot_joints
+    from fftsm_sim.robot import parse_robot
+
+    said = f'robot.joints: expected a list of joint names, got {joints!r}'
+    with pytest.raises(_MineError) as mine:
+        CHECKS.as_names(joints, 'robot.joints')
+    assert str(mine.value) == said
+    with pytest.raises(FftsmControllerError) as node:
+        robot_joints({'robot': {'urdf': 'arm.urdf', 'joints': joints}})
+    assert str(node.value) == said
+    urdf = DATA / 'robots' / 'arm6.urdf'
+    with pytest.raises(SimError) as sim:
+        parse_robot({'urdf': str(urdf), 'joints': joints}, None)
+    assert str(sim.value) == said
+
+
+def test_a_joint_list_is_given_back_as_a_tuple_in_its_order() -> None:
+    assert CHECKS.as_names(['b', 'a'], 'x') == ('b', 'a')
+    assert CHECKS.as_names(('a',), 'x') == ('a',)
+    assert CHECKS.as_names([], 'x') == ()

@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from fftsm_msgs_py.domain_lease import lease_domain_id
 from fftsm_tools.errors import ToolsError
 
 #: Wall seconds the simulator waits, once its start checks pass, before its first state.
@@ -124,10 +125,13 @@ def write_params(path: Path, node: str, params: Mapping[str, Any]) -> Path:
 
 
 def pick_domain_id(explicit: int | None) -> int:
+    """The run's domain id: ``--domain-id``, else ``ROS_DOMAIN_ID``, else one that no other
+    fftsm process on this machine holds (:func:`~fftsm_msgs_py.domain_lease.lease_domain_id`,
+    held while the launcher lives)."""
     if explicit is not None:
         return explicit
     env = os.environ.get('ROS_DOMAIN_ID', '')
-    return int(env) if env.isdigit() else 1 + os.getpid() % 100
+    return int(env) if env.isdigit() else lease_domain_id()
 
 
 #: Off a terminal: a progress line this often (wall s).

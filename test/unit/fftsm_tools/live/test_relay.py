@@ -89,6 +89,14 @@ def test_fftsm_param_retunes_a_launched_stack_through_the_launcher(tmp_path: Pat
         while not path.exists():
             assert time.monotonic() < deadline and run.poll() is None, 'no relay socket'
             time.sleep(0.1)
+        # The relay is up before the nodes are: wait for the controller to be active (its
+        # start, numba and Pinocchio imported, took over 10 s on a machine at load 12).
+        log = tmp_path / 'run' / 'logs' / 'controller.log'
+        deadline = time.monotonic() + 120.0
+        while not (log.exists() and 'activate: active' in log.read_text(errors='replace')):
+            assert time.monotonic() < deadline and run.poll() is None, \
+                'the controller did not become active' + _node_logs(tmp_path / 'run')
+            time.sleep(0.1)
         # The launcher answers: the same lines and codes as the DDS path.
         answer = request(path, {'verb': 'set', 'node': '/controller_node', 'name': 'k_a',
                                 'value': 1.5, 'timeout': 10})

@@ -1,0 +1,71 @@
+"""Domain ids held one process at a time (fftsm_msgs_py.domain_lease): two processes never
+hold the same id, a released or dead holder's id is free again."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fftsm_msgs_py import domain_lease
+from fftsm_msgs_py.domain_lease import DOMAINS, lease_domain_id, release
+
+HOLD = """
+import sys, time
+from pathlib import Path
+from fftsm_msgs_py.domain_lease import lease_domain_id
+print(lease_domain_id(Path(sys.argv[1]), int(sys.argv[2])), flush=True)
+time.sleep(float(sys.argv[3]))
+"""
+
+
+def _holder(folder: Path, start: int, hold_s: float = 30.0) -> tuple[subprocess.Popen[str], int]:
+    proc = subprocess.Popen([sys.executable, '-c', HOLD, str(folder), str(start), str(hold_s)],
+                            stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    return proc, int(proc.stdout.readline())
+
+
+def test_a_domain_another_process_holds_is_not_given_until_it_is_gone(tmp_path: Path) -> None:
+    proc, theirs = _holder(tmp_path, start=4)
+    try:
+        assert theirs == DOMAINS[4]
+        mine = lease_domain_id(tmp_path, start=4)  # the same start: the next id
+        assert mine == DOMAINS[5]
+        release(mine)
+    finally:
+        proc.kill()
+        proc.wait()
+    # Killed, the holder's lock went with it.
+    again = lease_domain_id(tmp_path, start=4)
+    assert again == theirs
+    release(again)
+
+
+def test_one_process_never_takes_an_id_twice_and_a_released_one_is_free(tmp_path: Path) -> None:
+    first = lease_domain_id(tmp_path, start=0)
+    second = lease_domain_id(tmp_path, start=0)
+    assert (first, second) == (DOMAINS[0], DOMAINS[1])
+    release(first)
+    assert lease_domain_id(tmp_path, start=0) == first
+    release(first)
+    release(second)
+
+
+def test_the_search_wraps_around_and_says_when_every_id_is_held(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(domain_lease, 'DOMAINS', range(7, 10))
+    proc, theirs = _holder(tmp_path, start=2)  # (the holder has the real range: id 3)
+    try:
+        held = [lease_domain_id(tmp_path, start=2) for _ in range(3)]
+        assert held == [9, 7, 8]
+        with pytest.raises(RuntimeError, match='every ROS domain id 7-9 is held'):
+            lease_domain_id(tmp_path, start=2)
+    finally:
+        for domain in held:
+            release(domain)
+        proc.kill()
+        proc.wait()
+    assert theirs == 3
