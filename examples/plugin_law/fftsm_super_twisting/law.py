@@ -77,7 +77,7 @@ class SuperTwistingController:
         return self._gains
 
     @gains.setter
-    def gains(self, gains: SuperTwistingGains) -> None:
+    def gains(self, gains: object) -> None:  # (as ControlLaw's: any object, checked)
         if not isinstance(gains, SuperTwistingGains):
             raise LawError(f'gains must be a SuperTwistingGains record, got '
                            f'{type(gains).__name__}')

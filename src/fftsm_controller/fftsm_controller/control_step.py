@@ -37,7 +37,7 @@ import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from fftsm_controller.core import ControllerConfig, ControllerCore
 from fftsm_controller.errors import FftsmControllerError
@@ -52,6 +52,9 @@ from fftsm_msgs_py import contract
 from fftsm_msgs_py.divergence import Divergence, DivergenceBounds, DivergenceCheck, effort_limits
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.loop_timing import LoopTiming
+
+if TYPE_CHECKING:
+    from fftsm_controller.nominal import NominalModel
 
 #: The controller's counters on /diagnostics, in their order there.
 COUNTERS = ('states', 'commands', 'rejected_states', 'not_ready', 'rejected_trajectories',
@@ -112,7 +115,8 @@ class ControlStep:
         self.splice = TrajectorySplice()
         self.publish_introspection = True
         self.introspection_every = 1
-        self.core: ControllerCore | None = None  #: (made at configure, with the codecs)
+        #: (made at configure, with the codecs)
+        self.core: ControllerCore[NominalModel] | None = None
         self.config: ControllerConfig | None = None
         self.check: DivergenceCheck | None = None
         self.codecs: JointCodecs | None = None

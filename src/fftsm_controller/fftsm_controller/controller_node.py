@@ -29,7 +29,6 @@ from trajectory_msgs.msg import JointTrajectory
 
 from fftsm_controller.control_step import ControlStep, StepEvents
 from fftsm_controller.errors import FftsmControllerError
-from fftsm_controller.law.gains import Gains
 from fftsm_controller.lifecycle import ControllerLifecycle
 from fftsm_controller.managed_node import ManagedNode
 from fftsm_controller.node_params import NodeScenario, review
@@ -199,13 +198,13 @@ class ControllerNode(ManagedNode):
         return SetParametersResult(successful=True)
 
     @property
-    def active_gains(self) -> Gains:
-        """The gains the law uses now (an accepted change shows here from the next step);
-        unconfigured, those configure would read."""
+    def active_gains(self) -> object:
+        """The gains the law uses now (an accepted change shows here from the next step), a
+        record of the law's own type; unconfigured, the
+        :class:`~fftsm_controller.law.gains.Gains` configure would read."""
         core = self._step.core
-        gains: Gains = core.gains if core is not None else \
+        return core.gains if core is not None else \
             self._scenario.read_config(self._value).gains
-        return gains
 
     # --- callbacks: check and store, and the one update path (ControlStep) ------------------
 

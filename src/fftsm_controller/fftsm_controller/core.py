@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Generic, Protocol, TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,7 +29,14 @@ class Law(Protocol):
     """What the core needs of a control law (the NFSMS law, the comparison laws and plug-ins:
     :class:`fftsm_controller.law.plugins.ControlLaw`)."""
 
-    gains: Any
+    @property
+    def gains(self) -> object:
+        """The law's gains record, of its own type (the setter refuses, with LawError, an
+        object that is not a record the law takes)."""
+        ...
+
+    @gains.setter
+    def gains(self, gains: object) -> None: ...
 
     def step(self, q: Vector, qdot: Vector, q_d: Vector, qdot_d: Vector, qddot_d: Vector,
              H0: NDArray[np.float64], C0qdot: Vector, dt: float) -> LawOutput:
@@ -54,10 +61,15 @@ class NominalTerms(Protocol):
         ...
 
 
-class ControllerCore:
+#: The core's nominal model type (:class:`~fftsm_controller.nominal.NominalModel` in the node
+#: and the headless runners, whose callers read its joints and Pinocchio model too).
+_Nominal = TypeVar('_Nominal', bound=NominalTerms)
+
+
+class ControllerCore(Generic[_Nominal]):
     """Nominal model + law + reference trajectory, stepped by state time stamps (s)."""
 
-    def __init__(self, nominal: NominalTerms, law: Law, trajectory: Trajectory,
+    def __init__(self, nominal: _Nominal, law: Law, trajectory: Trajectory,
                  max_dt: float = math.inf) -> None:
         self.nominal = nominal
         self.law = law
@@ -75,11 +87,12 @@ class ControllerCore:
         return self._t_prev
 
     @property
-    def gains(self) -> Any:
-        """The gains record the law uses now."""
+    def gains(self) -> object:
+        """The gains record the law uses now (of the law's own type: a
+        :class:`~fftsm_controller.law.gains.Gains` for the proposed law)."""
         return self.law.gains
 
-    def set_gains(self, gains: Any) -> None:
+    def set_gains(self, gains: object) -> None:
         """Use ``gains`` (a record of the law's gains type) from the next update on (a runtime
         change: the adaptive state and the step clock stay as they are).
 
@@ -136,10 +149,10 @@ class ControllerConfig:
     """The controller section of a scenario."""
 
     gains: Gains
-    trajectory_spec: Mapping[str, Any]
+    trajectory_spec: Mapping[str, object]
     c_hat0: tuple[float, float, float] = (0.0, 0.0, 0.0)
     law: str = 'nfsms'
-    law_options: Mapping[str, Any] = field(default_factory=dict)
+    law_options: Mapping[str, object] = field(default_factory=dict)
 
     def trajectory(self, n: int) -> Trajectory:
         """The reference trajectory of ``controller.trajectory`` for ``n`` joints (positions
@@ -154,7 +167,7 @@ class ControllerConfig:
         return make_law(self.law, self.gains, n, self.law_options, np.array(self.c_hat0))
 
 
-def parse_controller_config(mapping: Mapping[str, Any], base_gains: Gains,
+def parse_controller_config(mapping: Mapping[str, object], base_gains: Gains,
                             path: str = 'controller', n: int | None = 7) -> ControllerConfig:
     """Parse ``{gains: {...}, trajectory: {...}, c_hat0: [..], law: nfsms}`` (gains override
     ``base_gains``) for ``n`` joints (None: not known yet, the per-joint vectors are checked
@@ -176,8 +189,10 @@ def parse_controller_config(mapping: Mapping[str, Any], base_gains: Gains,
         raise FftsmControllerError(f'{path}.trajectory: missing')
     c_hat0 = parse_c_hat0(mapping.get('c_hat0', [0.0, 0.0, 0.0]), f'{path}.c_hat0')
     options = mapping.get('law_options') or {}
-    config = ControllerConfig(gains, mapping['trajectory'], c_hat0,
-                              str(mapping.get('law', 'nfsms')), options)
+    # (each a mapping or refused later: parse_trajectory and the law's builder check them)
+    config = ControllerConfig(gains, cast(Mapping[str, object], mapping['trajectory']), c_hat0,
+                              str(mapping.get('law', 'nfsms')),
+                              cast(Mapping[str, object], options))
     if n is not None:
         config.trajectory(n)  # validate now, with the key path
     try:

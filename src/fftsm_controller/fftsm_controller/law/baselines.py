@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Generic, TypeVar
+from typing import Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,7 +41,7 @@ def _search(low: float, high: float) -> dict[str, SearchRange]:
     return {'search': SearchRange(low, high, tuned=True)}
 
 
-def _positive(law: str, name: str, value: Any) -> float:
+def _positive(law: str, name: str, value: object) -> float:
     """``value`` as a finite float > 0, else a LawError naming the law and the option."""
     if isinstance(value, bool) or not isinstance(value, int | float) or \
             not math.isfinite(value) or value <= 0.0:
@@ -67,7 +67,7 @@ class LinearBoundaryLayerGains:
     #: boundary-layer half-width (rad/s)
     phi: float = field(default=0.02, metadata=_search(1e-4, 10.0))
 
-    def replace(self, changes: Mapping[str, Any]) -> LinearBoundaryLayerGains:
+    def replace(self, changes: Mapping[str, object]) -> LinearBoundaryLayerGains:
         """A validated copy with ``changes`` (option names ``lam``, ``K``, ``phi``)."""
         return replace(self, **checked_options('linear_boundary_layer', changes,
                                                tuple(f.name for f in fields(self))))
@@ -96,7 +96,7 @@ class _StatelessLaw(Generic[_G]):
         return self._gains
 
     @gains.setter
-    def gains(self, gains: _G) -> None:
+    def gains(self, gains: object) -> None:  # (any object: one not of the gains type is refused)
         if not isinstance(gains, self._gains_type):
             raise LawError(f'gains must be a {self._gains_type.__name__} record, got '
                            f'{type(gains).__name__}')
@@ -166,7 +166,7 @@ class ComputedTorquePdGains:
     kp: float = field(default=100.0, metadata=_search(1.0, 1e6))  #: position gain (1/s^2)
     kd: float = field(default=20.0, metadata=_search(1.0, 5000.0))  #: velocity gain (1/s)
 
-    def replace(self, changes: Mapping[str, Any]) -> ComputedTorquePdGains:
+    def replace(self, changes: Mapping[str, object]) -> ComputedTorquePdGains:
         """A validated copy with ``changes`` (option names ``kp``, ``kd``, or ``omega`` alone
         for the critically damped pair ``kp = omega^2``, ``kd = 2 omega``)."""
         values = checked_options('computed_torque_pd', changes, ('kp', 'kd', 'omega'))
@@ -206,8 +206,8 @@ class ComputedTorquePdController(_StatelessLaw[ComputedTorquePdGains]):
 
 
 
-def checked_options(law: str, options: Mapping[str, Any],
-                    known: tuple[str, ...]) -> dict[str, Any]:
+def checked_options(law: str, options: Mapping[str, object],
+                    known: tuple[str, ...]) -> dict[str, float | bool]:
     """Validate the option mapping of the comparison law ``law`` (a baseline's, or a surface
     law's ``adaptive``): known names, values of the right kind."""
     if not isinstance(options, Mapping):
@@ -216,7 +216,7 @@ def checked_options(law: str, options: Mapping[str, Any],
     if unknown:
         accepted = ', '.join(known) if known else 'none'
         raise LawError(f'{law}: unknown option(s) {unknown}; accepted: {accepted}')
-    values: dict[str, Any] = {}
+    values: dict[str, float | bool] = {}
     for name, value in options.items():
         if name == 'adaptive':
             if not isinstance(value, bool):

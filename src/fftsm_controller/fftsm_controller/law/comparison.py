@@ -21,7 +21,7 @@ units (N*m, rad, rad/s, s).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any, NamedTuple, TypeAlias
+from typing import NamedTuple, TypeAlias
 
 from fftsm_controller.law.baselines import (
     ComputedTorquePdController,
@@ -49,33 +49,33 @@ ComparisonLaw: TypeAlias = (AdaptiveSlidingModeController | LinearBoundaryLayerC
 
 
 def _surface_law(surface: Callable[[Gains], PowerSumSurface]
-                 ) -> Callable[[Gains, int, Mapping[str, Any]], ComparisonLaw]:
-    def build(gains: Gains, n: int, options: Mapping[str, Any]) -> ComparisonLaw:
+                 ) -> Callable[[Gains, int, Mapping[str, object]], ComparisonLaw]:
+    def build(gains: Gains, n: int, options: Mapping[str, object]) -> ComparisonLaw:
         values = checked_options(surface.__name__.removesuffix('_surface'), options,
                                  ('adaptive',))
         return AdaptiveSlidingModeController(gains, surface, n,
-                                             adaptive=values.get('adaptive', True))
+                                             adaptive=bool(values.get('adaptive', True)))
     return build
 
 
-def _no_adaptive(gains: Gains, n: int, options: Mapping[str, Any]) -> ComparisonLaw:
+def _no_adaptive(gains: Gains, n: int, options: Mapping[str, object]) -> ComparisonLaw:
     checked_options('nfsms_no_adaptive', options, ())
     return NfsmsController(gains, n, adaptive=False)
 
 
-def _boundary_layer(gains: Gains, n: int, options: Mapping[str, Any]) -> ComparisonLaw:
+def _boundary_layer(gains: Gains, n: int, options: Mapping[str, object]) -> ComparisonLaw:
     return LinearBoundaryLayerController(LinearBoundaryLayerGains().replace(options), n,
                                          gains.k_joint, gains.gamma_joint)
 
 
-def _computed_torque(gains: Gains, n: int, options: Mapping[str, Any]) -> ComparisonLaw:
+def _computed_torque(gains: Gains, n: int, options: Mapping[str, object]) -> ComparisonLaw:
     return ComputedTorquePdController(ComputedTorquePdGains().replace(options), n,
                                       gains.k_joint)
 
 
 class _LawEntry(NamedTuple):
     description: str
-    build: Callable[[Gains, int, Mapping[str, Any]], ComparisonLaw]
+    build: Callable[[Gains, int, Mapping[str, object]], ComparisonLaw]
 
 
 #: The comparison laws by name: one-line description and builder ``(gains, n, options)``.

@@ -163,7 +163,7 @@ class AdaptiveSlidingModeController:
         return self._gains
 
     @gains.setter
-    def gains(self, gains: Gains) -> None:
+    def gains(self, gains: object) -> None:  # (any object: one that is not a Gains is refused)
         if not isinstance(gains, Gains):
             raise LawError(f'gains must be a Gains record, got {type(gains).__name__}')
         g = gains

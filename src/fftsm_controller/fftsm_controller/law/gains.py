@@ -196,7 +196,7 @@ class Gains:
         each gain."""
         return {spec.name: getattr(self, spec.name) for spec in GAIN_SPECS}
 
-    def replace(self, changes: Mapping[str, Any]) -> Gains:
+    def replace(self, changes: Mapping[str, object]) -> Gains:
         """A new validated set with ``changes`` applied; the whole set is checked at once."""
         return make_gains({**self.as_dict(), **changes})
 
@@ -204,7 +204,7 @@ class Gains:
 def _coerce(spec: GainSpec, value: Any, problems: list[str]) -> float | tuple[float, ...] | None:
     """Turn an int/float (or a sequence of them) into floats, reporting what does not fit."""
 
-    def real(x: Any) -> float | None:
+    def real(x: object) -> float | None:
         if isinstance(x, bool) or not isinstance(x, int | float):
             return None
         return float(x)
@@ -236,7 +236,7 @@ def _switch_coefficients_finite(delta: float, beta1: float) -> bool:
         return False
 
 
-def make_gains(values: Mapping[str, Any]) -> Gains:
+def make_gains(values: Mapping[str, object]) -> Gains:
     """Validate ``values`` (missing names take the schema default) into a :class:`Gains`.
 
     Integers are accepted where reals are expected. Every violation is reported at once, each
@@ -249,7 +249,7 @@ def make_gains(values: Mapping[str, Any]) -> Gains:
     unknown = sorted(set(values) - set(SPECS_BY_NAME))
     if unknown:
         problems.append(f'unknown gain(s) {unknown!r}; known: {", ".join(SPECS_BY_NAME)}')
-    checked: dict[str, Any] = {}
+    checked: dict[str, Any] = {}  # (name -> its kind of value: the Gains fields')
     for spec in GAIN_SPECS:
         value = _coerce(spec, values.get(spec.name, spec.default), problems)
         if value is None:

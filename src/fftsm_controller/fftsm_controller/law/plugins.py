@@ -24,7 +24,7 @@ import importlib.metadata
 import math
 import re
 from collections.abc import Mapping
-from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,8 +35,13 @@ from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains, SearchRange
 from fftsm_controller.law.step_checks import checked_n_joints
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
+#: A gains record type: a dataclass (a plug-in's ``gains_type``, the baselines' records).
+_Record = TypeVar('_Record', bound='DataclassInstance')
 
 #: The entry-point group a package registers its laws under (value ``module:Class``).
 ENTRY_POINT_GROUP = 'fftsm.laws'
@@ -47,7 +52,9 @@ __all__ = [
     'ENTRY_POINT_GROUP',
     'ControlLaw',
     'LawPlugin',
+    'LawPluginClass',
     'PluginLaw',
+    'ReplaceableGains',
     'builtin_laws',
     'check_law_name',
     'entry_point_laws',
@@ -66,12 +73,16 @@ class ControlLaw(Protocol):
     """What every law is, built-in or plug-in: a gains record, a state to reset, a step."""
 
     @property
-    def gains(self) -> Any:
-        """The gains record in use (assigning a new one takes effect at the next step)."""
+    def gains(self) -> object:
+        """The gains record in use (assigning a new one takes effect at the next step).
+
+        Its type is the law's own (:class:`~fftsm_controller.law.gains.Gains`, a baseline's
+        record, a plug-in's ``gains_type``): the core does not know it, so the setter is
+        handed any object and refuses one that is not a record it takes with LawError."""
         ...
 
     @gains.setter
-    def gains(self, gains: Any) -> None: ...
+    def gains(self, gains: object) -> None: ...
 
     def reset(self) -> None:
         """Return the law's state (integrators, estimates) to its initial value."""
@@ -104,7 +115,29 @@ class LawPlugin(ControlLaw, Protocol):
       :func:`~fftsm_controller.law.control.regressor`, for a law without adaptive estimates).
     """
 
-    gains_type: ClassVar[type[Any]]
+    gains_type: ClassVar[type[DataclassInstance]]
+
+
+class LawPluginClass(Protocol):
+    """A plug-in law's class as :func:`resolve_law` has checked it: its ``gains_type`` (a
+    dataclass type with defaults for every field) and its constructor ``Class(gains_record,
+    n_joints)``, whose instance :func:`make_law` checks against :class:`LawPlugin`."""
+
+    __name__: str
+
+    @property
+    def gains_type(self) -> type[DataclassInstance]: ...
+
+    def __call__(self, gains: DataclassInstance, n_joints: int, /) -> object: ...
+
+
+@runtime_checkable
+class ReplaceableGains(Protocol):
+    """A gains record with its own validated ``replace(changes) -> record`` (the proposed law's
+    :class:`~fftsm_controller.law.gains.Gains` and the baselines' records have one; a plug-in's
+    may)."""
+
+    def replace(self, changes: Mapping[str, object]) -> object: ...
 
 
 class PluginLaw(NamedTuple):
@@ -112,13 +145,12 @@ class PluginLaw(NamedTuple):
 
     name: str  #: ``module:Class`` or the entry point's name
     target: str  #: ``module:Class``
-    cls: type[Any]
+    cls: LawPluginClass
 
     @property
-    def gains_type(self) -> type[Any]:
+    def gains_type(self) -> type[DataclassInstance]:
         """The class's gains record type."""
-        gains_type: type[Any] = self.cls.gains_type
-        return gains_type
+        return self.cls.gains_type
 
     @property
     def description(self) -> str:
@@ -186,7 +218,7 @@ def resolve_law(name: str) -> PluginLaw | None:
     return PluginLaw(name, target, _plugin_class(name, target))
 
 
-def _plugin_class(name: str, target: str) -> type[Any]:
+def _plugin_class(name: str, target: str) -> LawPluginClass:
     """The class ``target`` (``module:Class``) names, checked; errors name ``name``."""
     where = name if name == target else f'{name} (entry point {target})'
     if not _TARGET.match(target):
@@ -218,7 +250,7 @@ def _plugin_class(name: str, target: str) -> type[Any]:
         raise LawError(f'law {where!r}: class {qualname} lacks {", ".join(missing)} of the law '
                        'interface (fftsm_controller.law.plugins.LawPlugin: gains_type, gains, '
                        'reset(), step(...) -> LawOutput)')
-    cls: Any = obj
+    cls: Any = obj  # (a class whose members were checked above; its gains_type is next)
     gains_type = cls.gains_type
     if not (isinstance(gains_type, type) and dataclasses.is_dataclass(gains_type)):
         raise LawError(f'law {where!r}: gains_type must be a dataclass type, got '
@@ -229,10 +261,12 @@ def _plugin_class(name: str, target: str) -> type[Any]:
     if no_default:
         raise LawError(f'law {where!r}: every field of gains_type {gains_type.__name__} needs '
                        f'a default; {", ".join(no_default)} has none')
-    return obj
+    checked: LawPluginClass = cls
+    return checked
 
 
-def plugin_gains(plugin: PluginLaw, options: Mapping[str, Any] | None = None) -> Any:
+def plugin_gains(plugin: PluginLaw, options: Mapping[str, object] | None = None
+                 ) -> DataclassInstance:
     """The gains record of ``plugin`` with ``options`` (``controller.law_options``) over its
     defaults (:func:`gains_record`).
 
@@ -242,8 +276,8 @@ def plugin_gains(plugin: PluginLaw, options: Mapping[str, Any] | None = None) ->
     return gains_record(plugin.name, plugin.gains_type, options)
 
 
-def gains_record(law: str, gains_type: type[Any], options: Mapping[str, Any] | None = None
-                 ) -> Any:
+def gains_record(law: str, gains_type: type[_Record],
+                 options: Mapping[str, object] | None = None) -> _Record:
     """A ``gains_type`` record of ``law`` with ``options`` over its defaults: by the record's
     own ``replace(options)`` if it has one, else field by field (known names, finite numbers,
     a bool for a bool field) then the record's own checks (``__post_init__``).
@@ -272,7 +306,7 @@ def gains_record(law: str, gains_type: type[Any], options: Mapping[str, Any] | N
     unknown = sorted(str(k) for k in options if k not in names)
     if unknown:
         raise LawError(f'{law}: unknown option(s) {unknown}; accepted: {", ".join(names)}')
-    values: dict[str, Any] = {}
+    values: dict[str, object] = {}
     for key, value in options.items():
         default = getattr(base, key)
         if isinstance(default, bool):
@@ -296,7 +330,7 @@ def _named(law: str, err: Exception, lead: str = '') -> LawError:
     return LawError(text if text.startswith(f'{law}:') and not lead else f'{law}: {lead}{text}')
 
 
-def searched_fields(law: str, gains_type: type[Any]
+def searched_fields(law: str, gains_type: type[DataclassInstance]
                     ) -> tuple[tuple[str, SearchRange, float], ...]:
     """``(field, search range, default)`` of every field of ``law``'s gains record type with
     ``metadata['search']``, in field order: the law's dimensions for ``fftsm tune`` (each range
@@ -323,7 +357,7 @@ def searched_fields(law: str, gains_type: type[Any]
 
 
 def make_comparison_law(name: str, gains: Gains, n: int,
-                        options: Mapping[str, Any] | None = None) -> ComparisonLaw:
+                        options: Mapping[str, object] | None = None) -> ComparisonLaw:
     """The comparison law ``name`` for ``n`` joints.
 
     ``gains`` configures the surface laws (their surface from ``k_a, k_b, alpha1, beta1,
@@ -351,7 +385,7 @@ def make_comparison_law(name: str, gains: Gains, n: int,
     return entry.build(gains, checked_n_joints(n), {} if options is None else options)
 
 
-def make_law(name: str, gains: Gains, n: int, options: Mapping[str, Any] | None = None,
+def make_law(name: str, gains: Gains, n: int, options: Mapping[str, object] | None = None,
              c_hat0: NDArray[np.float64] | None = None) -> ControlLaw:
     """The law ``name`` for ``n`` joints: the proposed law (``gains``, ``c_hat0``: the initial
     estimates of eq. (24)), a comparison law (``gains`` and ``options``) or a plug-in (its
@@ -379,7 +413,7 @@ def make_law(name: str, gains: Gains, n: int, options: Mapping[str, Any] | None 
     return law
 
 
-def check_law_name(value: Any) -> str | None:
+def check_law_name(value: object) -> str | None:
     """Why ``value`` is not a law the controller can build, or None: the rule of the node's
     ``law`` parameter (a plug-in is imported and checked, its gains built from defaults)."""
     if isinstance(value, str) and value in builtin_laws():
