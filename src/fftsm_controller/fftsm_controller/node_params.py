@@ -78,7 +78,8 @@ class NodeScenario:
             self.config = ControllerConfig(base, {})
             return
         try:
-            self.path, doc = read_scenario(name)
+            self.path, document = read_scenario(name)
+            doc: Any = document  # (unvalidated YAML: what is not a scenario is refused below)
             self.joints = robot_joints(doc)
             dt = doc.get('dt')
             if isinstance(dt, (int, float)) and not isinstance(dt, bool):

@@ -19,13 +19,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.jit import kernel
+
+if TYPE_CHECKING:
+    import pinocchio as pin
 
 Vector = NDArray[np.float64]
 
@@ -54,7 +57,7 @@ class DivergenceBounds:
 _KEYS = {'max_position_error_rad': 'max_position_error', 'torque_factor': 'torque_factor'}
 
 
-def parse_bounds(mapping: Any, path: str = 'divergence') -> DivergenceBounds:
+def parse_bounds(mapping: object, path: str = 'divergence') -> DivergenceBounds:
     """A scenario's ``divergence`` section (None: the defaults): ``{max_position_error_rad:
     x, torque_factor: y}``, each optional, each a finite number > 0.
 
@@ -98,7 +101,7 @@ class Divergence:
         return (f'diverged at t = {self.t:.3f} s: joint {self.joint} {self.quantity} '
                 f'{self.value:.3g} {self.unit} ({why})')
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> dict[str, float | str | None]:
         """The record as ``metrics.json`` and the study records hold it (JSON: a value that is
         not finite is written as its text)."""
         value: float | str = self.value if math.isfinite(self.value) else repr(self.value)
@@ -107,13 +110,13 @@ class Divergence:
                 'reason': self.line()}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> Divergence:
+    def from_dict(cls, d: Mapping[str, object]) -> Divergence:
         """The inverse of :meth:`as_dict` (also reads the string values of a
         ``/diagnostics`` status)."""
         bound = d.get('bound')
-        return cls(float(d['t_s']), str(d['kind']), str(d['quantity']), str(d['joint']),
-                   float(d['value']), str(d['unit']),
-                   None if bound in (None, '', 'None') else float(bound))
+        return cls(_number(d['t_s']), str(d['kind']), str(d['quantity']), str(d['joint']),
+                   _number(d['value']), str(d['unit']),
+                   None if bound in (None, '', 'None') else _number(bound))
 
     def fields(self) -> dict[str, str]:
         """The record as ``/diagnostics`` KeyValues (``diverged_*``)."""
@@ -129,7 +132,16 @@ class Divergence:
                               if k.startswith(prefix)})
 
 
-def effort_limits(model: Any, joints: Sequence[str]) -> Vector:
+def _number(value: object) -> float:
+    """``float(value)`` of a number or its text (a record read back from JSON or KeyValues);
+    float's own TypeError for anything else."""
+    if isinstance(value, str | int | float):
+        return float(value)
+    raise TypeError(f'float() argument must be a string or a real number, not '
+                    f'{type(value).__name__!r}')
+
+
+def effort_limits(model: pin.Model, joints: Sequence[str]) -> Vector:
     """The effort limits (N*m) of ``joints`` in a Pinocchio ``model`` (read by attribute: no
     Pinocchio import here)."""
     return np.array([float(model.effortLimit[model.joints[model.getJointId(name)].idx_v])

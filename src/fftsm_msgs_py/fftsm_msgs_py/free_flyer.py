@@ -9,22 +9,25 @@ Pinocchio is imported when a model is built, so the contract package imports wit
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from fftsm_msgs_py.errors import InterfaceError
 
+if TYPE_CHECKING:
+    import pinocchio as pin
 
-def free_flyer_model(urdf: Any, what: str = 'the robot description') -> Any:
+
+def free_flyer_model(urdf: object, what: str = 'the robot description') -> pin.Model:
     """Parse ``urdf`` (XML text) under a free-flyer root, with zero gravity. ``what`` names the
     description in the messages.
 
     Raises:
         InterfaceError: not text, or not a URDF Pinocchio can parse.
     """
-    import pinocchio as pin
+    import pinocchio as pin  # (here: the contract package imports without it)
 
     if not isinstance(urdf, str):
         raise InterfaceError(f'urdf must be the XML text of a URDF, got {type(urdf).__name__}')
@@ -36,7 +39,7 @@ def free_flyer_model(urdf: Any, what: str = 'the robot description') -> Any:
     return model
 
 
-def arm_mismatch(model: Any, joint_names: Sequence[str]) -> tuple[list[str], list[str]]:
+def arm_mismatch(model: pin.Model, joint_names: Sequence[str]) -> tuple[list[str], list[str]]:
     """The joints of ``joint_names`` that a free-flyer-rooted ``model`` lacks, and the moving
     joints it has beyond them (each caller words the refusal for its users).
 

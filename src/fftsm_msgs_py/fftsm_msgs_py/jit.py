@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, TypeVar, cast
+from typing import TypeVar, cast
 
 import numba
 
@@ -44,7 +44,7 @@ def power(x: float, y: float) -> float:
     return result
 
 
-def kernel_for(signatures: list[Any]) -> Callable[[_F], _F]:
+def kernel_for(signatures: list[object]) -> Callable[[_F], _F]:
     """:func:`kernel` compiled for exactly ``signatures`` (numba types) when it is defined,
     not at its first call: for a kernel the 1 kHz loops call with several array types."""
     def decorate(function: _F) -> _F:

@@ -15,10 +15,20 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
+
+if TYPE_CHECKING:
+    from rcl_interfaces.msg import ParameterDescriptor
 
 #: The ROS parameter types a spec may have.
 Kind = Literal['bool', 'integer', 'double', 'string', 'double_array', 'string_array']
+#: A parameter's default, of its kind: a bool, an integer, a real, a string, a list (or tuple)
+#: of reals or of strings.
+ParamValue: TypeAlias = (bool | int | float | str | list[float] | list[str] | tuple[float, ...]
+                         | tuple[str, ...])
+#: A value rule: why a value is refused, or None. It is called with a value that passed the
+#: kind's type check (any value, for a spec with ``rule_types``), so it takes any object.
+Rule: TypeAlias = Callable[[object], str | None]
 
 
 @dataclass(frozen=True)
@@ -43,25 +53,25 @@ class ParamSpec:
     """
 
     name: str
-    default: Any
+    default: ParamValue
     kind: Kind
     description: str
     dynamic: bool = False
-    rule: Callable[[Any], str | None] | None = None
+    rule: Rule | None = None
     rule_text: str = ''
     unit: str = ''
     length: int | None = None
     other_types: bool = False
     rule_types: bool = False
 
-    def check(self, value: Any) -> str | None:
+    def check(self, value: object) -> str | None:
         """Why ``value`` is not admissible for this parameter on its own, or None."""
         reason = self._type_reason(value)
         if reason is None and self.rule is not None:
             reason = self.rule(value)
         return reason
 
-    def _type_reason(self, value: Any) -> str | None:
+    def _type_reason(self, value: object) -> str | None:
         name, kind = self.name, self.kind
         if self.rule_types:
             return None
@@ -97,7 +107,7 @@ class ParamSpec:
             return f'double[{self.length}]'
         return self.kind
 
-    def descriptor(self) -> Any:
+    def descriptor(self) -> ParameterDescriptor:
         """The rcl_interfaces ParameterDescriptor the node declares this parameter with."""
         from rcl_interfaces.msg import ParameterDescriptor
 
@@ -107,7 +117,7 @@ class ParamSpec:
             dynamic_typing=self.other_types or self.kind in ('double', 'double_array'))
 
 
-def _real(value: Any) -> bool:
+def _real(value: object) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool) and \
         math.isfinite(value)
 
@@ -122,7 +132,7 @@ def by_name(specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:
     return table
 
 
-def check_value(specs: Mapping[str, ParamSpec], node: str, name: str, value: Any
+def check_value(specs: Mapping[str, ParamSpec], node: str, name: str, value: object
                 ) -> str | None:
     """Why ``value`` is not admissible for ``node``'s parameter ``name``, or None; an unknown
     name is refused with the known ones."""
@@ -140,14 +150,17 @@ def real_names(specs: Iterable[ParamSpec]) -> tuple[frozenset[str], frozenset[st
             frozenset(s.name for s in specs if s.kind == 'double_array'))
 
 
-def positive(name: str, unit: str = '') -> Callable[[Any], str | None]:
-    """The rule ``value > 0``."""
-    return lambda value: None if value > 0 else f'{name}={value!r}: expected a number > 0{unit}'
+def positive(name: str, unit: str = '') -> Rule:
+    """The rule ``value > 0`` (of a real: the type check comes first)."""
+    def rule(value: Any) -> str | None:  # (a real number)
+        return None if value > 0 else f'{name}={value!r}: expected a number > 0{unit}'
+
+    return rule
 
 
-def integer_range(name: str, low: int, high: int | None = None) -> Callable[[Any], str | None]:
+def integer_range(name: str, low: int, high: int | None = None) -> Rule:
     """The rule ``low <= value <= high`` (None: unbounded) of an integer parameter."""
-    def rule(value: Any) -> str | None:
+    def rule(value: Any) -> str | None:  # (an integer: the type check comes first)
         if value < low or (high is not None and value > high):
             span = f'>= {low}' if high is None else f'from {low} to {high}'
             return f'{name}={value!r}: expected an integer {span}'
@@ -156,7 +169,7 @@ def integer_range(name: str, low: int, high: int | None = None) -> Callable[[Any
     return rule
 
 
-def one_of(name: str, choices: Iterable[str], what: str = 'value') -> Callable[[Any], str | None]:
+def one_of(name: str, choices: Iterable[str], what: str = 'value') -> Rule:
     """The rule ``value in choices``."""
     choices = tuple(choices)
     return lambda value: None if value in choices else \

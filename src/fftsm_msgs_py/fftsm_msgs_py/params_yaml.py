@@ -7,10 +7,11 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+
+from fftsm_msgs_py.param_spec import ParamValue
 
 
-def yaml_text(value: Any) -> str:
+def yaml_text(value: ParamValue) -> str:
     """``value`` as YAML text: booleans ``true``/``false``, strings quoted, integers as
     integers, every other number as a float (so ``1.0`` stays a double parameter), lists
     element-wise."""
@@ -46,7 +47,7 @@ def generator_main(prog: str, files: Sequence[tuple[str, Callable[[], str]]],
 # --- value rules shared by both nodes' schemas (fftsm_sim.params, fftsm_controller.params) ---
 
 
-def cpu_list_rule(value: Any) -> str | None:
+def cpu_list_rule(value: object) -> str | None:
     """Why ``value`` is not a CPU list in taskset syntax (``cpu_affinity``), or None."""
     from fftsm_msgs_py.errors import InterfaceError
     from fftsm_msgs_py.runtime import parse_cpu_list

@@ -13,9 +13,12 @@ import sys
 import threading
 from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fftsm_msgs_py.errors import InterfaceError
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 #: Longest blocking slice of the executor (s): bounds the reaction time to a signal.
 SPIN_SLICE_S = 0.1
@@ -23,10 +26,10 @@ SPIN_SLICE_S = 0.1
 REFUSED_EXIT = 2
 
 
-def parse_cpu_list(spec: int | str) -> frozenset[int]:
+def parse_cpu_list(spec: object) -> frozenset[int]:
     """A CPU list in taskset/cpuset syntax (``'1'``, ``'0,2'``, ``'2-3'``, or an int, which is
     what ``-p cpu_affinity:=1`` gives) -> CPU numbers; ``''`` -> the empty set (no pinning).
-    Raises InterfaceError naming the bad part."""
+    Raises InterfaceError naming the bad part (any other value: that it is not a CPU list)."""
     if isinstance(spec, bool) or not isinstance(spec, (int, str)):
         raise InterfaceError(f'cpu_affinity must be a CPU list such as "1" or "0,2", got '
                              f'{spec!r}')
@@ -172,7 +175,7 @@ def freeze_heap() -> None:
     gc.freeze()
 
 
-def tune_process(node: Any, cpu_affinity: int | str, thread_priority: int) -> None:
+def tune_process(node: Node, cpu_affinity: int | str, thread_priority: int) -> None:
     """A node's ``cpu_affinity`` and ``thread_priority`` parameters applied to its process
     (:func:`pin_process`, :func:`set_thread_priority`), with what came of it in ``node``'s log;
     and the timer slack of 1 ns (:func:`set_timer_slack`), which needs no privilege.
@@ -190,7 +193,7 @@ def tune_process(node: Any, cpu_affinity: int | str, thread_priority: int) -> No
                                f'SCHED_FIFO priority {thread_priority or "off"}')
 
 
-def unknown_overrides(node: Any) -> list[str]:
+def unknown_overrides(node: Node) -> list[str]:
     """The parameters given to ``node`` (``--params-file``, ``-p``) that it has not declared:
     rclpy would silently ignore them, so a misspelt gain would look set. Call it after every
     declaration."""
@@ -198,7 +201,7 @@ def unknown_overrides(node: Any) -> list[str]:
     return sorted(name for name in overrides if not node.has_parameter(name))
 
 
-def keep_reals_real(node: Any, reals: Collection[str], real_arrays: Collection[str] = ()
+def keep_reals_real(node: Node, reals: Collection[str], real_arrays: Collection[str] = ()
                     ) -> None:
     """An integer set for a real parameter of ``node`` (``fftsm param set ... k_a 2``,
     ``ros2 param set``) is stored as the double it means, and an integer array as a double
@@ -218,7 +221,7 @@ def keep_reals_real(node: Any, reals: Collection[str], real_arrays: Collection[s
     node.add_pre_set_parameters_callback(coerce)
 
 
-def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              prog: str = 'node') -> int:
     """``rclpy.init``, build the node, spin until shutdown (or the node's ``done`` future
     completes), destroy, shut down. A ``ValueError`` while building (our packages' errors and

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
 
 import yaml
 
@@ -66,7 +65,7 @@ def read_text(path: Path) -> str:
         raise InterfaceError(f'{path}: cannot read: {err}') from err
 
 
-def read_scenario(name_or_path: str | Path) -> tuple[Path, Any]:
+def read_scenario(name_or_path: str | Path) -> tuple[Path, object]:
     """The path and the parsed YAML document of a scenario (unvalidated)."""
     path = scenario_path(name_or_path)
     text = read_text(path)

@@ -112,7 +112,8 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         except InterfaceError as err:
             raise SimError(str(err)) from err
         try:
-            path, doc = read_scenario(p['scenario'])
+            path, document = read_scenario(p['scenario'])
+            doc: Any = document  # (unvalidated YAML: what is not a scenario is refused below)
             if p['urdf_path'] and doc.get('robot') is not None:
                 raise SimError('the scenario names its robot (robot.urdf): leave urdf_path '
                                f"empty, got {p['urdf_path']!r}")
