@@ -12,7 +12,7 @@ import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +21,16 @@ from fftsm_msgs_py.divergence import Divergence, DivergenceCheck, effort_limits
 from fftsm_msgs_py.jit import kernel
 from fftsm_tools.metrics import compute_metrics
 from fftsm_tools.scenario import Scenario
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+
+    from fftsm_controller.core import ControllerCore
+    from fftsm_controller.law.control import LawOutput
+    from fftsm_controller.nominal import NominalModel
+    from fftsm_controller.trajectory import Reference
+    from fftsm_sim.core import SimCore
+    from fftsm_sim.plant import FreeFloatingPlant
 
 #: Stands for the number of joints n in the shapes of :data:`SERIES`.
 N = -1
@@ -50,7 +60,8 @@ def sample_shape(name: str, n: int) -> tuple[int, ...]:
     return tuple(n if d == N else d for d in SERIES[name][0])
 
 
-def series_metrics(series: Mapping[str, NDArray[np.float64]], model: Any) -> dict[str, Any]:
+def series_metrics(series: Mapping[str, NDArray[np.float64]], model: pin.Model
+                   ) -> dict[str, object]:
     """:func:`~fftsm_tools.metrics.compute_metrics` of a run's series, with the arm's effort
     limits from the plant's Pinocchio ``model`` (past its 6 free-flyer entries)."""
     return compute_metrics(series['t'], series['e1'], series['e2'], series['tau'],
@@ -58,14 +69,14 @@ def series_metrics(series: Mapping[str, NDArray[np.float64]], model: Any) -> dic
                            effort_limit=effort_limit(model))
 
 
-def effort_limit(model: Any) -> NDArray[np.float64]:
+def effort_limit(model: pin.Model) -> NDArray[np.float64]:
     """The arm's effort limits (N*m) in the plant's Pinocchio ``model`` (past its 6
     free-flyer entries)."""
     return np.asarray(model.effortLimit, dtype=np.float64)[6:]
 
 
-def run_metrics(series: Mapping[str, NDArray[np.float64]], model: Any,
-                divergence: Divergence | None) -> dict[str, Any]:
+def run_metrics(series: Mapping[str, NDArray[np.float64]], model: pin.Model,
+                divergence: Divergence | None) -> dict[str, object]:
     """:func:`series_metrics` of a run; for one that diverged, over the samples before the
     divergence (the series end with the sample that tripped the check), with settling times
     that say ``'diverged'``, no RMS after settling and the divergence under ``divergence``
@@ -122,11 +133,12 @@ class RunResult:
 
     scenario: Scenario
     series: dict[str, NDArray[np.float64]]
-    metrics: dict[str, Any]
+    metrics: dict[str, object]
     divergence: Divergence | None = None
 
 
-def build_cores(scenario: Scenario, urdf: str | None = None) -> tuple[Any, Any]:
+def build_cores(scenario: Scenario, urdf: str | None = None
+                ) -> tuple[ControllerCore[NominalModel], SimCore]:
     """The controller core (nominal URDF model) and the sim core (uncertain plant)."""
     from fftsm_controller.core import ControllerCore
     from fftsm_controller.nominal import NominalModel
@@ -183,7 +195,8 @@ def _record_row(row: NDArray[np.float64], t: float, q: NDArray[np.float64],
 
 
 def record_sample(record: Record, k: int, t: float, q: NDArray[np.float64],
-                  qdot: NDArray[np.float64], ref: Any, out: Any, plant: Any) -> None:
+                  qdot: NDArray[np.float64], ref: Reference, out: LawOutput,
+                  plant: FreeFloatingPlant) -> None:
     """Store sample ``k`` of every :data:`SERIES` array but the disturbance (the loop stores
     the one it applies), in one compiled call: this runs every step."""
     pose, twist = plant.state_views()
@@ -192,7 +205,7 @@ def record_sample(record: Record, k: int, t: float, q: NDArray[np.float64],
 
 
 def record_refused(record: Record, k: int, t: float, q: NDArray[np.float64],
-                   qdot: NDArray[np.float64], ref: Any, plant: Any) -> None:
+                   qdot: NDArray[np.float64], ref: Reference, plant: FreeFloatingPlant) -> None:
     """Sample ``k`` of a state the law gave no command for (the run diverged there): the
     state, the reference, ``e1 = q - q_d``, ``e2 = qdot - qdot_d`` and the base; NaN for
     what the law would have given (torques, ``s``, ``c_hat``)."""
@@ -209,7 +222,7 @@ def record_refused(record: Record, k: int, t: float, q: NDArray[np.float64],
 
 def run_headless(scenario: Scenario, progress: bool = False,
                  on_step: Callable[[int], None] | None = None,
-                 gain_schedule: Mapping[int, Mapping[str, Any]] | None = None) -> RunResult:
+                 gain_schedule: Mapping[int, Mapping[str, object]] | None = None) -> RunResult:
     """Run ``scenario`` to its end, or to the sample that trips the divergence check
     (``fftsm_msgs_py.divergence``: the run stops there), and return the time series, the
     metrics and the divergence.
@@ -236,6 +249,7 @@ def run_headless(scenario: Scenario, progress: bool = False,
                    mininterval=0.5, leave=False, disable=None)  # None: off a terminal
     from fftsm_controller.errors import FftsmControllerError
     from fftsm_controller.law.errors import LawError
+    from fftsm_controller.law.plugins import ReplaceableGains
 
     joints = controller.nominal.joint_names
     check = DivergenceCheck(joints, effort_limits(controller.nominal.model, joints),
@@ -248,7 +262,11 @@ def run_headless(scenario: Scenario, progress: bool = False,
         q, qdot = plant.q, plant.qdot
         q_seen, qdot_seen = (q, qdot) if sensor is None else sim.measured()
         if k in schedule:
-            controller.set_gains(controller.gains.replace(schedule[k]))
+            gains = controller.gains
+            if not isinstance(gains, ReplaceableGains):
+                raise AttributeError(f'a gain schedule needs a gains record with replace(), '
+                                     f'got {type(gains).__name__}')
+            controller.set_gains(gains.replace(schedule[k]))
         try:
             ref, out = controller.update(t, q_seen, qdot_seen)
         except (FftsmControllerError, LawError):

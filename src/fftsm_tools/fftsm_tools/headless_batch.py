@@ -17,7 +17,7 @@ import copy
 import pickle
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,7 +44,7 @@ class BatchRun:
 
     scenario: Scenario
     series: dict[str, NDArray[np.float64]]
-    metrics: dict[str, Any] | None
+    metrics: dict[str, object] | None
     error: Exception | None
     steps_done: int
     divergence: Divergence | None = None
@@ -62,12 +62,15 @@ def batch_key(scenario: Scenario) -> Hashable | None:
             plant.actuator.armature)
 
 
-def _shared(objects: Sequence[Any], key: Callable[[Any], Hashable]
-            ) -> tuple[list[Any], NDArray[np.intp]]:
+_T = TypeVar('_T')
+
+
+def _shared(objects: Sequence[_T], key: Callable[[_T], Hashable]
+            ) -> tuple[list[_T], NDArray[np.intp]]:
     """The distinct objects (by ``key``) and, for each input, the index of its distinct one:
     runs that share a reference or a disturbance sample it once a step."""
     seen: dict[Hashable, int] = {}
-    distinct: list[Any] = []
+    distinct: list[_T] = []
     index = np.empty(len(objects), dtype=np.intp)
     for i, obj in enumerate(objects):
         k = key(obj)

@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 PAPER_CASES = ('paper_case1', 'paper_case2', 'paper_case3', 'paper_case4')
 #: What the paper reports for its case 1 (section 4), s.
@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     }
     save_figure_data(out, figures)
     cases = {name: r.metrics for name, r in results.items()}
-    settled = [m['settling_time_s'] for m in cases.values()]
+    settled = [cast(dict[str, Any], m['settling_time_s']) for m in cases.values()]
     spread = {}
     for key in ('position', 'velocity'):
         values = [s[key] for s in settled]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import cast
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -38,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     result = run_headless(scenario, progress=not args.quiet)
     write_run(result, args.out, plots=not args.no_plots)
     m = result.metrics
-    peak = m['peak_torque_Nm']
+    peak = cast(float | None, m['peak_torque_Nm'])  # (metrics.json: compute_metrics' keys)
     print(json.dumps({'scenario': scenario.name, 'out': str(args.out),
                       'settling_time_s': m['settling_time_s'],
                       'peak_torque_Nm': None if peak is None else round(peak, 1)}))
