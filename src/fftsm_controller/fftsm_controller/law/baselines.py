@@ -209,7 +209,8 @@ class ComputedTorquePdController(_StatelessLaw[ComputedTorquePdGains]):
 def checked_options(law: str, options: Mapping[str, object],
                     known: tuple[str, ...]) -> dict[str, float | bool]:
     """Validate the option mapping of the comparison law ``law`` (a baseline's, or a surface
-    law's ``adaptive``): known names, values of the right kind."""
+    law's ``adaptive``): known names, values of the right kind (``adaptive`` a bool, every other
+    a finite float > 0 in the units of its gain)."""
     if not isinstance(options, Mapping):
         raise LawError(f'{law}: options must be a mapping, got {options!r}')
     unknown = sorted(str(k) for k in set(options) - set(known))
