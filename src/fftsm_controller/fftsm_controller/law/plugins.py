@@ -126,7 +126,9 @@ class LawPluginClass(Protocol):
     __name__: str
 
     @property
-    def gains_type(self) -> type[DataclassInstance]: ...
+    def gains_type(self) -> type[DataclassInstance]:
+        """The class's gains record type (its fields' defaults: the law's default gains)."""
+        ...
 
     def __call__(self, gains: DataclassInstance, n_joints: int, /) -> object: ...
 
@@ -137,7 +139,9 @@ class ReplaceableGains(Protocol):
     :class:`~fftsm_controller.law.gains.Gains` and the baselines' records have one; a plug-in's
     may)."""
 
-    def replace(self, changes: Mapping[str, object]) -> object: ...
+    def replace(self, changes: Mapping[str, object]) -> object:
+        """A validated copy of the record with ``changes`` (gain name -> value in its units)."""
+        ...
 
 
 class PluginLaw(NamedTuple):
