@@ -1,7 +1,8 @@
-"""Every public function and method of the law, the plant and the cores says what it computes:
-a docstring, and where it takes or gives numbers (floats, vectors, matrices), the equation it
-implements or the units of what it handles (python-control's docstrings_test.py does the same
-for its API). Read from the source with ``ast``, so nothing is imported."""
+"""Every public function and method of the law, the plant, the cores and the simulator node's
+ROS-free decisions says what it computes: a docstring, and where it takes or gives numbers
+(floats, vectors, matrices), the equation it implements or the units of what it handles
+(python-control's docstrings_test.py does the same for its API). Read from the source with
+``ast``, so nothing is imported."""
 
 from __future__ import annotations
 
@@ -14,9 +15,11 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 CONTROLLER = ROOT / 'src' / 'fftsm_controller' / 'fftsm_controller'
 SIM = ROOT / 'src' / 'fftsm_sim' / 'fftsm_sim'
-#: The law, the plant and the two cores.
+#: The law, the plant, the two cores, and the decisions taken out of the simulator node.
 MODULES = (*sorted((CONTROLLER / 'law').glob('*.py')), CONTROLLER / 'core.py',
-           SIM / 'plant.py', SIM / 'plant_model.py', SIM / 'integrators.py', SIM / 'core.py')
+           SIM / 'plant.py', SIM / 'plant_model.py', SIM / 'integrators.py', SIM / 'core.py',
+           *(SIM / f'{name}.py' for name in ('start_gate', 'recorder_hold', 'state_messages',
+                                             'run_end', 'status', 'node_params')))
 #: An equation of the paper (or of a cited source): "eq. (24)", "eqs. (10)-(15)", "Theorem 1".
 EQUATION = re.compile(r'\beqs?\.\s*\(?\d|\b(theorem|lemma|remark|definition)\s*\d|\bequation\b',
                       re.IGNORECASE)
