@@ -17,7 +17,7 @@ from repo_paths import ROOT
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from fftsm_msgs_py import codecs, contract, qos
+from fftsm_msgs_py import codecs, contract, interfaces_doc, qos
 from fftsm_msgs_py.contract import JOINT_NAMES, N_JOINTS
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_tools.launch.procenv import ros_env
@@ -54,8 +54,8 @@ def test_contract_imports_without_rclpy() -> None:
 
 def test_docs_interfaces_md_equals_the_rendered_contract() -> None:
     text = (ROOT / 'docs' / 'interfaces.md').read_text(encoding='utf8')
-    assert text == contract.fields_markdown(), 'run: python -m fftsm_msgs_py.contract > ' \
-        'docs/interfaces.md'
+    assert text == interfaces_doc.fields_markdown(), \
+        'run: python -m fftsm_msgs_py.interfaces_doc > docs/interfaces.md'
 
 
 def test_every_documented_field_exists_and_every_top_level_field_is_documented() -> None:

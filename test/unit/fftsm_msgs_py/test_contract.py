@@ -1,7 +1,7 @@
 """The interface contract's lookups with names made at run time, and its script entry.
 
 A node's name comes from rclpy or a parameter, not from a literal of the contract: the
-lookups compare by value. ``python -m fftsm_msgs_py.contract`` prints the field tables
+lookups compare by value. ``python -m fftsm_msgs_py.interfaces_doc`` prints the field tables
 (docs/interfaces.md) and an import prints nothing. config/mutation/codecs.toml and
 contract.toml run these.
 """
@@ -12,7 +12,7 @@ import runpy
 
 import pytest
 
-from fftsm_msgs_py import contract
+from fftsm_msgs_py import contract, interfaces_doc
 
 
 def fresh(text: str) -> str:
@@ -36,7 +36,7 @@ def test_published_by_compares_node_names_by_value() -> None:
 
 def test_run_as_a_script_it_prints_the_field_tables_and_imported_nothing(
         capsys: pytest.CaptureFixture[str]) -> None:
-    runpy.run_path(contract.__file__, run_name='fftsm_msgs_py.contract')
+    runpy.run_path(interfaces_doc.__file__, run_name='fftsm_msgs_py.interfaces_doc')
     assert capsys.readouterr().out == ''
-    runpy.run_path(contract.__file__, run_name='__main__')
-    assert capsys.readouterr().out == contract.fields_markdown()
+    runpy.run_path(interfaces_doc.__file__, run_name='__main__')
+    assert capsys.readouterr().out == interfaces_doc.fields_markdown()
