@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from fftsm_tools.launch.procenv import fftsm_argv, ros_env
-from fftsm_tools.launch.processes import ChildProcess, node_argv
+from fftsm_tools.launch.processes import RECORDER_GRACE_S, ChildProcess, node_argv
 
 
 def start_sim(tmp_path: Path, *ros_args: str, name: str = 'sim') -> ChildProcess:
@@ -101,7 +101,7 @@ def record_lockstep_run(tmp_path: Path, duration: float, *, recorder_args: tuple
     bag = tmp_path / 'bag'
     rec = ChildProcess('recorder', fftsm_argv('record', '--out', str(bag), '--use-sim-time',
                                               '--progress-period', '0.2', *recorder_args),
-                       tmp_path / 'recorder.log')
+                       tmp_path / 'recorder.log', grace=RECORDER_GRACE_S)
     procs: list[ChildProcess] = [rec]
     try:
         wait_for(lambda: 'fftsm record: recording' in rec.tail(), 30.0, 'the recorder', (rec,))
@@ -121,7 +121,7 @@ def record_lockstep_run(tmp_path: Path, duration: float, *, recorder_args: tuple
         # The simulator has ended; the controller, then the recorder (which drains what is on
         # its way before closing the bag).
         codes = {p.name: p.stop() for p in reversed(procs)}
-    assert codes['recorder'] == 0, rec.tail()
+    assert codes['recorder'] == 0, f"rc={codes['recorder']}\n{rec.tail()}"
     return bag, rec.tail(5)
 
 

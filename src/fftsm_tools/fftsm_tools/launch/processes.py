@@ -36,12 +36,22 @@ def node_argv(package: str, executable: str, *ros_args: str) -> list[str]:
     return argv
 
 
+#: How long a recorder is given to end after SIGINT, and after SIGTERM (s): it drains what is
+#: on its way, then closes the bag. On a loaded machine (a ROS test loop at load 13, beside two
+#: CPU hogs) that took longer than the 5 s the nodes get, and the SIGTERM that followed cost
+#: the run its recorder's exit status.
+RECORDER_GRACE_S = 30.0
+
+
 class ChildProcess:
-    """One child process with its output in ``log_path``."""
+    """One child process with its output in ``log_path``; :meth:`stop` gives it ``grace``
+    seconds per signal."""
 
     def __init__(self, name: str, argv: Sequence[str], log_path: Path,
-                 domain_id: int | None = None, env: Mapping[str, str] | None = None) -> None:
+                 domain_id: int | None = None, env: Mapping[str, str] | None = None,
+                 grace: float = 5.0) -> None:
         self.name = name
+        self.grace = grace
         self.argv = list(argv)
         self.log_path = log_path
         log_path.parent.mkdir(parents=True, exist_ok=True)
@@ -60,8 +70,10 @@ class ChildProcess:
         except subprocess.TimeoutExpired:
             return None
 
-    def stop(self, grace: float = 5.0) -> int:
-        """SIGINT, then SIGTERM, then SIGKILL, each after ``grace`` seconds; the exit code."""
+    def stop(self, grace: float | None = None) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL, each after ``grace`` seconds (the process's own
+        by default); the exit code."""
+        grace = self.grace if grace is None else grace
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if self.proc.poll() is not None:
                 break

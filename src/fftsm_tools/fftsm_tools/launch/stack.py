@@ -32,7 +32,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
     from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
     from fftsm_msgs_py.runtime import REFUSED_EXIT
     from fftsm_tools.launch.procenv import fftsm_argv
-    from fftsm_tools.launch.processes import ChildProcess, node_argv
+    from fftsm_tools.launch.processes import RECORDER_GRACE_S, ChildProcess, node_argv
 
     files = {node: write_params(out / 'params' / f'{node}.yaml', node, p)
              for node, p in params.items()}
@@ -57,7 +57,8 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
             argv = fftsm_argv('record', '--out', str(out / 'bag'))
             if mode == 'lockstep':
                 argv.append('--use-sim-time')
-            children.append(ChildProcess('recorder', argv, logs / 'recorder.log', domain))
+            children.append(ChildProcess('recorder', argv, logs / 'recorder.log', domain,
+                                        grace=RECORDER_GRACE_S))
             if mode == 'realtime':  # below the nodes: it catches up later (docs/performance.md)
                 os.setpriority(os.PRIO_PROCESS, children[-1].proc.pid, RECORDER_NICE)
         children.append(ChildProcess('controller', node_argv(
