@@ -332,7 +332,7 @@ def test_a_plugin_trial_runs_as_its_scenario_and_list_space_shows_its_dimensions
 def test_compare_runs_a_plugin_named_in_laws_with_its_docstring_as_description(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from fftsm_tools.cli import main
-    from fftsm_tools.commands.compare import describe_laws
+    from fftsm_tools.studies.comparison import describe_laws
 
     out = tmp_path / 'compare'
     assert main(['compare', '--out', str(out), '--duration', '0.05', '--quiet', '--no-plots',

@@ -207,7 +207,7 @@ def test_compare_runs_every_law_on_the_same_scenario(tmp_path: Path) -> None:
 
 def test_compare_runs_a_law_with_the_options_given_as_the_scenario_would(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from fftsm_tools.commands.compare import with_law
+    from fftsm_tools.studies.comparison import with_law
 
     out = tmp_path / 'compare'
     assert main(['compare', '--out', str(out), '--duration', '0.2', '--quiet', '--no-plots',
