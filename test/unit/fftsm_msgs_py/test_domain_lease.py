@@ -69,3 +69,37 @@ def test_the_search_wraps_around_and_says_when_every_id_is_held(
         proc.kill()
         proc.wait()
     assert theirs == 3
+
+
+def test_the_shell_set_up_leases_like_the_python_side(tmp_path: Path) -> None:
+    # scripts/ros_env.sh (./run-main, ./run-tests, .ci/run) takes its id from the same lock
+    # files: with every id but one held here, it must take that one, and hold it while the
+    # shell (or what it runs) lives.
+    import os
+
+    from repo_paths import ROOT
+
+    folder = tmp_path / f'fftsm-domains-{os.getuid()}'
+    held = [lease_domain_id(folder, start=0) for _ in range(len(DOMAINS) - 1)]
+    free = (set(DOMAINS) - set(held)).pop()
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+    env['TMPDIR'] = str(tmp_path)
+    shell = subprocess.Popen(['bash', '-c', f'source {ROOT / "scripts" / "ros_env.sh"}; '
+                              'echo "$ROS_DOMAIN_ID"; exec sleep 30'], env=env,
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        assert shell.stdout is not None
+        assert int(shell.stdout.readline()) == free
+        for domain in held:
+            release(domain)
+        mine = lease_domain_id(folder, start=DOMAINS.index(free))  # its turn: taken, skipped
+        assert mine != free
+        release(mine)
+    finally:
+        shell.kill()
+        shell.wait()
+    # An explicit id is kept as it is.
+    out = subprocess.run(['bash', '-c', f'source {ROOT / "scripts" / "ros_env.sh"}; '
+                          'echo "$ROS_DOMAIN_ID"'], env={**env, 'ROS_DOMAIN_ID': '7'},
+                         capture_output=True, text=True, check=True).stdout
+    assert out == '7\n'
