@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -54,6 +55,23 @@ def read_mcap(bag: Path) -> list[BagMessage]:
                 for _, ch, m, d in reader.iter_decoded_messages(log_time_order=True)]
 
 
+def _readers_differ(ours: list[BagMessage], theirs: list[BagMessage]) -> str:
+    """Where rosbags' reading and the mcap reader's differ: the messages only one of them has
+    (topic, log time, size), or the first message both have but decode differently."""
+    def keys(messages: list[BagMessage]) -> Counter[tuple[str, int, bytes]]:
+        return Counter((topic, t, raw) for topic, t, raw, _ in messages)
+    only_ours, only_theirs = keys(ours) - keys(theirs), keys(theirs) - keys(ours)
+    if only_ours or only_theirs:
+        def show(extra: Counter[tuple[str, int, bytes]]) -> list[tuple[str, int, int]]:
+            return [(topic, t, len(raw)) for topic, t, raw in sorted(extra)[:5]]
+        return (f'{len(ours)} messages read by rosbags, {len(theirs)} by mcap; only rosbags: '
+                f'{show(only_ours)}; only mcap: {show(only_theirs)}')
+    for mine, other in zip(ours, theirs, strict=True):
+        if mine != other:
+            return f'decoded differently: {mine[0]} at {mine[1]}: {mine[3]!r} != {other[3]!r}'
+    return 'the same messages'
+
+
 def check_bag(bag: Path, topics: Sequence[str]) -> dict[str, list[Any]]:
     """Both readers agree with each other and with metadata.yaml; returns messages by topic."""
     info = bag_metadata(bag)
@@ -61,8 +79,9 @@ def check_bag(bag: Path, topics: Sequence[str]) -> dict[str, list[Any]]:
     assert info['storage_identifier'] == 'mcap'
     ours = read_rosbags(bag)
     theirs = read_mcap(bag)
-    assert sorted(ours, key=lambda m: (m[1], m[0], m[2])) == sorted(
-        theirs, key=lambda m: (m[1], m[0], m[2]))
+    mine = sorted(ours, key=lambda m: (m[1], m[0], m[2]))
+    other = sorted(theirs, key=lambda m: (m[1], m[0], m[2]))
+    assert mine == other, _readers_differ(mine, other)
     by_topic: dict[str, list[Any]] = {}
     for topic, _, _, msg in ours:
         by_topic.setdefault(topic, []).append(msg)

@@ -22,3 +22,13 @@ def test_a_different_state_under_a_stamp_seen_already_fails(other: tuple[list[fl
                                                             ) -> None:
     with pytest.raises(AssertionError):
         once_per_stamp([(0, [0.1, 0.2], [0.0, 0.0]), (0, *other)])
+
+
+def test_a_disagreement_of_the_two_readers_says_where() -> None:
+    from bag_helpers import _readers_differ
+
+    a = [('/x', 1, b'ab', {'v': 1}), ('/x', 2, b'cd', {'v': 2})]
+    assert _readers_differ(a, a[:1]) == (
+        "2 messages read by rosbags, 1 by mcap; only rosbags: [('/x', 2, 2)]; only mcap: []")
+    b = [a[0], ('/x', 2, b'cd', {'v': 3})]
+    assert _readers_differ(a, b) == "decoded differently: /x at 2: {'v': 2} != {'v': 3}"
