@@ -535,14 +535,22 @@ def test_the_report_of_a_recorded_lockstep_run_has_the_headless_metrics(
     details = _report(bag, tmp_path / 'report')
     # Did the recorder keep up at lockstep speed? One message per step on every stream.
     states = scenario.steps + 1
-    # (a lockstep re-send repeats a state and its /clock: counted once, bit for bit)
-    counts = {**details['topics'], JOINT_STATES: len(once_per_stamp(joint_states_of(bag))[0]),
-              '/clock': distinct_stamps(bag, '/clock')}
-    per_step = [JOINT_STATES, COMMANDS, '/clock'] + [
+    # A lockstep re-send (a state unanswered for lockstep_timeout, on a loaded machine) repeats
+    # a state and its /clock, and the controller answers it again: the stamped topics are
+    # counted by their distinct stamps, the others (the command, c_hat, timing) may hold one
+    # more message for each re-send.
+    stamped = [JOINT_STATES, '/clock'] + [
         expand_private(f'~/{name}') for name in ('reference', 'e1', 'e2', 's', 'u_eq', 'u_sw',
-                                                 'u_ad', 'c_hat', 'timing')]
-    dropped = {t: states - counts.get(t, 0) for t in per_step if counts.get(t, 0) != states}
-    assert not dropped, f'messages missing per topic (of {states}): {dropped}; {log}'
+                                                 'u_ad')]
+    unstamped = [COMMANDS] + [expand_private(f'~/{name}') for name in ('c_hat', 'timing')]
+    counts = {**details['topics'], JOINT_STATES: len(once_per_stamp(joint_states_of(bag))[0]),
+              **{topic: distinct_stamps(bag, topic) for topic in stamped[1:]}}
+    resent = details['topics'][JOINT_STATES] - counts[JOINT_STATES]
+    dropped = {t: states - counts.get(t, 0) for t in stamped if counts.get(t, 0) != states}
+    dropped |= {t: states - counts.get(t, 0) for t in unstamped
+                if not states <= counts.get(t, 0) <= states + resent}
+    assert not dropped, (f'messages missing per topic (of {states}, {resent} re-sent): '
+                         f'{dropped}; {log}')
     assert counts[BASE_ODOM] == scenario.steps // 10 + 1
     odom = counts[BASE_ODOM]
     assert details['coverage'] == {**{k: states for k in details['coverage']},

@@ -104,14 +104,20 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         early = [c for c in children if c.returncode is not None
                  and not (c is sim and c.returncode == 0)]
         stepped = bar.stepping or (sim is not None and logged_stepping(sim.log_path))
-        for child in reversed(children):
-            code = child.stop()
-            if child in early and code == REFUSED_EXIT and not stepped:
+        codes = {child: child.stop() for child in reversed(children)}
+        refusers = [c for c in reversed(children) if c in early and codes[c] == REFUSED_EXIT
+                    and not stepped]
+        for child, code in codes.items():
+            if child in refusers:
                 failed.append('start')
                 refused = True
                 last = [line for line in child.tail(5).splitlines() if line.strip()]
                 print(f'fftsm run: the {child.name} refused its configuration: '
                       f'{last[-1] if last else "(its log is empty)"}', file=sys.stderr)
+            elif refusers and child not in early and code == -signal.SIGINT:
+                # Stopped while it was still starting (before its SIGINT handler, a
+                # KeyboardInterrupt in an import on a loaded machine): the refusal is the news.
+                pass
             elif child in early or code != 0:
                 failed.append(child.name)
                 print(f'fftsm run: {child.name} exited with code {code}; last log lines '
