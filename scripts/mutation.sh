@@ -4,7 +4,8 @@
 # this checkout: commit first. The report goes to docs/mutation/<config>/ (summary.json: the
 # counts, the commit, the wall time; report.txt: every mutant; survivors.txt: the survivors
 # with their diffs), to be committed: docs/testing.md's figures are read from it (a test).
-# A full run takes from minutes (watchdogs, codecs) to hours (law_rest) on 2 cores.
+# A full run takes from 8 min (contract) to hours (law_rest, codecs) on 2 cores: docs/testing.md
+# gives each config's.
 # Usage: bash scripts/mutation.sh [CONFIG.toml] [--since REV]
 # (config/mutation/law.toml by default; the others are in config/mutation/).
 # --since REV mutates only the lines changed since REV (cosmic-ray's git filter): the run

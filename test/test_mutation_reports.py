@@ -79,6 +79,28 @@ def test_every_report_has_its_row_in_docs_testing_and_the_figures_agree() -> Non
         assert 0 <= explained <= summary['survived'], name
 
 
+CONFIG_COLUMNS = ('config', 'modules', 'tests', 'mutants run', 'time of a full run')
+
+
+def test_the_configs_table_gives_each_reported_configs_count_and_times() -> None:
+    """The configs table's "time of a full run" of a config with a report is the report's wall
+    time (and its recheck's, when it has one), and its mutants run are the report's."""
+    rows = doc_table((ROOT / 'docs' / 'testing.md').read_text(), '## Mutation testing',
+                     CONFIG_COLUMNS)
+    by_config = {cell.split('.toml')[0]: row for cell, row in rows.items()}
+    found = rechecks()
+    for name, summary in summaries().items():
+        if summary['since'] is not None:
+            continue
+        row = by_config[name]
+        assert row['mutants run'] == str(summary['run']), name
+        time = row['time of a full run']
+        assert time.startswith(minutes(summary['wall_time_s']) + ' ('), (name, time)
+        if name in found:
+            want = f"`--recheck`: {minutes(found[name]['wall_time_s'])}"
+            assert want in time, (name, time, want)
+
+
 def rechecks() -> dict[str, dict[str, Any]]:
     return {p.parent.name: json.loads(p.read_text()) for p in REPORTS.glob('*/recheck.json')}
 
