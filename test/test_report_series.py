@@ -432,3 +432,76 @@ def test_effort_limits_are_the_urdfs_in_the_joints_order() -> None:
     assert effort_limits('not xml', ('a',)) is None
     r = assemble(PATH, lockstep(urdf=None), 'controller')
     assert r.metrics['saturation_count'] is None and r.urdf is None
+
+
+# --- from the survivors of config/mutation/report_series.toml (docs/testing.md) ---------------
+
+
+def test_the_refusal_names_the_first_stamp_with_two_different_states() -> None:
+    c = lockstep()
+    q = f64(Q)
+    q[2, 1] += 1e-9
+    q_end = np.vstack([q, [[9.0, 9.0]]])
+    c.states = states([0, D, D, 2 * D, 3 * D, 4 * D, 2 * D], q_end, [*QDOT, [0, 0]],
+                      [*EFFORT, [0, 0]])
+    with pytest.raises(ToolsError, match=r'two different states at t = 0.01 s'):
+        assemble(PATH, c, 'controller')
+
+
+@pytest.mark.parametrize(('late', 'gap'), [(2 * D, True), (int(1.5 * D), False),
+                                           (int(1.5 * D) + 1, True)])
+def test_one_missing_state_is_a_gap_and_half_a_step_late_is_not(late: int, gap: bool) -> None:
+    # Steps D, D, `late`, D: a gap when `late` > 1.5 times the median step D.
+    stamps = [0, D, 2 * D, 2 * D + late, 3 * D + late]
+    q = [[0.1 * k, 0.2 * k] for k in range(5)]
+    effort = [[k, -k] for k in range(5)]
+    c = Collected(joints=JOINTS, states=states(stamps, q, q, effort), counts={},
+                  stamped={'q_d': (i64(stamps), f64(q)), 'qdot_d': (i64(stamps), f64(q))})
+    r = assemble(PATH, c, 'controller')
+    same(r.series['tau_applied'][:4], [[1, -1], [2, -2], [NAN, NAN] if gap else [3, -3],
+                                       [4, -4]])
+    assert any(n.startswith('1 gap(s) between states') for n in r.notes) == gap
+
+
+def test_a_rejected_command_after_the_last_answer_still_pairs() -> None:
+    # A re-send (so the order alone pairs, skipping repeats), then another publisher's command
+    # after the last answer: every state keeps its answer.
+    stamps = [0, D, D, 2 * D]
+    q = [[0.0, 0.0], [1.0, 1.0], [1.0, 1.0], [2.0, 2.0]]
+    commands = [[1, 1], [2, 2], [2, 2], [3, 3], [NAN, NAN]]
+    c = Collected(joints=JOINTS, states=states(stamps, q, q), counts={},
+                  stamped={'q_d': (i64([0, D, 2 * D]), f64(q[1:])),
+                           'qdot_d': (i64([0, D, 2 * D]), f64(q[1:]))},
+                  commands=f64(commands), command_valid=np.array([1, 1, 1, 1, 0], bool),
+                  command_log_ns=i64([1, 2, 3, 4, 5]))
+    r = assemble(PATH, c, 'controller')
+    same(r.series['tau'], [[1, 1], [2, 2], [3, 3]])
+
+
+def test_c_hat_shifts_of_plus_twenty_are_tried_and_not_more() -> None:
+    stamps = i64([k * D for k in range(40)])
+    for m, want in ((22, [20, 21]), (23, [20, 21])):
+        # c_hat logged at m - 2 and m - 1, timing message k at k: shift m - 2, at most 20.
+        c = _c_hat_bag(40, 2, reference=39, timing=m, c_hat_log=[m - 2, m - 1],
+                       timing_log=list(range(m)))
+        got = _c_hat_stamps(c, stamps, [])
+        assert got is not None
+        assert got[0].tolist() == [k * D + 1 for k in want], m
+
+
+def test_a_row_without_e1_is_left_out_of_the_metrics_even_with_e2_and_tau() -> None:
+    # q_d lacks the row at 2D and no e1 topic has it: e1 NaN there; e2 has its own topic.
+    stamps = [0, D, 2 * D, 3 * D, 4 * D]
+    q = [[0.1 * k, 0.2 * k] for k in range(5)]
+    effort = [[k, -k] for k in range(5)]
+    have = [0, D, 3 * D, 4 * D]
+    c = Collected(joints=JOINTS, states=states(stamps, q, q, effort), counts={},
+                  stamped={'q_d': (i64(have), f64([q[0], q[1], q[3], q[4]])),
+                           'qdot_d': (i64(stamps), f64(q)), 'e2': (i64(stamps), f64(q))},
+                  commands=f64([[5, 5]]), command_valid=np.ones(1, bool),
+                  command_log_ns=i64([10_000]))
+    r = assemble(PATH, c, 'controller')
+    same(r.series['e1'], [[0, 0], [0, 0], [NAN, NAN], [0, 0], [0, 0]])
+    same(r.series['e2'], q)
+    assert 'metrics over the 4 of 5 rows where e1, e2 and tau are all known' in r.notes
+    assert r.metrics['samples'] == 4
