@@ -18,7 +18,14 @@ import pytest
 from fftsm_msgs_py.contract import COMMANDS
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.report.reading import Collected, States
-from fftsm_tools.report.series import _c_hat_stamps, _rows, assemble, effort_limits
+from fftsm_tools.report.series import (
+    _answers,
+    _c_hat_stamps,
+    _rows,
+    _unique_states,
+    assemble,
+    effort_limits,
+)
 
 D = 10_000_000  # one step, ns (dt = 0.01 s)
 NAN = math.nan
@@ -254,10 +261,10 @@ def test_without_efforts_the_commands_in_order_are_the_torque() -> None:
     same(r.series['tau_applied'], [[1, 2], [3, 4], [5, 6]])
     assert r.notes == ()
     # A command of another size among them is left out, and said; the rest still pair.
-    r = assemble(PATH, _no_efforts([[1, 2], [NAN, NAN], [3, 4], [5, 6]],
-                                   [True, False, True, True]), 'controller')
+    r = assemble(PATH, _no_efforts([[1, 2], [NAN, NAN], [3, 4], [NAN, NAN], [5, 6]],
+                                   [True, False, True, False, True]), 'controller')
     same(r.series['tau_applied'], [[1, 2], [3, 4], [5, 6]])
-    assert r.notes == (f'1 of 4 {COMMANDS} messages are not 2 finite values; '
+    assert r.notes == (f'2 of 5 {COMMANDS} messages are not 2 finite values; '
                        'ignored',)
 
 
@@ -505,3 +512,38 @@ def test_a_row_without_e1_is_left_out_of_the_metrics_even_with_e2_and_tau() -> N
     same(r.series['e2'], q)
     assert 'metrics over the 4 of 5 rows where e1, e2 and tau are all known' in r.notes
     assert r.metrics['samples'] == 4
+
+
+def test_rows_of_a_topic_with_one_message() -> None:
+    same(_rows(i64([10, 20, 30]), i64([20]), f64([[7, 8]])), [[NAN, NAN], [7, 8], [NAN, NAN]])
+
+
+def test_a_reference_two_messages_short_is_not_used_and_the_order_pairs() -> None:
+    # Real time, one command a state; the reference lost two of its messages (at D and 3D).
+    # Off by more than one, it is not used: the commands pair in order, every state answered.
+    stamps = [0, D, 2 * D, 3 * D, 4 * D]
+    q = [[0.1 * k, 0.2 * k] for k in range(5)]
+    effort = [[10 + k, 10 - k] for k in range(5)]
+    commands = [[k, -k] for k in range(5)]
+    c = Collected(joints=JOINTS, states=states(stamps, q, q, effort), counts={},
+                  stamped={'q_d': (i64(stamps), f64(q)), 'qdot_d': (i64(stamps), f64(q))},
+                  reference_stamps=i64([0, 2 * D, 4 * D]), commands=f64(commands),
+                  command_valid=np.ones(5, bool), command_log_ns=i64([150, 250, 350, 450, 550]))
+    r = assemble(PATH, c, 'controller')
+    same(r.series['tau'], commands)
+    same(r.series['tau_applied'], [*effort[1:], commands[-1]])
+
+
+def test_commands_that_run_out_before_the_last_two_states_do_not_pair() -> None:
+    # A re-send of the state at D (the order pairs, skipping repeats); answers to the first
+    # two states only: more than the last state lacks one, so the order cannot tell.
+    stamps = [0, D, D, 2 * D, 3 * D]
+    q = [[0.0, 0.0], [1.0, 1.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]
+    c = Collected(joints=JOINTS, states=states(stamps, q, q), counts={},
+                  commands=f64([[1, 1], [2, 2]]), command_valid=np.ones(2, bool),
+                  command_log_ns=i64([1, 2]))
+    keep = _unique_states(PATH, c)
+    assert _answers(c, keep) is None
+    c.commands, c.command_valid = f64([[1, 1], [2, 2], [3, 3]]), np.ones(3, bool)
+    got = _answers(c, keep)
+    assert got is not None and got.tolist() == [0, 1, 2, -1]  # (only the last lacks one)
