@@ -106,7 +106,8 @@ def lockstep(**changes: Any) -> Collected:
                   odom_row(3.0, 1.0)]),
         events=[(350, int(2.5 * D), '/controller', 'k1', 2.0),   # on the axis: row 2
                 (360, 3 * D, '/controller', 'k2', 3),             # exactly a state: its row
-                (0, 0, '/controller', 'k3', True),                # the first state: row 0
+                (450, 0, '/controller', 'k3', True),              # the first state: row 0
+                (150, 4 * D, '/controller', 'k4', 'y'),           # the last state: row 4
                 (320, 99 * D, '/sim', 'p', 'x'),                  # off the axis: by log time
                 (50, -1, '/sim', 'early', 1.5),                   # before every log time: 0
                 (10_000, 99 * D, '/sim', 'late', [1, 2])],        # after every log time
@@ -196,11 +197,13 @@ def test_a_lockstep_bag_gives_its_metrics_over_every_row_and_says_which() -> Non
 
 def test_parameter_changes_sit_at_the_latest_state_at_or_before_them() -> None:
     r = assemble(PATH, lockstep(), 'controller')
-    # On the axis by stamp; off it by log time against the states' log times made monotonic
+    # On the axis by stamp (its ends included: by log time k3 and k4 would be rows 3 and 0);
+    # off it by log time against the states' log times made monotonic
     # ([100, 200, 300, 290, 500] -> [100, 200, 300, 300, 500]: 320 is row 3, not row 2).
     got = [(c.t, c.log_time_ns, c.node, c.name, c.value) for c in r.changes]
     assert got == [(0.02, 350, '/controller', 'k1', 2.0), (0.03, 360, '/controller', 'k2', 3),
-                   (0.0, 0, '/controller', 'k3', True), (0.03, 320, '/sim', 'p', 'x'),
+                   (0.0, 450, '/controller', 'k3', True), (0.04, 150, '/controller', 'k4', 'y'),
+                   (0.03, 320, '/sim', 'p', 'x'),
                    (0.0, 50, '/sim', 'early', 1.5), (0.04, 10_000, '/sim', 'late', [1, 2])]
 
 
@@ -547,3 +550,82 @@ def test_commands_that_run_out_before_the_last_two_states_do_not_pair() -> None:
     c.commands, c.command_valid = f64([[1, 1], [2, 2], [3, 3]]), np.ones(3, bool)
     got = _answers(c, keep)
     assert got is not None and got.tolist() == [0, 1, 2, -1]  # (only the last lacks one)
+
+
+def test_every_state_sent_three_times_is_counted_once() -> None:
+    stamps = [0, 0, 0, D, D, D, 2 * D, 2 * D, 2 * D]
+    q = [[k // 3, 0.0] for k in range(9)]
+    c = Collected(joints=JOINTS, states=states(stamps, q, q), counts={},
+                  stamped={'e1': (i64([0, D, 2 * D]), f64([[1, 1]] * 3)),
+                           'e2': (i64([0, D, 2 * D]), f64([[2, 2]] * 3))},
+                  commands=f64([[1, 1], [2, 2], [3, 3]]), command_valid=np.ones(3, bool),
+                  command_log_ns=i64([1, 2, 3]))
+    r = assemble(PATH, c, 'controller')
+    assert r.notes[0] == '6 repeated state(s) (lockstep re-sends) counted once'
+    same(r.series['tau'], [[1, 1], [2, 2], [3, 3]])
+
+
+def test_a_row_without_e1_and_e2_is_left_out_of_the_metrics() -> None:
+    stamps = [0, D, 2 * D, 3 * D, 4 * D]
+    q = [[0.1 * k, 0.2 * k] for k in range(5)]
+    effort = [[k, -k] for k in range(5)]
+    have = [0, D, 3 * D, 4 * D]
+    rows = f64([q[0], q[1], q[3], q[4]])
+    c = Collected(joints=JOINTS, states=states(stamps, q, q, effort), counts={},
+                  stamped={'q_d': (i64(have), rows), 'qdot_d': (i64(have), rows)},
+                  commands=f64([[5, 5]]), command_valid=np.ones(1, bool),
+                  command_log_ns=i64([10_000]))
+    r = assemble(PATH, c, 'controller')
+    assert np.isnan(r.series['e1'][2]).all() and np.isnan(r.series['e2'][2]).all()
+    assert np.isfinite(r.series['tau'][2]).all()
+    assert 'metrics over the 4 of 5 rows where e1, e2 and tau are all known' in r.notes
+    assert r.metrics['samples'] == 4
+
+
+def test_a_long_lockstep_bag_pairs_past_cpythons_small_integers() -> None:
+    # 300 states, every tenth re-sent and answered again: the counts and indices are compared
+    # by value (300 is not one object in CPython as 3 is).
+    k = 300
+    stamps, commands, truth = [], [], []
+    for i in range(k):
+        stamps.append(i * D)
+        truth.append(len(commands))
+        commands.append([i, -i])
+        if i % 10 == 0:
+            stamps.append(i * D)
+            commands.append([i, -i])
+    q = [[s / D, 0.0] for s in stamps]
+    for rejected in (0, 1):  # (and with another publisher's command at the end)
+        rows = commands + [[NAN, NAN]] * rejected
+        c = Collected(joints=JOINTS, states=states(stamps, q, q), counts={},
+                      stamped={'e1': (i64(stamps), f64(q)), 'e2': (i64(stamps), f64(q))},
+                      commands=f64(rows), command_valid=np.arange(len(rows)) < len(commands),
+                      command_log_ns=i64(list(range(len(rows)))))
+        got = _answers(c, _unique_states(PATH, c))
+        assert got is not None and got.tolist() == truth
+        r = assemble(PATH, c, 'controller')
+        same(r.series['tau'], [[i, -i] for i in range(k)])
+        ignored = [n for n in r.notes if n.endswith('finite values; ignored')]
+        assert ignored == ([f'1 of {len(rows)} {COMMANDS} messages are not 2 finite values; '
+                            'ignored'] if rejected else [])
+    # The last state re-sent and not answered again; or the bag stopped before its answer.
+    ends = ((stamps + [k * D] * 2, commands + [[k, -k]], truth + [len(commands)]),
+            (stamps + [k * D], commands, truth + [-1]))
+    for more, rows, want in ends:
+        q = [[s / D, 0.0] for s in more]
+        c = Collected(joints=JOINTS, states=states(more, q, q), counts={},
+                      commands=f64(rows), command_valid=np.ones(len(rows), bool))
+        got = _answers(c, _unique_states(PATH, c))
+        assert got is not None and got.tolist() == want
+
+
+def test_a_base_pose_on_every_row_needs_no_note() -> None:
+    odom = f64([odom_row(0.5 * k, 0.05 * k) for k in range(5)])
+    r = assemble(PATH, lockstep(odom_stamps=i64([0, D, 2 * D, 3 * D, 4 * D]), odom=odom),
+                 'controller')
+    same(r.series['base_position'], odom[:, :3])
+    assert r.coverage['base_quaternion'] == 5
+    assert not any(n.startswith('base pose on') for n in r.notes)
+    assert r.metric_rows['base_attitude_drift_rad'] == (
+        'the first and last of the 5 states with a base pose (/base/odom)')
+    assert r.metrics['base_attitude_drift_rad'] == pytest.approx(0.2, abs=1e-12)
