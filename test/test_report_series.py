@@ -336,11 +336,13 @@ def test_without_e2_or_its_reference_the_bag_is_refused() -> None:
     assert 'q_d' not in r.series
 
 
-def test_two_different_states_at_one_stamp_are_refused() -> None:
+@pytest.mark.parametrize(('which', 'by'), [('q', 1e-9), ('q', -1e-9), ('qdot', 1e-9),
+                                           ('qdot', -1e-9)])
+def test_two_different_states_at_one_stamp_are_refused(which: str, by: float) -> None:
     c = lockstep()
-    q = f64(Q)
-    q[2, 1] += 1e-9
-    c.states = states([0, D, D, 2 * D, 3 * D, 4 * D], q, QDOT, EFFORT)
+    values = {'q': f64(Q), 'qdot': f64(QDOT)}
+    values[which][2, 1] += by  # (the re-send of the state at D, a little above or below)
+    c.states = states([0, D, D, 2 * D, 3 * D, 4 * D], values['q'], values['qdot'], EFFORT)
     with pytest.raises(ToolsError, match=r"bag 'hand.mcap' has two different states at "
                                          r't = 0.01 s'):
         assemble(PATH, c, 'controller')
@@ -629,3 +631,77 @@ def test_a_base_pose_on_every_row_needs_no_note() -> None:
     assert r.metric_rows['base_attitude_drift_rad'] == (
         'the first and last of the 5 states with a base pose (/base/odom)')
     assert r.metrics['base_attitude_drift_rad'] == pytest.approx(0.2, abs=1e-12)
+
+
+def test_the_gap_note_names_the_first_of_two_gaps() -> None:
+    stamps = [0, D, 3 * D, 4 * D, 7 * D, 8 * D]
+    q = [[0.1 * k, 0.2 * k] for k in range(6)]
+    effort = [[k, -k] for k in range(6)]
+    c = Collected(joints=JOINTS, states=states(stamps, q, q, effort), counts={},
+                  stamped={'q_d': (i64(stamps), f64(q)), 'qdot_d': (i64(stamps), f64(q))})
+    r = assemble(PATH, c, 'controller')
+    same(r.series['tau_applied'][:5], [[1, -1], [NAN, NAN], [3, -3], [NAN, NAN], [5, -5]])
+    assert '2 gap(s) between states: no torque for the rows before them (first at t = 0.01 s)' \
+        in r.notes
+
+
+def test_a_bag_stopped_before_the_last_answer_keeps_the_applied_torque_there() -> None:
+    # The last command and its reference not recorded: the last state has no answer (-1),
+    # its tau is what the joints got (here u_eq + u_sw + u_ad: no later command either).
+    c = lockstep(commands=f64(CMDS[:-1]), command_valid=np.ones(5, bool),
+                 command_log_ns=i64([150, 250, 260, 350, 450]), reference_stamps=i64(REF[:-1]),
+                 c_hat=np.zeros((0, 3)))
+    r = assemble(PATH, c, 'controller')
+    same(r.series['tau'], [*[CMDS[i] for i in (0, 1, 3, 4)], [4.75, 4.625]])
+    same(r.series['tau_applied'], [[11, 12], [21, 22], [31, 32], [41, 42], [4.75, 4.625]])
+
+
+def test_a_long_real_time_bag_past_cpythons_small_integers() -> None:
+    # 300 states, one command each and no efforts; c_hat and the reference one a state; the
+    # base pose on every row: counts compared by value.
+    k = 300
+    stamps = [i * D for i in range(k)]
+    q = [[0.5 * i, 0.0] for i in range(k)]
+    commands = f64([[i, -i] for i in range(k)])
+    odom = f64([odom_row(0.0, 0.0)] * k)
+    c = Collected(joints=JOINTS, states=states(stamps, q, q), counts={},
+                  stamped={'e1': (i64(stamps), f64(q)), 'e2': (i64(stamps), f64(q))},
+                  commands=commands, command_valid=np.ones(k, bool),
+                  command_log_ns=i64(list(range(k))), reference_stamps=i64(stamps),
+                  c_hat=f64([[i, i, i] for i in range(k)]), c_hat_log_ns=i64(list(range(k))),
+                  odom_stamps=i64(stamps), odom=odom)
+    r = assemble(PATH, c, 'controller')
+    same(r.series['tau_applied'], commands)
+    same(r.series['tau'], commands)
+    same(r.series['c_hat'], [[i, i, i] for i in range(k)])
+    assert r.notes == ()
+    # c_hat against one timing message more (the reference not recorded): shift 0 by log time.
+    c = _c_hat_bag(k + 1, k, timing=k + 1, c_hat_log=[1000 * i + 5 for i in range(k)],
+                   timing_log=[1000 * i for i in range(k + 1)])
+    got = _c_hat_stamps(c, i64([i * D for i in range(k + 2)]), [])
+    assert got is not None and got[0].tolist() == [i * D + 1 for i in range(k)]
+
+
+def test_without_efforts_fewer_commands_than_states_give_the_laws_sum() -> None:
+    # Two commands for three states (the last answer not recorded): they pair in order with
+    # the first two; what the joints got is u_eq + u_sw + u_ad.
+    u = {'u_eq': (i64([0, D, 2 * D]), f64([[1, 1], [2, 2], [3, 3]])),
+         'u_sw': (i64([0, D, 2 * D]), f64([[10, 10], [20, 20], [30, 30]])),
+         'u_ad': (i64([0, D, 2 * D]), f64([[100, 100], [200, 200], [300, 300]]))}
+    r = assemble(PATH, _no_efforts([[1, 2], [3, 4]], [True] * 2, **u), 'controller')
+    same(r.series['tau_applied'], [[111, 111], [222, 222], [333, 333]])
+    same(r.series['tau'], [[1, 2], [3, 4], [333, 333]])
+    assert ('/joint_states carries no efforts and 2 commands do not pair with 3 states: '
+            'tau = u_eq + u_sw + u_ad') in r.notes
+
+
+def test_c_hat_shifts_are_judged_on_two_pairs_at_least() -> None:
+    # Shift 0 pairs both c_hat 95 ns from their timing message; shift -1 would pair the second
+    # alone 10 ns from the first timing message: one pair is no evidence.
+    c = _c_hat_bag(5, 2, reference=4, timing=3, c_hat_log=[100, 200],
+                   timing_log=[190, 300, 400])
+    notes: list[str] = []
+    got = _c_hat_stamps(c, i64([k * D for k in range(5)]), notes)
+    assert got is not None and got[0].tolist() == [1, D + 1]
+    assert notes == ['2 c_hat and 3 timing messages: paired in order, c_hat message k with '
+                     'timing message k+0 (0 c_hat left out)']
