@@ -264,10 +264,11 @@ def test_without_efforts_the_commands_in_order_are_the_torque() -> None:
     same(r.series['tau_applied'], [[1, 2], [3, 4], [5, 6]])
     assert r.notes == ()
     # A command of another size among them is left out, and said; the rest still pair.
-    r = assemble(PATH, _no_efforts([[1, 2], [NAN, NAN], [3, 4], [NAN, NAN], [5, 6]],
-                                   [True, False, True, False, True]), 'controller')
+    bad = [NAN, NAN]
+    r = assemble(PATH, _no_efforts([[1, 2], bad, bad, [3, 4], bad, bad, [5, 6]],
+                                   [True, False, False, True, False, False, True]), 'controller')
     same(r.series['tau_applied'], [[1, 2], [3, 4], [5, 6]])
-    assert r.notes == (f'2 of 5 {COMMANDS} messages are not 2 finite values; '
+    assert r.notes == (f'4 of 7 {COMMANDS} messages are not 2 finite values; '
                        'ignored',)
 
 
