@@ -706,3 +706,40 @@ def test_c_hat_shifts_are_judged_on_two_pairs_at_least() -> None:
     assert got is not None and got[0].tolist() == [1, D + 1]
     assert notes == ['2 c_hat and 3 timing messages: paired in order, c_hat message k with '
                      'timing message k+0 (0 c_hat left out)']
+
+
+def _real_time(stamps: list[int], reference: list[int]) -> Collected:
+    q = [[s / D, 0.0] for s in stamps]
+    n = len(reference)
+    return Collected(joints=JOINTS, states=states(stamps, q, q), counts={},
+                     commands=f64([[i, i] for i in range(n)]), command_valid=np.ones(n, bool),
+                     command_log_ns=i64(list(range(n))), reference_stamps=i64(reference))
+
+
+def test_a_reference_past_the_last_state_or_of_a_lost_state_pairs_no_row() -> None:
+    # The recorder lost the state at 2D, and the last one at 5D, but kept their answers'
+    # references; the controller missed the state at 3D (no answer, no reference).
+    c = _real_time([0, D, 3 * D, 4 * D], [0, D, 2 * D, 4 * D, 5 * D])
+    got = _answers(c, _unique_states(PATH, c))
+    assert got is not None and got.tolist() == [0, 1, -1, 3]
+
+
+def test_a_rejected_command_between_an_answer_and_its_repeat_is_skipped() -> None:
+    # The state at 0 re-sent and answered twice, another publisher's command in between.
+    stamps = [0, 0, D]
+    q = [[0.0, 0.0], [0.0, 0.0], [1.0, 1.0]]
+    c = Collected(joints=JOINTS, states=states(stamps, q, q), counts={},
+                  commands=f64([[1, 1], [NAN, NAN], [1, 1], [2, 2]]),
+                  command_valid=np.array([True, False, True, True]),
+                  command_log_ns=i64([1, 2, 3, 4]))
+    got = _answers(c, _unique_states(PATH, c))
+    assert got is not None and got.tolist() == [0, 3]
+
+
+def test_c_hat_shifts_of_equal_gaps_keep_the_first_tried() -> None:
+    # Shifts 0 and +1 both pair at a median gap of 25 ns: the first tried (the smaller) is kept,
+    # so a report does not change with the order of equal candidates.
+    c = _c_hat_bag(5, 2, reference=4, timing=3, c_hat_log=[100, 200],
+                   timing_log=[100, 150, 200])
+    got = _c_hat_stamps(c, i64([k * D for k in range(5)]), [])
+    assert got is not None and got[0].tolist() == [1, D + 1]
