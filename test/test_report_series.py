@@ -110,6 +110,7 @@ def lockstep(**changes: Any) -> Collected:
                 (150, 4 * D, '/controller', 'k4', 'y'),           # the last state: row 4
                 (320, 99 * D, '/sim', 'p', 'x'),                  # off the axis: by log time
                 (50, -1, '/sim', 'early', 1.5),                   # before every log time: 0
+                (350, -1, '/sim', 'before', 0.5),                 # before the axis: by log
                 (10_000, 99 * D, '/sim', 'late', [1, 2])],        # after every log time
         scenario='hand', missed=0, urdf=URDF,
         sim_counters={'steps': '4', 'dt_s': '0.01', 'end_step': '4', 'finished': '1'},
@@ -204,7 +205,8 @@ def test_parameter_changes_sit_at_the_latest_state_at_or_before_them() -> None:
     assert got == [(0.02, 350, '/controller', 'k1', 2.0), (0.03, 360, '/controller', 'k2', 3),
                    (0.0, 450, '/controller', 'k3', True), (0.04, 150, '/controller', 'k4', 'y'),
                    (0.03, 320, '/sim', 'p', 'x'),
-                   (0.0, 50, '/sim', 'early', 1.5), (0.04, 10_000, '/sim', 'late', [1, 2])]
+                   (0.0, 50, '/sim', 'early', 1.5), (0.03, 350, '/sim', 'before', 0.5),
+                   (0.04, 10_000, '/sim', 'late', [1, 2])]
 
 
 def test_the_last_command_logged_before_the_last_state_is_no_answer_to_it() -> None:
@@ -743,3 +745,32 @@ def test_c_hat_shifts_of_equal_gaps_keep_the_first_tried() -> None:
                    timing_log=[100, 150, 200])
     got = _c_hat_stamps(c, i64([k * D for k in range(5)]), [])
     assert got is not None and got[0].tolist() == [1, D + 1]
+
+
+def test_a_bag_of_two_states_and_one_usable_row() -> None:
+    # Two states: no step to call a gap. The last row's tau is unknown (no command, no u_*),
+    # so one row has e1, e2 and tau: fewer than two, no metrics.
+    stamps = [0, D]
+    q = [[0.0, 0.0], [1.0, 1.0]]
+    c = Collected(joints=JOINTS, states=states(stamps, q, q, [[1, 1], [2, 2]]), counts={},
+                  stamped={'e1': (i64(stamps), f64(q)), 'e2': (i64(stamps), f64(q))})
+    with pytest.raises(ToolsError, match="bag 'hand.mcap': fewer than 2 states with e1, e2 "
+                                         'and tau known; no metrics'):
+        assemble(PATH, c, 'controller')
+    c.commands, c.command_valid = f64([[5, 5], [6, 6]]), np.ones(2, bool)
+    c.command_log_ns = i64([1, 10_000])
+    r = assemble(PATH, c, 'controller')
+    same(r.series['tau_applied'], [[2, 2], [6, 6]])
+    assert not any('gap' in n for n in r.notes)
+
+
+def test_metrics_the_bag_cannot_give_are_blank_and_said() -> None:
+    # The simulator counted 8 steps; the bag ends at step 4: its end is missing.
+    c = lockstep(sim_counters={'steps': '8', 'dt_s': '0.01', 'end_step': '8', 'finished': '1'})
+    r = assemble(PATH, c, 'controller')
+    assert r.completeness is not None and r.completeness.not_computable
+    for metric, reason in r.completeness.not_computable.items():
+        assert f'{metric}: not computable ({reason})' in r.notes
+        head, _, tail = metric.partition('.')
+        assert (r.metrics[head][tail] if tail else r.metrics[head]) is None
+    assert "the bag holds 5 of the run's 9 states" in r.notes
