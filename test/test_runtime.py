@@ -1,8 +1,10 @@
-"""Process set-up of the nodes: CPU pinning and SCHED_FIFO (cpu_affinity, thread_priority)."""
+"""Process set-up of the nodes: CPU pinning and SCHED_FIFO (cpu_affinity, thread_priority),
+a clean stop, and a traceback in the log of a node killed by a signal."""
 
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -159,6 +161,65 @@ def test_a_shutdown_while_a_callback_publishes_is_a_clean_exit() -> None:
     done = subprocess.run([sys.executable, '-c', _SHUTDOWN_IN_CALLBACK], env=ros_env(),
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
+
+
+_ABORTING_NODE = """
+import os
+import sys
+from rclpy.node import Node
+from fftsm_msgs_py.runtime import run_node
+
+class Aborting(Node):
+    def __init__(self):
+        super().__init__('aborting')
+        if sys.argv[1] == 'build':
+            self.corrupt_heap_found()  # (as if while the model is built, before the executor)
+        self.create_timer(0.05, self.corrupt_heap_found)
+
+    def corrupt_heap_found(self):
+        os.abort()  # what glibc does when it finds its heap corrupted
+
+sys.exit(run_node(Aborting, [], 'test'))
+"""
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('when', ['build', 'callback'])
+def test_a_node_that_aborts_leaves_every_threads_traceback_in_its_log(tmp_path: Path,
+                                                                      when: str) -> None:
+    """A node killed by SIGABRT (glibc finding its heap corrupted) or SIGSEGV under the
+    launcher: its log, which is its stderr, ends with where each thread was; from the start
+    (rclpy's EventsExecutor turns faulthandler on too, but only once it exists)."""
+    from fftsm_tools.launch.processes import ChildProcess
+
+    env = {k: v for k, v in os.environ.items() if k != 'PYTHONFAULTHANDLER'}
+    child = ChildProcess('aborting', [sys.executable, '-c', _ABORTING_NODE, when],
+                         tmp_path / 'aborting.log', env=env)
+    assert child.wait(60) == -signal.SIGABRT
+    child.stop()
+    text = child.log_path.read_text(encoding='utf-8', errors='replace')
+    assert 'Fatal Python error: Aborted' in text, text
+    assert 'Current thread' in text, text  # (all threads: the one that aborted is named)
+    assert 'in corrupt_heap_found' in text and 'in run_node' in text, text
+
+
+_CLI_HANDLER = """
+import faulthandler
+from fftsm_tools.cli import main
+try:
+    main(['record', '--help'])
+except SystemExit:
+    pass
+print(faulthandler.is_enabled())
+"""
+
+
+def test_every_fftsm_command_installs_the_fatal_signal_handler() -> None:
+    """The recorder and the launcher (``fftsm record``, ``fftsm run``) leave a traceback too."""
+    env = {k: v for k, v in os.environ.items() if k != 'PYTHONFAULTHANDLER'}
+    done = subprocess.run([sys.executable, '-c', _CLI_HANDLER], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert done.stdout.splitlines()[-1] == 'True', done.stdout + done.stderr
 
 
 def test_a_cpu_latency_request_writes_its_value_and_holds_it_while_open(tmp_path: Path) -> None:

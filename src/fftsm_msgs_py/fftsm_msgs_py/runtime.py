@@ -7,6 +7,7 @@ signals, so the executor is always spun in short slices; SIGINT/SIGTERM end the 
 
 from __future__ import annotations
 
+import faulthandler
 import gc
 import os
 import sys
@@ -218,12 +219,36 @@ def keep_reals_real(node: Any, reals: Collection[str], real_arrays: Collection[s
     node.add_pre_set_parameters_callback(coerce)
 
 
+def enable_fault_tracebacks() -> bool:
+    """On a fatal signal (SIGSEGV, SIGFPE, SIGABRT, SIGBUS, SIGILL) write the Python traceback
+    of every thread to stderr before the process dies (``faulthandler``). A node's stderr is
+    its log under ``fftsm run``, so a node killed by heap corruption in C (glibc's ``abort``)
+    or by a segfault leaves where each of its threads was, not only the signal's exit code.
+    A handler already installed (``python -X faulthandler``, ``PYTHONFAULTHANDLER``, pytest)
+    is kept. rclpy's ``EventsExecutor()`` installs one too, but only once it exists: a node
+    that dies while it is built would leave nothing. No handler sees what happens after the
+    interpreter has finalised (``exit()``'s static destructors: docs/testing.md). Whether one
+    is installed now (not where stderr has no file descriptor)."""
+    if faulthandler.is_enabled():
+        return True
+    for stream in (sys.stderr, sys.__stderr__):
+        if stream is None:
+            continue
+        try:
+            faulthandler.enable(file=stream, all_threads=True)
+            return True
+        except (AttributeError, RuntimeError, ValueError, OSError):  # (no stream or fd)
+            continue
+    return False
+
+
 def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
              prog: str = 'node') -> int:
     """``rclpy.init``, build the node, spin until shutdown (or the node's ``done`` future
     completes), destroy, shut down. A ``ValueError`` while building (our packages' errors and
     rejected start-up parameters) is printed as one line and gives exit code 2. A signal that
-    arrives while a callback publishes is a clean stop too (exit code 0)."""
+    arrives while a callback publishes is a clean stop too (exit code 0). A fatal signal
+    leaves every thread's Python traceback on stderr (:func:`enable_fault_tracebacks`)."""
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.exceptions import ParameterException
@@ -233,6 +258,7 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
 
     from fftsm_msgs_py.dds_profile import use_default_profile
 
+    enable_fault_tracebacks()
     use_default_profile()  # before the first participant: announcements every 0.2 s
     rclpy.init(args=None if args is None else list(args))
     node = None

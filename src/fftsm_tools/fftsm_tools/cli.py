@@ -65,8 +65,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault('OMP_WAIT_POLICY', 'PASSIVE')
     # Unless the user has a Fast DDS profile: participants announce every 0.2 s, not 3 s.
     from fftsm_msgs_py.dds_profile import use_default_profile
+    from fftsm_msgs_py.runtime import enable_fault_tracebacks
 
     use_default_profile()
+    # A command killed by a signal (the recorder under `fftsm run` among them: its stderr is
+    # its log) leaves every thread's Python traceback, as the nodes do.
+    enable_fault_tracebacks()
     words = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(words[0] if words else None)
     args = parser.parse_args(words)
