@@ -167,3 +167,55 @@ def test_autostart_configures_and_activates_and_says_why_it_could_not() -> None:
             assert not node.lifecycle.autostart(True)  # (once)
         finally:
             node.destroy_node()
+
+
+_RUN_AND_EXIT = """
+import gc
+import sys
+from pathlib import Path
+from rclpy.task import Future
+from std_msgs.msg import String
+from fftsm_controller.lifecycle import ControllerLifecycle
+from fftsm_controller.managed_node import ManagedNode
+from fftsm_msgs_py.runtime import run_node
+
+class Managed(ManagedNode):
+    def __init__(self):
+        super().__init__('exit_probe')
+        self._lifecycle = ControllerLifecycle(False)
+        self.create_subscription(String, '/exit_probe', self.heard, 10)
+        self.done, self.ticks = Future(), 0
+        self.create_timer(0.02, self.tick)
+        gc.freeze()  # (what the controller's configure does: its objects out of the GC's reach)
+
+    def heard(self, msg):
+        pass
+
+    def tick(self):
+        self.ticks += 1
+        if self.ticks == 5:
+            self.done.set_result(0)
+
+code = run_node(Managed, [], 'exit_probe')
+tasks = Path('/proc/self/task').iterdir()
+names = (Path(f'/proc/self/task/{t.name}/comm').read_text().strip() for t in tasks)
+print(sorted(n for n in names if n.startswith('dds.') and n != 'dds.shm.wdog'))
+sys.exit(code)
+"""
+
+
+def test_a_managed_node_leaves_no_dds_participant_behind_when_run_node_returns() -> None:
+    """The controller's exit: once ``run_node`` returns, the node's DDS participant and its
+    threads are gone (only Fast DDS's process-wide shared-memory watchdog is left). rclpy's
+    LifecycleNode alone left the participant to the garbage collector, which never came for
+    the controller's frozen objects: its threads still received while the process exited
+    and glibc found its heap corrupted now and again (docs/testing.md)."""
+    import subprocess
+    import sys
+
+    from fftsm_tools.launch.procenv import ros_env
+
+    done = subprocess.run([sys.executable, '-c', _RUN_AND_EXIT], env=ros_env(),
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == '[]', done.stdout + done.stderr

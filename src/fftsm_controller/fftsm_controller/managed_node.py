@@ -39,6 +39,22 @@ class ManagedNode(LifecycleNode):  # type: ignore[misc]  # (rclpy is read as Any
         self._refusal = ''  # why the last configure was refused
         self._autostarting = False
 
+    def destroy_node(self) -> None:
+        """rclpy's ``destroy_node``, then the lifecycle state machine's.
+
+        rclpy 7.1.6's ``LifecycleNode`` leaves its state machine (the lifecycle services and
+        the transition publisher) to the garbage collector, and the state machine holds the
+        rcl node, so the node and its DDS participant outlived ``destroy_node``. The node's
+        objects form reference cycles that ``gc.freeze`` (at configure) puts out of the
+        collector's reach, so the participant's threads were still receiving while the
+        process exited and its libraries' static objects were freed: glibc then found its
+        heap corrupted now and again (docs/testing.md, "Heap corruption at the
+        controller's exit")."""
+        super().destroy_node()
+        machine = getattr(self, '_state_machine', None)  # (rclpy's, private: no public way)
+        if machine is not None:
+            machine.destroy_when_not_in_use()
+
     @property
     def refusal(self) -> str:
         """Why the last configure was refused ('' when none was, or the work cleared it)."""

@@ -261,7 +261,7 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
     enable_fault_tracebacks()
     use_default_profile()  # before the first participant: announcements every 0.2 s
     rclpy.init(args=None if args is None else list(args))
-    node = None
+    node = executor = None
     code = 0
     try:
         node = factory()
@@ -285,6 +285,11 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
         print(f'{prog}: {err}', file=sys.stderr)
         code = REFUSED_EXIT
     finally:
+        # The executor first: while it exists it holds the node's entities, and destroy_node
+        # then leaves them, and the node's DDS participant, to whoever drops the executor
+        # last (docs/testing.md, "Heap corruption at the controller's exit").
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         try:
