@@ -143,6 +143,8 @@ def run_once(leave_participant: bool, domain_id: int, hogs: int) -> tuple[bool, 
 
 
 def main(argv: list[str] | None = None) -> int:
+    from fftsm_msgs_py.domain_lease import lease_domain_id, release
+
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--leave-participant', action='store_true',
                         help="rclpy's destroy_node alone (the product before its fix)")
@@ -159,7 +161,11 @@ def main(argv: list[str] | None = None) -> int:
     failed = 0
     what = 'participant left' if args.leave_participant else "the product's destroy_node"
     for run in range(args.runs):
-        ok, how = run_once(args.leave_participant, random.randint(100, 200), args.hogs)
+        domain = lease_domain_id()  # (one no other fftsm process here holds)
+        try:
+            ok, how = run_once(args.leave_participant, domain, args.hogs)
+        finally:
+            release(domain)
         failed += not ok
         print(f'run {run + 1}/{args.runs} ({what}): {how}', flush=True)
     print(f'{failed} of {args.runs} exits failed', flush=True)

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import random
 import subprocess
 import sys
 import time
@@ -93,6 +92,8 @@ def run_once(handlers: str, iterations: int, domain_id: int) -> tuple[bool, str]
 
 
 def main(argv: list[str] | None = None) -> int:
+    from fftsm_msgs_py.domain_lease import lease_domain_id, release
+
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--handlers', choices=('default', 'none'), default='none',
                         help="the subscriptions' event handlers: rclpy's default ones, or none "
@@ -112,7 +113,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('--runs and --iterations must be >= 1')
     crashed = 0
     for run in range(args.runs):
-        ok, how = run_once(args.handlers, args.iterations, random.randint(100, 200))
+        domain = lease_domain_id()  # (one no other fftsm process here holds)
+        try:
+            ok, how = run_once(args.handlers, args.iterations, domain)
+        finally:
+            release(domain)
         crashed += not ok
         print(f'run {run + 1}/{args.runs} (handlers {args.handlers}): {how}', flush=True)
     print(f'{crashed} of {args.runs} listeners crashed', flush=True)
