@@ -20,7 +20,10 @@ PROGRESS_PERIOD_S = 2.0
 #: On a stop, keep recording until this long without a message (s), at most DRAIN_MAX_S.
 DRAIN_QUIET_S = 0.3
 DRAIN_MAX_S = 2.0
-SPIN_TIMEOUT_S = 0.1
+#: How long the loop waits for the recorder's own events (timers, parameter replies) before it
+#: takes what has arrived on the recorded topics (Recorder.take_pending): a lockstep run's
+#: nodes see the recorder's progress at least this often.
+POLL_PERIOD_S = 0.001
 
 
 def register(subparsers: Any) -> None:
@@ -91,7 +94,8 @@ def _drain(executor: Any, node: Any) -> None:
     total = sum(node.counts.values())
     quiet_since = time.monotonic()
     while time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET_S:
-        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        executor.spin_once(timeout_sec=POLL_PERIOD_S)
+        node.take_pending()
         now_total = sum(node.counts.values())
         if now_total != total:
             total = now_total
@@ -156,7 +160,8 @@ def _run(args: argparse.Namespace) -> int:
         next_progress = start + args.progress_period
         try:
             while not stop and (deadline is None or time.monotonic() < deadline):
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+                executor.spin_once(timeout_sec=POLL_PERIOD_S)
+                node.take_pending()
                 now = time.monotonic()
                 if args.progress_period > 0 and now >= next_progress:
                     next_progress = now + args.progress_period

@@ -6,9 +6,11 @@ Subscriptions are ``raw=True``, so the bag holds the bytes the publisher sent. C
 are subscribed at once; any other topic when the discovery poll (``discovery_period_s``) first
 shows a publisher, with QoS adapted to the publishers as rosbag2 does. Log times are the wall
 clock, or with ``use_sim_time`` the latest ``/clock`` the recorder has taken itself (0 before the
-first). Each message costs one callback and one append to the pending MCAP chunk
-(:meth:`~fftsm_tools.recording.bag.BagWriter.write`), so that the recorder keeps a lockstep
-run going at more than twice real time (docs/performance.md). The bag is flushed every
+first). The subscriptions belong to a second node, :attr:`Recorder.reader`, that no executor
+spins: the caller takes what has arrived, every topic at once, with :meth:`Recorder.take_pending`
+(about once a millisecond), in the order the messages arrived, so a message costs one take
+and one append to the pending MCAP chunk (:meth:`~fftsm_tools.recording.bag.BagWriter.write`)
+instead of a wake-up and a callback of the executor (docs/performance.md). The bag is flushed every
 ``flush_period_s`` of steady time; closing it is the caller's job. The recorder publishes its
 progress on ``/fftsm_recorder/status``, which lockstep nodes wait on
 (:mod:`fftsm_msgs_py.recorder_link`). It asks the controller and the simulator for their
@@ -174,6 +176,10 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         # Not rclpy's use_sim_time: its time source would take every /clock message again, as
         # a message object, on a subscription of its own.
         super().__init__(node_name, context=context)
+        #: The node of the recording subscriptions, which no executor spins (take_pending).
+        self.reader = Node(f'{node_name}_reader', context=context,
+                           start_parameter_services=False, enable_rosout=False)
+        self._clock_sub: Subscription | None = None  # /clock for the time, not recorded
         if discovery_period_s <= 0 or flush_period_s <= 0:
             raise ToolsError(
                 f'periods must be > 0 s, got discovery {discovery_period_s!r}, '
@@ -209,8 +215,8 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         if use_sim_time and CLOCK not in self._subs:  # the time, without recording /clock
             from rosgraph_msgs.msg import Clock as ClockMessage
 
-            self.create_subscription(ClockMessage, CLOCK, self._on_clock,
-                                     _record_qos(False, False), raw=True)
+            self._clock_sub = self.reader.create_subscription(
+                ClockMessage, CLOCK, _never_called, _record_qos(False, False), raw=True)
         from diagnostic_msgs.msg import DiagnosticStatus
 
         self._status_pub = self.create_publisher(DiagnosticStatus, RECORDER_STATUS,
@@ -351,7 +357,7 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
                 self._warn_once(name, 'qos', f'{name}: a publisher cannot serve the recording '
                                 f'QoS; re-subscribing with {qos.reliability.name}, '
                                 f'{qos.durability.name}')
-                self.destroy_subscription(current.handle)
+                self.reader.destroy_subscription(current.handle)
                 del self._subs[name]
                 self._subscribe(name, current.msgtype, qos)
 
@@ -378,17 +384,9 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
             self._warn_once(topic, 'import', f'{err}; skipped')
             return
 
-        if self._use_sim_time and topic == CLOCK:
-            def callback(raw: bytes) -> None:
-                self._on_clock(raw)  # so /clock k is logged at k
-                self._on_message(topic, msgtype, raw)
-        else:
-            def callback(raw: bytes) -> None:
-                self._on_message(topic, msgtype, raw)
-
         # (no event handlers: discover re-subscribes, docs/recording.md "Re-subscribing")
-        handle = self.create_subscription(cls, topic, callback, qos, raw=True,
-                                          **destroyable_subscription_options())
+        handle = self.reader.create_subscription(cls, topic, _never_called, qos, raw=True,
+                                                 **destroyable_subscription_options())
         self._subs[topic] = _Sub(msgtype, qos, handle)
 
     def _warn_once(self, topic: str, kind: str, text: str) -> None:
@@ -405,6 +403,33 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
             self._warn_once(CLOCK, 'clock', f'{CLOCK}: a message that is not a time ({err}); '
                             'log times stay at the previous one')
 
+    def take_pending(self) -> int:
+        """Write every message waiting in the subscriptions' histories, in the order they
+        arrived (their reception times): each has the log time it would have had with a
+        callback of its own (the latest /clock taken before it, with ``use_sim_time``). Then,
+        with ``use_sim_time``, the status once any topic has had :data:`STATUS_EVERY` messages
+        since the last one. The number of messages written."""
+        pending: list[tuple[int, str, bytes]] = []
+        for topic, sub in self._subs.items():
+            _take_all(sub.handle, topic, pending)
+        if self._clock_sub is not None:
+            _take_all(self._clock_sub, '', pending)  # ('': the time only, not recorded)
+        if not pending:
+            return 0
+        pending.sort(key=_received)  # (stable: a topic's messages stay in their order)
+        sim_time = self._use_sim_time
+        written = 0
+        for _, topic, raw in pending:
+            if sim_time and topic in (CLOCK, ''):
+                self._on_clock(raw)  # so /clock k is logged at k
+            if topic:
+                self._on_message(topic, self._subs[topic].msgtype, raw)
+                written += 1
+        if self._status_per_message and any(
+                n >= STATUS_EVERY for n in self._since_status.values()):
+            self.publish_status(count_publishers=False)
+        return written
+
     def _on_message(self, topic: str, msgtype: str, raw: bytes) -> None:
         if self._fail_after is not None and self._received >= self._fail_after:
             raise RuntimeError(f'injected recorder fault after {self._received} messages')
@@ -419,8 +444,26 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         bag.write(conn, self._sim_now_ns if self._use_sim_time else time.time_ns(), raw)
         self._received += 1
         if self._status_per_message:
-            since = self._since_status.get(topic, 0) + 1
-            self._since_status[topic] = since
-            if since >= STATUS_EVERY:
-                self.publish_status(count_publishers=False)
+            self._since_status[topic] = self._since_status.get(topic, 0) + 1
+
+    def destroy_node(self) -> None:
+        """Destroy the reader node (its subscriptions) and this node."""
+        self.reader.destroy_node()
+        super().destroy_node()
+
+
+def _never_called(_: bytes) -> None:  # (the reader node is never spun: take_pending takes)
+    raise AssertionError('a recording subscription is read by Recorder.take_pending')
+
+
+def _take_all(sub: Subscription, topic: str, into: list[tuple[int, str, bytes]]) -> None:
+    """Append (reception time ns, ``topic``, bytes) of each message ``sub`` holds."""
+    handle, msg_type = sub.handle, sub.msg_type
+    with handle:
+        while (got := handle.take_message(msg_type, True)) is not None:
+            into.append((got[1]['received_timestamp'], topic, got[0]))
+
+
+def _received(item: tuple[int, str, bytes]) -> int:
+    return item[0]
 

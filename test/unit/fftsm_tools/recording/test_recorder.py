@@ -122,6 +122,25 @@ def test_rclpy_qos_is_written_as_rosbag2_writes_it() -> None:
     assert tuple(rosbags_qos(infinite).deadline) == (9223372036, 854775807)
 
 
+def test_ros_env_keeps_the_bootstrap_guard_only_for_this_interpreter_after_its_bootstrap(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A child of this interpreter inherits the library path the bootstrap set up here, and
+    keeps the guard (no second exec); any other child, or a parent that was not through the
+    bootstrap, or a base with another library path, gets no guard."""
+    guard = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
+    monkeypatch.setenv(guard, '1')
+    monkeypatch.setenv('LD_LIBRARY_PATH', '/ros/libs')
+    base = {'ROS_DOMAIN_ID': '12', guard: '1', 'LD_LIBRARY_PATH': '/ros/libs'}
+    assert ros_env(base=base, same_interpreter=True)[guard] == '1'
+    assert guard not in ros_env(base=base)
+    assert guard not in ros_env(base={**base, 'LD_LIBRARY_PATH': '/other'},
+                                same_interpreter=True)
+    assert guard not in ros_env(base={k: v for k, v in base.items() if k != guard},
+                                same_interpreter=True)
+    monkeypatch.delenv(guard)
+    assert guard not in ros_env(base=base, same_interpreter=True)
+
+
 def test_ros_env_keeps_dds_on_loopback_and_drops_the_bootstrap_guard() -> None:
     base = {'ROS_DOMAIN_ID': '12', '_ROS_WHEELS_BOOTSTRAP_COMPLETE': '1',
             'ROS_LOCALHOST_ONLY': '1', 'PATH': '/bin'}
@@ -356,7 +375,8 @@ def test_a_re_subscribed_topic_is_recorded_by_subscriptions_without_event_handle
 ) -> None:
     """The recorder destroys a subscription while its EventsExecutor spins (re-subscribing for
     a best-effort publisher): none of its subscriptions may have middleware event handlers,
-    whose queued events crash the executor then (docs/recording.md "Re-subscribing")."""
+    whose queued events crash an executor then (docs/recording.md "Re-subscribing"); they
+    are all on the reader node, which no executor spins."""
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.context import Context
@@ -379,18 +399,70 @@ def test_a_re_subscribed_topic_is_recorded_by_subscriptions_without_event_handle
         while recorder.counts.get(BASE_ODOM, 0) < 5 and time.monotonic() < deadline:
             pub.publish(Odometry())
             executor.spin_once(timeout_sec=0.01)
+            recorder.take_pending()
         assert recorder.counts.get(BASE_ODOM, 0) >= 5, recorder.counts
-        assert [s.qos_profile.reliability for s in recorder.subscriptions
+        subscriptions = list(recorder.reader.subscriptions)
+        assert [s.qos_profile.reliability for s in subscriptions
                 if s.topic_name == BASE_ODOM] == [ReliabilityPolicy.BEST_EFFORT]
-        assert recorder.subscriptions
-        assert {s.topic_name: len(s.event_handlers) for s in recorder.subscriptions} == {
-            s.topic_name: 0 for s in recorder.subscriptions}
+        assert subscriptions and not list(recorder.subscriptions)  # (all on the unspun reader)
+        assert {s.topic_name: len(s.event_handlers) for s in subscriptions} == {
+            s.topic_name: 0 for s in subscriptions}
         executor.shutdown()
         recorder.destroy_node()
         talker.destroy_node()
     finally:
         bag.close()
         rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.ros
+def test_one_take_writes_every_topic_in_arrival_order_with_the_clock_of_each(
+        tmp_path: Path) -> None:
+    """take_pending takes what every subscription holds at once; the messages are written in
+    the order they arrived, so each joint state published after /clock k is logged at k, as a
+    callback per message logged it (the states are stamped with their clock here), and the
+    bag keeps the order they were published in."""
+    import rclpy
+    from rclpy.context import Context
+    from rosgraph_msgs.msg import Clock as ClockMessage
+    from sensor_msgs.msg import JointState
+
+    from fftsm_msgs_py.cdr import JointStateWriter, clock_bytes
+    from fftsm_tools.recording.recorder import Recorder
+
+    context = Context()
+    rclpy.init(context=context)
+    path = tmp_path / 'bag'
+    bag = BagWriter(path)
+    steps = 100
+    try:
+        recorder = Recorder(bag, (TopicRequest(JOINT_STATES, None), TopicRequest('/clock', None)),
+                            use_sim_time=True, context=context)
+        talker = rclpy.create_node('clock_and_states', context=context)
+        clock_pub = talker.create_publisher(ClockMessage, '/clock', 10)
+        state_pub = talker.create_publisher(JointState, JOINT_STATES, 10)
+        deadline = time.monotonic() + TIMEOUT_S
+        while (clock_pub.get_subscription_count() < 1 or state_pub.get_subscription_count() < 1
+               ) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        writer = JointStateWriter(JOINT_NAMES[:2], ('position',))
+        for k in range(1, steps + 1):  # (within one process Fast DDS delivers at once)
+            clock_pub.publish(clock_bytes(k * 1_000_000))
+            state_pub.publish(writer.encode(k * 1_000_000, np.array([k, -k], float)))
+        taken = recorder.take_pending()
+        while sum(recorder.counts.values()) < 2 * steps and time.monotonic() < deadline:
+            taken = max(taken, recorder.take_pending())
+        assert taken == 2 * steps, f'not one batch: the largest take was {taken}'
+        talker.destroy_node()
+        recorder.destroy_node()
+    finally:
+        bag.close()
+        rclpy.try_shutdown(context=context)
+    rows = [(topic, t, m) for topic, t, _, m in read_rosbags(path)]
+    assert [topic for topic, _, _ in rows] == ['/clock', JOINT_STATES] * steps
+    states = [(t, m) for topic, t, m in rows if topic == JOINT_STATES]
+    assert [t for t, _ in states] == [k * 1_000_000 for k in range(1, steps + 1)]
+    assert [m['position'][0] for _, m in states] == [float(k) for k in range(1, steps + 1)]
 
 
 @pytest.mark.ros
@@ -462,9 +534,9 @@ def _read_first_channel(path: Path) -> Channel | None:
 
 
 class _Backlog:
-    """A recorder's executor and node on a fake clock: ``spin_once`` takes the next message
-    if it has arrived by the end of the timeout (each take costs ``cost`` s), else waits out
-    the timeout."""
+    """A recorder's executor and node on a fake clock: ``spin_once`` waits out its timeout
+    (the recorder's own events are not modelled), ``take_pending`` takes every message that
+    has arrived by then (each take costs ``cost`` s, and the clock runs on meanwhile)."""
 
     def __init__(self, arrivals: list[float], cost: float = 0.0) -> None:
         self.now = 0.0
@@ -476,11 +548,15 @@ class _Backlog:
         return self.now
 
     def spin_once(self, timeout_sec: float) -> None:
-        if self.arrivals and self.arrivals[0] <= self.now + timeout_sec:
+        self.now += timeout_sec
+
+    def take_pending(self) -> int:
+        taken = 0
+        while self.arrivals and self.arrivals[0] <= self.now:
             self.now = max(self.now, self.arrivals.pop(0)) + self.cost
-            self.counts['/joint_states'] += 1
-        else:
-            self.now += timeout_sec
+            taken += 1
+        self.counts['/joint_states'] += taken
+        return taken
 
 
 def _drain(backlog: _Backlog, monkeypatch: pytest.MonkeyPatch) -> None:
