@@ -10,17 +10,19 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Generic, Protocol, TypeVar, cast
+from typing import TYPE_CHECKING, Generic, Protocol, TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from fftsm_controller.errors import FftsmControllerError
-from fftsm_controller.law.control import LawOutput
 from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains, GainsError, make_gains
 from fftsm_controller.params import parse_c_hat0
 from fftsm_controller.trajectory import Reference, Trajectory, parse_trajectory
+
+if TYPE_CHECKING:  # (not at run time: the launcher validates scenarios without the law's kernels)
+    from fftsm_controller.law.control import LawOutput
 
 Vector = NDArray[np.float64]
 

@@ -56,8 +56,10 @@ class ChildProcess:
         self.log_path = log_path
         log_path.parent.mkdir(parents=True, exist_ok=True)
         self._log = log_path.open('wb')
+        same = self.argv[0] == sys.executable  # (then no second start: procenv.ros_env)
         self.proc = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, env=ros_env(domain_id, env),
+                                     stdin=subprocess.DEVNULL,
+                                     env=ros_env(domain_id, env, same_interpreter=same),
                                      preexec_fn=_detach_and_die_with_parent)
 
     @property
