@@ -58,7 +58,7 @@ RECORD_DEPTH = 5000
 ROSOUT = '/rosout'
 #: Status publishing: with use_sim_time, once any topic has had this many messages since the
 #: previous status (half the lockstep nodes' window of 8: a node held at the window always
-#: sees the recorder catch up); and this often at least (s).
+#: sees the recorder catch up); and this often at least (s), with the publishers counted.
 STATUS_EVERY = 4
 STATUS_PERIOD_S = 0.005
 
@@ -224,6 +224,7 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         self._status_name = self.get_fully_qualified_name()
         self._status_per_message = use_sim_time  # lockstep nodes wait for it
         self._since_status: dict[str, int] = {}  # messages per topic since the last status
+        self._status_sent = -float('inf')  # (monotonic s) when the last status went out
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period_s, self.discover, clock=steady)
         self.create_timer(flush_period_s, self._bag.flush, clock=steady)
@@ -257,11 +258,16 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
 
     def publish_status(self, count_publishers: bool = True) -> None:
         self._since_status = dict.fromkeys(self._since_status, 0)
+        self._status_sent = time.monotonic()
         self._status_pub.publish(status_bytes(self._status_name,
                                               self.progress(count_publishers)))
 
     def _publish_counted_status(self) -> None:
-        self.publish_status()
+        """The periodic status, with the publishers counted again: skipped while statuses go
+        out more often anyway (a lockstep run's, every few messages). Only the simulator's
+        start gate reads the counts, before any message flows."""
+        if time.monotonic() - self._status_sent >= STATUS_PERIOD_S:
+            self.publish_status()
 
     def description(self, extra: Mapping[str, str] | None = None) -> dict[str, str]:
         """The bag's ``custom_data`` entries (:func:`fftsm_tools.recording.description.describe`)

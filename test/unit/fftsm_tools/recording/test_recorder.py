@@ -466,6 +466,44 @@ def test_one_take_writes_every_topic_in_arrival_order_with_the_clock_of_each(
 
 
 @pytest.mark.ros
+def test_the_periodic_status_is_skipped_while_statuses_go_out_more_often(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The status timer's callback publishes (with the publishers counted) only when no status
+    has gone out for STATUS_PERIOD_S: on a fake clock, right after a status it publishes
+    nothing, a period later it publishes one (the status publisher's calls are counted)."""
+    import types
+
+    import rclpy
+    from rclpy.context import Context
+
+    from fftsm_tools.recording import recorder as recorder_module
+
+    clock = types.SimpleNamespace(now=100.0)
+    monkeypatch.setattr(recorder_module, 'time', types.SimpleNamespace(
+        monotonic=lambda: clock.now, time_ns=time.time_ns, sleep=time.sleep))
+    context = Context()
+    rclpy.init(context=context)
+    bag = BagWriter(tmp_path / 'bag')
+    try:
+        recorder = recorder_module.Recorder(bag, (TopicRequest(JOINT_STATES, None),),
+                                            use_sim_time=True, context=context)
+        sent: list[bytes] = []
+        monkeypatch.setattr(recorder, '_status_pub', types.SimpleNamespace(publish=sent.append))
+        recorder.publish_status(count_publishers=False)
+        assert len(sent) == 1
+        clock.now += recorder_module.STATUS_PERIOD_S / 2
+        recorder._publish_counted_status()
+        assert len(sent) == 1
+        clock.now += recorder_module.STATUS_PERIOD_S
+        recorder._publish_counted_status()
+        assert len(sent) == 2
+        recorder.destroy_node()
+    finally:
+        bag.close()
+        rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.ros
 def test_with_sim_time_the_log_time_follows_clock(tmp_path: Path) -> None:
     bag = tmp_path / 'bag'
     topics = (JOINT_STATES, '/clock')
