@@ -61,6 +61,7 @@ class ControllerNode(ManagedNode):
         self._description: str | None = None  # the latest /robot_description
         self._command_pub: Any = None
         self._trajectory_sub: Any = None
+        self._answered = False  # (a state answered: runtime.demote_event_threads once)
         # Registered before anything is declared, so YAML and -p values are validated too.
         self.add_on_set_parameters_callback(self._on_set_parameters)
         runtime.keep_reals_real(self, *real_parameters())
@@ -256,6 +257,9 @@ class ControllerNode(ManagedNode):
         reply = self._step.on_state(data, received, time.monotonic(), self._lifecycle.on_state)
         if reply is None:
             return
+        if not self._answered:  # the loop begins (discovery is done): it comes first now
+            self._answered = True
+            runtime.demote_event_threads()
         self._command_pub.publish(reply.command)
         self._recorder.published(contract.COMMANDS)
         for name, message in self._step.sent(reply):

@@ -146,6 +146,35 @@ def set_thread_priority(priority: int) -> str:
     return ''
 
 
+#: The nice value of Fast DDS's timed-event threads (:func:`demote_event_threads`).
+EVENT_THREAD_NICE = 19
+
+
+def demote_event_threads(nice: int = EVENT_THREAD_NICE) -> int:
+    """Run Fast DDS's timed-event threads (``dds.ev.*``) of this process at ``nice`` (raising
+    a thread's nice value needs no privilege); the number of threads changed.
+
+    A reliable writer restarts its heartbeat timer at every write, which wakes the event
+    thread; at normal nice it preempts the thread that writes at once, and in a recorded
+    lockstep run the controller's main thread was preempted some 27 times a step that way
+    (``/proc/<pid>/task/<tid>/status``, docs/performance.md). At nice 19 the event thread runs
+    when the writer waits for its next message: the heartbeats, acknowledgements and
+    discovery announcements it sends are not due within microseconds. Call it when the loop
+    begins, not before: while the stack starts, three processes import on the CPUs and
+    discovery, which the event thread runs, would wait for them (the start took 1.5 times
+    as long)."""
+    changed = 0
+    for tid in _threads():
+        if not _thread_name(tid).startswith('dds.ev.'):
+            continue
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, max(nice, os.getpriority(os.PRIO_PROCESS, tid)))
+        except (ProcessLookupError, PermissionError):  # (ended meanwhile; not ours to change)
+            continue
+        changed += 1
+    return changed
+
+
 #: prctl(2) option that sets the calling thread's timer slack (ns); threads it starts inherit it.
 _PR_SET_TIMERSLACK = 29
 #: The nodes' timer slack (ns): a normal thread's sleeps may end up to 50 us late by default.

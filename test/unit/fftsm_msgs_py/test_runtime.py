@@ -314,3 +314,42 @@ def test_the_real_time_means_line_names_what_is_missing_and_what_it_costs() -> N
     assert 'not available: SCHED_FIFO (' in bare and 'idle CPUs polling (no CPU' in bare
     assert f'expect {MISSED_WITHOUT_PRIVILEGES} missed steps instead of {MISSED_WITH_ALL}' in bare
     assert 'none (--no-rt-tuning' in means_line(False, '', '')
+
+
+def test_only_the_dds_event_threads_are_demoted_to_nice_19() -> None:
+    """Threads named as Fast DDS names its timed-event threads (``dds.ev.N``) go to nice 19,
+    a thread with another DDS name and the calling thread keep theirs (read back from the
+    kernel with getpriority); a nice value is never lowered (asked for 5 afterwards, the
+    event thread stays at 19)."""
+    import ctypes
+    import threading
+
+    from fftsm_msgs_py.runtime import EVENT_THREAD_NICE, demote_event_threads
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    ready, done = threading.Barrier(3), threading.Event()
+    tids: dict[str, int] = {}
+
+    def named(name: str) -> None:
+        libc.prctl(15, name.encode(), 0, 0, 0)  # PR_SET_NAME: the thread's comm
+        tids[name] = threading.get_native_id()
+        ready.wait()
+        done.wait(30)
+
+    threads = [threading.Thread(target=named, args=(n,)) for n in ('dds.ev.7', 'dds.shm.1234')]
+    for thread in threads:
+        thread.start()
+    ready.wait()
+    try:
+        own = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+        shm = os.getpriority(os.PRIO_PROCESS, tids['dds.shm.1234'])
+        assert demote_event_threads() >= 1
+        assert os.getpriority(os.PRIO_PROCESS, tids['dds.ev.7']) == EVENT_THREAD_NICE == 19
+        assert os.getpriority(os.PRIO_PROCESS, tids['dds.shm.1234']) == shm
+        assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == own
+        assert demote_event_threads(nice=5) >= 1
+        assert os.getpriority(os.PRIO_PROCESS, tids['dds.ev.7']) == 19
+    finally:
+        done.set()
+        for thread in threads:
+            thread.join()
