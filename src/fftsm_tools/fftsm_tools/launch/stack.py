@@ -18,7 +18,7 @@ from fftsm_tools.errors import ToolsError
 from fftsm_tools.launch.params import write_params
 from fftsm_tools.launch.progress import Progress
 
-#: The recorder's nice value in real time (raising it needs no privilege).
+#: The recorder's nice value (raising it needs no privilege).
 RECORDER_NICE = 10
 #: Wall seconds the launcher waits for the simulator to start stepping (--start-timeout).
 START_TIMEOUT_S = 60.0
@@ -59,8 +59,10 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
                 argv.append('--use-sim-time')
             children.append(ChildProcess('recorder', argv, logs / 'recorder.log', domain,
                                         grace=RECORDER_GRACE_S))
-            if mode == 'realtime':  # below the nodes: it catches up later (docs/performance.md)
-                os.setpriority(os.PRIO_PROCESS, children[-1].proc.pid, RECORDER_NICE)
+            # Below the nodes in both modes (docs/performance.md): in real time it catches up
+            # later; in lockstep it takes what has queued when the nodes wait for each other,
+            # and preempts them less (recorded stepping 0.87x).
+            os.setpriority(os.PRIO_PROCESS, children[-1].proc.pid, RECORDER_NICE)
         children.append(ChildProcess('controller', node_argv(
             'fftsm_controller', 'controller_node', '--params-file',
             str(files[CONTROLLER_NODE])), logs / 'controller.log', domain))
