@@ -73,9 +73,9 @@ def test_a_study_file_that_is_not_text_is_the_line_a_scenario_file_gives(tmp_pat
 
 
 def test_report_into_a_file_or_an_impossible_place_is_one_line(tmp_path: Path) -> None:
-    from test_report import _Run
+    from report_bags import KnownRun
 
-    _Run().write(tmp_path / 'bag')
+    KnownRun().write(tmp_path / 'bag')
     file = tmp_path / 'a_file'
     file.write_text('x')
     _refused(fftsm_argv('report', str(tmp_path / 'bag'), '--out', str(file), '--quiet'),
@@ -112,9 +112,9 @@ def test_every_command_that_writes_is_one_of_writers() -> None:
 def test_an_output_directory_that_cannot_be_created_is_refused_before_any_computation(
         command: str, tmp_path: Path) -> None:
     if command == 'report':
-        from test_report import _Run
+        from report_bags import KnownRun
 
-        _Run().write(tmp_path / 'bag')
+        KnownRun().write(tmp_path / 'bag')
     args = [str(tmp_path / 'bag') if a == 'BAG' else a for a in WRITERS[command]]
     file = tmp_path / 'a_file'
     file.write_text('x')
@@ -210,9 +210,9 @@ def test_an_output_directory_holds_one_invocation_of_one_command(tmp_path: Path)
     assert subprocess.run(argv, env=ros_env(), capture_output=True, timeout=120).returncode == 0
     assert not (out / 'old_plot.png').exists() and (out / 'metrics.json').is_file()
     # Another command's directory, and one that something else wrote, are refused untouched.
-    from test_report import _Run
+    from report_bags import KnownRun
 
-    _Run().write(tmp_path / 'bag')
+    KnownRun().write(tmp_path / 'bag')
     _refused(fftsm_argv('report', str(tmp_path / 'bag'), '--out', str(out), '--quiet'),
              'holds the output of fftsm simulate')
     foreign = tmp_path / 'mine'

@@ -71,3 +71,27 @@ def test_the_layout_rule_finds_a_misplaced_file(tmp_path: Path) -> None:
         'fftsm_controller/fftsm_controller',
         'unit/fftsm_sim/test_plant.py: no source folder fftsm_sim/fftsm_sim',
     ]
+
+
+def _test_module_imports(path: Path) -> list[str]:
+    """The test modules (``test_*``) that the file at ``path`` imports."""
+    import ast
+
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+        names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+            [node.module or ''] if isinstance(node, ast.ImportFrom) else []
+        found += [n for n in names if n.split('.')[-1].startswith('test_')]
+    return found
+
+
+def test_no_test_module_imports_another_so_each_runs_on_its_own(tmp_path: Path) -> None:
+    """A test module found by importing another works only when pytest has collected that one
+    first (it puts each test file's folder on sys.path): run alone, it fails. Shared code goes
+    in a helper module at test/ (bag_helpers, report_bags, ...)."""
+    offenders = {str(p.relative_to(ROOT)): found for p in sorted(TESTS.rglob('*.py'))
+                 if (found := _test_module_imports(p))}
+    assert offenders == {}
+    planted = tmp_path / 'test_planted.py'
+    planted.write_text('from test_report import KnownRun\nimport test_cdr as c\n')
+    assert _test_module_imports(planted) == ['test_report', 'test_cdr']

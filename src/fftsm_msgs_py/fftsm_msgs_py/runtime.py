@@ -274,6 +274,31 @@ def enable_fault_tracebacks() -> bool:
     return False
 
 
+#: The environment variable that names the file descriptor of a launcher's start gate.
+START_GATE_FD = 'FFTSM_START_GATE_FD'
+#: What a start gate sends each process it lets through (anything else, or none: given up).
+START_GATE_GO = b'1'
+
+
+def pass_start_gate() -> bool:
+    """Wait at the start gate of the launcher that started this process, if any (``fftsm run``
+    starts its children behind one, so that they import while it validates the scenario and
+    writes their parameter files: docs/performance.md, "What the start waits for"). True: go
+    on; False: the launcher gave the start up (bad input), and the process should end quietly.
+    Without :data:`START_GATE_FD` in the environment there is no gate: True at once. Call it
+    after the imports, before ``rclpy.init``: nothing of ROS starts behind the gate."""
+    text = os.environ.pop(START_GATE_FD, '')
+    if not text:
+        return True
+    fd = int(text)
+    try:
+        return os.read(fd, 1) == START_GATE_GO
+    except KeyboardInterrupt:  # (stopped while waiting: the launcher is ending)
+        return False
+    finally:
+        os.close(fd)
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              prog: str = 'node') -> int:
     """``rclpy.init``, build the node, spin until shutdown (or the node's ``done`` future
@@ -291,6 +316,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     from fftsm_msgs_py.dds_profile import use_default_profile
 
     enable_fault_tracebacks()
+    if not pass_start_gate():
+        return 0
     use_default_profile()  # before the first participant: announcements every 0.2 s
     rclpy.init(args=None if args is None else list(args))
     node = executor = None

@@ -353,3 +353,23 @@ def test_only_the_dds_event_threads_are_demoted_to_nice_19() -> None:
         done.set()
         for thread in threads:
             thread.join()
+
+
+def test_the_start_gate_lets_through_on_its_byte_and_sends_home_on_end_of_file(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A process started behind a gate goes on at the byte its launcher writes, gives up at an
+    end of file without one, and closes the descriptor either way; the variable is dropped so
+    that its own children are not held by it. Without the variable there is no gate."""
+    from fftsm_msgs_py.runtime import START_GATE_FD, START_GATE_GO, pass_start_gate
+
+    monkeypatch.delenv(START_GATE_FD, raising=False)
+    assert pass_start_gate()
+    for sent, through in ((START_GATE_GO, True), (b'', False), (b'x', False)):
+        read, write = os.pipe()
+        os.write(write, sent)
+        os.close(write)
+        monkeypatch.setenv(START_GATE_FD, str(read))
+        assert pass_start_gate() is through
+        assert START_GATE_FD not in os.environ
+        with pytest.raises(OSError):
+            os.fstat(read)  # (closed)

@@ -109,10 +109,13 @@ def _run(args: argparse.Namespace) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from fftsm_msgs_py.contract import CONTROLLER_NODE
+    from fftsm_msgs_py.runtime import pass_start_gate
     from fftsm_tools.errors import ToolsError
     from fftsm_tools.recording.bag import BagWriter, known_type
     from fftsm_tools.recording.recorder import Recorder, parse_topic
 
+    if not pass_start_gate():  # (behind fftsm run's gate: imported, now told to go or not)
+        return 0
     try:
         requests = [parse_topic(t) for t in args.topics] or None
         for request in requests or ():

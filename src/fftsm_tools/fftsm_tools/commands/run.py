@@ -18,7 +18,7 @@ from pathlib import Path
 from fftsm_tools.argtypes import int_at_least, positive_float
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.launch.params import node_parameters, parse_sets, pick_domain_id, rt_tuning
-from fftsm_tools.launch.stack import START_TIMEOUT_S, launch
+from fftsm_tools.launch.stack import START_TIMEOUT_S, Prestarted, abandon, launch, prestart
 from fftsm_tools.live.view import DEFAULT_PORT
 
 
@@ -76,6 +76,50 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """The run: its processes start behind a gate first (:func:`~fftsm_tools.launch.stack.
+    prestart`), so that they import while the scenario is validated; the gate opens once the
+    parameter files are written, and sends them home if the input is refused."""
+    started = None
+    try:
+        out = _out_dir(args)
+        if out is not None:
+            domain = _domain(args)
+            started = prestart(args.mode, out, domain, not args.no_record)
+        code = _validated_run(args, out, started)
+    finally:
+        if started is not None and started.gate.state == 'closed':  # (refused, or Ctrl-C)
+            abandon(started)
+    return code
+
+
+def _out_dir(args: argparse.Namespace) -> Path | None:
+    """The run directory, from the scenario's name as its file gives it; None where the file
+    does not give one (the validation then says why) or the bag exists (said later)."""
+    from fftsm_msgs_py.errors import InterfaceError
+    from fftsm_msgs_py.scenario_files import read_scenario
+
+    try:
+        _, doc = read_scenario(args.scenario)
+    except InterfaceError:
+        return None
+    name = doc.get('name') if isinstance(doc, dict) else None
+    if not isinstance(name, str) or not name:
+        return None
+    stamp = _dt.datetime.now().strftime('%Y%m%d_%H%M%S')
+    out: Path = args.out or Path('runs') / f'{stamp}_{name}'
+    return None if (out / 'bag').exists() else out
+
+
+def _domain(args: argparse.Namespace) -> int:
+    domain = pick_domain_id(args.domain_id)
+    # The launcher's own progress subscriber obeys the network rule too.
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    return domain
+
+
+def _validated_run(args: argparse.Namespace, out: Path | None,
+                   started: Prestarted | None) -> int:
     from fftsm_tools.scenario import ScenarioError, load_scenario
 
     try:
@@ -89,15 +133,13 @@ def run(args: argparse.Namespace) -> int:
     except (ScenarioError, ToolsError) as err:
         print(f'fftsm run: {err}', file=sys.stderr)
         return 2
-    stamp = _dt.datetime.now().strftime('%Y%m%d_%H%M%S')
-    out: Path = args.out or Path('runs') / f'{stamp}_{scenario.name}'
-    if (out / 'bag').exists():
+    if out is None:
+        stamp = _dt.datetime.now().strftime('%Y%m%d_%H%M%S')
+        out = args.out or Path('runs') / f'{stamp}_{scenario.name}'
+    if started is None and (out / 'bag').exists():
         print(f'fftsm run: {out / "bag"} exists; choose another --out', file=sys.stderr)
         return 2
-    domain = pick_domain_id(args.domain_id)
-    # The launcher's own progress subscriber obeys the network rule too.
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    domain = _domain(args) if started is None else int(os.environ['ROS_DOMAIN_ID'])
     if args.no_rt_tuning:
         if args.mode == 'realtime':
             from fftsm_tools.launch.rt_means import means_line
@@ -105,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
             print(f'fftsm run: {means_line(False, "", "")}', file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,
                       not args.no_report, not args.quiet, not args.no_tf, args.start_timeout,
-                      args.foxglove)
+                      args.foxglove, started)
     from fftsm_tools.launch.cpu_latency import CpuLatencyRequest
 
     with CpuLatencyRequest(0) as why_not:
@@ -118,4 +160,4 @@ def run(args: argparse.Namespace) -> int:
             print(f'fftsm run: {means_line(True, fifo_refusal(), why_not)}', file=sys.stderr)
         return launch(scenario.duration, args.mode, params, out, domain, record,
                       not args.no_report, not args.quiet, not args.no_tf, args.start_timeout,
-                      args.foxglove)
+                      args.foxglove, started)

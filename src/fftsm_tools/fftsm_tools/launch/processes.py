@@ -43,13 +43,52 @@ def node_argv(package: str, executable: str, *ros_args: str) -> list[str]:
 RECORDER_GRACE_S = 30.0
 
 
+class StartGate:
+    """The launcher's side of the start gate (:func:`fftsm_msgs_py.runtime.pass_start_gate`):
+    children started behind it import their modules, then wait before ``rclpy.init`` until
+    :meth:`open` lets them through, or :meth:`give_up` sends them home (they exit 0 without
+    having started anything of ROS). A pipe: each child reads one byte of it."""
+
+    def __init__(self) -> None:
+        self._read, self._write = os.pipe()
+        self.behind = 0  #: children started behind the gate
+        self.state = 'closed'
+
+    def child_env(self) -> dict[str, str]:
+        from fftsm_msgs_py.runtime import START_GATE_FD
+
+        return {START_GATE_FD: str(self._read)}
+
+    def child_fds(self) -> tuple[int, ...]:
+        return (self._read,)
+
+    def open(self) -> None:
+        """Let every child behind the gate through."""
+        from fftsm_msgs_py.runtime import START_GATE_GO
+
+        if self.state == 'closed':
+            os.write(self._write, START_GATE_GO * self.behind)
+            self.state = 'open'
+            self._close()
+
+    def give_up(self) -> None:
+        """Send every child behind the gate home (end of file: none of them starts)."""
+        if self.state == 'closed':
+            self.state = 'given up'
+            self._close()
+
+    def _close(self) -> None:
+        for fd in (self._read, self._write):
+            os.close(fd)
+
+
 class ChildProcess:
     """One child process with its output in ``log_path``; :meth:`stop` gives it ``grace``
     seconds per signal."""
 
     def __init__(self, name: str, argv: Sequence[str], log_path: Path,
                  domain_id: int | None = None, env: Mapping[str, str] | None = None,
-                 grace: float = 5.0) -> None:
+                 grace: float = 5.0, gate: StartGate | None = None) -> None:
         self.name = name
         self.grace = grace
         self.argv = list(argv)
@@ -57,10 +96,15 @@ class ChildProcess:
         log_path.parent.mkdir(parents=True, exist_ok=True)
         self._log = log_path.open('wb')
         same = self.argv[0] == sys.executable  # (then no second start: procenv.ros_env)
+        child_env = ros_env(domain_id, env, same_interpreter=same)
+        if gate is not None:
+            child_env.update(gate.child_env())
         self.proc = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL,
-                                     env=ros_env(domain_id, env, same_interpreter=same),
+                                     stdin=subprocess.DEVNULL, env=child_env,
+                                     pass_fds=() if gate is None else gate.child_fds(),
                                      preexec_fn=_detach_and_die_with_parent)
+        if gate is not None:
+            gate.behind += 1
 
     @property
     def returncode(self) -> int | None:
@@ -87,10 +131,14 @@ class ChildProcess:
         return code
 
     def kill(self) -> None:
-        """SIGKILL now (fault injection)."""
+        """SIGKILL now (fault injection; a start given up)."""
         if self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait()
+
+    def close_log(self) -> None:
+        if not self._log.closed:
+            self._log.close()
 
     def tail(self, lines: int = 15) -> str:
         if not self._log.closed:

@@ -11,11 +11,12 @@ import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from fftsm_tools.analysis.summary import summary_line, unrecorded_summary
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.launch.params import write_params
+from fftsm_tools.launch.processes import ChildProcess, StartGate
 from fftsm_tools.launch.progress import Progress
 
 #: The recorder's nice value (raising it needs no privilege).
@@ -24,24 +25,94 @@ RECORDER_NICE = 10
 START_TIMEOUT_S = 60.0
 
 
+class Prestarted(NamedTuple):
+    """The stack's processes, started behind their start gate (:func:`prestart`)."""
+
+    children: list[ChildProcess]
+    sim: ChildProcess
+    gate: StartGate
+    out: Path
+
+
+def params_file(out: Path, node: str) -> Path:
+    """Where a run in ``out`` keeps ``node``'s parameter file."""
+    return out / 'params' / f'{node}.yaml'
+
+
+def prestart(mode: str, out: Path, domain: int, record: bool) -> Prestarted:
+    """Start the recorder (``record``), the controller and the simulator of a run in ``out``
+    behind a start gate: they import their modules while the launcher validates the scenario
+    and writes their parameter files, and start nothing of ROS until :func:`launch` opens the
+    gate (or :func:`abandon` sends them home). Their command lines name the files to come."""
+    from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
+    from fftsm_tools.launch.procenv import fftsm_argv
+    from fftsm_tools.launch.processes import RECORDER_GRACE_S, ChildProcess, StartGate, node_argv
+
+    gate = StartGate()
+    logs = out / 'logs'
+    children: list[ChildProcess] = []
+    try:
+        if record:
+            argv = fftsm_argv('record', '--out', str(out / 'bag'))
+            if mode == 'lockstep':
+                argv.append('--use-sim-time')
+            children.append(ChildProcess('recorder', argv, logs / 'recorder.log', domain,
+                                         grace=RECORDER_GRACE_S, gate=gate))
+            # Below the nodes in both modes (docs/performance.md): in real time it catches up
+            # later; in lockstep it takes what has queued when the nodes wait for each other,
+            # and preempts them less (recorded stepping 0.87x).
+            os.setpriority(os.PRIO_PROCESS, children[-1].proc.pid, RECORDER_NICE)
+        children.append(ChildProcess('controller', node_argv(
+            'fftsm_controller', 'controller_node', '--params-file',
+            str(params_file(out, CONTROLLER_NODE))), logs / 'controller.log', domain, gate=gate))
+        sim = ChildProcess('sim', node_argv('fftsm_sim', 'sim_node', '--params-file',
+                                            str(params_file(out, SIM_NODE))), logs / 'sim.log',
+                           domain, gate=gate)
+        children.append(sim)
+    except BaseException:
+        abandon(Prestarted(children, children[-1], gate, out) if children else None, gate)
+        raise
+    return Prestarted(children, sim, gate, out)
+
+
+def abandon(started: Prestarted | None, gate: StartGate | None = None) -> None:
+    """End the processes behind a gate that never opened (bad input, or Ctrl-C before the
+    start), with their log files: nothing is left that looks like a run. They are killed,
+    not signalled to stop: still importing, or waiting at the gate, none of them has started
+    anything (and a SIGINT in an import would only print "interrupted" to its log)."""
+    gate = started.gate if started is not None else gate
+    if gate is not None:
+        gate.give_up()
+    for child in started.children if started is not None else ():
+        child.kill()
+        child.close_log()
+        try:
+            child.log_path.unlink()
+        except OSError:
+            pass
+    if started is not None:
+        for empty in (started.out / 'logs', started.out):
+            try:
+                empty.rmdir()  # (only if nothing else is in it)
+            except OSError:
+                break
+
+
 def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], out: Path,
            domain: int, record: bool, report: bool, progress: bool, transforms: bool = True,
-           start_timeout: float = START_TIMEOUT_S, live_port: int | None = None) -> int:
-    """Start, supervise and stop the three processes; add /tf to the bag (``transforms``);
-    write the report. The exit code."""
+           start_timeout: float = START_TIMEOUT_S, live_port: int | None = None,
+           stack: Prestarted | None = None) -> int:
+    """Start (or, ``stack`` started by :func:`prestart`, let through the gate), supervise and stop
+    the three processes; add /tf to the bag (``transforms``); write the report. The exit
+    code."""
     from fftsm_msgs_py.contract import CONTROLLER_NODE, SIM_NODE
     from fftsm_msgs_py.runtime import REFUSED_EXIT
-    from fftsm_tools.launch.procenv import fftsm_argv
-    from fftsm_tools.launch.processes import RECORDER_GRACE_S, ChildProcess, node_argv
 
-    files = {node: write_params(out / 'params' / f'{node}.yaml', node, p)
-             for node, p in params.items()}
-    logs = out / 'logs'
+    for node, p in params.items():
+        write_params(params_file(out, node), node, p)
     print(f'fftsm run: {mode} run of {params[SIM_NODE]["scenario"]} for {duration} s in {out} '
           f'(ROS_DOMAIN_ID={domain}; retune with: ROS_DOMAIN_ID={domain} fftsm param set '
           f'{CONTROLLER_NODE} k_a 1.0)', file=sys.stderr)
-    children: list[ChildProcess] = []
-    sim: ChildProcess | None = None
     interrupted = False
 
     def on_signal(signum: int, _frame: Any) -> None:
@@ -49,26 +120,14 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         interrupted = True
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    if stack is None:
+        stack = prestart(mode, out, domain, record)
+    children, sim = stack.children, stack.sim
+    stack.gate.open()
     bar = Progress(duration, progress, relay_domain=domain, live_port=live_port)
     failed: list[str] = []
     refused = False  # a node refused its configuration at start: its one line says why
     try:
-        if record:
-            argv = fftsm_argv('record', '--out', str(out / 'bag'))
-            if mode == 'lockstep':
-                argv.append('--use-sim-time')
-            children.append(ChildProcess('recorder', argv, logs / 'recorder.log', domain,
-                                        grace=RECORDER_GRACE_S))
-            # Below the nodes in both modes (docs/performance.md): in real time it catches up
-            # later; in lockstep it takes what has queued when the nodes wait for each other,
-            # and preempts them less (recorded stepping 0.87x).
-            os.setpriority(os.PRIO_PROCESS, children[-1].proc.pid, RECORDER_NICE)
-        children.append(ChildProcess('controller', node_argv(
-            'fftsm_controller', 'controller_node', '--params-file',
-            str(files[CONTROLLER_NODE])), logs / 'controller.log', domain))
-        sim = ChildProcess('sim', node_argv('fftsm_sim', 'sim_node', '--params-file',
-                                            str(files[SIM_NODE])), logs / 'sim.log', domain)
-        children.append(sim)
         bar.start()
         started = time.monotonic()
         while not interrupted:

@@ -45,3 +45,51 @@ def test_the_recorder_is_given_longer_than_the_nodes(tmp_path: Path) -> None:
     node = ChildProcess('node', [sys.executable, '-c', 'pass'], tmp_path / 'node.log')
     assert node.grace == 5.0 < RECORDER_GRACE_S
     assert node.wait(60.0) == 0 and node.stop() == 0  # (ended by itself: stop sends nothing)
+
+
+#: A child behind a start gate: passes it (or not), then says which.
+BEHIND_GATE = """
+from fftsm_msgs_py.runtime import pass_start_gate
+print('through' if pass_start_gate() else 'sent home', flush=True)
+"""
+
+
+def test_children_behind_a_gate_wait_until_it_opens_and_each_goes_through_once(
+        tmp_path: Path) -> None:
+    from fftsm_tools.launch.processes import StartGate
+
+    gate = StartGate()
+    children = [ChildProcess(f'c{k}', [sys.executable, '-c', BEHIND_GATE],
+                             tmp_path / f'c{k}.log', domain_id=1, gate=gate) for k in range(3)]
+    assert gate.behind == 3
+    assert all(c.wait(0.5) is None for c in children)  # (held: none has ended)
+    gate.open()
+    assert [c.wait(60) for c in children] == [0, 0, 0]
+    assert [c.tail().strip() for c in children] == ['through'] * 3
+    gate.give_up()  # (a gate that has opened stays open)
+    assert gate.state == 'open'
+
+
+def test_children_behind_a_gate_given_up_end_without_going_through(tmp_path: Path) -> None:
+    from fftsm_tools.launch.processes import StartGate
+
+    gate = StartGate()
+    child = ChildProcess('c', [sys.executable, '-c', BEHIND_GATE], tmp_path / 'c.log',
+                         domain_id=1, gate=gate)
+    gate.give_up()
+    assert child.wait(60) == 0
+    assert child.tail().strip() == 'sent home'
+
+
+def test_a_start_given_up_leaves_no_process_and_no_file_of_the_run(tmp_path: Path) -> None:
+    """prestart's recorder, controller and simulator, abandoned before the gate opened (bad
+    input, Ctrl-C): all end at once, and the run directory is gone."""
+    from fftsm_tools.launch.stack import abandon, prestart
+
+    out = tmp_path / 'run'
+    started = prestart('lockstep', out, 1, record=True)
+    assert [c.name for c in started.children] == ['recorder', 'controller', 'sim']
+    assert all(c.returncode is None for c in started.children)
+    abandon(started)
+    assert all(c.returncode is not None for c in started.children)
+    assert not out.exists()
