@@ -259,7 +259,8 @@ class ControllerNode(ManagedNode):
             return
         if not self._answered:  # the loop begins (discovery is done): it comes first now
             self._answered = True
-            runtime.demote_event_threads()
+            if self.get_parameter('use_sim_time').value:  # (lockstep only: see the function)
+                runtime.demote_event_threads()
         self._command_pub.publish(reply.command)
         self._recorder.published(contract.COMMANDS)
         for name, message in self._step.sent(reply):

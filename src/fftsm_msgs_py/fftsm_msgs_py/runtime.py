@@ -162,7 +162,10 @@ def demote_event_threads(nice: int = EVENT_THREAD_NICE) -> int:
     discovery announcements it sends are not due within microseconds. Call it when the loop
     begins, not before: while the stack starts, three processes import on the CPUs and
     discovery, which the event thread runs, would wait for them (the start took 1.5 times
-    as long)."""
+    as long). In lockstep only: in real time, on a machine loaded by other work, a nice-19
+    event thread that holds a writer's lock waits for a CPU, and so does the SCHED_FIFO loop
+    that needs the lock (2.3 and 8.9 % missed steps beside a test run, against 0.8 and 0.9 %
+    without the demotion; on a quiet machine 0.2-0.3 % against 0.35-0.6 %)."""
     changed = 0
     for tid in _threads():
         if not _thread_name(tid).startswith('dds.ev.'):

@@ -207,7 +207,8 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
             self.destroy_subscription(self._status_sub)
             self._status_sub = None
         runtime.freeze_heap()  # no full collection of the set-up's objects while stepping
-        runtime.demote_event_threads()  # (discovery is done: the loop comes first now)
+        if self.lockstep:  # (discovery is done: the loop comes first now)
+            runtime.demote_event_threads()
         wall = time.monotonic()
         self._end.began(wall)
         self.get_logger().info(contract.SIM_STEPPING_LOG)
