@@ -21,6 +21,9 @@ from fftsm_tools.launch.progress import Progress
 
 #: The recorder's nice value (raising it needs no privilege).
 RECORDER_NICE = 10
+#: How often (wall s) the launcher looks at its children: the run's end is noticed this late
+#: at most (it was 0.2 s, a sixth of the time from the simulator's end to the summary).
+SUPERVISE_PERIOD_S = 0.05
 #: Wall seconds the launcher waits for the simulator to start stepping (--start-timeout).
 START_TIMEOUT_S = 60.0
 
@@ -131,7 +134,7 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
         bar.start()
         started = time.monotonic()
         while not interrupted:
-            bar.poll(0.2)
+            bar.poll(SUPERVISE_PERIOD_S)
             if sim.returncode is not None or bar.divergence is not None:
                 break
             if bar.refusal and not bar.stepping:
