@@ -83,13 +83,19 @@ def test_children_behind_a_gate_given_up_end_without_going_through(tmp_path: Pat
 
 def test_a_start_given_up_leaves_no_process_and_no_file_of_the_run(tmp_path: Path) -> None:
     """prestart's recorder, controller and simulator, abandoned before the gate opened (bad
-    input, Ctrl-C): all end at once, and the run directory is gone."""
-    from fftsm_tools.launch.stack import abandon, prestart
+    input, Ctrl-C): all end at once, and the run directory is gone. The recorder runs below
+    the nodes (its nice value, read back from the kernel), in lockstep as in real time."""
+    import os
+
+    from fftsm_tools.launch.stack import RECORDER_NICE, abandon, prestart
 
     out = tmp_path / 'run'
     started = prestart('lockstep', out, 1, record=True)
     assert [c.name for c in started.children] == ['recorder', 'controller', 'sim']
     assert all(c.returncode is None for c in started.children)
+    own = os.getpriority(os.PRIO_PROCESS, 0)  # (the nodes keep the launcher's)
+    nice = {c.name: os.getpriority(os.PRIO_PROCESS, c.proc.pid) for c in started.children}
+    assert nice == {'recorder': max(RECORDER_NICE, own), 'controller': own, 'sim': own}
     abandon(started)
     assert all(c.returncode is not None for c in started.children)
     assert not out.exists()
