@@ -64,7 +64,9 @@ def prestart(mode: str, out: Path, domain: int, record: bool) -> Prestarted:
             # Below the nodes in both modes (docs/performance.md): in real time it catches up
             # later; in lockstep it takes what has queued when the nodes wait for each other,
             # and preempts them less (recorded stepping 0.87x).
-            os.setpriority(os.PRIO_PROCESS, children[-1].proc.pid, RECORDER_NICE)
+            # (never below the launcher's own: a nice launcher may not lower its child's)
+            os.setpriority(os.PRIO_PROCESS, children[-1].proc.pid,
+                           max(RECORDER_NICE, os.getpriority(os.PRIO_PROCESS, 0)))
         children.append(ChildProcess('controller', node_argv(
             'fftsm_controller', 'controller_node', '--params-file',
             str(params_file(out, CONTROLLER_NODE))), logs / 'controller.log', domain, gate=gate))

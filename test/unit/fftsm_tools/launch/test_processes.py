@@ -99,3 +99,23 @@ def test_a_start_given_up_leaves_no_process_and_no_file_of_the_run(tmp_path: Pat
     abandon(started)
     assert all(c.returncode is not None for c in started.children)
     assert not out.exists()
+
+
+def test_a_launcher_that_runs_nice_starts_its_recorder_no_less_nice(tmp_path: Path) -> None:
+    """At nice 15 (above RECORDER_NICE), without the capability to lower a nice value, the
+    launcher gives the recorder its own 15 instead of failing with PermissionError."""
+    import os
+    import subprocess
+
+    script = ('import os, sys\n'
+              'from pathlib import Path\n'
+              'from fftsm_tools.launch.stack import abandon, prestart\n'
+              'started = prestart("realtime", Path(sys.argv[1]), 1, record=True)\n'
+              'print(os.getpriority(os.PRIO_PROCESS, started.children[0].proc.pid))\n'
+              'abandon(started)\n')
+    drop = (['setpriv', '--bounding-set=-sys_nice', '--inh-caps=-sys_nice']
+            if os.geteuid() == 0 else [])
+    done = subprocess.run(['nice', '-n', '15', *drop, sys.executable, '-c', script,
+                           str(tmp_path / 'run')], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == [str(max(15, os.getpriority(os.PRIO_PROCESS, 0)))]
