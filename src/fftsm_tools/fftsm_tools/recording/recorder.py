@@ -61,6 +61,9 @@ ROSOUT = '/rosout'
 #: sees the recorder catch up); and this often at least (s), with the publishers counted.
 STATUS_EVERY = 4
 STATUS_PERIOD_S = 0.005
+#: Wall time (s) one Recorder.take_pending may spend writing; a lockstep step's messages take
+#: some 0.1 ms.
+TAKE_BUDGET_S = 0.02
 
 #: Topics every rcl node publishes, with their type and publisher QoS (rcl defaults).
 RCL_TOPICS: Mapping[str, tuple[str, QosSpec]] = {
@@ -180,6 +183,8 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         self.reader = Node(f'{node_name}_reader', context=context,
                            start_parameter_services=False, enable_rosout=False)
         self._clock_sub: Subscription | None = None  # /clock for the time, not recorded
+        #: Messages taken but not written yet (take_pending's budget), in arrival order.
+        self._left: list[_Taken] = []
         if discovery_period_s <= 0 or flush_period_s <= 0:
             raise ToolsError(
                 f'periods must be > 0 s, got discovery {discovery_period_s!r}, '
@@ -409,27 +414,34 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
             self._warn_once(CLOCK, 'clock', f'{CLOCK}: a message that is not a time ({err}); '
                             'log times stay at the previous one')
 
-    def take_pending(self) -> int:
-        """Write every message waiting in the subscriptions' histories, in the order they
+    def take_pending(self, budget_s: float = TAKE_BUDGET_S) -> int:
+        """Write the messages waiting in the subscriptions' histories, in the order they
         arrived (their reception times): each has the log time it would have had with a
-        callback of its own (the latest /clock taken before it, with ``use_sim_time``). Then,
-        with ``use_sim_time``, the status once any topic has had :data:`STATUS_EVERY` messages
-        since the last one. The number of messages written."""
-        pending: list[tuple[int, str, bytes]] = []
+        callback of its own (the latest /clock taken before it, with ``use_sim_time``). At
+        most ``budget_s`` of wall time is spent writing: what is left waits, in order, for
+        the next call (a recorder far behind still answers its timers, and a stop's drain
+        keeps to its limit). Then, with ``use_sim_time``, the status once any topic has had
+        :data:`STATUS_EVERY` messages since the last one. The number of messages written."""
+        pending = self._left
         for topic, sub in self._subs.items():
-            _take_all(sub.handle, topic, pending)
-        if self._clock_sub is not None:
-            _take_all(self._clock_sub, '', pending)  # ('': the time only, not recorded)
+            _take_all(sub.handle, topic, sub.msgtype, pending)
+        if self._clock_sub is not None:  # ('': the time only, not recorded)
+            _take_all(self._clock_sub, '', '', pending)
+        self._left = []
         if not pending:
             return 0
         pending.sort(key=_received)  # (stable: a topic's messages stay in their order)
         sim_time = self._use_sim_time
+        deadline = time.monotonic() + budget_s
         written = 0
-        for _, topic, raw in pending:
+        for index, (_, topic, msgtype, raw) in enumerate(pending):
+            if written and time.monotonic() > deadline:
+                self._left = pending[index:]
+                break
             if sim_time and topic in (CLOCK, ''):
                 self._on_clock(raw)  # so /clock k is logged at k
             if topic:
-                self._on_message(topic, self._subs[topic].msgtype, raw)
+                self._on_message(topic, msgtype, raw)
                 written += 1
         if self._status_per_message and any(
                 n >= STATUS_EVERY for n in self._since_status.values()):
@@ -462,14 +474,18 @@ def _never_called(_: bytes) -> None:  # (the reader node is never spun: take_pen
     raise AssertionError('a recording subscription is read by Recorder.take_pending')
 
 
-def _take_all(sub: Subscription, topic: str, into: list[tuple[int, str, bytes]]) -> None:
-    """Append (reception time ns, ``topic``, bytes) of each message ``sub`` holds."""
+#: A message taken: (reception time ns, topic, its type, CDR bytes).
+_Taken = tuple[int, str, str, bytes]
+
+
+def _take_all(sub: Subscription, topic: str, msgtype: str, into: list[_Taken]) -> None:
+    """Append each message ``sub`` holds to ``into``."""
     handle, msg_type = sub.handle, sub.msg_type
     with handle:
         while (got := handle.take_message(msg_type, True)) is not None:
-            into.append((got[1]['received_timestamp'], topic, got[0]))
+            into.append((got[1]['received_timestamp'], topic, msgtype, got[0]))
 
 
-def _received(item: tuple[int, str, bytes]) -> int:
+def _received(item: _Taken) -> int:
     return item[0]
 

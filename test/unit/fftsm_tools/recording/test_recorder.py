@@ -466,6 +466,55 @@ def test_one_take_writes_every_topic_in_arrival_order_with_the_clock_of_each(
 
 
 @pytest.mark.ros
+def test_a_take_keeps_to_its_budget_and_the_next_ones_write_the_rest_in_order(
+        tmp_path: Path) -> None:
+    """A recorder that writes slowly (2 ms a message, the test hook) takes all 60 waiting
+    messages at once but writes only what fits in the budget; the following takes write the
+    rest, in the order they were published, with the log time of their clock."""
+    import rclpy
+    from rclpy.context import Context
+    from rosgraph_msgs.msg import Clock as ClockMessage
+    from sensor_msgs.msg import JointState
+
+    from fftsm_msgs_py.cdr import JointStateWriter, clock_bytes
+    from fftsm_tools.recording.recorder import Recorder
+
+    context = Context()
+    rclpy.init(context=context)
+    path = tmp_path / 'bag'
+    bag = BagWriter(path)
+    steps = 30
+    try:
+        recorder = Recorder(bag, (TopicRequest(JOINT_STATES, None), TopicRequest('/clock', None)),
+                            use_sim_time=True, context=context, delay_us=2000)
+        talker = rclpy.create_node('slow_clock_and_states', context=context)
+        clock_pub = talker.create_publisher(ClockMessage, '/clock', 10)
+        state_pub = talker.create_publisher(JointState, JOINT_STATES, 10)
+        deadline = time.monotonic() + TIMEOUT_S
+        while (clock_pub.get_subscription_count() < 1 or state_pub.get_subscription_count() < 1
+               ) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        writer = JointStateWriter(JOINT_NAMES[:2], ('position',))
+        for k in range(1, steps + 1):  # (within one process Fast DDS delivers at once)
+            clock_pub.publish(clock_bytes(k * 1_000_000))
+            state_pub.publish(writer.encode(k * 1_000_000, np.array([k, -k], float)))
+        takes = [recorder.take_pending(budget_s=0.01)]
+        assert 1 <= takes[0] <= 8, takes  # (10 ms at 2 ms a message, and the one past it)
+        while sum(takes) < 2 * steps and time.monotonic() < deadline:
+            takes.append(recorder.take_pending(budget_s=0.01))
+        assert sum(takes) == 2 * steps and len(takes) >= 2 * steps // 8, takes
+        talker.destroy_node()
+        recorder.destroy_node()
+    finally:
+        bag.close()
+        rclpy.try_shutdown(context=context)
+    rows = [(topic, t, m) for topic, t, _, m in read_rosbags(path)]
+    assert [topic for topic, _, _ in rows] == ['/clock', JOINT_STATES] * steps
+    states = [(t, m) for topic, t, m in rows if topic == JOINT_STATES]
+    assert [t for t, _ in states] == [k * 1_000_000 for k in range(1, steps + 1)]
+
+
+@pytest.mark.ros
 def test_the_periodic_status_is_skipped_while_statuses_go_out_more_often(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The status timer's callback publishes (with the publishers counted) only when no status
