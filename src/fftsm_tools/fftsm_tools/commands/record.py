@@ -21,9 +21,12 @@ PROGRESS_PERIOD_S = 2.0
 DRAIN_QUIET_S = 0.3
 DRAIN_MAX_S = 2.0
 #: How long the loop waits for the recorder's own events (timers, parameter replies) before it
-#: takes what has arrived on the recorded topics (Recorder.take_pending): a lockstep run's
-#: nodes see the recorder's progress at least this often.
+#: takes what has arrived on the recorded topics (Recorder.take_pending), with --use-sim-time
+#: (a lockstep run, whose nodes wait for the recorder's progress) and without (real time,
+#: where nothing waits for it: each wake-up of the recorder is a chance to delay a node's;
+#: beside a 1 kHz real-time run at 1 ms the p99 latency was 700-770 us, at 10 ms 450-500 us).
 POLL_PERIOD_S = 0.001
+POLL_PERIOD_REALTIME_S = 0.01
 
 
 def register(subparsers: Any) -> None:
@@ -86,7 +89,7 @@ def _progress_line(elapsed_s: float, counts: Mapping[str, int]) -> str:
     return f'fftsm record: t={elapsed_s:.1f}s total={sum(counts.values())} {parts}'.rstrip()
 
 
-def _drain(executor: Any, node: Any) -> None:
+def _drain(executor: Any, node: Any, poll: float = POLL_PERIOD_S) -> None:
     """Record what is already on its way before closing: spin until no message has arrived
     for DRAIN_QUIET_S (at most DRAIN_MAX_S), so a recorder that lags its publishers (a loaded
     machine) loses nothing they sent before the stop."""
@@ -94,7 +97,7 @@ def _drain(executor: Any, node: Any) -> None:
     total = sum(node.counts.values())
     quiet_since = time.monotonic()
     while time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET_S:
-        executor.spin_once(timeout_sec=POLL_PERIOD_S)
+        executor.spin_once(timeout_sec=poll)
         node.take_pending()
         now_total = sum(node.counts.values())
         if now_total != total:
@@ -159,11 +162,12 @@ def _run(args: argparse.Namespace) -> int:
         executor.add_node(node)
         print(f'fftsm record: recording to {args.out}; subscribed {len(node.subscribed)}, '
               f'waiting for {list(node.waiting)}', file=sys.stderr)
+        poll = POLL_PERIOD_S if args.use_sim_time else POLL_PERIOD_REALTIME_S
         deadline = None if args.duration is None else start + args.duration
         next_progress = start + args.progress_period
         try:
             while not stop and (deadline is None or time.monotonic() < deadline):
-                executor.spin_once(timeout_sec=POLL_PERIOD_S)
+                executor.spin_once(timeout_sec=poll)
                 node.take_pending()
                 now = time.monotonic()
                 if args.progress_period > 0 and now >= next_progress:
@@ -172,7 +176,7 @@ def _run(args: argparse.Namespace) -> int:
         except (KeyboardInterrupt, ExternalShutdownException):
             stop.append('shutdown')
         else:
-            _drain(executor, node)
+            _drain(executor, node, poll)
     except BaseException:
         finalise()
         print(f'fftsm record: failed; bag finalised at {args.out}', file=sys.stderr)
