@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import os
 
-#: Missed steps of recorded real-time runs on the 2-core VM (docs/performance.md): with
-#: every means, and without SCHED_FIFO and idle polling (a quiet machine; many more under load).
-MISSED_WITH_ALL = '0.4-1.2 %'
-MISSED_WITHOUT_PRIVILEGES = '2-5 %'
+#: Missed steps of recorded 30 s real-time runs on the 2-core VM (docs/performance.md, "Real
+#: time, third round"): with every means, and without SCHED_FIFO and idle polling (load average
+#: 1-3; many more under a heavier load).
+MISSED_WITH_ALL = '0.2-1.5 %'
+MISSED_WITHOUT_PRIVILEGES = '3-6 %'
 
 
 def fifo_refusal() -> str:
