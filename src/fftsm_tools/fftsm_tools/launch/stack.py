@@ -35,6 +35,8 @@ class Prestarted(NamedTuple):
     sim: ChildProcess
     gate: StartGate
     out: Path
+    #: The directories prestart made (``out/logs``, and ``out`` itself when it was new).
+    made: tuple[Path, ...] = ()
 
 
 def params_file(out: Path, node: str) -> Path:
@@ -53,6 +55,7 @@ def prestart(mode: str, out: Path, domain: int, record: bool) -> Prestarted:
 
     gate = StartGate()
     logs = out / 'logs'
+    made = tuple(d for d in (logs, out) if not d.exists())
     children: list[ChildProcess] = []
     try:
         if record:
@@ -75,9 +78,10 @@ def prestart(mode: str, out: Path, domain: int, record: bool) -> Prestarted:
                            domain, gate=gate)
         children.append(sim)
     except BaseException:
-        abandon(Prestarted(children, children[-1], gate, out) if children else None, gate)
+        abandon(Prestarted(children, children[-1], gate, out, made) if children else None,
+                gate)
         raise
-    return Prestarted(children, sim, gate, out)
+    return Prestarted(children, sim, gate, out, made)
 
 
 def abandon(started: Prestarted | None, gate: StartGate | None = None) -> None:
@@ -95,12 +99,11 @@ def abandon(started: Prestarted | None, gate: StartGate | None = None) -> None:
             child.log_path.unlink()
         except OSError:
             pass
-    if started is not None:
-        for empty in (started.out / 'logs', started.out):
-            try:
-                empty.rmdir()  # (only if nothing else is in it)
-            except OSError:
-                break
+    for made in started.made if started is not None else ():
+        try:
+            made.rmdir()  # (only if nothing else is in it)
+        except OSError:
+            break
 
 
 def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], out: Path,

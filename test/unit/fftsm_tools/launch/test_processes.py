@@ -99,6 +99,9 @@ def test_a_start_given_up_leaves_no_process_and_no_file_of_the_run(tmp_path: Pat
     abandon(started)
     assert all(c.returncode is not None for c in started.children)
     assert not out.exists()
+    out.mkdir()  # a directory of the user's own, empty: kept (only its logs/ goes)
+    abandon(prestart('realtime', out, 1, record=False))
+    assert out.is_dir() and list(out.iterdir()) == []
 
 
 def test_a_launcher_that_runs_nice_starts_its_recorder_no_less_nice(tmp_path: Path) -> None:
