@@ -258,7 +258,11 @@ class _ParameterBench:
         commands = node.counters['commands']
         self.stamp_ns = -1_000_000
         self.step()
-        assert node.counters['commands'] == commands + 1, 'the new run was not commanded'
+        assert node.counters['commands'] == commands + 1, (
+            'the new run was not commanded', dict(node.counters), node._step.divergence,
+            node._step.core.last_time if node._step.core is not None else None,
+            {p.name: p.value for p in node.get_parameters(
+                ['use_sim_time', 'state_timeout', 'publish_introspection'])})
 
     def step(self) -> None:
         """Publish the next joint state and spin until the controller has taken it."""
