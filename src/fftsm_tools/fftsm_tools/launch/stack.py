@@ -1,5 +1,6 @@
 """The stack's processes for one run: the recorder, the controller and the simulator
-started with their parameter files, supervised until the end, a refusal, a divergence or
+started behind a start gate (they import while the launcher validates), let through once
+their parameter files are written, supervised until the end, a refusal, a divergence or
 Ctrl-C, stopped in dependency order; then /tf added to the bag and the report written."""
 
 from __future__ import annotations
