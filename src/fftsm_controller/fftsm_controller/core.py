@@ -21,7 +21,7 @@ from fftsm_controller.law.gains import Gains, GainsError, make_gains
 from fftsm_controller.params import parse_c_hat0
 from fftsm_controller.trajectory import Reference, Trajectory, parse_trajectory
 
-if TYPE_CHECKING:  # (not at run time: the launcher validates scenarios without the law's kernels)
+if TYPE_CHECKING:  # (for type checking only; a scenario's validation builds the law anyway)
     from fftsm_controller.law.control import LawOutput
 
 Vector = NDArray[np.float64]
