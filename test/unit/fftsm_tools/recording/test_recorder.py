@@ -415,13 +415,13 @@ def test_a_re_subscribed_topic_is_recorded_by_subscriptions_without_event_handle
         rclpy.try_shutdown(context=context)
 
 
-@pytest.mark.ros
-def test_one_take_writes_every_topic_in_arrival_order_with_the_clock_of_each(
-        tmp_path: Path) -> None:
-    """take_pending takes what every subscription holds at once; the messages are written in
-    the order they arrived, so each joint state published after /clock k is logged at k, as a
-    callback per message logged it (the states are stamped with their clock here), and the
-    bag keeps the order they were published in."""
+@contextmanager
+def _recorder_of_clock_and_states(path: Path, steps: int, **recorder_args: Any
+                                  ) -> Iterator[Any]:
+    """A Recorder of /clock and /joint_states (``use_sim_time``, on a context of its own, its
+    bag at ``path``) with ``steps`` pairs already published to it: /clock k ms, then a state
+    stamped k ms with positions (k, -k). Within one process Fast DDS delivers at once, so all
+    of them wait in its subscriptions. Destroyed, with its bag closed, on exit."""
     import rclpy
     from rclpy.context import Context
     from rosgraph_msgs.msg import Clock as ClockMessage
@@ -432,12 +432,10 @@ def test_one_take_writes_every_topic_in_arrival_order_with_the_clock_of_each(
 
     context = Context()
     rclpy.init(context=context)
-    path = tmp_path / 'bag'
     bag = BagWriter(path)
-    steps = 100
     try:
         recorder = Recorder(bag, (TopicRequest(JOINT_STATES, None), TopicRequest('/clock', None)),
-                            use_sim_time=True, context=context)
+                            use_sim_time=True, context=context, **recorder_args)
         talker = rclpy.create_node('clock_and_states', context=context)
         clock_pub = talker.create_publisher(ClockMessage, '/clock', 10)
         state_pub = talker.create_publisher(JointState, JOINT_STATES, 10)
@@ -446,22 +444,42 @@ def test_one_take_writes_every_topic_in_arrival_order_with_the_clock_of_each(
                ) and time.monotonic() < deadline:
             time.sleep(0.01)
         writer = JointStateWriter(JOINT_NAMES[:2], ('position',))
-        for k in range(1, steps + 1):  # (within one process Fast DDS delivers at once)
+        for k in range(1, steps + 1):
             clock_pub.publish(clock_bytes(k * 1_000_000))
             state_pub.publish(writer.encode(k * 1_000_000, np.array([k, -k], float)))
-        taken = recorder.take_pending()
-        while sum(recorder.counts.values()) < 2 * steps and time.monotonic() < deadline:
-            taken = max(taken, recorder.take_pending())
-        assert taken == 2 * steps, f'not one batch: the largest take was {taken}'
+        yield recorder
         talker.destroy_node()
         recorder.destroy_node()
     finally:
         bag.close()
         rclpy.try_shutdown(context=context)
+
+
+def _recorded_pairs(path: Path, steps: int) -> list[tuple[int, Any]]:
+    """The bag of :func:`_recorder_of_clock_and_states` holds its pairs in the order they were
+    published, each state logged at its own clock: its states (log time, message)."""
     rows = [(topic, t, m) for topic, t, _, m in read_rosbags(path)]
     assert [topic for topic, _, _ in rows] == ['/clock', JOINT_STATES] * steps
     states = [(t, m) for topic, t, m in rows if topic == JOINT_STATES]
     assert [t for t, _ in states] == [k * 1_000_000 for k in range(1, steps + 1)]
+    return states
+
+
+@pytest.mark.ros
+def test_one_take_writes_every_topic_in_arrival_order_with_the_clock_of_each(
+        tmp_path: Path) -> None:
+    """take_pending takes what every subscription holds at once; the messages are written in
+    the order they arrived, so each joint state published after /clock k is logged at k, as a
+    callback per message logged it (the states are stamped with their clock here), and the
+    bag keeps the order they were published in."""
+    steps = 100
+    with _recorder_of_clock_and_states(tmp_path / 'bag', steps) as recorder:
+        deadline = time.monotonic() + TIMEOUT_S
+        taken = recorder.take_pending()
+        while sum(recorder.counts.values()) < 2 * steps and time.monotonic() < deadline:
+            taken = max(taken, recorder.take_pending())
+        assert taken == 2 * steps, f'not one batch: the largest take was {taken}'
+    states = _recorded_pairs(tmp_path / 'bag', steps)
     assert [m['position'][0] for _, m in states] == [float(k) for k in range(1, steps + 1)]
 
 
@@ -471,47 +489,15 @@ def test_a_take_keeps_to_its_budget_and_the_next_ones_write_the_rest_in_order(
     """A recorder that writes slowly (2 ms a message, the test hook) takes all 60 waiting
     messages at once but writes only what fits in the budget; the following takes write the
     rest, in the order they were published, with the log time of their clock."""
-    import rclpy
-    from rclpy.context import Context
-    from rosgraph_msgs.msg import Clock as ClockMessage
-    from sensor_msgs.msg import JointState
-
-    from fftsm_msgs_py.cdr import JointStateWriter, clock_bytes
-    from fftsm_tools.recording.recorder import Recorder
-
-    context = Context()
-    rclpy.init(context=context)
-    path = tmp_path / 'bag'
-    bag = BagWriter(path)
     steps = 30
-    try:
-        recorder = Recorder(bag, (TopicRequest(JOINT_STATES, None), TopicRequest('/clock', None)),
-                            use_sim_time=True, context=context, delay_us=2000)
-        talker = rclpy.create_node('slow_clock_and_states', context=context)
-        clock_pub = talker.create_publisher(ClockMessage, '/clock', 10)
-        state_pub = talker.create_publisher(JointState, JOINT_STATES, 10)
+    with _recorder_of_clock_and_states(tmp_path / 'bag', steps, delay_us=2000) as recorder:
         deadline = time.monotonic() + TIMEOUT_S
-        while (clock_pub.get_subscription_count() < 1 or state_pub.get_subscription_count() < 1
-               ) and time.monotonic() < deadline:
-            time.sleep(0.01)
-        writer = JointStateWriter(JOINT_NAMES[:2], ('position',))
-        for k in range(1, steps + 1):  # (within one process Fast DDS delivers at once)
-            clock_pub.publish(clock_bytes(k * 1_000_000))
-            state_pub.publish(writer.encode(k * 1_000_000, np.array([k, -k], float)))
         takes = [recorder.take_pending(budget_s=0.01)]
         assert 1 <= takes[0] <= 8, takes  # (10 ms at 2 ms a message, and the one past it)
         while sum(takes) < 2 * steps and time.monotonic() < deadline:
             takes.append(recorder.take_pending(budget_s=0.01))
         assert sum(takes) == 2 * steps and len(takes) >= 2 * steps // 8, takes
-        talker.destroy_node()
-        recorder.destroy_node()
-    finally:
-        bag.close()
-        rclpy.try_shutdown(context=context)
-    rows = [(topic, t, m) for topic, t, _, m in read_rosbags(path)]
-    assert [topic for topic, _, _ in rows] == ['/clock', JOINT_STATES] * steps
-    states = [(t, m) for topic, t, m in rows if topic == JOINT_STATES]
-    assert [t for t, _ in states] == [k * 1_000_000 for k in range(1, steps + 1)]
+    _recorded_pairs(tmp_path / 'bag', steps)
 
 
 @pytest.mark.ros
