@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -45,17 +46,14 @@ class Probe:
         self.spinner.close()
 
 
-def test_lockstep_ros_run_reproduces_the_headless_run_to_round_off(tmp_path: Path) -> None:
-    from fftsm_tools.headless.loop import run_headless
-    from fftsm_tools.scenario import load_scenario
-
-    duration = 2.0
-    reference = run_headless(load_scenario('paper_case1').with_duration(duration)).series
+def _probed_lockstep_run(tmp_path: Path, scenario: str, duration: float) -> list[Any]:
+    """A lockstep run of ``scenario`` (name or path) for ``duration`` s by a controller and a
+    simulator, to the simulator's clean end; the joint states the probe saw."""
     with ros_context() as context:
         probe = Probe(context)
-        ctl = start_controller(tmp_path, '-p', 'scenario:=paper_case1', '-p',
+        ctl = start_controller(tmp_path, '-p', f'scenario:={scenario}', '-p',
                                'use_sim_time:=true', '-p', 'publish_introspection:=false')
-        sim = start_sim(tmp_path, '-p', 'scenario:=paper_case1', '-p', f'duration:={duration}',
+        sim = start_sim(tmp_path, '-p', f'scenario:={scenario}', '-p', f'duration:={duration}',
                         '-p', 'min_subscribers:=2')
         try:
             wait_for(lambda: sim.returncode is not None, 120.0, 'the simulator to finish',
@@ -65,11 +63,21 @@ def test_lockstep_ros_run_reproduces_the_headless_run_to_round_off(tmp_path: Pat
             sim.stop()
             assert ctl.stop() == 0, ctl.tail()
             probe.close()
+    return list(probe.states)
+
+
+def test_lockstep_ros_run_reproduces_the_headless_run_to_round_off(tmp_path: Path) -> None:
+    from fftsm_tools.headless.loop import run_headless
+    from fftsm_tools.scenario import load_scenario
+
+    duration = 2.0
+    reference = run_headless(load_scenario('paper_case1').with_duration(duration)).series
+    states = _probed_lockstep_run(tmp_path, 'paper_case1', duration)
     from bag_helpers import once_per_stamp
 
     # (a lockstep re-send repeats a state, bit for bit, efforts too: counted once)
-    stamps, q, _ = once_per_stamp([(s[0], s[1], s[2]) for s in probe.states])
-    _, tau, _ = once_per_stamp([(s[0], s[3], s[3]) for s in probe.states])
+    stamps, q, _ = once_per_stamp([(s[0], s[1], s[2]) for s in states])
+    _, tau, _ = once_per_stamp([(s[0], s[3], s[3]) for s in states])
     steps = round(duration / 1e-3)
     np.testing.assert_array_equal(stamps, np.arange(steps + 1) * 10**6)
     err = np.abs(q - reference['q']).max()
@@ -101,25 +109,12 @@ def test_lockstep_nodes_apply_the_actuators_sensors_and_pushes_as_the_headless_r
     path = tmp_path / 'realism.yaml'
     path.write_text(yaml.safe_dump(doc), encoding='utf-8')
     reference = run_headless(parse_scenario(doc, path)).series
-    with ros_context() as context:
-        probe = Probe(context)
-        ctl = start_controller(tmp_path, '-p', f'scenario:={path}', '-p', 'use_sim_time:=true',
-                               '-p', 'publish_introspection:=false')
-        sim = start_sim(tmp_path, '-p', f'scenario:={path}', '-p', f'duration:={duration}',
-                        '-p', 'min_subscribers:=2')
-        try:
-            wait_for(lambda: sim.returncode is not None, 120.0, 'the simulator to finish',
-                     (sim, ctl))
-            assert sim.returncode == 0, sim.tail()
-        finally:
-            sim.stop()
-            assert ctl.stop() == 0, ctl.tail()
-            probe.close()
+    states = _probed_lockstep_run(tmp_path, str(path), duration)
     from bag_helpers import once_per_stamp
 
-    stamps, q, _ = once_per_stamp([(s[0], s[1], s[2]) for s in probe.states])
-    _, qdot, _ = once_per_stamp([(s[0], s[2], s[2]) for s in probe.states])
-    _, effort, _ = once_per_stamp([(s[0], s[3], s[3]) for s in probe.states])
+    stamps, q, _ = once_per_stamp([(s[0], s[1], s[2]) for s in states])
+    _, qdot, _ = once_per_stamp([(s[0], s[2], s[2]) for s in states])
+    _, effort, _ = once_per_stamp([(s[0], s[3], s[3]) for s in states])
     np.testing.assert_array_equal(stamps, np.arange(round(duration / 1e-3) + 1) * 10**6)
     np.testing.assert_allclose(q, reference['q_measured'], rtol=0, atol=1e-9)
     np.testing.assert_allclose(qdot, reference['qdot_measured'], rtol=0, atol=1e-7)
