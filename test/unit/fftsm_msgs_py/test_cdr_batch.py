@@ -96,24 +96,11 @@ def test_float64_arrays_keep_rows_of_the_size_asked_for_and_say_the_others() -> 
 
 
 def test_odometry_rows_are_the_pose_and_twist_of_each_message() -> None:
-    types = typestore().types
     rng = np.random.default_rng(2)
     values = rng.normal(size=(5, 13))
-    messages = []
-    for k, v in enumerate(values):
-        vec = types['geometry_msgs/msg/Vector3']
-        pose = types['geometry_msgs/msg/Pose'](
-            position=types['geometry_msgs/msg/Point'](x=v[0], y=v[1], z=v[2]),
-            orientation=types['geometry_msgs/msg/Quaternion'](x=v[3], y=v[4], z=v[5], w=v[6]))
-        twist = types['geometry_msgs/msg/Twist'](linear=vec(x=v[7], y=v[8], z=v[9]),
-                                                 angular=vec(x=v[10], y=v[11], z=v[12]))
-        messages.append(_raw(
-            'nav_msgs/msg/Odometry', header=_header(k * 10, 'world'),
-            child_frame_id='base_link' if k != 3 else 'other_base',
-            pose=types['geometry_msgs/msg/PoseWithCovariance'](pose=pose,
-                                                               covariance=rng.normal(size=36)),
-            twist=types['geometry_msgs/msg/TwistWithCovariance'](twist=twist,
-                                                                 covariance=np.zeros(36))))
+    messages = [_odometry_message(k * 10, v, 'base_link' if k != 3 else 'other_base',
+                                  pose_covariance=rng.normal(size=36))
+                for k, v in enumerate(values)]
     stamps, got = cdr_batch.odometry(messages)
     assert stamps.tolist() == [0, 10, 20, 30, 40]
     np.testing.assert_array_equal(got, values)
@@ -132,7 +119,10 @@ def _stamped_joint_state(sec: int, nanosec: int, q: Any = (0.0,) * 4) -> bytes:
                 position=np.asarray(q, float), velocity=np.zeros(4), effort=np.zeros(0))
 
 
-def _odometry_message(t_ns: int, v: Any, child: str = 'base_link') -> bytes:
+def _odometry_message(t_ns: int, v: Any, child: str = 'base_link',
+                      pose_covariance: Any = None) -> bytes:
+    """Odometry stamped ``t_ns`` with pose and twist ``v`` (13 values), the pose's covariance
+    ``pose_covariance`` (default zeros), the twist's zeros."""
     types = typestore().types
     vec = types['geometry_msgs/msg/Vector3']
     pose = types['geometry_msgs/msg/Pose'](
@@ -141,8 +131,9 @@ def _odometry_message(t_ns: int, v: Any, child: str = 'base_link') -> bytes:
     twist = types['geometry_msgs/msg/Twist'](linear=vec(x=v[7], y=v[8], z=v[9]),
                                              angular=vec(x=v[10], y=v[11], z=v[12]))
     return _raw('nav_msgs/msg/Odometry', header=_header(t_ns, 'world'), child_frame_id=child,
-                pose=types['geometry_msgs/msg/PoseWithCovariance'](pose=pose,
-                                                                   covariance=np.zeros(36)),
+                pose=types['geometry_msgs/msg/PoseWithCovariance'](
+                    pose=pose,
+                    covariance=np.zeros(36) if pose_covariance is None else pose_covariance),
                 twist=types['geometry_msgs/msg/TwistWithCovariance'](twist=twist,
                                                                      covariance=np.zeros(36)))
 
