@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from error_trajectories import error_trajectory, trajectory_parameters
 
 from fftsm_controller.law.control import NfsmsController, regressor
 from fftsm_controller.law.errors import LawError
@@ -70,25 +71,16 @@ def test_switch_polynomial_is_odd() -> None:
         assert switch_polynomial(-e, c.l1, c.l2, c.l3) == -switch_polynomial(e, c.l1, c.l2, c.l3)
 
 
-def _trajectory(t: float, a: np.ndarray, w: np.ndarray, b: np.ndarray):
-    e1 = a * np.sin(w * t) + b
-    e2 = a * w * np.cos(w * t)
-    return e1, e2
-
-
 @pytest.mark.parametrize('regime', ['small', 'large', 'switched'])
 def test_analytic_surface_derivatives_agree_with_finite_differences(regime: str) -> None:
     rng = np.random.default_rng(1)
     gains = Gains.paper().replace({'delta': 0.05} if regime == 'switched' else {})
     surface = NfsmsSurface(gains)
-    scale = {'small': 0.1, 'large': 1.5, 'switched': 0.01}[regime]
-    a = scale * rng.uniform(0.5, 1.0, N)
-    w = rng.uniform(0.5, 2.0, N)
-    b = scale * rng.uniform(1.2, 2.0, N) * rng.choice([-1, 1], N)
+    a, w, b = trajectory_parameters(rng, regime, N)
     h = 1e-6
     checked = 0
     for t in np.linspace(0.1, 3.0, 15):
-        terms = [surface.evaluate(*_trajectory(t + k * h, a, w, b)) for k in (-1, 0, 1)]
+        terms = [surface.evaluate(*error_trajectory(t + k * h, a, w, b)) for k in (-1, 0, 1)]
         if not all(np.array_equal(terms[0].switched, x.switched) for x in terms):
             continue  # a branch change inside the stencil: no derivative to compare
         mid = terms[1]
@@ -97,7 +89,7 @@ def test_analytic_surface_derivatives_agree_with_finite_differences(regime: str)
             np.testing.assert_allclose(dot, fd, rtol=1e-5, atol=1e-9)
         assert mid.N_dot == pytest.approx((terms[2].N - terms[0].N) / (2 * h), rel=1e-5,
                                           abs=1e-12)
-        phi = [x.s - _trajectory(t + k * h, a, w, b)[1]
+        phi = [x.s - error_trajectory(t + k * h, a, w, b)[1]
                for x, k in zip(terms, (-1, 0, 1), strict=True)]
         np.testing.assert_allclose(mid.phi_dot, (phi[2] - phi[0]) / (2 * h), rtol=1e-5,
                                    atol=1e-9)

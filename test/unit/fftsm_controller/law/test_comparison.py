@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from error_trajectories import error_trajectory, trajectory_parameters
 
 from fftsm_controller.law.baselines import (
     ComputedTorquePdController,
@@ -106,24 +107,17 @@ def test_ni_and_cao_agree_below_one_radian_and_differ_above() -> None:
     np.testing.assert_array_equal(s_ni[1:], s_cao[1:])  # the switch is element-wise
 
 
-def _trajectory(t: float, a: np.ndarray, w: np.ndarray, b: np.ndarray):
-    return a * np.sin(w * t) + b, a * w * np.cos(w * t)
-
-
 @pytest.mark.parametrize('name', sorted(SURFACES))
 @pytest.mark.parametrize('regime', ['small', 'large', 'switched'])
 def test_surface_rate_phi_dot_agrees_with_finite_differences(name: str, regime: str) -> None:
     rng = np.random.default_rng(11)
     gains = Gains.paper().replace({'delta': 0.05} if regime == 'switched' else {})
     surface = SURFACES[name](gains)
-    scale = {'small': 0.1, 'large': 1.5, 'switched': 0.01}[regime]
-    a = scale * rng.uniform(0.5, 1.0, N)
-    w = rng.uniform(0.5, 2.0, N)
-    b = scale * rng.uniform(1.2, 2.0, N) * rng.choice([-1, 1], N)
+    a, w, b = trajectory_parameters(rng, regime, N)
     h = 1e-6
     checked = 0
     for t in np.linspace(0.1, 3.0, 15):
-        points = [_trajectory(t + k * h, a, w, b) for k in (-1, 0, 1)]
+        points = [error_trajectory(t + k * h, a, w, b) for k in (-1, 0, 1)]
         terms = [surface.evaluate(e1, e2) for e1, e2 in points]
         sides = [np.sign(np.abs(e1) - 1.0) for e1, _ in points]
         if not all(np.array_equal(terms[0].switched, x.switched) for x in terms) or \
