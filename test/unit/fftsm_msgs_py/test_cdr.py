@@ -395,3 +395,138 @@ def test_string_bytes_decode_to_rosbags_text() -> None:
     assert string_from_bytes(data) == text
     with pytest.raises(InterfaceError, match='truncated'):
         string_from_bytes(data[:-3])
+
+
+# --- from the survivors of config/mutation/cdr.toml (docs/testing.md) -------------------------
+
+def test_a_joint_state_of_the_layout_just_read_is_not_parsed_again(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The class's promise: every message of one publisher after the first is read at the
+    offsets kept (one parse), and a message whose layout differs is parsed again."""
+    parses = []
+    real = JointStateReader._parse
+
+    def counted(self: JointStateReader, data: bytes) -> Any:
+        parses.append(len(data))
+        return real(self, data)
+
+    monkeypatch.setattr(JointStateReader, '_parse', counted)
+    reader = JointStateReader(JOINT_NAMES)
+    writer = JointStateWriter(JOINT_NAMES)
+    for k in range(3):
+        _, state = reader.decode(writer.encode(k, np.full(7, k), np.full(7, -k), np.ones(7)))
+        np.testing.assert_array_equal(state.q, np.full(7, k))
+    assert len(parses) == 1
+    # The same names with the efforts sent empty: the counts differ, so it is parsed again.
+    _, state = reader.decode(JointStateWriter(JOINT_NAMES, ('position', 'velocity')).encode(
+        3, np.full(7, 3.0), np.zeros(7)))
+    assert len(parses) == 2 and state.effort is None
+    np.testing.assert_array_equal(state.q, np.full(7, 3.0))
+
+
+def test_a_layout_kept_is_not_used_for_a_message_whose_counts_differ() -> None:
+    """Each of the three counts is compared where it is: a message with the kept frame_id and
+    names but another count is read by its own layout."""
+    reader = JointStateReader(JOINT_NAMES)
+    full = JointStateWriter(JOINT_NAMES).encode(0, np.arange(7.0), -np.arange(7.0),
+                                                np.full(7, 9.0))
+    reader.decode(full)
+    for fields in (('position', 'velocity'), ('position',), ('velocity', 'effort')):
+        data = JointStateWriter(JOINT_NAMES, fields).encode(
+            1, **{f: np.full(7, 1.0 + i) for i, f in enumerate(fields)})
+        try:
+            _, state = reader.decode(data)
+        except InterfaceError as err:  # (a missing position or velocity)
+            assert 'has 0 values for 7 names' in str(err), fields
+            reader.decode(full)  # (the kept layout is the full one again)
+            continue
+        assert fields == ('position', 'velocity')
+        assert state.effort is None
+        np.testing.assert_array_equal(state.qdot, np.full(7, 2.0))
+        reader.decode(full)
+
+
+def test_a_foreign_encapsulation_is_refused_by_every_reader() -> None:
+    """Big-endian CDR (00 00) with a stamp long enough to read: refused by the clock reader,
+    which reads the stamp only, and by a joint-state reader that has a layout kept."""
+    good = clock_bytes(5)
+    with pytest.raises(InterfaceError, match='not little-endian plain CDR'):
+        clock_from_bytes(b'\x00\x00' + good[2:])
+    reader = JointStateReader(JOINT_NAMES)
+    data = JointStateWriter(JOINT_NAMES).encode(0, *(np.zeros(7),) * 3)
+    reader.decode(data)
+    with pytest.raises(InterfaceError, match='not little-endian plain CDR'):
+        reader.decode(b'\x00\x00' + data[2:])
+
+
+def test_the_encapsulation_refused_is_named_by_its_four_bytes() -> None:
+    data = b'\x00\x00\x00\x00\x07\x08' + bytes(10)
+    with pytest.raises(InterfaceError) as info:
+        float64_array_from_bytes(data, 1)
+    assert str(info.value) == ("Float64MultiArray: not little-endian plain CDR (encapsulation "
+                               "'00000000', expected '00010000')")
+
+
+def test_a_string_without_its_nul_is_refused() -> None:
+    good = bytes(TYPESTORE.serialize_cdr(TYPESTORE.types['std_msgs/msg/String'](data='abc'),
+                                         'std_msgs/msg/String'))
+    assert good[-1:] == b'\x00'
+    for last in (b'x', b'\x01', b'\xff'):
+        with pytest.raises(InterfaceError, match='lacks its NUL'):
+            string_from_bytes(good[:-1] + last)
+
+
+def test_tf_stamps_must_be_one_dimensional() -> None:
+    writer = TFMessageWriter([('world', 'base_link')])
+    one = np.array([[[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]]])
+    for stamps in (np.int64(5), np.array([[5]])):
+        with pytest.raises(InterfaceError, match='transforms of shape'):
+            writer.encode_many(stamps, one)
+
+
+def test_tf_stamps_up_to_the_last_second_of_int32_are_written() -> None:
+    """builtin_interfaces/Time holds int32 seconds: 2^31 - 1 s and 999 999 999 ns is the last
+    stamp it can carry, 2^31 s the first it cannot."""
+    writer = TFMessageWriter([('world', 'base_link')])
+    one = np.array([[[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]]])
+    last = (2**31 - 1) * 10**9 + 999_999_999
+    row = writer.encode_many([last], one)[0].tobytes()
+    want = TYPESTORE.serialize_cdr(_tf_message(last, [('world', 'base_link')], one[0]),
+                                   'tf2_msgs/msg/TFMessage')
+    assert row == bytes(want)
+    for too_late in (last + 1, 2**32 * 10**9):
+        with pytest.raises(InterfaceError, match='do not fit builtin_interfaces/Time'):
+            writer.encode_many([too_late], one)
+
+
+def test_a_non_finite_transform_is_named_by_the_first_stamp_that_has_one() -> None:
+    writer = TFMessageWriter([('world', 'base_link')])
+    values = np.tile([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], (3, 1, 1))
+    values[1, 0, 0] = values[2, 0, 1] = np.nan
+    with pytest.raises(InterfaceError, match='at stamp 20 ns is not finite'):
+        writer.encode_many([10, 20, 30], values)
+
+
+def _decoded(reader: JointStateReader, data: bytes) -> Any:
+    """What ``reader`` makes of ``data``: the stamp and arrays, or the error's text."""
+    try:
+        t_ns, state = reader.decode(data)
+    except InterfaceError as err:
+        return str(err)
+    return t_ns, [None if v is None else v.tolist() for v in (state.q, state.qdot, state.effort)]
+
+
+@pytest.mark.parametrize('names', [JOINT_NAMES, ODD_NAMES, ('a', 'b', 'c', 'd', 'e', 'f', 'gh')])
+def test_a_reader_with_a_layout_kept_decodes_every_message_as_a_fresh_reader(
+        names: tuple[str, ...]) -> None:
+    """After any message (its layout kept, even one it refused), the next one reads as it would
+    in a reader of its own: every pair of field sets, for name lists that put the counts at
+    each alignment."""
+    rng = np.random.default_rng(len(''.join(names)))
+    messages = [JointStateWriter(names, fields).encode(k, **_arrays(rng, 7, fields))
+                for k, fields in enumerate(FIELD_SETS)]
+    for kept in messages:
+        for data in messages:
+            reader = JointStateReader(names)
+            _decoded(reader, kept)
+            assert _decoded(reader, data) == _decoded(JointStateReader(names), data)
