@@ -530,3 +530,22 @@ def test_a_reader_with_a_layout_kept_decodes_every_message_as_a_fresh_reader(
             reader = JointStateReader(names)
             _decoded(reader, kept)
             assert _decoded(reader, data) == _decoded(JointStateReader(names), data)
+
+
+def test_a_string_that_is_not_utf8_is_refused() -> None:
+    data = clock_bytes(0)[:4] + (4).to_bytes(4, 'little') + b'a\xff\xfe\x00'
+    assert string_from_bytes(data[:8] + b'abc\x00') == 'abc'
+    with pytest.raises(InterfaceError, match='a string at byte 4 is not UTF-8'):
+        string_from_bytes(data)
+
+
+def test_a_joint_state_of_hundreds_of_joints_round_trips() -> None:
+    """Past the few hundred small integers CPython keeps one object of: the counts are compared
+    by value."""
+    names = [f'joint_{i}' for i in range(300)]
+    q, qdot = np.arange(300.0), -np.arange(300.0)
+    _, state = JointStateReader(names).decode(
+        JointStateWriter(names, ('position', 'velocity')).encode(7, q, qdot))
+    np.testing.assert_array_equal(state.q, q)
+    np.testing.assert_array_equal(state.qdot, qdot)
+    assert state.effort is None
