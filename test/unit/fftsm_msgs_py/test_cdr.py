@@ -417,6 +417,11 @@ def test_a_joint_state_of_the_layout_just_read_is_not_parsed_again(
         _, state = reader.decode(writer.encode(k, np.full(7, k), np.full(7, -k), np.ones(7)))
         np.testing.assert_array_equal(state.q, np.full(7, k))
     assert len(parses) == 1
+    # Trailing bytes (allowed) do not change the layout either.
+    _, state = reader.decode(writer.encode(5, np.full(7, 5.0), np.zeros(7), np.ones(7))
+                             + bytes(8))
+    assert len(parses) == 1
+    np.testing.assert_array_equal(state.q, np.full(7, 5.0))
     # The same names with the efforts sent empty: the counts differ, so it is parsed again.
     _, state = reader.decode(JointStateWriter(JOINT_NAMES, ('position', 'velocity')).encode(
         3, np.full(7, 3.0), np.zeros(7)))
@@ -549,3 +554,12 @@ def test_a_joint_state_of_hundreds_of_joints_round_trips() -> None:
     np.testing.assert_array_equal(state.q, q)
     np.testing.assert_array_equal(state.qdot, qdot)
     assert state.effort is None
+
+
+def test_a_message_cut_after_its_encapsulation_is_a_truncation() -> None:
+    """Four bytes are a header and nothing else; fewer are no CDR at all."""
+    with pytest.raises(InterfaceError, match='truncated at byte 4 of 4'):
+        float64_array_from_bytes(b'\x00\x01\x00\x00', 1)
+    for short in (b'', b'\x00', b'\x00\x01', b'\x00\x01\x00'):
+        with pytest.raises(InterfaceError, match='not little-endian plain CDR'):
+            float64_array_from_bytes(short, 1)
