@@ -455,8 +455,10 @@ def test_a_foreign_encapsulation_is_refused_by_every_reader() -> None:
     """Big-endian CDR (00 00) with a stamp long enough to read: refused by the clock reader,
     which reads the stamp only, and by a joint-state reader that has a layout kept."""
     good = clock_bytes(5)
-    with pytest.raises(InterfaceError, match='not little-endian plain CDR'):
-        clock_from_bytes(b'\x00\x00' + good[2:])
+    # CDR_BE, PL_CDR_LE, XCDR2's PLAIN_CDR2_LE, and two that are none.
+    for head in (b'\x00\x00', b'\x00\x03', b'\x00\x07', b'\x01\x00', b'\x01\x01'):
+        with pytest.raises(InterfaceError, match='not little-endian plain CDR'):
+            clock_from_bytes(head + good[2:])
     reader = JointStateReader(JOINT_NAMES)
     data = JointStateWriter(JOINT_NAMES).encode(0, *(np.zeros(7),) * 3)
     reader.decode(data)
@@ -526,15 +528,25 @@ def test_a_reader_with_a_layout_kept_decodes_every_message_as_a_fresh_reader(
         names: tuple[str, ...]) -> None:
     """After any message (its layout kept, even one it refused), the next one reads as it would
     in a reader of its own: every pair of field sets, for name lists that put the counts at
-    each alignment."""
+    each alignment, and every cut of a message after the same message whole."""
     rng = np.random.default_rng(len(''.join(names)))
-    messages = [JointStateWriter(names, fields).encode(k, **_arrays(rng, 7, fields))
-                for k, fields in enumerate(FIELD_SETS)]
+    # Random values and zeros (whose bytes, like the padding, are all 0), each also with
+    # trailing zero bytes (allowed): a count compared at the wrong place sees only zeros.
+    messages = [JointStateWriter(names, fields).encode(
+        k, **{f: v * scale for f, v in _arrays(rng, 7, fields).items()}) + tail
+        for k, fields in enumerate(FIELD_SETS) for scale in (1.0, 0.0)
+        for tail in (b'', bytes(64))]
     for kept in messages:
         for data in messages:
             reader = JointStateReader(names)
             _decoded(reader, kept)
             assert _decoded(reader, data) == _decoded(JointStateReader(names), data)
+    whole = messages[-4]  # (all three fields)
+    reader = JointStateReader(names)
+    for cut in range(len(whole)):
+        reader.decode(whole)
+        with pytest.raises(InterfaceError):
+            reader.decode(whole[:cut])
 
 
 def test_a_string_that_is_not_utf8_is_refused() -> None:
@@ -563,3 +575,42 @@ def test_a_message_cut_after_its_encapsulation_is_a_truncation() -> None:
     for short in (b'', b'\x00', b'\x00\x01', b'\x00\x01\x00'):
         with pytest.raises(InterfaceError, match='not little-endian plain CDR'):
             float64_array_from_bytes(short, 1)
+
+
+def test_tf_transforms_of_any_other_shape_are_refused() -> None:
+    writer = TFMessageWriter([('world', 'base_link')])
+    for shape in ((1, 1, 8), (1, 2, 7), (2, 1, 7), (1, 1, 6), (1, 0, 7), (1, 7)):
+        with pytest.raises(InterfaceError, match='transforms of shape'):
+            writer.encode_many([5], np.zeros(shape))
+
+
+def test_a_stamp_past_its_nanoseconds_range_is_refused() -> None:
+    for nanosec in (10**9, 10**9 + 1, 2**32 - 1):
+        data = bytearray(clock_bytes(0))
+        data[8:12] = nanosec.to_bytes(4, 'little')
+        with pytest.raises(InterfaceError, match='invalid clock stamp'):
+            clock_from_bytes(bytes(data))
+
+
+def test_a_frame_id_of_length_zero_is_refused() -> None:
+    """A CDR string's length counts its NUL, so it is at least 1: a joint state whose frame_id
+    says 0, the rest of it well formed, is not read."""
+    from fftsm_msgs_py.cdr import _Template
+
+    def message(frame_id_length: int) -> bytes:
+        t = _Template()
+        t.buf += bytes(8)  # the stamp
+        t.u32(frame_id_length)
+        t.buf += b'\x00' * frame_id_length  # ('' and its NUL when 1)
+        t.u32(7)
+        for name in JOINT_NAMES:
+            t.string(name)
+        for _ in range(3):
+            a, b = t.doubles(7)
+            t.buf[a:b] = np.arange(7.0).tobytes()
+        return bytes(t.buf)
+
+    _, state = JointStateReader(JOINT_NAMES).decode(message(1))
+    np.testing.assert_array_equal(state.q, np.arange(7.0))
+    with pytest.raises(InterfaceError, match='truncated at byte 16 of'):
+        JointStateReader(JOINT_NAMES).decode(message(0))
