@@ -513,8 +513,10 @@ def test_a_non_finite_transform_is_named_by_the_first_stamp_that_has_one() -> No
     writer = TFMessageWriter([('world', 'base_link')])
     values = np.tile([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], (3, 1, 1))
     values[1, 0, 0] = values[2, 0, 1] = np.nan
-    with pytest.raises(InterfaceError, match='at stamp 20 ns is not finite'):
+    with pytest.raises(InterfaceError) as info:
         writer.encode_many([10, 20, 30], values)
+    assert str(info.value) == ('a transform at stamp 20 ns is not finite: '
+                               '[[nan, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]]')
 
 
 def _decoded(reader: JointStateReader, data: bytes) -> Any:
@@ -587,11 +589,12 @@ def test_tf_transforms_of_any_other_shape_are_refused() -> None:
             writer.encode_many([5], np.zeros(shape))
 
 
-def test_a_stamp_past_its_nanoseconds_range_is_refused() -> None:
-    for nanosec in (10**9, 10**9 + 1, 2**32 - 1):
+def test_a_stamp_past_its_nanoseconds_range_or_before_zero_is_refused() -> None:
+    for sec, nanosec in ((0, 10**9), (0, 10**9 + 1), (0, 2**32 - 1), (-1, 0), (-2, 5),
+                         (-2**31, 0)):
         data = bytearray(clock_bytes(0))
-        data[8:12] = nanosec.to_bytes(4, 'little')
-        with pytest.raises(InterfaceError, match='invalid clock stamp'):
+        data[4:12] = sec.to_bytes(4, 'little', signed=True) + nanosec.to_bytes(4, 'little')
+        with pytest.raises(InterfaceError, match=f'invalid clock stamp sec={sec} '):
             clock_from_bytes(bytes(data))
 
 
