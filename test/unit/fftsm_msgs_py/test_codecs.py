@@ -400,3 +400,48 @@ def test_trajectory_times_must_be_positive_and_increasing_and_points_present() -
                                            time_from_start=Duration(sec=1)))
     with pytest.raises(InterfaceError, match=r'strictly increasing, got \[1.0, 1.0\]'):
         codecs.joint_trajectory_to_arrays(msg, contract.JOINT_NAMES)
+
+
+# --- from the survivors of config/mutation/message_codecs.toml (docs/testing.md) --------------
+
+def test_arrays_longer_than_their_joints_are_refused() -> None:
+    q, qdot, _ = _random_state()
+    with pytest.raises(InterfaceError, match='position has 8 values, expected 7'):
+        codecs.arrays_to_joint_state(0, JOINT_NAMES, np.append(q, 0.0))
+    with pytest.raises(InterfaceError, match='base position has 4 values, expected 3'):
+        codecs.arrays_to_odometry(0, np.zeros(4), [0, 0, 0, 1], np.zeros(3), np.zeros(3))
+    for field in ('position', 'velocity', 'effort'):
+        with pytest.raises(InterfaceError, match=f'{field} has 8 values for 7 names'):
+            codecs.joint_state_to_arrays(_state(**{field: [0.0] * 8}), JOINT_NAMES)
+
+
+def test_a_joint_state_of_hundreds_of_joints_round_trips() -> None:
+    """Past the few hundred small integers CPython keeps one object of: lengths are compared
+    by value."""
+    names = [f'joint_{i}' for i in range(300)]
+    q, qdot = np.arange(300.0), -np.arange(300.0)
+    got = codecs.joint_state_to_arrays(codecs.arrays_to_joint_state(3, names, q, qdot), names)
+    np.testing.assert_array_equal(got.q, q)
+    np.testing.assert_array_equal(got.qdot, qdot)
+
+
+def test_a_reused_joint_state_takes_the_new_names_in_any_order() -> None:
+    q, qdot, _ = _random_state()
+    msg = codecs.arrays_to_joint_state(0, JOINT_NAMES, q, qdot)
+    for names in (JOINT_NAMES[::-1], JOINT_NAMES[1:] + JOINT_NAMES[:1], JOINT_NAMES):
+        out = codecs.arrays_to_joint_state(1, names, q, qdot, msg=msg)
+        assert out is msg and list(msg.name) == list(names)
+
+
+def test_trajectory_times_that_go_back_are_refused() -> None:
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    msg = _trajectory(time_from_start=Duration(sec=2))
+    msg.points.append(JointTrajectoryPoint(positions=[0.0] * 7,
+                                           time_from_start=Duration(sec=1)))
+    with pytest.raises(InterfaceError, match=r'strictly increasing, got \[2.0, 1.0\]'):
+        codecs.joint_trajectory_to_arrays(msg, contract.JOINT_NAMES)
+    with pytest.raises(InterfaceError, match=r'> 0 s and strictly increasing, got \[-1.0\]'):
+        codecs.joint_trajectory_to_arrays(_trajectory(time_from_start=Duration(sec=-1)),
+                                          contract.JOINT_NAMES)
