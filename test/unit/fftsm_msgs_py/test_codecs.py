@@ -445,3 +445,15 @@ def test_trajectory_times_that_go_back_are_refused() -> None:
     with pytest.raises(InterfaceError, match=r'> 0 s and strictly increasing, got \[-1.0\]'):
         codecs.joint_trajectory_to_arrays(_trajectory(time_from_start=Duration(sec=-1)),
                                           contract.JOINT_NAMES)
+
+
+def test_negative_nanoseconds_and_offsets_set_in_python_are_refused() -> None:
+    """The wire's uint32 cannot hold them, but a message object built in Python can."""
+    stamp = Time()
+    stamp.nanosec = -1
+    with pytest.raises(InterfaceError, match='invalid stamp sec=0 nanosec=-1'):
+        codecs.stamp_to_ns(stamp)
+    msg = codecs.numpy_to_float64_array(np.zeros(3))
+    msg.layout.data_offset = -1
+    with pytest.raises(InterfaceError, match='data_offset must be 0, got -1'):
+        codecs.float64_array_to_numpy(msg, 3)
