@@ -457,3 +457,18 @@ def test_negative_nanoseconds_and_offsets_set_in_python_are_refused() -> None:
     msg.layout.data_offset = -1
     with pytest.raises(InterfaceError, match='data_offset must be 0, got -1'):
         codecs.float64_array_to_numpy(msg, 3)
+
+
+def test_a_name_list_is_validated_once_per_layout() -> None:
+    """index_map keeps its answer per (message names, joint names): the 1 kHz readers look it up
+    instead of validating the names of every message again."""
+    from fftsm_msgs_py.checks import index_map
+
+    names = tuple(f'cached_{i}' for i in range(4))
+    before = index_map.cache_info()
+    first = index_map(names[::-1], names)
+    again = index_map(names[::-1], names)
+    after = index_map.cache_info()
+    assert again is first
+    assert (after.misses - before.misses, after.hits - before.hits) == (1, 1)
+    np.testing.assert_array_equal(first, [3, 2, 1, 0])
