@@ -123,22 +123,36 @@ def test_lockstep_nodes_apply_the_actuators_sensors_and_pushes_as_the_headless_r
     assert np.abs(reference['tau_applied'] - reference['tau']).max() > 1.0  # (and the actuator)
 
 
-def _set_parameters(probe: Probe, node_name: str, **values: object) -> object:
-    """Call the node's standard set_parameters service from the probe; the result list."""
-    import time
-
-    from rclpy.parameter import Parameter
+def _parameter_client(probe: Probe, node_name: str) -> Any:
+    """A parameter client of the probe for ``node_name``, matched both ways: one call made and
+    answered. Make it before a lockstep loop begins: from then on the nodes' Fast DDS event
+    threads, which run discovery, are at nice 19 (``runtime.demote_event_threads``), and on a
+    loaded machine a client made mid-run was matched, and its change applied, only after the
+    run had ended (docs/testing.md)."""
     from rclpy.parameter_client import AsyncParameterClient
 
     client = probe.spinner.call(lambda: AsyncParameterClient(probe.node, node_name))
     wait_for(client.services_are_ready, 20.0, f'{node_name} parameter services')
-    future = probe.spinner.call(lambda: client.set_parameters(
-        [Parameter(k, value=v) for k, v in values.items()]))
-    deadline = time.monotonic() + 20.0
+    _answered(probe.spinner.call(lambda: client.list_parameters([], 1)))
+    return client
+
+
+def _answered(future: Any, timeout: float = 20.0) -> Any:
+    import time
+
+    deadline = time.monotonic() + timeout
     while not future.done() and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert future.done(), 'set_parameters timed out'
-    return future.result().results
+    assert future.done(), 'the parameter call timed out'
+    return future.result()
+
+
+def _set_parameters(probe: Probe, client: Any, **values: object) -> object:
+    """Call the node's standard set_parameters service through ``client``; the result list."""
+    from rclpy.parameter import Parameter
+
+    return _answered(probe.spinner.call(lambda: client.set_parameters(
+        [Parameter(k, value=v) for k, v in values.items()]))).results
 
 
 def test_gain_change_mid_run_takes_effect_at_the_next_step_and_bad_values_change_nothing(
@@ -146,24 +160,28 @@ def test_gain_change_mid_run_takes_effect_at_the_next_step_and_bad_values_change
     from fftsm_tools.headless.loop import run_headless
     from fftsm_tools.scenario import load_scenario
 
-    duration = 3.0
+    # 4.4 simulated s after the change is asked for at 0.6 s: the margin for the call's
+    # latency (with three CPU hogs beside the test, the run went on 0.5 s during one call).
+    duration = 5.0
     scenario = load_scenario('paper_case1').with_duration(duration)
     reference = run_headless(scenario).series
     with ros_context() as context:
         probe = Probe(context)
         ctl = start_controller(tmp_path, '-p', 'scenario:=paper_case1', '-p',
                                'use_sim_time:=true', '-p', 'publish_introspection:=false')
+        client = _parameter_client(probe, contract.CONTROLLER_NODE)
         sim = start_sim(tmp_path, '-p', 'scenario:=paper_case1', '-p', f'duration:={duration}',
                         '-p', 'min_subscribers:=2')
         try:
             wait_for(lambda: probe.states and probe.states[-1][0] > 0.3e9, 60.0,
                      'state t > 0.3 s', (sim, ctl))
-            bad = _set_parameters(probe, contract.CONTROLLER_NODE, beta1=0.7)
+            bad = _set_parameters(probe, client, beta1=0.7)
             assert not bad[0].successful
             assert 'beta1=0.7 violates 0.75 < beta1 < 1' in bad[0].reason
             wait_for(lambda: probe.states[-1][0] > 0.6e9, 60.0, 'state t > 0.6 s', (sim, ctl))
-            good = _set_parameters(probe, contract.CONTROLLER_NODE, k_a=1.5)
+            good = _set_parameters(probe, client, k_a=1.5)
             assert good[0].successful, good[0].reason
+            accepted_at = probe.states[-1][0], sim.returncode  # (what the probe had seen)
             wait_for(lambda: sim.returncode is not None, 120.0, 'the simulator to finish',
                      (sim, ctl))
         finally:
@@ -178,7 +196,9 @@ def test_gain_change_mid_run_takes_effect_at_the_next_step_and_bad_values_change
     np.testing.assert_array_equal(stamps, np.arange(stamps.size) * 10**6)  # (none lost)
     tau = applied[1:]  # tau[k] was applied over step k
     differs = np.flatnonzero(np.abs(tau - reference['tau'][:-1]).max(axis=1) > 1e-6)
-    assert differs.size, 'the accepted k_a change never changed the torque'
+    assert differs.size, ('the accepted k_a change never changed the torque (accepted with '
+                          f"the last state seen at {accepted_at[0] / 1e9} s, the simulator's "
+                          f'exit status then {accepted_at[1]!r}, of a {duration} s run)')
     k_star = int(differs[0])
     assert k_star > 600  # not before the change was requested (t > 0.6 s)
     # Up to k*, the rejected beta1 left the run identical to the reference; from k* on, the
