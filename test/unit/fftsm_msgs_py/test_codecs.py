@@ -374,6 +374,8 @@ def test_a_joint_trajectory_decodes_in_the_callers_joint_order_with_zero_default
     ([*contract.JOINT_NAMES[:6], 'x'], {}, 'must name each of'),
     ([*contract.JOINT_NAMES[:6], contract.JOINT_NAMES[0]], {}, 'must name each of'),
     (None, {'positions': [0.1] * 6}, 'point 0 has 6 positions for 7 joints'),
+    (None, {'positions': [0.1] * 8}, 'point 0 has 8 positions for 7 joints'),
+    (None, {'velocities': [0.1] * 8}, 'point 0 has 8 velocities for 7 joints'),
     (None, {'positions': []}, 'point 0 has 0 positions for 7 joints'),
     (None, {'velocities': [0.0] * 3}, 'point 0 has 3 velocities for 7 joints'),
     (None, {'accelerations': [float('nan')] * 7}, 'point 0 accelerations are not finite'),
@@ -472,3 +474,31 @@ def test_a_name_list_is_validated_once_per_layout() -> None:
     assert again is first
     assert (after.misses - before.misses, after.hits - before.hits) == (1, 1)
     np.testing.assert_array_equal(first, [3, 2, 1, 0])
+
+
+def test_a_scalar_is_not_a_vector() -> None:
+    with pytest.raises(InterfaceError, match=r'must be a vector, got shape \(\)'):
+        codecs.numpy_to_float64_array(5.0)  # (any length)
+    with pytest.raises(InterfaceError, match=r'must be a vector, got shape \(\)'):
+        codecs.arrays_to_joint_state(0, ['j'], 5.0)  # (one value)
+
+
+def test_a_non_finite_vector_is_named_by_its_first_non_finite_entry() -> None:
+    with pytest.raises(InterfaceError, match='is not finite at index 1: nan'):
+        codecs.numpy_to_float64_array([0.0, math.nan, math.inf])
+    names = ['a', 'b', 'c']
+    msg = codecs.arrays_to_joint_state(0, names, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    msg.position = [0.0, math.inf, math.nan]
+    with pytest.raises(InterfaceError, match="position is not finite at 'b': inf"):
+        codecs.joint_state_to_arrays(msg, names)
+
+
+def test_stamps_up_to_the_last_nanosecond_of_int32_seconds_are_kept() -> None:
+    last = (2**31 - 1) * 10**9 + 999_999_999
+    assert codecs.split_ns(last) == (2**31 - 1, 999_999_999)
+    assert codecs.stamp_to_ns(codecs.ns_to_stamp(last)) == last
+    with pytest.raises(InterfaceError, match='is outside'):
+        codecs.split_ns(last + 1)
+    for nanosec in (10**9, 10**9 + 1, 2**32 - 1):
+        with pytest.raises(InterfaceError, match=f'invalid stamp sec=0 nanosec={nanosec}'):
+            codecs.stamp_to_ns(Time(sec=0, nanosec=nanosec))
