@@ -245,3 +245,26 @@ def test_a_run_can_share_a_batch_exactly_when_its_law_has_batch_kernels() -> Non
             scenario.controller.make_law(scenario.robot.n)), law
         built += [law] if batch_key(scenario) is not None else []
     assert tuple(built) == BATCHABLE_LAWS
+
+
+def test_each_plant_step_of_a_batch_is_reported_once() -> None:
+    """``on_step(k)`` after each of the batch's plant steps, as the single run reports them:
+    none after the last sample."""
+    steps: list[int] = []
+    run_batch(VARIANTS[:2], on_step=steps.append)
+    assert steps == list(range(VARIANTS[0].steps)) and VARIANTS[0].steps == 400
+
+
+def test_a_batch_records_what_an_actuator_gives_at_the_last_sample_as_the_single_run() -> None:
+    """At the last sample no step follows: both loops record what the joints would get over the
+    next one (a copy of the actuator applies the command), for runs that did not diverge."""
+    runs = [_variant(0.0, duration=0.1, plant__actuator={'delay_steps': 1, 'lag_s': 0.002}),
+            _variant(0.05, duration=0.1, plant__actuator={'friction': {'viscous': 0.5}}),
+            _variant(0.1, duration=0.1)]
+    for k, (scenario, run) in enumerate(zip(runs, run_batch(runs), strict=True)):
+        single = run_headless(scenario)
+        assert single.divergence is None and run.divergence is None
+        np.testing.assert_array_equal(run.series['tau_applied'], single.series['tau_applied'])
+        last_applied, last_tau = run.series['tau_applied'][-1], run.series['tau'][-1]
+        # (the actuators change the command; without one the joints get it as it is)
+        assert np.array_equal(last_applied, last_tau) == (k == 2), k

@@ -331,3 +331,30 @@ def test_a_recorded_value_of_the_wrong_size_is_refused() -> None:
     record = allocate_series(2, 7)
     with pytest.raises(ValueError, match='does not have the size of its series'):
         record_sample(record, 0, 0.0, z, z, ref, out, plant)
+
+
+def test_each_plant_step_is_reported_once_and_the_progress_bar_reaches_the_steps(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """``on_step(k)`` after each of the run's ``steps`` plant steps, none after the last
+    sample; with ``progress`` the bar is told of every step (tqdm, replaced here by a recorder
+    of what it is told)."""
+    import tqdm
+
+    told: dict[str, Any] = {'updates': []}
+
+    class Bar:
+        def __init__(self, total: int, **kwargs: Any) -> None:
+            told['total'] = total
+
+        def update(self, n: int) -> None:
+            told['updates'].append(n)
+
+        def close(self) -> None:
+            told['closed'] = True
+
+    monkeypatch.setattr(tqdm, 'tqdm', Bar)
+    scenario = load_scenario('paper_case1').with_duration(0.2)
+    steps: list[int] = []
+    run_headless(scenario, progress=True, on_step=steps.append)
+    assert steps == list(range(scenario.steps)) and scenario.steps == 200
+    assert told['total'] == 200 and sum(told['updates']) == 200 and told['closed']
