@@ -268,3 +268,28 @@ def test_a_batch_records_what_an_actuator_gives_at_the_last_sample_as_the_single
         last_applied, last_tau = run.series['tau_applied'][-1], run.series['tau'][-1]
         # (the actuators change the command; without one the joints get it as it is)
         assert np.array_equal(last_applied, last_tau) == (k == 2), k
+
+
+def test_runs_refused_by_the_law_or_gone_non_finite_end_a_batch_as_their_single_runs() -> None:
+    """A finite state the law refuses (4 rad off, with a k_a of 1e308 that overflows its
+    torque) and a state gone non-finite (a 1e300 N*m disturbance) end their runs with their
+    single runs' divergence and series, the errors of the refused sample included; a healthy
+    run beside them goes on."""
+    far = _variant(4.0, duration=0.05, gains__k_a=1e308)
+    blown = _variant(0.0, duration=0.05,
+                     plant__disturbance={'type': 'constant', 'values': [1e300] * 7})
+    healthy = _variant(0.0, duration=0.05)
+    runs = run_batch([far, healthy, blown])
+    for scenario, run in zip((far, healthy, blown), runs, strict=True):
+        single = run_headless(scenario)
+        assert run.error is None
+        assert (run.divergence is None) == (single.divergence is None)
+        if run.divergence is not None and single.divergence is not None:  # (NaN values: as text)
+            assert run.divergence.as_dict() == single.divergence.as_dict()
+        for name in BATCH_SERIES:
+            np.testing.assert_array_equal(run.series[name], single.series[name], err_msg=name)
+    assert runs[0].divergence is not None and np.isnan(runs[0].series['tau']).all()
+    np.testing.assert_array_equal(runs[0].series['e1'][0], far.plant.q0 - run_headless(
+        healthy).series['q_d'][0])  # (q - q_d: 4 rad off, where q + q_d is not)
+    assert runs[2].divergence is not None and runs[2].divergence.kind == 'not finite'
+    assert runs[1].divergence is None and runs[1].steps_done == healthy.steps

@@ -358,3 +358,19 @@ def test_each_plant_step_is_reported_once_and_the_progress_bar_reaches_the_steps
     run_headless(scenario, progress=True, on_step=steps.append)
     assert steps == list(range(scenario.steps)) and scenario.steps == 200
     assert told['total'] == 200 and sum(told['updates']) == 200 and told['closed']
+
+
+def test_a_sample_too_wide_for_its_record_is_refused() -> None:
+    """Values of 7 joints into a record of 3: each value has the size it says, but the row
+    ends before they do."""
+    from types import SimpleNamespace
+
+    from fftsm_tools.headless.loop import allocate_series, record_sample
+
+    z = np.zeros(7)
+    plant = SimpleNamespace(state_views=lambda: (np.zeros(14), np.zeros(13)))
+    ref = SimpleNamespace(q_d=z, qdot_d=z, qddot_d=z)
+    out = SimpleNamespace(e1=z, e2=z, tau=z, u_eq=z, u_sw=z, u_ad=z, s=z, c_hat=np.zeros(3))
+    record = allocate_series(2, 3)
+    with pytest.raises(ValueError, match='does not have the size of its series'):
+        record_sample(record, 0, 0.0, z, z, ref, out, plant)

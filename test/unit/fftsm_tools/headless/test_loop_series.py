@@ -105,3 +105,36 @@ def test_the_base_moves_so_that_the_momentum_stays_zero(
     assert max(arm_only) > 1.0  # (the arm does move: the check is not vacuous)
     np.testing.assert_allclose(np.linalg.norm(series['base_quaternion'], axis=1), 1.0,
                                atol=1e-12)
+
+
+def test_a_state_the_law_refuses_is_recorded_with_its_errors_and_no_command() -> None:
+    """4 rad off, with a k_a of 1e308: the law refuses the first state (its torque overflows)
+    and the divergence check ends the run there. That sample has the state, the reference, the
+    errors ``q - q_d`` and ``qdot - qdot_d``, the base's pose and twist, and NaN for what the
+    law would have given."""
+    scenario = load_scenario('paper_case1').with_duration(DURATION)
+    doc = dict(scenario.document)
+    doc['plant'] = {**doc['plant'], 'initial_state': {
+        **doc['plant']['initial_state'],
+        'q': [float(x) + 4.0 for x in doc['plant']['initial_state']['q']]}}
+    doc['controller'] = {**doc['controller'],
+                         'gains': {**doc['controller'].get('gains', {}), 'k_a': 1e308}}
+    from fftsm_tools.scenario import parse_scenario
+
+    far = parse_scenario(doc, scenario.source)
+    result = run_headless(far)
+    assert result.divergence is not None and result.divergence.kind == 'position error'
+    series = result.series
+    assert series['t'].tolist() == [0.0]
+    q_d = far.controller.trajectory(far.robot.n).sample(0.0)
+    np.testing.assert_array_equal(series['q'][0], far.plant.q0)
+    np.testing.assert_array_equal(series['e1'][0], far.plant.q0 - q_d.q_d)
+    np.testing.assert_array_equal(series['e2'][0], far.plant.qdot0 - q_d.qdot_d)
+    np.testing.assert_array_equal(series['q_d'][0], q_d.q_d)
+    _, sim = build_cores(far)
+    pose, twist = sim.plant.state_views()
+    np.testing.assert_array_equal(series['base_position'][0], pose[:3])
+    np.testing.assert_array_equal(series['base_quaternion'][0], pose[3:7])
+    np.testing.assert_array_equal(series['base_twist'][0], twist[:6])
+    for name in ('tau', 'u_eq', 'u_sw', 'u_ad', 's', 'c_hat'):
+        assert np.isnan(series[name][0]).all(), name
