@@ -293,3 +293,24 @@ def test_runs_refused_by_the_law_or_gone_non_finite_end_a_batch_as_their_single_
         healthy).series['q_d'][0])  # (q - q_d: 4 rad off, where q + q_d is not)
     assert runs[2].divergence is not None and runs[2].divergence.kind == 'not finite'
     assert runs[1].divergence is None and runs[1].steps_done == healthy.steps
+
+
+def test_a_batch_of_one_run_is_its_single_run() -> None:
+    (run,) = run_batch([VARIANTS[1]])
+    single = run_headless(VARIANTS[1])
+    for name in BATCH_SERIES:
+        np.testing.assert_array_equal(run.series[name], single.series[name], err_msg=name)
+    assert run.metrics == single.metrics
+
+
+def test_a_batch_whose_every_run_has_a_sensor_gives_each_its_single_run() -> None:
+    """Every run measured (no run without a sensor beside them): each law sees its own
+    measured state, as in its single run."""
+    runs = [_variant(q, duration=0.1, plant__sensor={'position_noise': 1e-4,
+                                                     'velocity_noise': 1e-3, 'seed': seed})
+            for q, seed in ((0.0, 1), (0.05, 2))]
+    for scenario, run in zip(runs, run_batch(runs), strict=True):
+        single = run_headless(scenario).series
+        for name in BATCH_SERIES:
+            np.testing.assert_array_equal(run.series[name], single[name], err_msg=name)
+        assert not np.array_equal(run.series['q_measured'], run.series['q'])

@@ -374,3 +374,56 @@ def test_a_sample_too_wide_for_its_record_is_refused() -> None:
     record = allocate_series(2, 3)
     with pytest.raises(ValueError, match='does not have the size of its series'):
         record_sample(record, 0, 0.0, z, z, ref, out, plant)
+
+
+def test_a_gain_schedule_changes_the_gains_from_its_step_on() -> None:
+    """Scheduled at step 0 the change is the scenario with those gains; at step 100 the run is
+    the unchanged one up to step 100 and differs from its command there on."""
+    from fftsm_tools.scenario import parse_scenario
+
+    base = load_scenario('paper_case1').with_duration(0.2)
+    doc = copy.deepcopy(dict(base.document))
+    doc['controller'].setdefault('gains', {})['k_a'] = 1.5
+    changed = parse_scenario(doc, base.source)
+    plain, tuned = run_headless(base).series, run_headless(changed).series
+    from_start = run_headless(base, gain_schedule={0: {'k_a': 1.5}}).series
+    for name in ('q', 'tau', 's', 'c_hat'):
+        np.testing.assert_array_equal(from_start[name], tuned[name], err_msg=name)
+    later = run_headless(base, gain_schedule={100: {'k_a': 1.5}}).series
+    np.testing.assert_array_equal(later['tau'][:100], plain['tau'][:100])
+    np.testing.assert_array_equal(later['q'][:101], plain['q'][:101])
+    assert not np.array_equal(later['tau'][100], plain['tau'][100])
+
+
+def test_the_metrics_of_a_diverged_run_are_those_of_its_samples_before_the_divergence(
+        ) -> None:
+    """Computed here from the series with compute_metrics itself: mid-run, over every sample
+    but the last (the one that tripped the check); at the first sample, nothing to measure."""
+    from fftsm_tools.scenario import parse_scenario
+
+    base = load_scenario('paper_case1').with_duration(0.3)
+    doc = copy.deepcopy(dict(base.document))
+    doc['plant']['disturbance'] = {'type': 'sinusoid', 'amplitude': 3e3, 'omega': 1.0,
+                                   'phase_step': 0.0}
+    result = run_headless(parse_scenario(doc, base.source))
+    assert result.divergence is not None and result.series['t'].size > 10
+    s = {name: values[:-1] for name, values in result.series.items()}
+    _, sim = build_cores(result.scenario)
+    want = compute_metrics(s['t'], s['e1'], s['e2'], s['tau'],
+                           base_quat_xyzw=s['base_quaternion'],
+                           effort_limit=np.asarray(sim.plant.model.effortLimit)[6:])
+    got = dict(result.metrics)
+    assert got.pop('settling_time_s') == {'position': 'diverged', 'velocity': 'diverged'}
+    assert got.pop('rms_after_settling') == {'position': None, 'velocity': None}
+    assert got.pop('divergence') == result.divergence.as_dict()
+    assert got == {k: v for k, v in want.items()
+                   if k not in ('settling_time_s', 'rms_after_settling')}
+    doc['plant']['initial_state']['q'] = [float(x) + 8.0 for x in
+                                          doc['plant']['initial_state']['q']]
+    first = run_headless(parse_scenario(doc, base.source))
+    assert first.series['t'].size == 1 and first.metrics['samples'] == 0
+    for key, value in first.metrics.items():
+        if key in ('tolerances', 'divergence', 'samples', 'settling_time_s'):
+            continue
+        assert value is None or (isinstance(value, dict) and
+                                 all(v is None for v in value.values())), key
