@@ -422,6 +422,7 @@ def test_the_metrics_of_a_diverged_run_are_those_of_its_samples_before_the_diver
                                           doc['plant']['initial_state']['q']]
     first = run_headless(parse_scenario(doc, base.source))
     assert first.series['t'].size == 1 and first.metrics['samples'] == 0
+    assert first.metrics['tolerances'] == result.metrics['tolerances'] == want['tolerances']
     for key, value in first.metrics.items():
         if key in ('tolerances', 'divergence', 'samples', 'settling_time_s'):
             continue
