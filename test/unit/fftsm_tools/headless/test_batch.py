@@ -314,3 +314,21 @@ def test_a_batch_whose_every_run_has_a_sensor_gives_each_its_single_run() -> Non
         for name in BATCH_SERIES:
             np.testing.assert_array_equal(run.series[name], single[name], err_msg=name)
         assert not np.array_equal(run.series['q_measured'], run.series['q'])
+
+
+def test_actuated_runs_keep_their_actuators_when_every_run_has_one_or_another_run_ends() -> None:
+    """Every run with an actuator (none without beside them), and one with viscous friction
+    (it reads qdot) going on after another ends mid-run: each as its single run."""
+    friction = {'friction': {'viscous': 0.5}}
+    every = [_variant(0.0, duration=0.1, plant__actuator={'delay_steps': 1}),
+             _variant(0.05, duration=0.1, plant__actuator=friction)]
+    ends = [_variant(0.0, duration=0.2, plant__disturbance={
+                'type': 'sinusoid', 'amplitude': 3e3, 'omega': 1.0, 'phase_step': 0.0}),
+            _variant(0.05, duration=0.2, plant__actuator=friction)]
+    for batch in (every, ends):
+        for scenario, run in zip(batch, run_batch(batch), strict=True):
+            single = run_headless(scenario)
+            for name in BATCH_SERIES:
+                np.testing.assert_array_equal(run.series[name], single.series[name],
+                                              err_msg=name)
+    assert run_headless(ends[0]).divergence is not None  # (it does end mid-run)
