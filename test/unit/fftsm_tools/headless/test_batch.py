@@ -52,6 +52,17 @@ VARIANTS = [
 ]
 
 
+def _each_as_its_single_run(scenarios: list[Scenario]) -> list[tuple[Any, Any]]:
+    """``run_batch(scenarios)`` with every run's :data:`BATCH_SERIES` checked equal, bit for
+    bit, to its single run's; the (batch run, single run) pairs."""
+    pairs = [(run, run_headless(scenario))
+             for scenario, run in zip(scenarios, run_batch(scenarios), strict=True)]
+    for run, single in pairs:
+        for name in BATCH_SERIES:
+            np.testing.assert_array_equal(run.series[name], single.series[name], err_msg=name)
+    return pairs
+
+
 def test_a_batch_of_runs_gives_each_run_its_single_series_and_metrics_bit_for_bit() -> None:
     runs = run_batch(VARIANTS)
     assert len(runs) == len(VARIANTS)
@@ -279,15 +290,13 @@ def test_runs_refused_by_the_law_or_gone_non_finite_end_a_batch_as_their_single_
     blown = _variant(0.0, duration=0.05,
                      plant__disturbance={'type': 'constant', 'values': [1e300] * 7})
     healthy = _variant(0.0, duration=0.05)
-    runs = run_batch([far, healthy, blown])
-    for scenario, run in zip((far, healthy, blown), runs, strict=True):
-        single = run_headless(scenario)
+    pairs = _each_as_its_single_run([far, healthy, blown])
+    for run, single in pairs:
         assert run.error is None
         assert (run.divergence is None) == (single.divergence is None)
         if run.divergence is not None and single.divergence is not None:  # (NaN values: as text)
             assert run.divergence.as_dict() == single.divergence.as_dict()
-        for name in BATCH_SERIES:
-            np.testing.assert_array_equal(run.series[name], single.series[name], err_msg=name)
+    runs = [run for run, _ in pairs]
     assert runs[0].divergence is not None and np.isnan(runs[0].series['tau']).all()
     np.testing.assert_array_equal(runs[0].series['e1'][0], far.plant.q0 - run_headless(
         healthy).series['q_d'][0])  # (q - q_d: 4 rad off, where q + q_d is not)
@@ -296,10 +305,7 @@ def test_runs_refused_by_the_law_or_gone_non_finite_end_a_batch_as_their_single_
 
 
 def test_a_batch_of_one_run_is_its_single_run() -> None:
-    (run,) = run_batch([VARIANTS[1]])
-    single = run_headless(VARIANTS[1])
-    for name in BATCH_SERIES:
-        np.testing.assert_array_equal(run.series[name], single.series[name], err_msg=name)
+    ((run, single),) = _each_as_its_single_run([VARIANTS[1]])
     assert run.metrics == single.metrics
 
 
@@ -309,10 +315,7 @@ def test_a_batch_whose_every_run_has_a_sensor_gives_each_its_single_run() -> Non
     runs = [_variant(q, duration=0.1, plant__sensor={'position_noise': 1e-4,
                                                      'velocity_noise': 1e-3, 'seed': seed})
             for q, seed in ((0.0, 1), (0.05, 2))]
-    for scenario, run in zip(runs, run_batch(runs), strict=True):
-        single = run_headless(scenario).series
-        for name in BATCH_SERIES:
-            np.testing.assert_array_equal(run.series[name], single[name], err_msg=name)
+    for run, _ in _each_as_its_single_run(runs):
         assert not np.array_equal(run.series['q_measured'], run.series['q'])
 
 
@@ -325,10 +328,6 @@ def test_actuated_runs_keep_their_actuators_when_every_run_has_one_or_another_ru
     ends = [_variant(0.0, duration=0.2, plant__disturbance={
                 'type': 'sinusoid', 'amplitude': 3e3, 'omega': 1.0, 'phase_step': 0.0}),
             _variant(0.05, duration=0.2, plant__actuator=friction)]
-    for batch in (every, ends):
-        for scenario, run in zip(batch, run_batch(batch), strict=True):
-            single = run_headless(scenario)
-            for name in BATCH_SERIES:
-                np.testing.assert_array_equal(run.series[name], single.series[name],
-                                              err_msg=name)
-    assert run_headless(ends[0]).divergence is not None  # (it does end mid-run)
+    _each_as_its_single_run(every)
+    (_, ended), _ = _each_as_its_single_run(ends)
+    assert ended.divergence is not None  # (it does end mid-run)
