@@ -131,8 +131,9 @@ def test_what_can_share_a_batch() -> None:
     assert batch_key(_variant(duration=0.5)) != key
     assert batch_key(_variant(plant__uncertainty={'mass_scale': 1.3})) != key
     assert batch_key(_variant(plant__integrator='semi_implicit_euler')) != key
-    with pytest.raises(ValueError, match='do not share a batch key'):
-        run_batch([VARIANTS[0], _variant(duration=0.5)])
+    for pair in ([VARIANTS[0], _variant(duration=0.5)], [_variant(duration=0.5), VARIANTS[0]]):
+        with pytest.raises(ValueError, match='do not share a batch key'):  # (either order)
+            run_batch(pair)
     assert run_batch([]) == []
 
 
@@ -331,3 +332,17 @@ def test_actuated_runs_keep_their_actuators_when_every_run_has_one_or_another_ru
     _each_as_its_single_run(every)
     (_, ended), _ = _each_as_its_single_run(ends)
     assert ended.divergence is not None  # (it does end mid-run)
+
+
+def test_a_batch_whose_every_run_is_pushed_gives_each_its_single_run() -> None:
+    """Every run with a push (none without beside them), at different times and links: each
+    gets its own push, as in its single run."""
+    def pushed(at: float, link: str) -> dict[str, Any]:
+        return {**BASE.document['plant']['disturbance'],
+                'pushes': [{'time': at, 'link': link, 'impulse': [2.0, 0.0, 1.0]}]}
+
+    runs = [_variant(q, duration=0.1, plant__disturbance=pushed(at, link))
+            for q, at, link in ((0.0, 0.03, 'link_4'), (0.05, 0.06, 'link_2'))]
+    pairs = _each_as_its_single_run(runs)
+    unpushed = run_headless(_variant(0.0, duration=0.1)).series['q']
+    assert not np.array_equal(pairs[0][0].series['q'], unpushed)  # (the push does move it)
