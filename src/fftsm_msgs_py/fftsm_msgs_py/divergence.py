@@ -16,8 +16,9 @@ answer as the per-step check (:class:`DivergenceCheck`) gave while the run was c
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -25,7 +26,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fftsm_msgs_py.errors import InterfaceError
-from fftsm_msgs_py.jit import kernel
 
 if TYPE_CHECKING:
     import pinocchio as pin
@@ -177,10 +177,10 @@ def torque_bounds(effort_limit: Vector | None, bounds: DivergenceBounds, n: int)
     return np.where(good, bounds.torque_factor * np.where(good, limit, 0.0), np.inf)
 
 
-@kernel
 def _first_trip(e1: Vector, tau: Vector, max_e1: float, tau_bound: Vector) -> int:
     """-1, or the first joint j whose ``e1`` trips the check (j) or else whose ``tau`` does
-    (n + j). A NaN (a value not known) trips nothing; an infinite value trips."""
+    (n + j). A NaN (a value not known) trips nothing; an infinite value trips. Compiled by
+    :func:`_compiled_first_trip`."""
     n: int = e1.shape[0]
     for j in range(n):
         if abs(e1[j]) > max_e1:
@@ -191,6 +191,16 @@ def _first_trip(e1: Vector, tau: Vector, max_e1: float, tau_bound: Vector) -> in
     return -1
 
 
+@functools.cache
+def _compiled_first_trip() -> Callable[[Vector, Vector, float, Vector], int]:
+    """:func:`_first_trip` compiled, when the first check is made: numba is not imported
+    with this module, which the reports of bags import for :class:`Divergence` alone (numba's
+    import is a quarter of a second of a report's start)."""
+    from fftsm_msgs_py.jit import kernel
+
+    return kernel(_first_trip)
+
+
 class DivergenceCheck:
     """The per-step check of one run of ``joints`` (their effort limits in N*m, or None)."""
 
@@ -199,6 +209,7 @@ class DivergenceCheck:
         self.joints = tuple(joints)
         self.bounds = DivergenceBounds() if bounds is None else bounds
         self.tau_bound = torque_bounds(effort_limit, self.bounds, len(self.joints))
+        self._first_trip = _compiled_first_trip()
 
     def state(self, t: float, q: Vector, qdot: Vector, q_d: Vector) -> Divergence | None:
         """Checks 1 and 2 (for a state the law refused: it gave no ``e1`` or ``tau``)."""
@@ -213,7 +224,7 @@ class DivergenceCheck:
     def sample(self, t: float, e1: Vector, tau: Vector) -> Divergence | None:
         """Checks 2 and 3 (for a sample the law gave ``e1`` and ``tau`` for: its state is
         finite). One compiled loop: this runs every step."""
-        j = int(_first_trip(e1, tau, self.bounds.max_position_error, self.tau_bound))
+        j = int(self._first_trip(e1, tau, self.bounds.max_position_error, self.tau_bound))
         if j < 0:
             return None
         n = len(self.joints)

@@ -25,6 +25,10 @@ Series = Mapping[str, NDArray[np.float64]]
 PNG = {'dpi': 120, 'pil_kwargs': {'compress_level': 1}}
 #: Fixed margins (figure fractions) instead of a layout engine measuring every label.
 _MARGINS = {'left': 0.09, 'right': 0.98, 'bottom': 0.12, 'top': 0.91}
+#: A title over a logarithmic axis, put at the axes' top: matplotlib would first look for
+#: tick labels or an offset text in its way (a pass over the y axis's ticks before the draw,
+#: about 0.1 s a figure); such an axis has neither above it.
+LOG_TITLE = {'y': 1.0}
 #: What a figure shows: line label -> (t, y) of the points drawn.
 Drawn = dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
 
@@ -71,7 +75,7 @@ def plot_joints(series: Series, key: str, ylabel: str, title: str, path: Path,
         ylabel += f' (symlog, linear within +-{linthresh:g})'
     ax.set_xlabel('t (s)')
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    ax.set_title(title, **(LOG_TITLE if linthresh is not None else {}))
     if t_max is not None and min(t_max, t[-1]) > t[0]:  # (a run of one sample: no span)
         ax.set_xlim(t[0], min(t_max, t[-1]))
     ax.grid(True, alpha=0.3)
@@ -140,7 +144,7 @@ def plot_overlay_norm(runs: Mapping[str, Series], key: str, tol: float, ylabel: 
     ax.axhline(tol, color='k', ls='--', lw=0.8, label=f'tolerance {tol:g}')
     ax.set_xlabel('t (s)')
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    ax.set_title(title, **LOG_TITLE)
     ax.grid(True, which='both', alpha=0.3)
     ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     _mark_events(ax, events)

@@ -62,7 +62,7 @@ def plot_timing(runs: Mapping[str, Mapping[str, NodeTiming]], path: Path) -> Pat
     quantity, as fractions of each run's samples on logarithmic axes; None when no run has
     any."""
     from fftsm_tools.figures.backend import pyplot
-    from fftsm_tools.figures.runs import PNG
+    from fftsm_tools.figures.runs import LOG_TITLE, PNG
 
     nodes = [n for n in (SIM_NODE, CONTROLLER_NODE) if any(n in r for r in runs.values())]
     if not nodes:
@@ -82,7 +82,7 @@ def plot_timing(runs: Mapping[str, Mapping[str, NodeTiming]], path: Path) -> Pat
                        alpha=0.5, label=label)
             ax.set_xscale('log')
             ax.set_yscale('log')
-            ax.set_title(f'{node}: {_TITLES[quantity]}', fontsize=9)
+            ax.set_title(f'{node}: {_TITLES[quantity]}', fontsize=9, **LOG_TITLE)
             ax.set_ylabel('fraction of samples', fontsize=8)
             if len(runs) > 1:
                 ax.legend(fontsize=7)
