@@ -471,13 +471,15 @@ def test_one_take_writes_every_topic_in_arrival_order_with_the_clock_of_each(
     """take_pending takes what every subscription holds at once; the messages are written in
     the order they arrived, so each joint state published after /clock k is logged at k, as a
     callback per message logged it (the states are stamped with their clock here), and the
-    bag keeps the order they were published in."""
+    bag keeps the order they were published in. (A budget that cannot run out: the default
+    20 ms of writing ran out at the 200th message in a ROS test loop, the test's process
+    preempted by normal-priority work; the budget has the test below.)"""
     steps = 100
     with _recorder_of_clock_and_states(tmp_path / 'bag', steps) as recorder:
         deadline = time.monotonic() + TIMEOUT_S
-        taken = recorder.take_pending()
+        taken = recorder.take_pending(budget_s=TIMEOUT_S)
         while sum(recorder.counts.values()) < 2 * steps and time.monotonic() < deadline:
-            taken = max(taken, recorder.take_pending())
+            taken = max(taken, recorder.take_pending(budget_s=TIMEOUT_S))
         assert taken == 2 * steps, f'not one batch: the largest take was {taken}'
     states = _recorded_pairs(tmp_path / 'bag', steps)
     assert [m['position'][0] for _, m in states] == [float(k) for k in range(1, steps + 1)]
