@@ -122,6 +122,11 @@ def test_a_run_whose_gains_break_the_law_leaves_the_batch_with_its_own_error() -
     assert (type(run.error), str(run.error)) == (type(error), str(error))
     assert run.steps_done == steps
     assert runs[0].metrics == run_headless(VARIANTS[0]).metrics
+    # Its series hold the samples before the failing one: none (the law fails at its first,
+    # whose row the batch had begun to record).
+    assert steps == 0
+    assert {name: values.shape[0] for name, values in run.series.items()} == {
+        name: 0 for name in BATCH_SERIES}
 
 
 def test_what_can_share_a_batch() -> None:

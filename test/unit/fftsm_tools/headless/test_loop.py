@@ -428,3 +428,36 @@ def test_the_metrics_of_a_diverged_run_are_those_of_its_samples_before_the_diver
             continue
         assert value is None or (isinstance(value, dict) and
                                  all(v is None for v in value.values())), key
+
+
+def test_write_run_keeps_the_series_the_metrics_and_the_scenario_as_given(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``write_run`` into a directory that does not exist yet (nor its parent), then again into
+    the same one, with the plots it asks for by default (``plot_run`` of the run's series,
+    recorded here: the report's tests check what it draws): the series as run, the metrics with
+    the scenario's name, the scenario document in its own key order."""
+    import fftsm_tools.figures.runs
+    from fftsm_tools.headless.loop import write_run
+
+    plotted: list[tuple[Any, Path]] = []
+    monkeypatch.setattr(fftsm_tools.figures.runs, 'plot_run',
+                        lambda runs, out: plotted.append((runs, out)))
+
+    scenario = load_scenario('paper_case2').with_duration(0.02)
+    result = run_headless(scenario)
+    out = tmp_path / 'runs' / 'case2'
+    write_run(result, out, plots=False)
+    assert not plotted
+    with np.load(out / 'timeseries.npz') as npz:
+        assert sorted(npz.files) == sorted(result.series)
+        for name, values in result.series.items():
+            np.testing.assert_array_equal(npz[name], values, err_msg=name)
+    metrics = json.loads((out / 'metrics.json').read_text(encoding='utf-8'))
+    assert metrics == json.loads(json.dumps({'scenario': scenario.name, **result.metrics}))
+    assert list(metrics) == ['scenario', *result.metrics]
+    saved = yaml.safe_load((out / 'scenario.yaml').read_text(encoding='utf-8'))
+    assert saved == dict(scenario.document)
+    assert list(saved) == list(scenario.document)  # (not sorted: the file's own order)
+    assert list(saved) != sorted(saved)
+    write_run(result, out)
+    assert plotted == [({scenario.name: result.series}, out)]
