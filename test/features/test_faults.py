@@ -7,6 +7,7 @@ bag-repair tests without ROS cut a bag written by the recorder's writer at chose
 
 from __future__ import annotations
 
+import collections
 import functools
 import re
 import subprocess
@@ -236,6 +237,7 @@ class StackProbe:
         self.commands: list[float] = []
         self.timing: list[tuple[float, np.ndarray]] = []
         self.status: dict[str, tuple[int, str, dict[str, str]]] = {}
+        self.statuses: collections.Counter[str] = collections.Counter()  # received, by name
         node = Node('fault_probe', context=context)
         qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
         node.create_subscription(JointState, JOINT_STATES, self._on_state, qos)
@@ -255,6 +257,7 @@ class StackProbe:
         for s in msg.status:
             level = s.level[0] if isinstance(s.level, bytes) else int(s.level)
             self.status[s.name] = (level, s.message, {kv.key: kv.value for kv in s.values})
+            self.statuses[s.name] += 1
 
     def counter(self, node: str, key: str) -> int:
         return int(self.status.get(f'/{node}', (0, '', {}))[2].get(key, -1))
@@ -343,20 +346,15 @@ def _kill_and_replace_the_controller(tmp_path: Path, scenario: str, mode: str,
                      (sim, ctl, rec))
             killed_ns = time.time_ns()  # (the bag's states while no controller ran)
             ctl.kill()
-            time.sleep(0.5)
-            last_answered = probe.timing[-1][1][2]  # stamp_s of the last state answered
+            seen_ns = probe.states[-1][1]
             size_early = mcap_path.stat().st_size
             # The simulator steps on without a controller (0.3 s of simulation time), and the
             # recorder keeps writing (it flushes once a second).
-            wait_for(lambda: probe.states[-1][1] > (last_answered + 0.3) * 1e9, 30.0,
+            wait_for(lambda: probe.states[-1][1] > seen_ns + 0.3e9, 30.0,
                      'states without a controller', (sim, rec))
             wait_for(lambda: mcap_path.stat().st_size > size_early, 10.0, 'the bag to grow',
                      (rec,))
             assert rec.returncode is None and sim.returncode is None, rec.tail() + sim.tail()
-            # The outage: the states after the last one answered. Not the states since the kill:
-            # in real time a controller stalled for more than command_timeout before the kill
-            # (a loaded machine) leaves none of those with its last command held.
-            outage = [s for s in list(probe.states) if s[1] > last_answered * 1e9]
             restarted, restarted_ns = time.monotonic(), time.time_ns()
             commands_before = _recorded(rec, COMMANDS)
             ctl2 = start_controller(tmp_path, *controller_args, name='controller2')
@@ -372,6 +370,25 @@ def _kill_and_replace_the_controller(tmp_path: Path, scenario: str, mode: str,
                 assert ctl2.stop() == 0, ctl2.tail()
             assert rec.stop() == 0, rec.tail()
             probe.close()
+    # The new controller started fresh from a state with t > 0: dt = 0 and c_hat = c_hat0 = 0
+    # at its first step (and its ~/timing says dt = 0 if the probe had matched it by then),
+    # after every state seen before it was started.
+    first = re.search(r'first state, t = ([0-9.]+) s: the law starts from c_hat = '
+                      r'\(0\.0, 0\.0, 0\.0\) with dt = 0', ctl2.log_path.read_text())
+    assert first is not None, ctl2.tail()
+    first_t = float(first.group(1))
+    assert first_t * 1e9 > max(s[1] for s in probe.states if s[0] < restarted)
+    for _, m in probe.timing:
+        if m[2] == first_t:
+            assert m[1] == 0.0, m
+    # The outage: the states after the last one the first controller answered (its last
+    # ~/timing, read now that the probe has had all of them: right after the kill it may lag
+    # the stack by as long as its process waits for a CPU), up to the new controller's first.
+    # Not the states since the kill: in real time a controller stalled for more than
+    # command_timeout before the kill (a loaded machine) leaves none of those with its last
+    # command held.
+    last_answered = max(m[2] for _, m in probe.timing if m[2] < first_t)
+    outage = [s for s in list(probe.states) if last_answered * 1e9 < s[1] < first_t * 1e9]
     # Without a controller the simulator stepped on: the last command held for at most
     # command_timeout of the node clock, then zero torque until the new controller.
     effort = np.array([e for _, _, _, e in outage])
@@ -387,15 +404,6 @@ def _kill_and_replace_the_controller(tmp_path: Path, scenario: str, mode: str,
     # command arrived, which answered a state up to its queue (10 states) old, more under load.
     slack = 1e-3 if mode == 'lockstep' else 0.05
     assert 0.0 < held_for <= command_timeout + slack + 1e-9, held_for
-
-    # The new controller started fresh from a state with t > 0: dt = 0 and c_hat = c_hat0 = 0
-    # at its first step (and its ~/timing says dt = 0 if the probe had matched it by then).
-    first = re.search(r'first state, t = ([0-9.]+) s: the law starts from c_hat = '
-                      r'\(0\.0, 0\.0, 0\.0\) with dt = 0', ctl2.log_path.read_text())
-    assert first is not None and float(first.group(1)) > stamps[-1], ctl2.tail()
-    for _, m in probe.timing:
-        if m[2] == float(first.group(1)):
-            assert m[1] == 0.0, m
     # The bag holds the whole run: states while no controller ran, commands of both.
     messages = [(topic, t) for topic, t, _, _ in read_rosbags(bag)]
     during = [t for topic, t in messages if topic == JOINT_STATES
@@ -437,19 +445,22 @@ def test_a_killed_simulator_stops_the_commands_and_a_new_one_is_controlled_from_
             wait_for(lambda: probe.states and probe.states[-1][1] > 0.5e9, 60.0,
                      'state t > 0.5 s', (sim, ctl))
             sim.kill()
-            # Commands in flight when the simulator died, and the probe's own queue: wait
-            # until the count has stood still for 0.5 s (the probe may lag the 2 kHz stack).
-            commands_after_death, still_since = len(probe.commands), time.monotonic()
-            give_up = still_since + 10.0  # a controller that kept commanding fails below
-            while time.monotonic() - still_since < 0.5 and time.monotonic() < give_up:
-                time.sleep(0.05)
-                if len(probe.commands) != commands_after_death:
-                    commands_after_death, still_since = len(probe.commands), time.monotonic()
             wait_for(lambda: probe.counter(CONTROLLER_NODE, 'state_timeouts') == 1, 10.0,
                      'the state watchdog in the diagnostics', (ctl,))
             level, message, _ = probe.status[f'/{CONTROLLER_NODE}']
             assert level == 1 and message.startswith('no joint state for'), message
-            assert len(probe.commands) == commands_after_death, 'commands without states'
+            # No command without a state, by the controller's own counts over its next two
+            # statuses. (The probe's count of commands received is no measure: it lags the
+            # 2 kHz stack by as long as its process waits for a CPU; a wait for it to stand
+            # still 0.5 s once saw one more arrive after it.)
+            counts = {k: probe.counter(CONTROLLER_NODE, k) for k in ('states', 'commands')}
+            assert min(counts.values()) > 0, counts  # (the half second it ran)
+            seen = probe.statuses[f'/{CONTROLLER_NODE}']
+            wait_for(lambda: probe.statuses[f'/{CONTROLLER_NODE}'] >= seen + 2, 10.0,
+                     'two more controller statuses', (ctl,))
+            grown = {k: probe.counter(CONTROLLER_NODE, k) - n for k, n in counts.items()}
+            assert grown['commands'] <= grown['states'], f'commands without states: {grown}'
+            assert len(probe.commands) <= probe.counter(CONTROLLER_NODE, 'commands')
             restarted = time.monotonic()
             sim2 = start_sim(tmp_path, *sim_args, name='sim2')
             wait_for(lambda: (s := probe.states_since(restarted)) and s[-1][1] >= duration * 1e9,
