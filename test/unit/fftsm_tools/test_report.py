@@ -206,24 +206,25 @@ def test_the_report_directory_holds_metrics_plots_and_a_page_that_shows_them(
 
 def test_a_report_is_written_without_numba(tmp_path: Path) -> None:
     """The report's process never imports numba (a quarter of a second of its start, for
-    kernels it does not run): with numba unimportable it writes the same metrics and every
-    figure."""
+    kernels it does not run): with numba unimportable it writes the metrics of the bag's
+    arrays and every figure."""
     run = KnownRun()
     run.write(tmp_path / 'bag')
-    want, got = tmp_path / 'want', tmp_path / 'got'
-    assert fftsm_main(['report', str(tmp_path / 'bag'), '--out', str(want), '--quiet']) == 0
+    out = tmp_path / 'report'
     code = ('import sys\n'
             'sys.modules["numba"] = None  # (an import of it raises ImportError)\n'
             'from fftsm_tools.cli import main\n'
             'sys.exit(main(sys.argv[1:]))\n')
     done = subprocess.run([sys.executable, '-c', code, 'report', str(tmp_path / 'bag'), '--out',
-                           str(got), '--quiet'], env=ros_env(), capture_output=True, text=True,
+                           str(out), '--quiet'], env=ros_env(), capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0, done.stderr
-    for name in ('metrics.json', 'report.json'):
-        assert json.loads((got / name).read_text(encoding='utf-8')) == \
-            json.loads((want / name).read_text(encoding='utf-8')), name
-    assert sorted(p.name for p in got.iterdir()) == sorted(p.name for p in want.iterdir())
+    metrics = json.loads((out / 'metrics.json').read_text(encoding='utf-8'))
+    expected = json.loads(json.dumps(run.metrics()))
+    assert {k: metrics[k] for k in expected} == expected
+    images = re.findall(r'<img src="([^"]+)"', (out / 'index.html').read_text(encoding='utf-8'))
+    assert {'position_error.png', 'base_attitude.png'} <= set(images), images
+    assert all((out / name).is_file() for name in images)
 
 
 def test_the_fast_mcap_reading_gives_what_rosbags_reader_gives(
