@@ -351,3 +351,29 @@ def test_a_batch_whose_every_run_is_pushed_gives_each_its_single_run() -> None:
     pairs = _each_as_its_single_run(runs)
     unpushed = run_headless(_variant(0.0, duration=0.1)).series['q']
     assert not np.array_equal(pairs[0][0].series['q'], unpushed)  # (the push does move it)
+
+
+def _tight(q_offset: float, bound: float) -> Scenario:
+    """``_variant(q_offset, duration=0.05)`` with a position bound of ``bound`` rad."""
+    doc = copy.deepcopy(dict(_variant(q_offset, duration=0.05).document))
+    doc['divergence'] = {'max_position_error_rad': bound}
+    return parse_scenario(doc, BASE.source)
+
+
+def test_a_run_beyond_its_own_position_bound_keeps_the_torque_the_law_gave() -> None:
+    """A state the law still answers, beyond the run's own (tight) position bound, alone and
+    in the very step another run goes non-finite: the batch records the law's outputs at that
+    sample and ends the run there, as its single run does (a NaN torque there is the record of
+    a state the law refused)."""
+    blown = _variant(0.0, duration=0.05,
+                     plant__disturbance={'type': 'constant', 'values': [1e300] * 7})
+    k = run_headless(blown).series['t'].size - 1  # (the sample it went non-finite at)
+    peak = np.abs(run_headless(_variant(0.1, duration=0.05)).series['e1']).max(axis=1)
+    assert 0 < k and peak[:k].max() < peak[k]  # (a bound between trips it at k exactly)
+    for batch, tight in (([_tight(0.1, 1e-3), _variant(duration=0.05)], 0),
+                         ([blown, _tight(0.1, (peak[:k].max() + peak[k]) / 2)], 1)):
+        run, single = _each_as_its_single_run(batch)[tight]
+        assert run.divergence is not None and run.divergence == single.divergence
+        assert run.divergence.kind == 'position error' and run.steps_done > 0  # (mid-run)
+        assert np.isfinite(run.series['tau'][-1]).all()
+    assert run.steps_done == k
