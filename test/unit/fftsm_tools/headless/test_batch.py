@@ -275,9 +275,10 @@ def test_each_plant_step_of_a_batch_is_reported_once() -> None:
 def test_a_batch_records_what_an_actuator_gives_at_the_last_sample_as_the_single_run() -> None:
     """At the last sample no step follows: both loops record what the joints would get over the
     next one (a copy of the actuator applies the command), for runs that did not diverge."""
-    runs = [_variant(0.0, duration=0.1, plant__actuator={'delay_steps': 1, 'lag_s': 0.002}),
-            _variant(0.05, duration=0.1, plant__actuator={'friction': {'viscous': 0.5}}),
-            _variant(0.1, duration=0.1)]
+    # (300 steps: past 256, the step count and the last k are two int objects, as in a study)
+    runs = [_variant(0.0, duration=0.3, plant__actuator={'delay_steps': 1, 'lag_s': 0.002}),
+            _variant(0.05, duration=0.3, plant__actuator={'friction': {'viscous': 0.5}}),
+            _variant(0.1, duration=0.3)]
     for k, (scenario, run) in enumerate(zip(runs, run_batch(runs), strict=True)):
         single = run_headless(scenario)
         assert single.divergence is None and run.divergence is None

@@ -360,6 +360,16 @@ def test_each_plant_step_is_reported_once_and_the_progress_bar_reaches_the_steps
     assert told['total'] == 200 and sum(told['updates']) == 200 and told['closed']
 
 
+def test_a_run_of_more_than_256_steps_makes_each_plant_step_once() -> None:
+    """No step after the last sample of a longer run either (past 256 the step count and the
+    last k are two int objects in CPython, as in the runs users make)."""
+    scenario = load_scenario('paper_case1').with_duration(0.3)
+    steps: list[int] = []
+    result = run_headless(scenario, on_step=steps.append)
+    assert steps == list(range(scenario.steps)) and scenario.steps == 300
+    assert result.series['t'].size == 301
+
+
 def test_a_sample_too_wide_for_its_record_is_refused() -> None:
     """Values of 7 joints into a record of 3: each value has the size it says, but the row
     ends before they do."""
