@@ -228,8 +228,10 @@ def test_the_accelerations_on_two_threads_change_nothing() -> None:
 
 
 def test_a_study_keeps_only_the_metrics_inputs_and_gets_the_same_metrics() -> None:
-    full = run_batch(VARIANTS[:3])
-    lean = run_batch(VARIANTS[:3], series=False)
+    """Also with an actuated run among them (whose applied torque is not kept)."""
+    runs = [*VARIANTS[:3], _variant(0.05, plant__actuator={'delay_steps': 1})]
+    full = run_batch(runs)
+    lean = run_batch(runs, series=False)
     for a, b in zip(full, lean, strict=True):
         assert sorted(b.series) == sorted(['t', 'e1', 'e2', 'tau', 'base_quaternion'])
         for name in b.series:
