@@ -349,11 +349,12 @@ def test_a_batch_whose_every_run_is_pushed_gives_each_its_single_run() -> None:
         return {**BASE.document['plant']['disturbance'],
                 'pushes': [{'time': at, 'link': link, 'impulse': [2.0, 0.0, 1.0]}]}
 
-    runs = [_variant(q, duration=0.1, plant__disturbance=pushed(at, link))
-            for q, at, link in ((0.0, 0.03, 'link_4'), (0.05, 0.06, 'link_2'))]
-    pairs = _each_as_its_single_run(runs)
-    unpushed = run_headless(_variant(0.0, duration=0.1)).series['q']
-    assert not np.array_equal(pairs[0][0].series['q'], unpushed)  # (the push does move it)
+    for times in ((0.03, 0.06), (0.03, 0.03)):  # (and every run at once)
+        runs = [_variant(q, duration=0.1, plant__disturbance=pushed(at, link))
+                for q, at, link in zip((0.0, 0.05), times, ('link_4', 'link_2'), strict=True)]
+        pairs = _each_as_its_single_run(runs)
+        unpushed = run_headless(_variant(0.0, duration=0.1)).series['q']
+        assert not np.array_equal(pairs[0][0].series['q'], unpushed)  # (the push moves it)
 
 
 def _tight(q_offset: float, bound: float) -> Scenario:
