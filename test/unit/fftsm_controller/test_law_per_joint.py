@@ -87,6 +87,18 @@ def test_a_per_joint_gain_of_another_length_is_refused_with_n() -> None:
                                   NfsmsController(PAPER, N).step(*args, 1e-3).tau)
 
 
+def test_a_per_joint_gain_is_n_read_only_values() -> None:
+    """One entry for every joint, or n: n values, which cannot be changed in place (the law
+    computes with them as they were when its gains were set)."""
+    from fftsm_controller.law.surface import per_joint
+
+    for values, want in (((2.0,), [2.0] * N), (tuple(range(1, N + 1)), list(range(1, N + 1)))):
+        vector = per_joint(values, N, 'k_joint')
+        assert vector.dtype == np.float64 and vector.tolist() == want
+        with pytest.raises(ValueError, match='read-only'):
+            vector[0] = 9.0
+
+
 def test_a_batch_of_per_joint_laws_steps_as_each_law_alone() -> None:
     gains = [PAPER, PAPER.replace({'k_joint': [1, 2, 3, 4, 5, 6]}),
              PAPER.replace({'gamma_joint': [6, 5, 4, 3, 2, 1], 'k_joint': [0.5]})]
