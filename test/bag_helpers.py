@@ -28,8 +28,12 @@ def bag_metadata(bag: Path) -> dict[str, Any]:
 
 def normal(value: Any) -> Any:
     """A reader-independent form of a decoded message (rosbags and mcap_ros2 objects)."""
-    if isinstance(value, (str, bytes, bool, int, float)):
+    if isinstance(value, (str, bool, int, float)):
         return value
+    if isinstance(value, bytes):  # (mcap_ros2's uint8[]: rosbags gives an array of them)
+        return tuple(value)
+    if isinstance(value, np.integer):
+        return int(value)
     if isinstance(value, (list, tuple, np.ndarray)):
         return tuple(normal(v) for v in value)
     if dataclasses.is_dataclass(value):  # rosbags: fields, then constants (upper case)

@@ -307,8 +307,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
     """``rclpy.init``, build the node, spin until shutdown (or the node's ``done`` future
     completes), destroy, shut down. A ``ValueError`` while building (our packages' errors and
     rejected start-up parameters) is printed as one line and gives exit code 2. A signal that
-    arrives while a callback publishes is a clean stop too (exit code 0). A fatal signal
-    leaves every thread's Python traceback on stderr (:func:`enable_fault_tracebacks`)."""
+    arrives while a callback publishes, or while the node is built, is a clean stop too (exit
+    code 0). A fatal signal leaves every thread's Python traceback on stderr
+    (:func:`enable_fault_tracebacks`)."""
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.exceptions import ParameterException
@@ -341,6 +342,12 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         code = int(done.result() or 0) if done.done() else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # A SIGINT/SIGTERM shut the context down while the node was being built (each
+        # parameter it declares publishes an event): the stop, not a failure. (A ROS test loop
+        # saw the controller die so when the launcher stopped it at a refused start.)
+        if rclpy.ok():
+            raise
     except (ValueError, ParameterException) as err:
         # Our packages' errors, and rclpy's refusals of a start-up value (wrong type, value
         # outside a rule, undeclared): one line, exit code 2.

@@ -143,6 +143,9 @@ from fftsm_msgs_py.runtime import run_node
 class Publishing(Node):
     def __init__(self):
         super().__init__('shutdown_in_callback')
+        if sys.argv[1] == 'build':  # (as the launcher's SIGINT at a refused start does)
+            rclpy.shutdown()
+            self.declare_parameter('p', 1.0)  # RCLError: its event's publisher is invalid
         self.pub = self.create_publisher(String, '/shutdown_test', 1)
         self.create_timer(0.05, self.tick)
 
@@ -155,10 +158,12 @@ sys.exit(run_node(Publishing, [], 'test'))
 
 
 @pytest.mark.ros
-def test_a_shutdown_while_a_callback_publishes_is_a_clean_exit() -> None:
+@pytest.mark.parametrize('when', ['build', 'callback'])
+def test_a_shutdown_while_the_node_publishes_is_a_clean_exit(when: str) -> None:
+    """While a callback publishes, or while the node is built and declares a parameter."""
     from fftsm_tools.launch.procenv import ros_env
 
-    done = subprocess.run([sys.executable, '-c', _SHUTDOWN_IN_CALLBACK], env=ros_env(),
+    done = subprocess.run([sys.executable, '-c', _SHUTDOWN_IN_CALLBACK, when], env=ros_env(),
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
 
