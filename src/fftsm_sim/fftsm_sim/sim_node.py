@@ -26,6 +26,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -53,6 +54,9 @@ from fftsm_sim.stepping import Action
 
 _THROTTLE_S = 1.0
 
+
+#: At most this long (s) the node, about to exit, waits for its last status to be acknowledged.
+FINAL_STATUS_WAIT_S = 2.0
 
 class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.toml)
     def __init__(self, **kwargs: Any) -> None:
@@ -283,6 +287,11 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
 
     def _exit(self, code: int | None) -> None:
         if code is not None and not self.done.done():
+            # The last status says how the run ended (finished, or diverged), which the report
+            # of the bag reads: it reaches every reliable reader (the recorder's) before the
+            # node exits. A recorder slowed by a loaded machine lost it when the process went,
+            # and the report of a finished run said it was interrupted.
+            self._diag_pub.wait_for_all_acked(Duration(seconds=FINAL_STATUS_WAIT_S))
             self.done.set_result(code)
 
     def _publish_diagnostics(self) -> None:

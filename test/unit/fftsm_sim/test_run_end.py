@@ -77,3 +77,24 @@ def test_the_run_end_module_loads_without_rclpy() -> None:
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == '[]'
+
+
+def test_the_node_exits_only_once_its_last_status_is_acknowledged_or_the_wait_is_over() -> None:
+    """The simulator node's exit (``SimNode._exit``): the status that says how the run ended
+    is waited for, acknowledged by its reliable readers (at most FINAL_STATUS_WAIT_S), before
+    the node is done; a run that goes on (no exit code) does not wait."""
+    from types import SimpleNamespace
+
+    from rclpy.task import Future
+
+    from fftsm_sim.sim_node import FINAL_STATUS_WAIT_S, SimNode
+
+    waits: list[tuple[float, bool]] = []
+    node = SimpleNamespace(done=Future())
+    node._diag_pub = SimpleNamespace(wait_for_all_acked=lambda timeout: waits.append(
+        (timeout.nanoseconds / 1e9, node.done.done())) or True)
+    SimNode._exit(node, None)  # type: ignore[arg-type]
+    assert waits == [] and not node.done.done()
+    SimNode._exit(node, 0)  # type: ignore[arg-type]
+    assert waits == [(FINAL_STATUS_WAIT_S, False)] and node.done.result() == 0
+    assert 0 < FINAL_STATUS_WAIT_S <= 5.0

@@ -184,9 +184,10 @@ def launch(duration: float, mode: str, params: Mapping[str, Mapping[str, Any]], 
                 last = [line for line in child.tail(5).splitlines() if line.strip()]
                 print(f'fftsm run: the {child.name} refused its configuration: '
                       f'{last[-1] if last else "(its log is empty)"}', file=sys.stderr)
-            elif refusers and child not in early and code == -signal.SIGINT:
-                # Stopped while it was still starting (before its SIGINT handler, a
-                # KeyboardInterrupt in an import on a loaded machine): the refusal is the news.
+            elif refusers and child not in early and code in (-signal.SIGINT, 130):
+                # Stopped while it was still starting (before its SIGINT handler: killed by
+                # the signal, or the CLI's "interrupted", 130, for a KeyboardInterrupt in an
+                # import on a loaded machine): the refusal is the news.
                 pass
             elif child in early or code != 0:
                 failed.append(child.name)

@@ -373,4 +373,9 @@ def test_a_node_that_refuses_its_configuration_ends_the_run_at_once_with_its_rea
     assert code == 2, out
     assert len(lines) == 2 and lines[0].startswith('fftsm run: lockstep run of'), out
     assert lines[1].startswith(f'fftsm run: the {node} refused its configuration: {reason}'), out
-    assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file()  # the recorder finalised it
+    # The recorder finalised the bag it had opened. (On a loaded machine the refusal can come
+    # while the recorder still imports: stopped so, it opened none, and left none.)
+    bag = tmp_path / 'run' / 'bag'
+    recorder_log = (tmp_path / 'run' / 'logs' / 'recorder.log').read_text(errors='replace')
+    opened = 'recording to' in recorder_log or (bag.exists() and any(bag.iterdir()))
+    assert not opened or (bag / 'metadata.yaml').is_file(), recorder_log
