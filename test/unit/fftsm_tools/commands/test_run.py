@@ -252,7 +252,12 @@ def test_a_realtime_report_draws_every_series_it_has(tmp_path: Path) -> None:
     for key in drawn.files:
         assert np.isfinite(drawn[key]).all(), key
     metrics = json.loads((report / 'metrics.json').read_text(encoding='utf-8'))
-    assert metrics['samples'] == details['coverage']['e1']
+    # The metrics' rows: those with e1, e2 and tau (a state whose command did not come in
+    # time has e1 and no tau, on a loaded machine).
+    with np.load(report / 'timeseries.npz') as npz:
+        known = (np.isfinite(npz['e1']).all(axis=1) & np.isfinite(npz['e2']).all(axis=1)
+                 & np.isfinite(npz['tau']).all(axis=1))
+    assert metrics['samples'] == int(np.count_nonzero(known)) <= details['coverage']['e1']
     assert 'states in the bag' in details['metric_rows']['peak_torque_Nm']
 
 
