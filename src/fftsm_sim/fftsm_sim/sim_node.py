@@ -58,6 +58,7 @@ _THROTTLE_S = 1.0
 #: At most this long (s) the node, about to exit, waits for its last status to be acknowledged.
 FINAL_STATUS_WAIT_S = 2.0
 
+
 class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.toml)
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(contract.SIM_NODE, **kwargs)

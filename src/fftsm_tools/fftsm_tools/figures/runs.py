@@ -26,8 +26,8 @@ PNG = {'dpi': 120, 'pil_kwargs': {'compress_level': 1}}
 #: Fixed margins (figure fractions) instead of a layout engine measuring every label.
 _MARGINS = {'left': 0.09, 'right': 0.98, 'bottom': 0.12, 'top': 0.91}
 #: A title over a logarithmic axis, put at the axes' top: matplotlib would first look for
-#: tick labels or an offset text in its way (a pass over the y axis's ticks before the draw,
-#: about 0.1 s a figure); such an axis has neither above it.
+#: tick labels or an offset text in its way (a pass over the y axis's ticks before the draw:
+#: 8 % of two such figures' CPU time, measured); such an axis has neither above it.
 LOG_TITLE = {'y': 1.0}
 #: What a figure shows: line label -> (t, y) of the points drawn.
 Drawn = dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
