@@ -422,9 +422,10 @@ def test_a_realtime_run_publishes_at_about_1_khz_and_closes_the_loop(tmp_path: P
     # The states this test's subscriber got: on the 1 ms grid, over the 3 s. (It may lag the
     # 1 kHz stack on a loaded machine and lose some: 2637 of 3000 once, at a load average of
     # 9; the benchmarks count real time's losses.)
-    stamps = np.array([s[0] for s in probe.states]) / 1e9
+    stamps_ns = np.array([s[0] for s in probe.states])
+    stamps = stamps_ns / 1e9
     assert stamps.size >= 500, sim.tail()
-    np.testing.assert_array_equal(np.array([s[0] for s in probe.states]) % 10**6, 0)
+    np.testing.assert_array_equal(stamps_ns % 10**6, 0)
     assert stamps[-1] - stamps[0] == pytest.approx(3.0, abs=0.01)
     # The simulator's own count over its own wall time (this test's subscriber may lag).
     assert rates, 'no /diagnostics report from the simulator during the run'
