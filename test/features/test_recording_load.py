@@ -84,3 +84,21 @@ def test_a_recorder_slower_than_the_stack_holds_it_back_and_loses_nothing(
                                    node_args=ungated, timeout=120.0)
     lost = _missing(bag, steps)
     assert lost and sum(lost.values()) > 100, (lost, log)
+
+
+def test_a_simulator_that_sees_the_recorders_reader_before_its_status_waits_for_it(
+        tmp_path: Path) -> None:
+    # Discovery matches endpoints one by one: a loaded simulator had matched the recorder's
+    # /joint_states reader, not yet its status writer, and started ungated (arm7_gripper's
+    # recorded run then lost 5 states). Here the slow recorder above publishes no status until
+    # 4 s after its /joint_states reader matched the simulator's writer: longer than the
+    # simulator takes to start and to run ungated (it then ends thousands of messages ahead,
+    # as the ungated run above), shorter than the 10 s it waits at most for a recorder.
+    duration = 0.5
+    steps = round(duration / 1e-3)
+    late = ('--inject-delay-us', '1000', '--inject-status-delay', '4')
+    bag, log = record_lockstep_run(tmp_path, duration, recorder_args=late, timeout=120.0)
+    assert not _missing(bag, steps), (_missing(bag, steps), log)
+    sim_log = (tmp_path / 'sim.log').read_text(encoding='utf-8')
+    assert 'recorder_holds 0,' not in sim_log, sim_log  # gated
+    assert 'starting anyway' not in sim_log, sim_log  # (the recorder was waited for)

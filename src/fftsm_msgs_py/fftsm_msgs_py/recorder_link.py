@@ -27,6 +27,11 @@ from fftsm_msgs_py.errors import InterfaceError
 #: The recorder's progress topic (diagnostic_msgs/msg/DiagnosticStatus).
 RECORDER_STATUS = '/fftsm_recorder/status'
 RECORDER_STATUS_TYPE = 'diagnostic_msgs/msg/DiagnosticStatus'
+#: A recorder node ``<name>`` records through a second node ``<name>_reader``: a
+#: subscriber whose node name ends so is an fftsm recorder, whether or not its status has
+#: been seen yet (:func:`recorders_in_sight`).
+READER_NODE_SUFFIX = '_reader'
+RECORDER_READER_ENDING = 'recorder' + READER_NODE_SUFFIX
 #: Default gate window (messages per topic): below the depth 10 of every gated writer.
 DEFAULT_WINDOW = 8
 #: A gate that has been closed this long (s of wall time) gives its recorder up, with a warning.
@@ -131,6 +136,17 @@ def _status_checked(data: bytes) -> dict[str, TopicProgress]:
                                  f'got {value!r}') from err
         out[topic] = TopicProgress(recorded, matched)
     return out
+
+
+def recorders_in_sight(status_publishers: int, subscriber_nodes: Iterable[str]) -> int:
+    """The fftsm recorders a node can see: the publishers of their status, or, when more, the
+    subscriptions of one of its topics held by a recorder's reader node (a name ending in
+    :data:`RECORDER_READER_ENDING`). Discovery matches endpoints one by one: under load a
+    simulator had matched the recorder's /joint_states reader but not yet its status writer,
+    started without it, and ran ungated until the first status (a slow recorder then lost
+    states, and the lag it had by then was forgiven)."""
+    readers = sum(1 for name in subscriber_nodes if name.endswith(RECORDER_READER_ENDING))
+    return max(status_publishers, readers)
 
 
 def unmatched_topics(progress: Mapping[str, TopicProgress],

@@ -15,7 +15,8 @@ times it reads:
   opens: the recorder caught up, stalled (the gate's warning, ``recorder_stalls``) or has gone;
 - :meth:`~RecorderHold.lockstep_tick`: the protocol's periodic lockstep check
   (:meth:`~fftsm_sim.stepping.StepProtocol.lockstep_tick`), told what the recorder does: quiet
-  (:meth:`~RecorderHold.quiet`) or writing the controller's topics (:meth:`~RecorderHold.writing`).
+  (:meth:`~RecorderHold.quiet`), writing the controller's topics (:meth:`~RecorderHold.writing`)
+  or a window behind on the simulator's own (no re-send then: it would overflow a history).
 """
 
 from __future__ import annotations
@@ -119,7 +120,14 @@ class RecorderHold:
 
     def lockstep_tick(self, now: float) -> Action:
         """The protocol's lockstep check at ``now`` (monotonic s) with what the recorder does
-        (:meth:`quiet`; :meth:`writing` within the protocol's ``lockstep_timeout``)."""
+        (:meth:`quiet`; :meth:`writing` within the protocol's ``lockstep_timeout``).
+
+        While the gate is closed (the recorder a window behind on the simulator's topics) the
+        wait is extended as for a writing recorder: a re-send is one more message on those
+        topics, and re-sends past the window overflow the depth-10 histories, so the bag
+        loses states (a loaded run lost 1 and 4 states of arm7_gripper that way; the gate
+        gives a stalled recorder up after its ``stall_timeout_s``, and re-sends resume)."""
+        behind = self.gate.blocked(now)
         return self.protocol.lockstep_tick(
             now, recorder_quiet=self.quiet(now),
-            recorder_writing=self.writing(now, self.protocol.lockstep_timeout))
+            recorder_writing=behind or self.writing(now, self.protocol.lockstep_timeout))

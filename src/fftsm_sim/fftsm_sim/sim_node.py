@@ -40,7 +40,7 @@ from fftsm_msgs_py.diagnostics import DIAGNOSTICS, counters_message
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.loop_timing import LoopTiming
 from fftsm_msgs_py.param_spec import real_names
-from fftsm_msgs_py.recorder_link import RECORDER_STATUS, RecorderGate
+from fftsm_msgs_py.recorder_link import RECORDER_STATUS, RecorderGate, recorders_in_sight
 from fftsm_sim import status
 from fftsm_sim.core import SimCore
 from fftsm_sim.errors import SimError
@@ -185,7 +185,7 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         if not self._start.started:
             check = self._start.check(
                 time.monotonic(), self._pubs[contract.JOINT_STATES].get_subscription_count(),
-                self._command_sub.get_publisher_count(), self._status_sub.get_publisher_count(),
+                self._command_sub.get_publisher_count(), self._recorders(),
                 self._hold.progress, self.count_publishers)
             if check.warning:
                 self.get_logger().warning(check.warning)
@@ -205,6 +205,15 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
             self.get_logger().warning('no command for this step: holding the previous one',
                                       throttle_duration_sec=_THROTTLE_S)
             self._advance()
+
+    def _recorders(self) -> int:
+        """The recorders in sight before the start: their status publishers, or their readers
+        of /joint_states (recorders_in_sight)."""
+        if self._status_sub is None:
+            return 0
+        readers = self.get_subscriptions_info_by_topic(contract.JOINT_STATES)
+        return recorders_in_sight(self._status_sub.get_publisher_count(),
+                                  (info.node_name for info in readers))
 
     def _begin(self) -> None:
         """Stepping begins: the first state goes out (and in real time the step timer)."""

@@ -11,6 +11,7 @@ from fftsm_msgs_py.recorder_link import (
     RECORDER_STATUS_TYPE,
     RecorderGate,
     TopicProgress,
+    recorders_in_sight,
     status_bytes,
     status_from_bytes,
     unmatched_topics,
@@ -51,6 +52,15 @@ def test_unmatched_topics_are_those_with_fewer_matches_than_the_graph_shows() ->
     assert unmatched_topics(progress, graph.__getitem__) == [B, '/x']
     graph = {A: 1, B: 0, '/x': 2}
     assert unmatched_topics(progress, graph.__getitem__) == []
+
+
+def test_a_recorder_is_in_sight_by_its_status_or_by_its_reader_node() -> None:
+    assert recorders_in_sight(0, ['controller_node']) == 0
+    # The reader of the recorder (default name) seen before its status writer.
+    assert recorders_in_sight(0, ['controller_node', 'fftsm_recorder_reader']) == 1
+    assert recorders_in_sight(1, ['controller_node']) == 1  # (its status, not its reader yet)
+    assert recorders_in_sight(1, ['a_recorder_reader', 'fftsm_recorder_reader']) == 2
+    assert recorders_in_sight(0, ['joint_reader', 'recorder']) == 0  # (not a recorder's)
 
 
 def _publish(gate: RecorderGate, topic: str, n: int) -> None:

@@ -131,8 +131,25 @@ def test_the_lockstep_check_waits_for_a_quiet_or_writing_recorder_else_re_sends(
     hold.on_status(_status(0, commands=1), 0.05)  # writing the controller's topics
     assert hold.lockstep_tick(0.06) is Action.WAIT and protocol.counters['state_resends'] == 0
     hold.on_status(_status(0, commands=1), 0.1)
-    assert hold.lockstep_tick(0.2) is Action.RESEND  # neither: the state is re-sent
+    # Neither, but the recorder is the window behind on the states: a re-send would be one
+    # message more than the histories were sized for, so the wait is extended.
+    assert hold.lockstep_tick(0.2) is Action.WAIT and protocol.counters['state_resends'] == 0
+    hold.on_status(_status(1, commands=1), 0.21)  # one state written: the gate opens
+    assert hold.lockstep_tick(0.24) is Action.WAIT  # (the wait counts from 0.2 again)
+    assert hold.lockstep_tick(0.26) is Action.RESEND  # neither: the state is re-sent
     assert protocol.counters['state_resends'] == 1
+
+
+def test_no_re_send_goes_out_while_the_gate_is_closed_until_the_recorder_is_given_up() -> None:
+    hold, protocol = _hold(window=8, stall_timeout_s=5.0)
+    for k in range(1, 50):  # statuses keep coming (not quiet), the count stays behind
+        now = 0.1 * k
+        hold.on_status(_status(0), now - 0.01)
+        assert hold.lockstep_tick(now) is Action.WAIT, now
+    assert protocol.counters['state_resends'] == 0 and hold.gate.stalls == 0
+    hold.on_status(_status(0), 5.19)
+    assert hold.lockstep_tick(5.2) is Action.RESEND  # closed over 5 s: given up
+    assert hold.gate.stalls == 1 and protocol.counters['state_resends'] == 1
 
 
 def test_the_gate_counts_the_true_states_only_when_they_are_published() -> None:

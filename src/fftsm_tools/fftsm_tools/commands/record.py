@@ -63,6 +63,10 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--inject-fault-after', type=int, default=None, help=argparse.SUPPRESS)
     # Test hook: the recorder takes this long (us) over each message (a slow disk, a busy CPU).
     parser.add_argument('--inject-delay-us', type=int, default=0, help=argparse.SUPPRESS)
+    # Test hook: the status publisher appears this long (s) after the /joint_states reader
+    # first matched a publisher.
+    parser.add_argument('--inject-status-delay', type=float, default=0.0,
+                        help=argparse.SUPPRESS)
     parser.set_defaults(func=_run)
 
 
@@ -157,6 +161,7 @@ def _run(args: argparse.Namespace) -> int:
             bag, requests, use_sim_time=args.use_sim_time,
             controller_node=args.controller_node or CONTROLLER_NODE,
             fail_after=args.inject_fault_after, delay_us=args.inject_delay_us,
+            status_delay_s=args.inject_status_delay,
         )
         executor = EventsExecutor()
         executor.add_node(node)

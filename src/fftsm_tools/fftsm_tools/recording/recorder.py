@@ -37,6 +37,7 @@ from fftsm_msgs_py.contract import (
     CONTROLLER_NODE,
     DIAGNOSTICS,
     FIELDS,
+    JOINT_STATES,
     PARAMETER_EVENTS,
     QOS,
     SIM_NODE,
@@ -45,7 +46,12 @@ from fftsm_msgs_py.contract import (
 )
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.qos import RECORDER_STATUS_QOS
-from fftsm_msgs_py.recorder_link import RECORDER_STATUS, TopicProgress, status_bytes
+from fftsm_msgs_py.recorder_link import (
+    READER_NODE_SUFFIX,
+    RECORDER_STATUS,
+    TopicProgress,
+    status_bytes,
+)
 from fftsm_tools.errors import ToolsError
 from fftsm_tools.live.local_node import ResendSchedule, destroyable_subscription_options
 from fftsm_tools.recording.bag import BagWriter, known_type, rosbags_qos
@@ -157,9 +163,11 @@ class _Sub(NamedTuple):
 class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.toml)
     """Records ``topics`` (default :func:`default_topics`) into ``bag``.
 
-    ``fail_after`` and ``delay_us`` are test hooks: the callback raises after that many
-    messages, to check that the caller still finalises the bag; it spends that long on each
-    message, as a recorder on a slow disk or a loaded CPU would.
+    ``fail_after``, ``delay_us`` and ``status_delay_s`` are test hooks: the callback raises
+    after that many messages, to check that the caller still finalises the bag; it spends that
+    long on each message, as a recorder on a slow disk or a loaded CPU would; the status
+    publisher is created that long after the /joint_states reader first matched a publisher,
+    as discovery under load may match them (its statuses are skipped until then).
     """
 
     def __init__(
@@ -174,13 +182,14 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
         flush_period_s: float = 1.0,
         fail_after: int | None = None,
         delay_us: int = 0,
+        status_delay_s: float = 0.0,
         context: Any = None,
     ) -> None:
         # Not rclpy's use_sim_time: its time source would take every /clock message again, as
         # a message object, on a subscription of its own.
         super().__init__(node_name, context=context)
         #: The node of the recording subscriptions, which no executor spins (take_pending).
-        self.reader = Node(f'{node_name}_reader', context=context,
+        self.reader = Node(node_name + READER_NODE_SUFFIX, context=context,
                            start_parameter_services=False, enable_rosout=False)
         self._clock_sub: Subscription | None = None  # /clock for the time, not recorded
         #: Messages taken but not written yet (take_pending's budget), in arrival order.
@@ -224,8 +233,26 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
                 ClockMessage, CLOCK, _never_called, _record_qos(False, False), raw=True)
         from diagnostic_msgs.msg import DiagnosticStatus
 
-        self._status_pub = self.create_publisher(DiagnosticStatus, RECORDER_STATUS,
-                                                 RECORDER_STATUS_QOS)
+        self._status_pub: Any = None
+
+        def publish_statuses() -> None:
+            self._status_pub = self.create_publisher(DiagnosticStatus, RECORDER_STATUS,
+                                                     RECORDER_STATUS_QOS)
+
+        if status_delay_s > 0:  # (the test hook: once a simulator's states can reach us)
+            matched_at: list[float] = []
+
+            def late() -> None:
+                states = self._subs.get(JOINT_STATES)
+                if not matched_at and states is not None and \
+                        states.handle.get_publisher_count() > 0:
+                    matched_at.append(time.monotonic())
+                if matched_at and time.monotonic() - matched_at[0] >= status_delay_s:
+                    self.destroy_timer(poll)
+                    publish_statuses()
+            poll = self.create_timer(0.01, late)
+        else:
+            publish_statuses()
         self._status_name = self.get_fully_qualified_name()
         self._status_per_message = use_sim_time  # lockstep nodes wait for it
         self._since_status: dict[str, int] = {}  # messages per topic since the last status
@@ -262,6 +289,8 @@ class Recorder(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.
                 for name in self._requests}
 
     def publish_status(self, count_publishers: bool = True) -> None:
+        if self._status_pub is None:  # (status_delay_s)
+            return
         self._since_status = dict.fromkeys(self._since_status, 0)
         self._status_sent = time.monotonic()
         self._status_pub.publish(status_bytes(self._status_name,
