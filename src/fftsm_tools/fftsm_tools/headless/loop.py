@@ -292,8 +292,8 @@ def run_headless(scenario: Scenario, progress: bool = False,
             series['disturbance'][k] = sim.last_disturbance
             if actuator is not None:
                 series['tau_applied'][k] = sim.last_applied
-            if bar is not None and k % 100 == 0:
-                bar.update(100)
+            if bar is not None and ((k + 1) % 100 == 0 or k + 1 == steps):
+                bar.update(k + 1 - bar.n)  # (k + 1 steps done: it said 100 after the first)
             if on_step is not None:
                 on_step(k)
     else:

@@ -341,23 +341,30 @@ def test_each_plant_step_is_reported_once_and_the_progress_bar_reaches_the_steps
     import tqdm
 
     told: dict[str, Any] = {'updates': []}
+    steps: list[int] = []
 
     class Bar:
         def __init__(self, total: int, **kwargs: Any) -> None:
             told['total'] = total
+            self.n = 0
 
         def update(self, n: int) -> None:
-            told['updates'].append(n)
+            self.n += n
+            # (the step k is reported to on_step after the bar: k + 1 steps are done)
+            told['updates'].append((self.n, len(steps) + 1))
 
         def close(self) -> None:
             told['closed'] = True
 
     monkeypatch.setattr(tqdm, 'tqdm', Bar)
-    scenario = load_scenario('paper_case1').with_duration(0.2)
-    steps: list[int] = []
+    # 350 steps: not a multiple of the bar's 100 (it said 100 after the first step, 400 at
+    # the end)
+    scenario = load_scenario('paper_case1').with_duration(0.35)
     run_headless(scenario, progress=True, on_step=steps.append)
-    assert steps == list(range(scenario.steps)) and scenario.steps == 200
-    assert told['total'] == 200 and sum(told['updates']) == 200 and told['closed']
+    assert steps == list(range(scenario.steps)) and scenario.steps == 350
+    assert told['total'] == 350 and told['closed']
+    # The bar shows the steps done, never more, and ends at the total.
+    assert told['updates'] == [(100, 100), (200, 200), (300, 300), (350, 350)]
 
 
 def test_a_run_of_more_than_256_steps_makes_each_plant_step_once() -> None:
