@@ -234,10 +234,17 @@ class ControllerNode(ManagedNode):
             self.get_logger().warning(f'recorder status ignored: {progress}',
                                       throttle_duration_sec=_THROTTLE_S)
             return
+        self._log_gate_news()
         self._release_held()
+
+    def _log_gate_news(self) -> None:
+        for line in self._recorder.news():
+            self.get_logger().warning(line)
 
     def _release_held(self, recorder_gone: bool = False) -> None:
         released = self._hold.release(time.monotonic(), recorder_gone)
+        if recorder_gone:
+            self._log_gate_news()
         if released is None:
             return
         if released.stall_warning:

@@ -191,6 +191,7 @@ class RecorderGate:
         self._closed_since: float | None = None
         #: Watched topics not yet published to a matched reader, with their reader count.
         self._unreached: dict[str, Callable[[], int]] = {}
+        self._news: list[str] = []  # what changed in the gate, for the node's log (news)
 
     def watch(self, topic: str, subscribers: Callable[[], int]) -> None:
         """Count ``topic``'s messages only once ``subscribers()`` (its writer's matched
@@ -213,6 +214,10 @@ class RecorderGate:
             for topic, n in recorded.items():
                 lag = self.counts[topic] - n
                 self._behind[topic] = lag if lag > self.window else 0
+            behind = {t: n for t, n in self._behind.items() if n}
+            if behind:
+                self._news.append(f'the recorder joined behind (messages per topic: {behind}): '
+                                  'waiting for it from where it stands (the bag misses those)')
             self.engaged = True
         self._recorded.update(recorded)
         self.last_status_s = now_s
@@ -229,6 +234,9 @@ class RecorderGate:
 
     def lost(self) -> None:
         """The recorder is gone: nothing to wait for (a new one engages afresh)."""
+        if self.engaged:
+            self._news.append('the recorder is gone (its status no longer matched): not '
+                              'waiting for it')
         self.engaged = False
         self._recorded.clear()
         self._closed_since = None
@@ -252,6 +260,13 @@ class RecorderGate:
             self.lost()
             return False
         return True
+
+    def news(self) -> list[str]:
+        """What changed since the last call, for the node's log: a recorder that engaged
+        behind (the messages it missed are forgiven), one that has gone. Without them a gate
+        that stopped holding the run back left no trace in the logs."""
+        news, self._news = self._news, []
+        return news
 
     def stall_warning(self) -> str | None:
         """Once after each give-up (:meth:`blocked`), the warning for the node's log."""

@@ -161,8 +161,13 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
             self.get_logger().warning(f'recorder status ignored: {ignored}',
                                       throttle_duration_sec=_THROTTLE_S)
             return
+        self._log_gate_news()
         if self._hold.held:
             self._publish_next()
+
+    def _log_gate_news(self) -> None:
+        for line in self._recorder.news():
+            self.get_logger().warning(line)
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
@@ -260,6 +265,8 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
     def _publish_next(self, recorder_gone: bool = False) -> None:
         """Publish the state just reached, unless RecorderHold holds it for the recorder."""
         released = self._hold.offer(time.monotonic(), recorder_gone)
+        if recorder_gone:
+            self._log_gate_news()
         if released is None:
             return
         if released.stall_warning:

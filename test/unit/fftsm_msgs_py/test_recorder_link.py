@@ -135,6 +135,28 @@ def test_a_late_recorder_is_gated_from_where_it_stands() -> None:
     assert gate.lag() == {A: 3} and gate.blocked(0.0)
 
 
+def test_the_gate_tells_the_log_of_a_recorder_that_joined_behind_and_of_one_gone() -> None:
+    gate = RecorderGate((A, B), window=3)
+    _publish(gate, A, 10)
+    _publish(gate, B, 2)
+    gate.on_status({A: TopicProgress(4, 1), B: TopicProgress(0, 1)}, 0.0)
+    news = gate.news()
+    # A: 6 behind, past the window, forgiven; B: 2, within it, waited for (not news).
+    assert len(news) == 1 and "{'/joint_states': 6}" in news[0], news
+    assert gate.news() == []  # (told once)
+    gate.lost()
+    news = gate.news()
+    assert len(news) == 1 and 'gone' in news[0]
+    gate.lost()  # (not engaged any more: nothing new)
+    gate.on_status({A: TopicProgress(10, 1), B: TopicProgress(2, 1)}, 1.0)
+    assert gate.news() == []  # engaged again, nothing behind
+    # In time, nothing is news.
+    gate = RecorderGate((A,), window=3)
+    _publish(gate, A, 3)
+    gate.on_status({A: TopicProgress(0, 1)}, 0.0)
+    assert gate.news() == []
+
+
 def test_a_stalled_recorder_is_given_up_after_the_timeout_and_a_lost_one_at_once() -> None:
     gate = RecorderGate((A,), window=1, stall_timeout_s=5.0)
     gate.on_status({A: TopicProgress(0, 1)}, 0.0)
