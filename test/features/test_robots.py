@@ -335,8 +335,16 @@ def test_a_lockstep_run_of_each_arm_equals_its_headless_run(name: str, tmp_path:
     headless = run_headless(load_scenario(ROBOTS / f'{name}.yaml', duration))
     assert list(states[0]['name']) == list(headless.scenario.robot.joints)
     stamps, q, _ = once_per_stamp(joint_states_of(out / 'bag'))
-    # One state a step, none lost (a lockstep re-send counted once).
-    np.testing.assert_array_equal(stamps, np.round(headless.series['t'] * 1e9))
+    # One state a step, none lost (a lockstep re-send counted once); a loss is told with the
+    # steps missing and what the nodes warned of (the recorder gate's news among them).
+    want = np.round(headless.series['t'] * 1e9).astype(np.int64)
+    missing = np.setdiff1d(want, stamps) // 1_000_000
+    warned = [line for name in ('sim', 'controller', 'recorder')
+              for line in (out / 'logs' / f'{name}.log').read_text(errors='replace').splitlines()
+              if 'WARN' in line or 'ERROR' in line]
+    assert missing.size == 0 and stamps.size == want.size, \
+        (f'{missing.size} steps missing (ms): {missing.tolist()[:40]}', warned[:20])
+    np.testing.assert_array_equal(stamps, want)
     assert q.shape == headless.series['q'].shape
     report = json.loads((out / 'report' / 'metrics.json').read_text())
     # (a step the simulator gave up on, its answer later than lockstep_retries re-sends, is a
