@@ -29,8 +29,9 @@ def survivors(text: str) -> list[tuple[str, str]]:
     """(where, unified diff) of each survivor of a survivors.txt."""
     marks = list(WHERE.finditer(text))
     out = []
-    for mark, following in zip(marks, [*marks[1:], None], strict=True):
-        body = text[mark.end() : following.start() if following else len(text)]
+    ends = [m.start() for m in marks[1:]] + [len(text)] * bool(marks)  # (none: no survivor)
+    for mark, end in zip(marks, ends, strict=True):
+        body = text[mark.end() : end]
         diff = body.split('--- mutation diff ---\n', 1)[1].strip('\n') + '\n'
         out.append((mark.group(0), diff))
     return out

@@ -167,6 +167,18 @@ def test_each_report_is_consistent_with_itself(name: str) -> None:
     assert all(diff.startswith('--- a/') and '\n+++ b/' in diff for _, diff in read)
 
 
+def test_the_survivors_of_a_report_are_read_with_their_diffs_and_none_from_an_empty_one() -> None:
+    text = ('src/a.py:3:4 core/NumberReplacer 0\n--- mutation diff ---\n--- a/src/a.py\n'
+            '+++ b/src/a.py\n@@ -3 +3 @@\n-x = 1\n+x = 2\n\n'
+            'src/b.py:7:0 core/AddNot 1\n--- mutation diff ---\n--- a/src/b.py\n'
+            '+++ b/src/b.py\n@@ -7 +7 @@\n-if y:\n+if not y:\n')
+    read = mutation_recheck.survivors(text)
+    assert [where for where, _ in read] == ['src/a.py:3:4 core/NumberReplacer 0',
+                                            'src/b.py:7:0 core/AddNot 1']
+    assert read[0][1].endswith('+x = 2\n') and read[1][1].startswith('--- a/src/b.py\n')
+    assert mutation_recheck.survivors('') == []  # (a run that killed every mutant)
+
+
 def test_a_survivor_of_a_moved_module_is_applied_where_the_module_now_is() -> None:
     diff = ('--- a/src/pkg/old.py\n+++ b/src/pkg/old.py\n@@ -1,3 +1,3 @@\n'
             ' x = 1\n--- a/src/pkg/old.py is text here\n-y = 2\n+y = 3\n')
