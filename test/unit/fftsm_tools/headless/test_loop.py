@@ -389,8 +389,12 @@ def test_a_sample_too_wide_for_its_record_is_refused() -> None:
     ref = SimpleNamespace(q_d=z, qdot_d=z, qddot_d=z)
     out = SimpleNamespace(e1=z, e2=z, tau=z, u_eq=z, u_sw=z, u_ad=z, s=z, c_hat=np.zeros(3))
     record = allocate_series(2, 3)
+    record.block[1] = 5.0
     with pytest.raises(ValueError, match='does not have the size of its series'):
         record_sample(record, 0, 0.0, z, z, ref, out, plant)
+    # Refused before any value went past the row: the compiled kernel does not check its
+    # indexing, and the next sample's row follows in the block.
+    assert (record.block[1] == 5.0).all()
 
 
 def test_a_gain_schedule_changes_the_gains_from_its_step_on() -> None:
