@@ -124,9 +124,9 @@ class RecorderHold:
 
         While the gate is closed (the recorder a window behind on the simulator's topics) the
         wait is extended as for a writing recorder: a re-send is one more message on those
-        topics, and re-sends past the window overflow the depth-10 histories, so the bag
-        loses states (a loaded run lost 1 and 4 states of arm7_gripper that way; the gate
-        gives a stalled recorder up after its ``stall_timeout_s``, and re-sends resume)."""
+        topics, and three of them past the window overflow a depth-10 writer, whose oldest
+        states the recorder has not yet received are then dropped (the gate gives a stalled
+        recorder up after its ``stall_timeout_s``, and re-sends resume)."""
         behind = self.gate.blocked(now)
         return self.protocol.lockstep_tick(
             now, recorder_quiet=self.quiet(now),
