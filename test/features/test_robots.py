@@ -319,6 +319,7 @@ def test_a_missing_urdf_and_an_unknown_key_are_refused_with_the_key() -> None:
 
 # --- through the nodes ------------------------------------------------------------------------
 
+@pytest.mark.ros  # (it was not: the ROS loops never ran it)
 @pytest.mark.parametrize('name', [*ARMS, 'arm7_mimic_gripper'])
 def test_a_lockstep_run_of_each_arm_equals_its_headless_run(name: str, tmp_path: Path) -> None:
     from bag_helpers import joint_states_of, once_per_stamp, read_rosbags
