@@ -237,6 +237,9 @@ class RecorderGate:
         if self.engaged:
             self._news.append('the recorder is gone (its status no longer matched): not '
                               'waiting for it')
+        self._disengage()
+
+    def _disengage(self) -> None:
         self.engaged = False
         self._recorded.clear()
         self._closed_since = None
@@ -257,7 +260,7 @@ class RecorderGate:
         elif now_s - self._closed_since > self.stall_timeout_s:
             self.given_up = True
             self.stalls += 1
-            self.lost()
+            self._disengage()  # (not lost: stall_warning tells of a give-up)
             return False
         return True
 

@@ -167,6 +167,7 @@ def test_a_stalled_recorder_is_given_up_after_the_timeout_and_a_lost_one_at_once
     warning = gate.stall_warning()
     assert warning is not None and 'not caught up for 5 s' in warning
     assert gate.stall_warning() is None  # once per give-up
+    assert gate.news() == []  # (a give-up is the stall warning's, not "gone")
     gate.on_status({A: TopicProgress(0, 1)}, 7.0)  # a given-up recorder is not waited for
     _publish(gate, A, 5)
     assert not gate.blocked(7.0)
