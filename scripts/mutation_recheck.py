@@ -29,7 +29,7 @@ def survivors(text: str) -> list[tuple[str, str]]:
     """(where, unified diff) of each survivor of a survivors.txt."""
     marks = list(WHERE.finditer(text))
     out = []
-    ends = [m.start() for m in marks[1:]] + [len(text)] * bool(marks)  # (none: no survivor)
+    ends = [m.start() for m in marks[1:]] + ([len(text)] if marks else [])
     for mark, end in zip(marks, ends, strict=True):
         body = text[mark.end() : end]
         diff = body.split('--- mutation diff ---\n', 1)[1].strip('\n') + '\n'
