@@ -7,6 +7,14 @@ report; the script reads every report and prints, per loop, its wall time, the l
 before it and its failures, then every test that failed at least once with its count. A
 flaky test is a bug in the product or in the test (docs/testing.md): this finds them, it does
 not retry anything. Exit status 1 when any test failed in any loop.
+
+``--out`` is rewritten after every loop, with the commit each loop ran and the test modules
+it ran, so that a run cut short (a reboot, the end of a working day) keeps what it counted;
+``--resume`` goes on from such a file up to ``--loops`` in all. It refuses when the code under
+test differs between the file's commit and this checkout: ``src/``, ``config/`` (but its
+mutation configs), the requirements and ``pyproject.toml``, and of ``test/`` the helpers, the
+data and the modules the loops ran (a change to another test does not change what they ran).
+The loops must count one code.
 """
 
 from __future__ import annotations
@@ -23,6 +31,11 @@ from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: What a loop's counts are of: a resumed run must find these the same as its file's commit
+#: (of test/, the modules the loops did not run are left out: :func:`changed_code`).
+CODE_UNDER_TEST = ('src', 'test', 'config', 'requirements.txt', 'pyproject.toml')
+#: Not code under test: how the mutation runs are configured.
+NOT_UNDER_TEST = ('config/mutation/',)
 
 
 def outcomes(junit: Path) -> dict[str, str]:
@@ -47,21 +60,74 @@ def results(junit: Path) -> dict[str, tuple[str, str]]:
     return out
 
 
+def head_commit(root: Path = ROOT) -> str:
+    return subprocess.run(['git', '-C', str(root), 'rev-parse', 'HEAD'], capture_output=True,
+                          text=True, check=True).stdout.strip()
+
+
+def test_modules(junit: Path) -> set[str]:
+    """The files of the test modules one JUnit XML report ran (``test/features/test_x.py``)."""
+    return {case.get('classname', '').replace('.', '/') + '.py'
+            for case in ET.parse(junit).getroot().iter('testcase')}
+
+
+def changed_code(commit: str, modules: set[str], root: Path = ROOT) -> list[str]:
+    """The files of :data:`CODE_UNDER_TEST` that differ between ``commit`` and the working
+    tree of ``root`` (``git diff``), or why that cannot be told. A test module (``test_*.py``)
+    counts only if it is one of ``modules``, those the loops ran."""
+    proc = subprocess.run(['git', '-C', str(root), 'diff', '--name-only', commit, '--',
+                           *CODE_UNDER_TEST], capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        return [f'(git cannot compare with {commit}: {proc.stderr.strip()})']
+    return [path for path in proc.stdout.split()
+            if not path.startswith(NOT_UNDER_TEST)
+            and (not (path.startswith('test/') and Path(path).name.startswith('test_'))
+                 or path in modules)]
+
+
+def _write(path: Path, record: dict[str, object]) -> None:
+    """``record`` as JSON at ``path``, replaced whole (a reader never sees half a file)."""
+    tmp = path.with_name(path.name + '.tmp')
+    tmp.write_text(json.dumps(record, indent=1) + '\n', encoding='utf-8')
+    tmp.replace(path)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--loops', type=int, default=20, help='how many runs (default 20)')
+    parser.add_argument('--loops', type=int, default=20,
+                        help='how many runs (default 20; in all, with --resume)')
     parser.add_argument('--marker', default='ros', help='pytest -m expression (default ros)')
-    parser.add_argument('--out', type=Path, help='write the counts as JSON here as well')
+    parser.add_argument('--out', type=Path,
+                        help='write the counts as JSON here as well, after every loop')
+    parser.add_argument('--resume', action='store_true',
+                        help='go on from the loops --out already holds (of the same code '
+                        'under test: src/ and test/)')
     parser.add_argument('pytest_args', nargs='*', help='more pytest arguments (after --)')
     args = parser.parse_args(argv)
     if args.loops < 1:
         parser.error(f'--loops must be >= 1, got {args.loops}')
+    if args.resume and args.out is None:
+        parser.error('--resume needs --out (the file to go on from)')
+    commit = head_commit()
     failures: Counter[str] = Counter()
     runs: Counter[str] = Counter()
-    loops = []
+    loops: list[dict[str, object]] = []
     messages: dict[str, list[str]] = {}
+    modules: set[str] = set()
+    if args.resume and args.out.exists():
+        done = json.loads(args.out.read_text(encoding='utf-8'))
+        for old in sorted({str(loop['commit']) for loop in done['loops']}):
+            changed = changed_code(old, set(done['modules']))
+            if changed:
+                print(f'{args.out}: its loops ran {old[:7]}, and the code under test has '
+                      f'changed since: {", ".join(changed[:10])}', file=sys.stderr)
+                return 2
+        loops, messages, modules = done['loops'], done['messages'], set(done['modules'])
+        failures.update(done['failures'])
+        runs.update(done['runs'])
+        print(f'resuming after {len(loops)} loops of {args.out}', flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        for k in range(args.loops):
+        for k in range(len(loops), args.loops):
             junit = Path(tmp) / f'loop{k}.xml'
             load = os.getloadavg()[0]
             start = time.monotonic()
@@ -75,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
                       file=sys.stderr)
                 return 2
             seen = outcomes(junit)
+            modules |= test_modules(junit)
             failed = sorted(t for t, o in seen.items() if o == 'failed')
             for test, (_, message) in results(junit).items():
                 if message:
@@ -85,20 +152,20 @@ def main(argv: list[str] | None = None) -> int:
                 if outcome == 'failed':
                     failures[test] += 1
             loops.append({'wall_s': round(wall, 1), 'load_before': round(load, 2),
-                          'tests': len(seen), 'failed': failed})
+                          'tests': len(seen), 'failed': failed, 'commit': commit})
             print(f'loop {k + 1}/{args.loops}: {len(seen)} tests in {wall:.0f} s (load '
                   f'{load:.1f} before), {len(failed)} failed'
                   + (': ' + ', '.join(failed) if failed else ''), flush=True)
-    print(f'\n{len(runs)} tests, {args.loops} loops: '
+            if args.out is not None:
+                _write(args.out, {'loops': loops, 'failures': dict(failures.most_common()),
+                                  'messages': messages, 'tests': len(runs),
+                                  'runs': dict(runs), 'modules': sorted(modules)})
+    print(f'\n{len(runs)} tests, {len(loops)} loops: '
           f'{sum(1 for t in runs if failures[t])} failed at least once')
     for test, count in failures.most_common():
         print(f'  {count}/{runs[test]}  {test}')
         for message in messages.get(test, []):
             print(f'      {message}')
-    if args.out is not None:
-        args.out.write_text(json.dumps({
-            'loops': loops, 'failures': dict(failures.most_common()), 'messages': messages,
-            'tests': len(runs)}, indent=1) + '\n', encoding='utf-8')
     return 1 if failures else 0
 
 
