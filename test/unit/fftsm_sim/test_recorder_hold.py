@@ -106,12 +106,24 @@ def test_the_recorder_is_writing_while_its_count_of_the_controllers_topics_chang
     assert not hold.writing(0.0, 1.0)  # nothing of the controller's recorded yet
     hold.on_status(_status(0, commands=3), 2.0)
     assert [hold.writing(now, 0.05) for now in (2.0, 2.04, 2.06)] == [True, True, False]
+    assert hold.writing(2.25, 0.5) and not hold.writing(2.5, 0.5)  # (within: strictly less)
     hold.on_status(_status(2, commands=3), 2.1)  # only the simulator's own topics moved
     assert not hold.writing(2.1, 0.05)
     hold.on_status(_status(2, commands=4), 2.2)
     assert hold.writing(2.2, 0.05)
     hold.offer(2.2, recorder_gone=True)  # (a recorder that is not engaged writes nothing)
     assert not hold.writing(2.2, 0.05)
+
+
+def test_a_count_that_stands_still_is_not_writing_and_one_that_falls_is() -> None:
+    hold, _ = _hold()
+    hold.on_status(_status(0, commands=1000), 1.0)
+    hold.on_status(_status(0, commands=1000), 2.0)  # (equal counts, above the cached ints)
+    assert not hold.writing(2.0, 0.5)
+    # A new recorder (the old one gone) starts its count afresh: lower, and it is writing.
+    hold.offer(2.0, recorder_gone=True)
+    hold.on_status(_status(0, commands=3), 3.0)
+    assert hold.writing(3.0, 0.5)
 
 
 def test_own_topics_are_the_simulators_and_rcls() -> None:
