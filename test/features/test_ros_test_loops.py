@@ -129,7 +129,7 @@ def test_the_code_under_test_is_compared_file_by_file(tmp_path: Path) -> None:
 
     git('init', '-q')
     names = ('src/a.py', 'test/test_ran.py', 'test/test_other.py', 'test/helpers.py',
-             'config/mutation/m.toml', 'config/s.yaml', 'docs/c.md', 'scripts/d.py')
+             'config/mutation/m.toml', 'config/s.yaml', 'notes/c.txt', 'scripts/d.py')
     for name in names:
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / name).write_text('one\n')
@@ -137,7 +137,7 @@ def test_the_code_under_test_is_compared_file_by_file(tmp_path: Path) -> None:
     git('-c', 'user.name=t', '-c', 'user.email=t@t', 'commit', '-qm', 'one')
     commit = git('rev-parse', 'HEAD')
     ran = {'test/test_ran.py'}
-    for name in ('docs/c.md', 'scripts/d.py', 'config/mutation/m.toml', 'test/test_other.py'):
+    for name in ('notes/c.txt', 'scripts/d.py', 'config/mutation/m.toml', 'test/test_other.py'):
         (tmp_path / name).write_text('two\n')
     assert module.changed_code(commit, ran, tmp_path) == []
     for name in ('test/test_ran.py', 'test/helpers.py', 'config/s.yaml', 'src/a.py'):
