@@ -91,11 +91,18 @@ def logs(procs: Any) -> str:
 
 def record_lockstep_run(tmp_path: Path, duration: float, *, recorder_args: tuple[str, ...] = (),
                         node_args: tuple[str, ...] = (), mid_run: Any = None,
-                        timeout: float = 50.0) -> tuple[Path, str]:
-    """Recorder, controller and lockstep simulator (paper_case1) as child processes, the
+                        timeout: float = 50.0, scenario: str = 'paper_case1',
+                        controller_args: tuple[str, ...] = (),
+                        before_sim: Any = None) -> tuple[Path, str]:
+    """Recorder, controller and lockstep simulator (of ``scenario``) as child processes, the
     recorder first (the ``ros2 bag record`` habit); the bag and the recorder's last log lines.
-    ``node_args`` go to both nodes; ``mid_run(recorder, procs)`` runs while the simulation goes
-    on."""
+    The simulator waits for the recorder (docs/recording.md), so the bag holds every state and
+    command, however loaded the machine; a subscriber of the test's own would not (a writer's
+    depth is 10: one that falls further behind loses states, as a probe did under load).
+    ``node_args`` go to both nodes, ``controller_args`` to the controller;
+    ``before_sim(procs)`` runs once the controller has started, before the simulator (make a
+    parameter client there: docs/testing.md); ``mid_run(recorder, procs)`` while the
+    simulation goes on."""
     from fftsm_tools.launch.procenv import fftsm_argv
 
     bag = tmp_path / 'bag'
@@ -105,11 +112,13 @@ def record_lockstep_run(tmp_path: Path, duration: float, *, recorder_args: tuple
     procs: list[ChildProcess] = [rec]
     try:
         wait_for(lambda: 'fftsm record: recording' in rec.tail(), 30.0, 'the recorder', (rec,))
-        ctl = start_controller(tmp_path, '-p', 'scenario:=paper_case1', '-p',
-                               'use_sim_time:=true', *node_args)
+        ctl = start_controller(tmp_path, '-p', f'scenario:={scenario}', '-p',
+                               'use_sim_time:=true', *node_args, *controller_args)
         procs.append(ctl)
+        if before_sim is not None:
+            before_sim(tuple(procs))
         # The controller and the recorder are the two /joint_states subscribers.
-        sim = start_sim(tmp_path, '-p', 'scenario:=paper_case1', '-p', f'duration:={duration}',
+        sim = start_sim(tmp_path, '-p', f'scenario:={scenario}', '-p', f'duration:={duration}',
                         '-p', 'min_subscribers:=2', *node_args)
         procs.append(sim)
         if mid_run is not None:
@@ -122,6 +131,7 @@ def record_lockstep_run(tmp_path: Path, duration: float, *, recorder_args: tuple
         # its way before closing the bag).
         codes = {p.name: p.stop() for p in reversed(procs)}
     assert codes['recorder'] == 0, f"rc={codes['recorder']}\n{rec.tail()}"
+    assert codes.get('controller', 0) == 0, next(p for p in procs if p.name == 'controller').tail()
     return bag, rec.tail(5)
 
 

@@ -8,7 +8,14 @@ from typing import Any
 
 import numpy as np
 import pytest
-from ros_helpers import Spinner, ros_context, start_controller, start_sim, wait_for
+from ros_helpers import (
+    Spinner,
+    record_lockstep_run,
+    ros_context,
+    start_controller,
+    start_sim,
+    wait_for,
+)
 
 from fftsm_msgs_py import contract
 
@@ -46,24 +53,23 @@ class Probe:
         self.spinner.close()
 
 
-def _probed_lockstep_run(tmp_path: Path, scenario: str, duration: float) -> list[Any]:
-    """A lockstep run of ``scenario`` (name or path) for ``duration`` s by a controller and a
-    simulator, to the simulator's clean end; the joint states the probe saw."""
-    with ros_context() as context:
-        probe = Probe(context)
-        ctl = start_controller(tmp_path, '-p', f'scenario:={scenario}', '-p',
-                               'use_sim_time:=true', '-p', 'publish_introspection:=false')
-        sim = start_sim(tmp_path, '-p', f'scenario:={scenario}', '-p', f'duration:={duration}',
-                        '-p', 'min_subscribers:=2')
-        try:
-            wait_for(lambda: sim.returncode is not None, 120.0, 'the simulator to finish',
-                     (sim, ctl))
-            assert sim.returncode == 0, sim.tail()
-        finally:
-            sim.stop()
-            assert ctl.stop() == 0, ctl.tail()
-            probe.close()
-    return list(probe.states)
+def _bag_states(bag: Path) -> list[tuple[int, Any, Any, Any]]:
+    """``(stamp_ns, position, velocity, effort)`` of a bag's /joint_states, in bag order."""
+    from bag_helpers import read_rosbags
+
+    return [(m['header']['stamp']['sec'] * 10**9 + m['header']['stamp']['nanosec'],
+             m['position'], m['velocity'], m['effort'])
+            for topic, _, _, m in read_rosbags(bag) if topic == contract.JOINT_STATES]
+
+
+def _recorded_lockstep_run(tmp_path: Path, scenario: str, duration: float) -> list[Any]:
+    """A lockstep run of ``scenario`` (name or path) for ``duration`` s by a recorder, a
+    controller and a simulator, to the simulator's clean end; every joint state, from the bag
+    (the simulator waits for the recorder: a subscriber of the test's own lost 770 states of
+    a 5 s run in a loaded ROS test loop, past the writer's depth)."""
+    bag, _ = record_lockstep_run(tmp_path, duration, scenario=scenario, timeout=120.0,
+                                 controller_args=('-p', 'publish_introspection:=false'))
+    return _bag_states(bag)
 
 
 def test_lockstep_ros_run_reproduces_the_headless_run_to_round_off(tmp_path: Path) -> None:
@@ -72,7 +78,7 @@ def test_lockstep_ros_run_reproduces_the_headless_run_to_round_off(tmp_path: Pat
 
     duration = 2.0
     reference = run_headless(load_scenario('paper_case1').with_duration(duration)).series
-    states = _probed_lockstep_run(tmp_path, 'paper_case1', duration)
+    states = _recorded_lockstep_run(tmp_path, 'paper_case1', duration)
     from bag_helpers import once_per_stamp
 
     # (a lockstep re-send repeats a state, bit for bit, efforts too: counted once)
@@ -109,7 +115,7 @@ def test_lockstep_nodes_apply_the_actuators_sensors_and_pushes_as_the_headless_r
     path = tmp_path / 'realism.yaml'
     path.write_text(yaml.safe_dump(doc), encoding='utf-8')
     reference = run_headless(parse_scenario(doc, path)).series
-    states = _probed_lockstep_run(tmp_path, str(path), duration)
+    states = _recorded_lockstep_run(tmp_path, str(path), duration)
     from bag_helpers import once_per_stamp
 
     stamps, q, _ = once_per_stamp([(s[0], s[1], s[2]) for s in states])
@@ -165,40 +171,45 @@ def test_gain_change_mid_run_takes_effect_at_the_next_step_and_bad_values_change
     duration = 5.0
     scenario = load_scenario('paper_case1').with_duration(duration)
     reference = run_headless(scenario).series
+    client: list[Any] = []
+    accepted_at: list[tuple[int, int | None]] = []
+
+    def before_sim(procs: tuple[Any, ...]) -> None:
+        client.append(_parameter_client(probe, contract.CONTROLLER_NODE))
+
+    def mid_run(_recorder: Any, procs: tuple[Any, ...]) -> None:
+        # The probe paces the calls; the states compared are the bag's, which holds them all.
+        sim = procs[-1]
+        wait_for(lambda: probe.states and probe.states[-1][0] > 0.3e9, 60.0, 'state t > 0.3 s',
+                 procs)
+        bad = _set_parameters(probe, client[0], beta1=0.7)
+        assert not bad[0].successful
+        assert 'beta1=0.7 violates 0.75 < beta1 < 1' in bad[0].reason
+        wait_for(lambda: probe.states[-1][0] > 0.6e9, 60.0, 'state t > 0.6 s', procs)
+        good = _set_parameters(probe, client[0], k_a=1.5)
+        assert good[0].successful, good[0].reason
+        accepted_at.append((probe.states[-1][0], sim.returncode))  # (what the probe had seen)
+
     with ros_context() as context:
         probe = Probe(context)
-        ctl = start_controller(tmp_path, '-p', 'scenario:=paper_case1', '-p',
-                               'use_sim_time:=true', '-p', 'publish_introspection:=false')
-        client = _parameter_client(probe, contract.CONTROLLER_NODE)
-        sim = start_sim(tmp_path, '-p', 'scenario:=paper_case1', '-p', f'duration:={duration}',
-                        '-p', 'min_subscribers:=2')
         try:
-            wait_for(lambda: probe.states and probe.states[-1][0] > 0.3e9, 60.0,
-                     'state t > 0.3 s', (sim, ctl))
-            bad = _set_parameters(probe, client, beta1=0.7)
-            assert not bad[0].successful
-            assert 'beta1=0.7 violates 0.75 < beta1 < 1' in bad[0].reason
-            wait_for(lambda: probe.states[-1][0] > 0.6e9, 60.0, 'state t > 0.6 s', (sim, ctl))
-            good = _set_parameters(probe, client, k_a=1.5)
-            assert good[0].successful, good[0].reason
-            accepted_at = probe.states[-1][0], sim.returncode  # (what the probe had seen)
-            wait_for(lambda: sim.returncode is not None, 120.0, 'the simulator to finish',
-                     (sim, ctl))
+            bag, _ = record_lockstep_run(
+                tmp_path, duration, controller_args=('-p', 'publish_introspection:=false'),
+                before_sim=before_sim, mid_run=mid_run, timeout=120.0)
         finally:
-            sim.stop()
-            assert ctl.stop() == 0, ctl.tail()
             probe.close()
+    states = _bag_states(bag)
     from bag_helpers import once_per_stamp
 
     # (a lockstep re-send, as a parameter call can delay an answer, counted once)
-    stamps, q, _ = once_per_stamp([(s[0], s[1], s[2]) for s in probe.states])
-    _, applied, _ = once_per_stamp([(s[0], s[3], s[3]) for s in probe.states])
-    np.testing.assert_array_equal(stamps, np.arange(stamps.size) * 10**6)  # (none lost)
+    stamps, q, _ = once_per_stamp([(s[0], s[1], s[2]) for s in states])
+    _, applied, _ = once_per_stamp([(s[0], s[3], s[3]) for s in states])
+    np.testing.assert_array_equal(stamps, np.arange(round(duration / 1e-3) + 1) * 10**6)
     tau = applied[1:]  # tau[k] was applied over step k
     differs = np.flatnonzero(np.abs(tau - reference['tau'][:-1]).max(axis=1) > 1e-6)
     assert differs.size, ('the accepted k_a change never changed the torque (accepted with '
-                          f"the last state seen at {accepted_at[0] / 1e9} s, the simulator's "
-                          f'exit status then {accepted_at[1]!r}, of a {duration} s run)')
+                          f"the last state seen at {accepted_at[0][0] / 1e9} s, the simulator's "
+                          f'exit status then {accepted_at[0][1]!r}, of a {duration} s run)')
     k_star = int(differs[0])
     assert k_star > 600  # not before the change was requested (t > 0.6 s)
     # Up to k*, the rejected beta1 left the run identical to the reference; from k* on, the
