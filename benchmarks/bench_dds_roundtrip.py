@@ -26,8 +26,9 @@ import subprocess
 import sys
 import time
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 50))
+from ros_domain import keep_dds_local
+
+keep_dds_local()  # (loopback, a leased domain: benchmarks/ros_domain.py)
 
 
 def node(role: str, count: int, raw: bool, cpu: str, period_ms: float = 0.0,

@@ -28,9 +28,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 
 from diagnostics_watch import steal_seconds
 from hogs import cpu_hogs
+from ros_domain import keep_dds_local
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+keep_dds_local()  # (loopback, a leased domain: benchmarks/ros_domain.py)
 os.environ.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
 
 PER_STEP = ('/joint_states', '/effort_controller/commands', '/clock',

@@ -26,9 +26,9 @@ import time
 from pathlib import Path
 
 from diagnostics_watch import DiagnosticsWatch, steal_seconds
+from ros_domain import keep_dds_local
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+keep_dds_local()  # (loopback, a leased domain: benchmarks/ros_domain.py)
 os.environ.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
 
 

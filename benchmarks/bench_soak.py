@@ -33,9 +33,9 @@ from typing import Any
 
 import numpy as np
 from diagnostics_watch import DiagnosticsWatch
+from ros_domain import keep_dds_local
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 50))
+keep_dds_local()  # (loopback, a leased domain: benchmarks/ros_domain.py)
 os.environ.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
 
 #: RSS growth after the first period that passes (MB).

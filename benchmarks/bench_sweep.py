@@ -59,11 +59,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ros_domain import keep_dds_local
+
 if TYPE_CHECKING:
     from fftsm_tools.studies.sweep import Executor
 
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ.setdefault('ROS_DOMAIN_ID', '91')
+keep_dds_local()  # (loopback, a leased domain: benchmarks/ros_domain.py)
 os.environ.setdefault('OMP_WAIT_POLICY', 'PASSIVE')  # as the fftsm command sets it
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -38,8 +38,9 @@ import threading
 import time
 from pathlib import Path
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+from ros_domain import keep_dds_local
+
+keep_dds_local()  # (loopback, a leased domain: benchmarks/ros_domain.py)
 os.environ.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
 
 ROOT = Path(__file__).resolve().parents[1]
