@@ -345,3 +345,29 @@ def test_the_adaptive_option_is_read_by_its_name_however_the_key_was_made() -> N
     law = make_comparison_law('ni', make_gains({}), 7, {key: False})
     assert law.adaptive is False  # type: ignore[attr-defined]
     assert make_comparison_law('cao', make_gains({}), 7, {key: True}).adaptive  # type: ignore
+
+
+@pytest.mark.parametrize('kappa', [(2.0, 3.0, 1.5, 4.0, 1.01, 2.5, 7.0),  # all above 1
+                                   (0.3, 1.0, 2.0, 0.5, 1.0, 4.0, 0.9), (2.5,)])
+@pytest.mark.parametrize('name', SURFACES)
+def test_a_comparison_surface_scales_each_joints_terms_by_its_k_joint(
+        name: str, kappa: tuple[float, ...]) -> None:
+    """k_joint: joint i's terms take kappa_i times their gains (s, s_bar and phi_dot alike):
+    the scalar reference with each element's gains scaled."""
+    rng = random.Random(len(kappa) + sum(kappa))
+    g = make_gains({'k_a': 1.3, 'k_b': 0.7, 'alpha1': 1.5, 'beta1': 0.85, 'delta': 0.05,
+                    'k_joint': kappa})
+    surface = SURFACES[name](g)
+    assert surface.kappa == kappa
+    e1, e2 = random_errors(rng, surface, g.delta)
+    got = surface.evaluate(np.array(e1), np.array(e2))
+    scales = kappa * 7 if len(kappa) == 1 else kappa
+    ref: dict[str, list] = {'s': [], 's_bar': [], 'phi_dot': [], 'switched': []}
+    for i, (x, v) in enumerate(zip(e1, e2, strict=True)):
+        terms = [(k * scales[i], p_large, p_small)
+                 for k, p_large, p_small in expected_terms(name, g)]
+        for key, values in power_sum_reference(terms, g.delta, [x], [v]).items():
+            ref[key] += values
+    for key in ('s', 's_bar', 'phi_dot'):
+        assert_close(getattr(got, key), ref[key], f'{name} {key} kappa={kappa}')
+    assert got.switched.tolist() == ref['switched']

@@ -13,6 +13,7 @@ from fftsm_controller.law.gains import (
     GAIN_SPECS,
     Gains,
     GainsError,
+    SearchRange,
     load_gains_yaml,
     make_gains,
 )
@@ -191,3 +192,65 @@ def test_a_per_joint_gain_takes_one_entry_or_any_number_and_refuses_none(name: s
         make_gains({name: []})
     with pytest.raises(GainsError, match=f'{name}=2.0: expected a list of one or n'):
         make_gains({name: 2.0})
+
+
+# --- the search space of fftsm tune (docs/tuning.md, "The search space") ---------------------
+
+#: docs/tuning.md's table: the gains a study searches by default (the proposed law's, and the
+#: two model-based baselines' own records).
+DOCUMENTED_DEFAULT_SEARCH = {
+    'nfsms': {'k_a', 'k_b', 's_n', 'gamma1', 'gamma2', 'gamma3', 'eps_n', 'k_joint',
+              'gamma_joint'},
+    'linear_boundary_layer': {'lam', 'K', 'phi'},
+    'computed_torque_pd': {'kp', 'kd'},
+}
+
+
+def _baseline_ranges() -> dict[str, dict[str, object]]:
+    from dataclasses import fields
+
+    from fftsm_controller.law.baselines import ComputedTorquePdGains, LinearBoundaryLayerGains
+
+    return {law: {f.name: f.metadata['search'] for f in fields(record)}
+            for law, record in (('linear_boundary_layer', LinearBoundaryLayerGains),
+                                ('computed_torque_pd', ComputedTorquePdGains))}
+
+
+def test_every_search_range_is_admissible_end_to_end_and_not_empty() -> None:
+    for spec in GAIN_SPECS:
+        r = spec.search
+        assert r is not None, spec.name
+        assert r.low < r.high, spec
+        assert spec.check(r.low) and spec.check(r.high), (spec.name, r, spec.rule)
+        assert not r.log or r.low > 0.0, spec
+    from fftsm_controller.law.baselines import ComputedTorquePdGains, LinearBoundaryLayerGains
+
+    records = {'linear_boundary_layer': LinearBoundaryLayerGains(),
+               'computed_torque_pd': ComputedTorquePdGains()}
+    for law, ranges in _baseline_ranges().items():
+        record = records[law]
+        for name, r in ranges.items():
+            assert isinstance(r, SearchRange) and 0.0 < r.low < r.high, (name, r)
+            for value in (r.low, r.high):  # (each baseline gain is > 0: its record checks)
+                assert getattr(record.replace({name: value}), name) == value
+
+
+def test_exponents_are_searched_on_a_linear_scale_and_the_other_gains_on_a_log_one() -> None:
+    # An exponent changes the law's shape over a few units; a gain or a scale spans decades.
+    for spec in GAIN_SPECS:
+        assert spec.search is not None
+        exponent = 'exponent' in spec.description.lower()
+        assert spec.search.log is not exponent, (spec.name, spec.search)
+    for ranges in _baseline_ranges().values():
+        assert all(isinstance(r, SearchRange) and r.log for r in ranges.values())
+
+
+def test_the_gains_searched_by_default_are_those_the_tuning_docs_list() -> None:
+    tuned = {s.name for s in GAIN_SPECS if s.search is not None and s.search.tuned}
+    assert tuned == DOCUMENTED_DEFAULT_SEARCH['nfsms']
+    for law, ranges in _baseline_ranges().items():
+        assert {n for n, r in ranges.items() if isinstance(r, SearchRange) and r.tuned} == \
+            DOCUMENTED_DEFAULT_SEARCH[law]
+    text = (ROOT / 'docs' / 'tuning.md').read_text(encoding='utf-8')
+    row = next(line for line in text.splitlines() if line.startswith('| `nfsms` '))
+    assert all(f'{name}' in row for name in DOCUMENTED_DEFAULT_SEARCH['nfsms'])
