@@ -489,6 +489,7 @@ def test_a_killed_simulator_stops_the_commands_and_a_new_one_is_controlled_from_
 # --- the plant diverged -----------------------------------------------------------------------
 
 
+@pytest.mark.ros  # (a node in this process: the ROS loops run it)
 def test_a_diverged_plant_stops_the_simulator_with_the_reason_instead_of_a_crash(
         capfd: pytest.CaptureFixture[str]) -> None:
     from rclpy.executors import SingleThreadedExecutor

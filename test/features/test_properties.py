@@ -336,6 +336,7 @@ def _values(node: Any) -> dict[str, str]:
     return {p.name: repr(p.value) for p in node.get_parameters(names)}
 
 
+@pytest.mark.ros  # (a node in this process: the ROS loops run it)
 @pytest.mark.filterwarnings('ignore::RuntimeWarning')  # the law under extreme admissible gains
 @settings(max_examples=150, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -379,6 +380,7 @@ def test_random_parameter_changes_keep_a_valid_gains_set_in_use_and_refusals_cha
     assert node.active_gains == gains
 
 
+@pytest.mark.ros  # (a node in this process: the ROS loops run it)
 def test_a_refused_parameter_change_names_the_value_and_the_rule(
         parameter_bench: _ParameterBench) -> None:
     from rclpy.parameter import Parameter
@@ -398,6 +400,7 @@ def test_a_refused_parameter_change_names_the_value_and_the_rule(
         {name: node.get_parameter(name).value for name in GAIN_NAMES})
 
 
+@pytest.mark.ros  # (a node in this process: the ROS loops run it)
 @pytest.mark.filterwarnings('ignore::RuntimeWarning')
 def test_gains_that_break_the_law_core_cost_the_commands_not_the_node(
         parameter_bench: _ParameterBench) -> None:
@@ -443,6 +446,7 @@ def _next(bench: Bench, got: list[Any]) -> None:
     bench.spin_until(lambda: len(got) > n, 'the next message')
 
 
+@pytest.mark.ros  # (a node in this process: the ROS loops run it)
 def test_malformed_joint_trajectories_are_refused_with_a_reason_and_change_nothing() -> None:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
@@ -507,6 +511,7 @@ def test_malformed_joint_trajectories_are_refused_with_a_reason_and_change_nothi
             bench.close()
 
 
+@pytest.mark.ros  # (a node in this process: the ROS loops run it)
 def test_a_bad_robot_description_is_refused_and_the_controller_waits_for_a_usable_one() -> None:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
@@ -558,6 +563,7 @@ def test_a_bad_robot_description_is_refused_and_the_controller_waits_for_a_usabl
 # --- malformed messages: simulator ------------------------------------------------------------
 
 
+@pytest.mark.ros  # (a node in this process: the ROS loops run it)
 def test_an_empty_command_and_one_with_a_data_offset_are_refused_and_never_applied() -> None:
     from rclpy.parameter import Parameter
     from rclpy.qos import QoSProfile, ReliabilityPolicy

@@ -244,6 +244,7 @@ def test_clock_from_bytes_reads_rclpys_clock_messages_and_refuses_cut_ones() -> 
         clock_from_bytes(clock_bytes(5)[:8])
 
 
+@pytest.mark.ros  # (DDS in this process: the ROS loops run it)
 def test_bytes_off_the_wire_decode_and_our_bytes_arrive_as_messages() -> None:
     """Through DDS (loopback, the test domain): an ordinary publisher to a raw reader, and our
     bytes to an ordinary subscriber."""

@@ -203,6 +203,7 @@ def test_a_study_records_a_diverged_run_with_its_divergence_batched_or_not(
 # --- through the nodes ------------------------------------------------------------------------
 
 
+@pytest.mark.ros  # (the stack through fftsm run: the ROS loops run it)
 def test_a_lockstep_run_that_diverges_ends_with_the_headless_line_and_its_report_says_it(
         tmp_path: Path) -> None:
     from ros_helpers import finish, launch
