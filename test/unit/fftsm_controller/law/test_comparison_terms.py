@@ -143,7 +143,7 @@ def test_each_comparison_surface_matches_the_scalar_reference(name: str, seed: i
     ref = power_sum_reference(terms, g.delta, e1, e2)
     for key in ('s', 's_bar', 'phi_dot'):
         assert_close(getattr(got, key), ref[key], f'{name} {key}')
-    assert got.switched.tolist() == ref['switched']
+    assert got.switched.dtype == np.bool_ and got.switched.tolist() == ref['switched']
 
 
 @pytest.mark.parametrize('seed', range(8))
@@ -326,7 +326,7 @@ def test_a_comparison_surface_at_zero_error_with_a_velocity_matches_the_referenc
     ref = power_sum_reference(expected_terms(name, g), g.delta, e1, e2)
     for key in ('s', 's_bar', 'phi_dot'):
         assert_close(getattr(got, key), ref[key], f'{name} {key}')
-    assert got.switched.tolist() == ref['switched']
+    assert got.switched.dtype == np.bool_ and got.switched.tolist() == ref['switched']
 
 
 @pytest.mark.parametrize('option', ['lam', 'K', 'phi'])
@@ -348,7 +348,8 @@ def test_the_adaptive_option_is_read_by_its_name_however_the_key_was_made() -> N
 
 
 @pytest.mark.parametrize('kappa', [(2.0, 3.0, 1.5, 4.0, 1.01, 2.5, 7.0),  # all above 1
-                                   (0.3, 1.0, 2.0, 0.5, 1.0, 4.0, 0.9), (2.5,)])
+                                   (0.3, 1.0, 2.0, 0.5, 1.0, 4.0, 0.9), (2.5,), (2.0,),
+                                   (0.5,), (0.9, 1.0, 0.2, 1.0, 0.7, 0.4, 1.0)])  # none above
 @pytest.mark.parametrize('name', SURFACES)
 def test_a_comparison_surface_scales_each_joints_terms_by_its_k_joint(
         name: str, kappa: tuple[float, ...]) -> None:
@@ -370,4 +371,4 @@ def test_a_comparison_surface_scales_each_joints_terms_by_its_k_joint(
             ref[key] += values
     for key in ('s', 's_bar', 'phi_dot'):
         assert_close(getattr(got, key), ref[key], f'{name} {key} kappa={kappa}')
-    assert got.switched.tolist() == ref['switched']
+    assert got.switched.dtype == np.bool_ and got.switched.tolist() == ref['switched']

@@ -254,3 +254,9 @@ def test_the_gains_searched_by_default_are_those_the_tuning_docs_list() -> None:
     text = (ROOT / 'docs' / 'tuning.md').read_text(encoding='utf-8')
     row = next(line for line in text.splitlines() if line.startswith('| `nfsms` '))
     assert all(f'{name}' in row for name in DOCUMENTED_DEFAULT_SEARCH['nfsms'])
+
+
+def test_no_value_that_is_not_finite_is_admissible_for_any_gain() -> None:
+    for spec in GAIN_SPECS:  # (not even for a gain without bounds on that side)
+        assert not any(spec.check(x) for x in (float('nan'), float('inf'), -float('inf'))), \
+            spec.name
