@@ -32,6 +32,9 @@ RECORDER_STATUS_TYPE = 'diagnostic_msgs/msg/DiagnosticStatus'
 #: been seen yet (:func:`recorders_in_sight`).
 READER_NODE_SUFFIX = '_reader'
 RECORDER_READER_ENDING = 'recorder' + READER_NODE_SUFFIX
+#: The node name the ROS graph gives an endpoint whose node it does not know yet: the node
+#: names come in a discovery message of their own (``ros_discovery_info``), after the match.
+UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'
 #: Default gate window (messages per topic): below the depth 10 of every gated writer.
 DEFAULT_WINDOW = 8
 #: A gate that has been closed this long (s of wall time) gives its recorder up, with a warning.
@@ -141,11 +144,17 @@ def _status_checked(data: bytes) -> dict[str, TopicProgress]:
 def recorders_in_sight(status_publishers: int, subscriber_nodes: Iterable[str]) -> int:
     """The fftsm recorders a node can see: the publishers of their status, or, when more, the
     subscriptions of one of its topics held by a recorder's reader node (a name ending in
-    :data:`RECORDER_READER_ENDING`). Discovery matches endpoints one by one: under load a
-    simulator had matched the recorder's /joint_states reader but not yet its status writer,
-    started without it, and ran ungated until the first status (a slow recorder then lost
-    states, and the lag it had by then was forgiven)."""
-    readers = sum(1 for name in subscriber_nodes if name.endswith(RECORDER_READER_ENDING))
+    :data:`RECORDER_READER_ENDING`) or by a node whose name the graph does not know yet
+    (:data:`UNKNOWN_NODE_NAME`: it may be a recorder's, until its name comes).
+
+    Discovery matches endpoints one by one: under load a simulator had matched the recorder's
+    /joint_states reader but not yet its status writer, started without it, and ran ungated
+    until the first status (a slow recorder then lost states, and the lag it had by then was
+    forgiven). The reader's node name comes later still, in a discovery message of its own: a
+    ROS test loop lost the first 11 states of a run that way, the reader matched and not yet
+    named."""
+    readers = sum(1 for name in subscriber_nodes
+                  if name.endswith(RECORDER_READER_ENDING) or name == UNKNOWN_NODE_NAME)
     return max(status_publishers, readers)
 
 

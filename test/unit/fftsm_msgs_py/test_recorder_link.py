@@ -9,6 +9,7 @@ import pytest
 from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.recorder_link import (
     RECORDER_STATUS_TYPE,
+    UNKNOWN_NODE_NAME,
     RecorderGate,
     TopicProgress,
     recorders_in_sight,
@@ -61,6 +62,23 @@ def test_a_recorder_is_in_sight_by_its_status_or_by_its_reader_node() -> None:
     assert recorders_in_sight(1, ['controller_node']) == 1  # (its status, not its reader yet)
     assert recorders_in_sight(1, ['a_recorder_reader', 'fftsm_recorder_reader']) == 2
     assert recorders_in_sight(0, ['joint_reader', 'recorder']) == 0  # (not a recorder's)
+    # A subscriber matched before the graph knows its node's name may be the recorder's reader.
+    assert recorders_in_sight(0, ['controller_node', UNKNOWN_NODE_NAME]) == 1
+
+
+def test_the_unknown_node_name_is_the_one_the_ros_graph_gives() -> None:
+    """rmw_dds_common's graph cache names an endpoint of a node it does not know yet so."""
+    import os
+    import sys
+    from pathlib import Path
+
+    folders = [Path(sys.prefix) / 'lib',
+               *(Path(d) for d in os.environ.get('LD_LIBRARY_PATH', '').split(':') if d)]
+    libraries = [f / 'librmw_dds_common.so' for f in folders
+                 if (f / 'librmw_dds_common.so').is_file()]
+    if not libraries:
+        pytest.skip('librmw_dds_common.so not found on this install')
+    assert UNKNOWN_NODE_NAME.encode() + b'\0' in libraries[0].read_bytes()
 
 
 def _publish(gate: RecorderGate, topic: str, n: int) -> None:
