@@ -15,6 +15,7 @@ sim_node:
     min_subscribers: 1
     start_delay: 0.5
     recorder_window: 8
+    min_recorders: 0
     odom_every: 10
     cpu_affinity: ''
     thread_priority: 0

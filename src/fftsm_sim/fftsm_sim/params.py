@@ -58,6 +58,11 @@ SIM_SPECS: tuple[ParamSpec, ...] = (
              'state while the recorder is this many messages behind on a topic of the '
              'simulator, and start only once it has matched every publisher it records; 0: '
              'do not wait for a recorder. At most 9 (the writers keep 10).', 0, 9),
+    integer_param('min_recorders', 0, 'Lockstep with a recorder window: start only once this '
+                  'many fftsm recorders are in sight (their status, or their reader node among '
+                  'the /joint_states subscribers). fftsm run sets 1 when it records: counting '
+                  'subscribers alone, one left by a killed process or one not yet named could '
+                  'stand in for the recorder.', 0),
     integer_param('odom_every', 10, 'Publish /base/odom every this many steps.', 1),
     ParamSpec('cpu_affinity', '', 'string', 'CPUs for every thread of the node, taskset syntax '
               '("0", "0,2", "2-3"); empty: not pinned. fftsm run pins the simulator to CPU 0 '

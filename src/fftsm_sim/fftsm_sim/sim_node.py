@@ -87,7 +87,8 @@ class SimNode(Node):  # type: ignore[misc]  # (rclpy is read as Any: pyproject.t
         #: The step period and the step's execution time (wall s), on /diagnostics.
         self.timing = LoopTiming()
         self._end = RunEnd(end_step(duration, dt), p['exit_at_end'])
-        self._start = StartGate(p['min_subscribers'], p['start_delay'], p['recorder_window'])
+        self._start = StartGate(p['min_subscribers'], p['start_delay'], p['recorder_window'],
+                                min_recorders=p['min_recorders'])
         self._t0_wall_ns = time.monotonic_ns()
         # The true state goes out beside the measured one only for a plant that is not ideal
         # between the law and the joints (paper cases: not at all). In lockstep, the next state

@@ -5,6 +5,9 @@ gate period with the monotonic time and what it reads of the graph, until it ans
 
 - ``/joint_states`` has ``min_subscribers`` subscribers and ``/effort_controller/commands``
   a publisher (the controller creates it only once it has a model), so no early state is lost;
+- with a ``recorder_window``, ``min_recorders`` recorders are in sight (``fftsm run`` asks for
+  its one: the subscriber count alone can be met by a subscriber a killed process left in the
+  graph, or by the recorder's reader before its node is named);
 - with a ``recorder_window`` and a recorder publishing its status, the recorder has matched
   every publisher (that the node can see) of the topics it records, so it records them from
   their first message; a recorder that has not after :data:`RECORDER_START_TIMEOUT_S` is not
@@ -40,11 +43,14 @@ class StartGate:
         recorder_window: the node's ``recorder_window`` parameter (0: no recorder is waited
             for).
         recorder_timeout_s: wall s a recorder is waited for to match every publisher.
+        min_recorders: the recorders in sight to wait for (with a ``recorder_window`` only).
     """
 
     def __init__(self, min_subscribers: int, start_delay: float, recorder_window: int,
-                 recorder_timeout_s: float = RECORDER_START_TIMEOUT_S) -> None:
+                 recorder_timeout_s: float = RECORDER_START_TIMEOUT_S,
+                 min_recorders: int = 0) -> None:
         self.min_subscribers = min_subscribers
+        self.min_recorders = min_recorders if recorder_window else 0
         self.start_delay = start_delay
         self.recorder_window = recorder_window
         self.recorder_timeout_s = recorder_timeout_s
@@ -88,7 +94,8 @@ class StartGate:
         if self.started:
             return StartCheck(False)
         recorder = StartCheck(False)
-        if subscribers >= self.min_subscribers and command_publishers >= 1:
+        if subscribers >= self.min_subscribers and command_publishers >= 1 \
+                and recorders >= self.min_recorders:
             recorder = self.recorder_ready(now, recorders, progress, publishers)
         if not recorder.start:
             self._ready_since = None

@@ -107,3 +107,19 @@ def test_the_start_gate_module_loads_without_rclpy() -> None:
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == '[]'
+
+
+def test_a_run_that_asks_for_its_recorder_waits_until_one_is_in_sight() -> None:
+    """min_recorders (fftsm run's 1 when it records): both subscribers matched, one of them a
+    subscriber left in the graph by a killed process or the recorder's reader not yet named,
+    and no recorder in sight: no start until one is, and its status matches."""
+    publishers = {STATES: 1}
+    matched = {STATES: TopicProgress(0, 1)}
+    gate = StartGate(min_subscribers=2, start_delay=0.0, recorder_window=8, min_recorders=1)
+    assert [gate.check(t, 2, 1, 0, None, _nobody).start for t in (1.0, 1.1, 30.0)] == \
+        [False] * 3  # (no recorder in sight: not even the recorder timeout starts it)
+    assert not gate.check(30.1, 2, 1, 1, None, publishers.__getitem__).start  # no status yet
+    assert gate.check(30.2, 2, 1, 1, matched, publishers.__getitem__) == StartCheck(True)
+    # Without a window nothing is waited for: min_recorders does not apply.
+    gate = StartGate(min_subscribers=2, start_delay=0.0, recorder_window=0, min_recorders=1)
+    assert gate.check(1.0, 2, 1, 0, None, _nobody) == StartCheck(True)

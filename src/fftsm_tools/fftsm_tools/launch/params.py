@@ -101,7 +101,8 @@ def node_parameters(scenario_name: str, scenario: Any, mode: str, duration: floa
     # start_delay: the simulator's start checks see its own side of each match; 0.1 s more lets
     # the other side (the controller's command writer, say) see it too (docs/performance.md).
     sim = {'mode': mode, 'scenario': scenario_name, 'duration': duration,
-           'min_subscribers': 2 if record else 1, 'start_delay': START_DELAY_S, **tuning[0],
+           'min_subscribers': 2 if record else 1, 'min_recorders': 1 if record else 0,
+           'start_delay': START_DELAY_S, **tuning[0],
            **sim_sets}
     # Every value against the nodes' own rules, so that nothing starts with a value a node
     # would refuse (the gains' cross-field rules ran in propose_gains above).
