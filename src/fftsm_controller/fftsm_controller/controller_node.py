@@ -42,6 +42,9 @@ from fftsm_msgs_py.errors import InterfaceError
 from fftsm_msgs_py.recorder_link import RECORDER_STATUS, RecorderGate
 
 _THROTTLE_S = 1.0
+#: Wall s the zero-torque command of a deactivation waits to be acknowledged by every reliable
+#: reader (the simulator, the recorder) before the transition ends.
+ZERO_COMMAND_WAIT_S = 1.0
 _WATCHDOG_PERIOD_S = 0.1
 
 
@@ -161,6 +164,13 @@ class ControllerNode(ManagedNode):
             return
         self._command_pub.publish(self._step.codecs.zero_command())
         self._recorder.published(contract.COMMANDS)
+        # Acknowledged before the transition ends: fftsm run stops the nodes once the
+        # deactivation is answered, and a loop of ROS tests found a bag without that command
+        # (its last command not zero): the process went before a starved recorder had it, as
+        # the simulator's last status once did (docs/testing.md).
+        from rclpy.duration import Duration
+
+        self._command_pub.wait_for_all_acked(Duration(seconds=ZERO_COMMAND_WAIT_S))
         self.get_logger().info(f'one zero-torque command on {contract.COMMANDS}')
 
     def _release(self, inputs: bool = False) -> None:
