@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -99,6 +100,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--marker', default='ros', help='pytest -m expression (default ros)')
     parser.add_argument('--out', type=Path,
                         help='write the counts as JSON here as well, after every loop')
+    parser.add_argument('--keep', type=Path, metavar='DIR',
+                        help="where a failed loop's test folders (each test's tmp_path: its "
+                        "bags and the nodes' logs) are kept, as DIR/loop<N>/ (default: "
+                        'beside --out, <out>.failed/; without --out, none are kept)')
     parser.add_argument('--resume', action='store_true',
                         help='go on from the loops --out already holds (of the same code '
                         'under test: src/ and test/)')
@@ -129,10 +134,14 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(len(loops), args.loops):
             junit = Path(tmp) / f'loop{k}.xml'
+            # The loop's own base folder: pytest keeps only its three latest, and any other
+            # pytest on the machine (a mutation run starts one a mutant) spends them.
+            basetemp = Path(tmp) / f'loop{k}'
             load = os.getloadavg()[0]
             start = time.monotonic()
             subprocess.run([sys.executable, '-m', 'pytest', '-q', '-m', args.marker,
                             '-p', 'no:cacheprovider', f'--junitxml={junit}',
+                            f'--basetemp={basetemp}',
                             *args.pytest_args], cwd=ROOT, stdout=subprocess.DEVNULL,
                            stderr=subprocess.DEVNULL, check=False)
             wall = time.monotonic() - start
@@ -156,6 +165,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f'loop {k + 1}/{args.loops}: {len(seen)} tests in {wall:.0f} s (load '
                   f'{load:.1f} before), {len(failed)} failed'
                   + (': ' + ', '.join(failed) if failed else ''), flush=True)
+            keep = args.keep or (args.out.with_name(args.out.name + '.failed')
+                                 if args.out is not None else None)
+            if failed and keep is not None and basetemp.is_dir():
+                keep.mkdir(parents=True, exist_ok=True)
+                shutil.move(str(basetemp), str(keep / f'loop{k + 1}'))
+                print(f'  its test folders: {keep / f"loop{k + 1}"}', flush=True)
+            shutil.rmtree(basetemp, ignore_errors=True)
             if args.out is not None:
                 _write(args.out, {'loops': loops, 'failures': dict(failures.most_common()),
                                   'messages': messages, 'tests': len(runs),

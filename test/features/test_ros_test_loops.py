@@ -49,9 +49,10 @@ COUNTER = pathlib.Path(__file__).with_name('runs.txt')
 
 
 @pytest.mark.sample
-def test_fails_in_the_second_run() -> None:
+def test_fails_in_the_second_run(tmp_path) -> None:
     with COUNTER.open('a') as f:
         f.write('x')
+    (tmp_path / 'evidence.txt').write_text(str(len(COUNTER.read_text())))
     assert len(COUNTER.read_text()) != 2
 
 
@@ -85,6 +86,11 @@ def test_the_counts_are_written_after_each_loop_and_a_resumed_run_goes_on_from_t
     assert [loop['failed'] for loop in first['loops']] == [[], [test]]
     assert {loop['commit'] for loop in first['loops']} == {module.head_commit()}
     assert first['failures'] == {test: 1}
+    # The failed loop's test folders are kept beside the counts, and only those.
+    kept = sorted(p.relative_to(tmp_path / 'loops.json.failed').parts[0]
+                  for p in (tmp_path / 'loops.json.failed').rglob('evidence.txt'))
+    assert kept == ['loop2']
+    assert next((tmp_path / 'loops.json.failed').rglob('evidence.txt')).read_text() == '2'
     assert first['runs'] == {test: 2, sees: 2}
     # Two more, in all four: the file's two loops are not run again, their counts go on. (The
     # code under test is taken as unchanged: a checkout being edited differs from its HEAD,
