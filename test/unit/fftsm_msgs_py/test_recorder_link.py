@@ -64,6 +64,10 @@ def test_a_recorder_is_in_sight_by_its_status_or_by_its_reader_node() -> None:
     assert recorders_in_sight(0, ['joint_reader', 'recorder']) == 0  # (not a recorder's)
     # A subscriber matched before the graph knows its node's name may be the recorder's reader.
     assert recorders_in_sight(0, ['controller_node', UNKNOWN_NODE_NAME]) == 1
+    # (rclpy gives a new string each time, equal to the name, not the constant itself; a
+    # name that sorts before it is not one)
+    assert recorders_in_sight(0, [UNKNOWN_NODE_NAME.encode().decode()]) == 1
+    assert recorders_in_sight(0, ['A_viewer', '_NODE_NAME_A', '0_probe']) == 0
 
 
 def test_the_unknown_node_name_is_the_one_the_ros_graph_gives() -> None:
