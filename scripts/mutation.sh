@@ -33,7 +33,8 @@ while [ $# -gt 0 ]; do
         *) args+=("$1"); shift ;;
     esac
 done
-config="$(realpath "${args[0]:-$root/config/mutation/law.toml}")"
+given="$(realpath "${args[0]:-$root/config/mutation/law.toml}")"  # (the config as given)
+config="$given"
 config_shown="$(realpath --relative-base="$root" "$config")"
 name="$(basename "$config" .toml)${since:+-since-${since:0:7}}"  # the reports' names
 state="$root/.mutation/$name"  # the run's session, its config, its commit and its parts
@@ -73,8 +74,7 @@ export PATH="$root/.venv/bin:$PATH"
 export NUMBA_DISABLE_JIT=1
 if [ -n "$recheck" ]; then
     python "$root/scripts/mutation_recheck.py" "$root/docs/mutation/$name/survivors.txt" \
-        "$(realpath "${args[0]:-$root/config/mutation/law.toml}")" \
-        "$root/docs/mutation/$name/recheck.json" --commit "$commit"
+        "$given" "$root/docs/mutation/$name/recheck.json" --commit "$commit"
     exit 0
 fi
 session="$state/session.sqlite"

@@ -29,6 +29,7 @@ import tempfile
 import time
 import xml.etree.ElementTree as ET
 from collections import Counter
+from collections.abc import Iterable
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,10 +67,10 @@ def head_commit(root: Path = ROOT) -> str:
                           text=True, check=True).stdout.strip()
 
 
-def test_modules(junit: Path) -> set[str]:
-    """The files of the test modules one JUnit XML report ran (``test/features/test_x.py``)."""
-    return {case.get('classname', '').replace('.', '/') + '.py'
-            for case in ET.parse(junit).getroot().iter('testcase')}
+def module_files(tests: Iterable[str]) -> set[str]:
+    """The files of the modules of these test ids (``test.features.test_x::test_y``, as
+    :func:`results` gives them, to ``test/features/test_x.py``)."""
+    return {test.split('::', 1)[0].replace('.', '/') + '.py' for test in tests}
 
 
 def changed_code(commit: str, modules: set[str], root: Path = ROOT) -> list[str]:
@@ -105,8 +106,9 @@ def main(argv: list[str] | None = None) -> int:
                         "bags and the nodes' logs) are kept, as DIR/loop<N>/ (default: "
                         'beside --out, <out>.failed/; without --out, none are kept)')
     parser.add_argument('--resume', action='store_true',
-                        help='go on from the loops --out already holds (of the same code '
-                        'under test: src/ and test/)')
+                        help='go on from the loops --out already holds; refused if the '
+                        'code under test has changed since (src/, config/, the requirements, '
+                        "pyproject.toml, test/'s helpers, data and the modules the loops ran)")
     parser.add_argument('pytest_args', nargs='*', help='more pytest arguments (after --)')
     args = parser.parse_args(argv)
     if args.loops < 1:
@@ -149,10 +151,11 @@ def main(argv: list[str] | None = None) -> int:
                 print(f'loop {k + 1}: pytest wrote no report (collection failed?)',
                       file=sys.stderr)
                 return 2
-            seen = outcomes(junit)
-            modules |= test_modules(junit)
+            reported = results(junit)
+            seen = {test: outcome for test, (outcome, _) in reported.items()}
+            modules |= module_files(seen)
             failed = sorted(t for t, o in seen.items() if o == 'failed')
-            for test, (_, message) in results(junit).items():
+            for test, (_, message) in reported.items():
                 if message:
                     messages.setdefault(test, []).append(message.splitlines()[0][:300])
             for test, outcome in seen.items():

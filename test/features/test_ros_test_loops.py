@@ -161,5 +161,6 @@ def test_the_modules_run_are_read_from_the_report(tmp_path: Path) -> None:
                      '<testcase classname="test.features.test_run" name="test_b"/>'
                      '<testcase classname="test.unit.fftsm_sim.test_node" name="test_c"/>'
                      '</testsuite></testsuites>')
-    assert _module().test_modules(junit) == {'test/features/test_run.py',
-                                             'test/unit/fftsm_sim/test_node.py'}
+    module = _module()
+    assert module.module_files(module.outcomes(junit)) == {'test/features/test_run.py',
+                                                           'test/unit/fftsm_sim/test_node.py'}
