@@ -144,6 +144,11 @@ def test_surface_is_continuous_across_delta_and_finite_at_zero_error(name: str) 
     at = surface.evaluate(e1, e2)
     below = surface.evaluate(np.where(np.arange(N) == 0, gains.delta * (1 - 1e-12), e1), e2)
     assert not at.switched[0] and below.switched[0]
+    # |e1_i| = delta stays on the power branch when another joint is inside the region too
+    # (above, no joint was, so the region was never entered)
+    e1[1] = 0.5 * gains.delta
+    both = surface.evaluate(e1, e2)
+    assert not both.switched[0] and both.switched[1]
     np.testing.assert_allclose(at.s, below.s, rtol=1e-9)
     np.testing.assert_allclose(at.phi_dot, below.phi_dot, rtol=1e-7)
     zero = surface.evaluate(np.zeros(N), np.zeros(N))

@@ -6,7 +6,7 @@ import json
 import math
 import subprocess
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -562,3 +562,7 @@ def test_theorem1_bounds_map_the_gains_onto_eq_3() -> None:
     assert sliding == ProposedSystem(1.1, 0.4, 2 * 1.2, 2 * 0.9 - 1, 0.3, 0.7, 1.5).bound()
     assert reaching == ProposedSystem(2.0, 0.9, 2 * 1.4, 2 * 0.8 - 1, 0.2, 0.6, 2.0).bound()
     assert sliding != reaching
+    # a set built past the schema's check (the schema's ranges lie inside Theorem 1's
+    # conditions): beta2 = 0.7 gives the reaching law's beta = 0.4, outside 1/2 < beta < 1
+    sliding_unchecked, none = theorem1_bounds(replace(g, beta2=0.7))
+    assert none is None and sliding_unchecked == sliding
