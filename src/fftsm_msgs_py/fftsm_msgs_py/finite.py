@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from typing import TypeGuard
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -26,9 +25,15 @@ def _finite_loop(v: NDArray[np.float64]) -> bool:
 #: The float64 vectors the codecs and models pass: contiguous or strided, writable or read-only
 #: (a message's buffer). Compiled (or loaded from the cache) when this module is imported, so
 #: that no first message of a 1 kHz loop pays for it; any other type is numpy's.
-_VECTOR_TYPES = [numba.types.Array(numba.types.float64, 1, layout, readonly=readonly)
-                 for layout in ('C', 'A') for readonly in (False, True)]
-_finite_vector = kernel_for([numba.types.boolean(t) for t in _VECTOR_TYPES])(_finite_loop)
+def _vector_signatures() -> list[object]:
+    import numba
+
+    return [numba.types.boolean(numba.types.Array(numba.types.float64, 1, layout,
+                                                  readonly=readonly))
+            for layout in ('C', 'A') for readonly in (False, True)]
+
+
+_finite_vector = kernel_for(_vector_signatures)(_finite_loop)
 
 
 def all_finite(v: NDArray[np.float64]) -> bool:

@@ -16,6 +16,10 @@ loads it instead of compiling it (a fraction of a second, against about a second
 directory is not writable numba compiles in memory and says so once. Division keeps Python's
 error model: a division by zero raises ``ZeroDivisionError``, which the law turns into a
 ``LawError``, as it did before the kernels.
+
+In a process that chose plain Python (:func:`fftsm_msgs_py.kernel_mode.interpret`, before
+this module is imported: the launcher of ``fftsm run``, which only validates), every kernel is
+its function unchanged and numba is never imported.
 """
 
 from __future__ import annotations
@@ -24,13 +28,21 @@ import math
 from collections.abc import Callable
 from typing import TypeVar, cast
 
-import numba
+from fftsm_msgs_py import kernel_mode
 
 _F = TypeVar('_F', bound=Callable[..., object])
 
+#: The kernels of this process are plain Python (fixed when this module is first imported).
+INTERPRETED = kernel_mode.decide()
+
 
 def kernel(function: _F) -> _F:
-    """``numba.njit(cache=True)`` of ``function``, with its signature kept for type checking."""
+    """``numba.njit(cache=True)`` of ``function``, with its signature kept for type checking
+    (``function`` itself where the process interprets its kernels)."""
+    if INTERPRETED:
+        return function
+    import numba
+
     return cast(_F, numba.njit(cache=True)(function))
 
 
@@ -44,9 +56,14 @@ def power(x: float, y: float) -> float:
     return result
 
 
-def kernel_for(signatures: list[object]) -> Callable[[_F], _F]:
-    """:func:`kernel` compiled for exactly ``signatures`` (numba types) when it is defined,
-    not at its first call: for a kernel the 1 kHz loops call with several array types."""
+def kernel_for(signatures: Callable[[], list[object]]) -> Callable[[_F], _F]:
+    """:func:`kernel` compiled for exactly ``signatures()`` (numba types, made only where the
+    kernels are compiled) when it is defined, not at its first call: for a kernel the 1 kHz
+    loops call with several array types."""
     def decorate(function: _F) -> _F:
-        return cast(_F, numba.njit(signatures, cache=True)(function))
+        if INTERPRETED:
+            return function
+        import numba
+
+        return cast(_F, numba.njit(signatures(), cache=True)(function))
     return decorate

@@ -48,6 +48,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+#: Commands that build the law and the plant only to check their input, never to step them:
+#: their kernels run as plain Python, and numba is not loaded (fftsm_msgs_py.kernel_mode).
+VALIDATES_ONLY = frozenset({'run'})
 #: Commands whose --out directory holds exactly one invocation's output (fftsm_tools.outputs).
 CLAIMS_OUT = frozenset({'simulate', 'reproduce', 'compare', 'fixed-time', 'report'})
 #: Every command that writes into its --out: a place it cannot write is refused before it
@@ -72,6 +75,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     # its log) leaves every thread's Python traceback, as the nodes do.
     enable_fault_tracebacks()
     words = list(sys.argv[1:] if argv is None else argv)
+    if words and words[0] in VALIDATES_ONLY:
+        from fftsm_msgs_py import kernel_mode
+
+        kernel_mode.interpret()  # (before the command's modules define any kernel)
     parser = build_parser(words[0] if words else None)
     args = parser.parse_args(words)
     command = getattr(args, 'command', None)
