@@ -23,6 +23,18 @@ from fftsm_tools.figures.backend import pyplot
 Series = Mapping[str, NDArray[np.float64]]
 #: PNG encoding of the figures: zlib's fastest level (the files are a few percent larger).
 PNG = {'dpi': 120, 'pil_kwargs': {'compress_level': 1}}
+
+
+def save_png(fig: Any, path: Path) -> None:
+    """``fig`` as a PNG (:data:`PNG`), its log axes' ticks made only where they are drawn
+    (:mod:`~fftsm_tools.figures.ticks`: the same image; 0.94 of the CPU time of a report's
+    figures, 3 interleaved pairs, warm)."""
+    from fftsm_tools.figures.ticks import trim_log_ticks
+
+    trim_log_ticks(fig)
+    fig.savefig(path, **PNG)
+
+
 #: Fixed margins (figure fractions) instead of a layout engine measuring every label.
 _MARGINS = {'left': 0.09, 'right': 0.98, 'bottom': 0.12, 'top': 0.91}
 #: A title over a logarithmic axis, put at the axes' top: matplotlib would first look for
@@ -81,7 +93,7 @@ def plot_joints(series: Series, key: str, ylabel: str, title: str, path: Path,
     ax.grid(True, alpha=0.3)
     ax.legend(ncol=4, fontsize=8)
     _mark_events(ax, events)
-    fig.savefig(path, **PNG)
+    save_png(fig, path)
     plt.close(fig)
     return drawn
 
@@ -121,7 +133,7 @@ def plot_joint_panels(series: Series, key: str, unit: str, title: str, path: Pat
             ax.axvline(at, color='tab:red', lw=0.8, ls=':')
     ax.set_xlabel(f't (s); {key} per joint ({unit})', fontsize=8)
     fig.suptitle(title)
-    fig.savefig(path, **PNG)
+    save_png(fig, path)
     plt.close(fig)
     return drawn
 
@@ -148,7 +160,7 @@ def plot_overlay_norm(runs: Mapping[str, Series], key: str, tol: float, ylabel: 
     ax.grid(True, which='both', alpha=0.3)
     ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     _mark_events(ax, events)
-    fig.savefig(path, **PNG)
+    save_png(fig, path)
     plt.close(fig)
     return drawn
 
@@ -170,7 +182,7 @@ def plot_base(runs: Mapping[str, Series], path: Path) -> Drawn:
     ax.set_title('Base rotation caused by the arm (free-floating base)')
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.savefig(path, **PNG)
+    save_png(fig, path)
     plt.close(fig)
     return drawn
 

@@ -62,7 +62,7 @@ def plot_timing(runs: Mapping[str, Mapping[str, NodeTiming]], path: Path) -> Pat
     quantity, as fractions of each run's samples on logarithmic axes; None when no run has
     any."""
     from fftsm_tools.figures.backend import pyplot
-    from fftsm_tools.figures.runs import LOG_TITLE, PNG
+    from fftsm_tools.figures.runs import LOG_TITLE, save_png
 
     nodes = [n for n in (SIM_NODE, CONTROLLER_NODE) if any(n in r for r in runs.values())]
     if not nodes:
@@ -90,6 +90,6 @@ def plot_timing(runs: Mapping[str, Mapping[str, NodeTiming]], path: Path) -> Pat
     # draw, which on these log axes cost as much as the figure itself (0.5 s).
     fig.subplots_adjust(left=0.09, right=0.985, bottom=0.09 / len(nodes) + 0.03,
                         top=1 - 0.1 / len(nodes), wspace=0.25, hspace=0.35)
-    fig.savefig(path, **PNG)
+    save_png(fig, path)
     plt.close(fig)
     return path
