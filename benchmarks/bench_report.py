@@ -13,6 +13,9 @@ reading the bag (``read_bag`` without the metrics), the metrics (``compute_metri
 plots (``plot_run``), the replay (``write_replay``), the page (``index_html``) and the rest
 (JSON and series files); each phase is timed by wrapping those functions wherever the
 report's modules hold them, so the same split works for the code of an older commit.
+The report is written as ``fftsm report`` writes it: with ``default_workers()`` processes
+where the code has them, and then the replay is drawn in the second process, where no wrapper
+times it ("replay" is left out, and "rest" holds the wait for it).
 
 With ``--baseline-rev REV`` the code of that commit (a ``git archive`` of its src/ and config/
 first on ``PYTHONPATH``) is measured too, in turn with this checkout's, ``--pairs`` times, and
@@ -87,7 +90,12 @@ for name, module in list(sys.modules.items()):
                 setattr(module, attr, wrappers[id(value)])
 from pathlib import Path
 start = time.perf_counter()
-report.write_report([Path(bag)], Path(out))
+import inspect
+how = {}
+if 'workers' in inspect.signature(report.write_report).parameters:  # as fftsm report does
+    from fftsm_tools.figures.pool import default_workers
+    how['workers'] = default_workers()
+report.write_report([Path(bag)], Path(out), **how)
 total = time.perf_counter() - start
 spent['read'] = spent.get('read', 0.0) - spent.get('metrics', 0.0)
 spent['rest'] = total - sum(spent.values())

@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from fftsm_tools.argtypes import int_at_least
+
 
 def register(sub: Any) -> None:
     parser = sub.add_parser(
@@ -25,6 +27,10 @@ def register(sub: Any) -> None:
                         help='node whose ~/ introspection topics to read '
                         '(default: controller_node)')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+    parser.add_argument('--workers', type=int_at_least(1), default=None, metavar='N',
+                        help='processes that draw the figures, this one included (default: 2 '
+                        'when this process may use 2 CPUs or more, else 1; see '
+                        'docs/reports.md)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.set_defaults(func=run)
 
@@ -32,13 +38,15 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from fftsm_msgs_py.contract import CONTROLLER_NODE
     from fftsm_tools.errors import ToolsError
+    from fftsm_tools.figures.pool import default_workers
     from fftsm_tools.report import run_names, write_report
 
     try:
         if args.out.exists() and not args.out.is_dir():
             raise ToolsError(f'--out {str(args.out)!r} is a file, not a directory')
         reports = write_report(args.bags, args.out, args.controller_node or CONTROLLER_NODE,
-                               plots=not args.no_plots, progress=not args.quiet)
+                               plots=not args.no_plots, progress=not args.quiet,
+                               workers=args.workers or default_workers())
     except ToolsError as err:
         print(f'fftsm report: {err}', file=sys.stderr)
         return 2

@@ -252,7 +252,10 @@ def write_report(out: Path, scenario: str | None = None) -> None:
         return
     try:
         print(f'fftsm run: writing the report of {out / "bag"} ...', file=sys.stderr)
-        report.write_report([out / 'bag'], out / 'report', scenario=scenario)
+        from fftsm_tools.figures.pool import default_workers
+
+        report.write_report([out / 'bag'], out / 'report', scenario=scenario,
+                            workers=default_workers())
         metrics = json.loads((out / 'report' / 'metrics.json').read_text(encoding='utf-8'))
         print(f'fftsm run: {summary_line(metrics)}; report in {out / "report"}/index.html',
               file=sys.stderr)

@@ -8,6 +8,7 @@ import dataclasses
 import json
 import sys
 from collections.abc import Sequence
+from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from fftsm_msgs_py.contract import CONTROLLER_NODE
 from fftsm_tools.errors import ToolsError
+from fftsm_tools.figures.pool import FigurePool
 from fftsm_tools.report.documents import (
     details_document,
     file_name,
@@ -61,28 +63,43 @@ def write_replay_of(report: BagReport, path: Path) -> Path | None:
 
 
 def write_report(bags: Sequence[Path | str], out: Path, controller_node: str = CONTROLLER_NODE,
-                 plots: bool = True, progress: bool = False, scenario: str | None = None
-                 ) -> list[BagReport]:
+                 plots: bool = True, progress: bool = False, scenario: str | None = None,
+                 workers: int = 1) -> list[BagReport]:
     """Read ``bags`` and write their report into ``out`` (what ``fftsm report`` does).
     ``scenario``: the scenario's name for a bag that does not record it (``fftsm run`` knows
-    it)."""
-    reports = [read_bag(bag, controller_node, progress) for bag in bags]
-    if scenario is not None:
-        reports = [r if r.scenario else dataclasses.replace(r, scenario=scenario)
-                   for r in reports]
-    write_reports(reports, out, plots)
+    it). ``workers``: processes that draw the figures (:class:`FigurePool`; its workers
+    start before the bags are read, and import while they are)."""
+    with FigurePool(workers if plots else 1) as pool:
+        reports = [read_bag(bag, controller_node, progress) for bag in bags]
+        if scenario is not None:
+            reports = [r if r.scenario else dataclasses.replace(r, scenario=scenario)
+                       for r in reports]
+        write_reports(reports, out, plots, pool)
     return reports
 
 
-def write_reports(reports: Sequence[BagReport], out: Path, plots: bool = True) -> list[Path]:
+def write_reports(reports: Sequence[BagReport], out: Path, plots: bool = True,
+                  pool: FigurePool | None = None) -> list[Path]:
     """``out/metrics.json``, ``out/report.json``, the series (``.npz``), the plots and
-    ``out/index.html`` of bags already read; returns the files written."""
+    ``out/index.html`` of bags already read; returns the files written. ``pool``: the replay
+    and the timing histograms are drawn by its workers while this process draws the rest
+    (about half of the figures' time each, for one bag)."""
     if not reports:
         raise ToolsError('no bag to report on')
     out.mkdir(parents=True, exist_ok=True)
     names = run_names([r.path for r in reports])
     by_name = dict(zip(names, reports, strict=True))
     single = len(reports) == 1
+    handed: list[Future[Path | None]] = []
+    if plots:
+        from fftsm_tools.report.timing import TIMING_FIGURE, plot_timing
+
+        pool = pool or FigurePool()
+        # handed away first: the workers draw them while this process writes and draws the rest
+        if single:
+            handed.append(pool.submit(write_replay_of, reports[0], out / REPLAY))
+        handed.append(pool.submit(plot_timing, {n: r.timing for n, r in by_name.items()},
+                                  out / TIMING_FIGURE))
     written: list[Path] = []
     metrics: Any = metrics_document(reports[0]) if single else {
         n: metrics_document(r) for n, r in by_name.items()}
@@ -103,17 +120,8 @@ def write_reports(reports: Sequence[BagReport], out: Path, plots: bool = True) -
         events = [(ch.t, ch.label if single else f'{n}: {ch.label}')
                   for n, r in by_name.items() for ch in r.changes]
         images = plot_run({n: r.series for n, r in by_name.items()}, out, events)
+        images += [p for p in (f.result() for f in handed) if p is not None]
         written += images
-        replay = write_replay_of(reports[0], out / REPLAY) if single else None
-        if replay is not None:
-            images.append(replay)
-            written.append(replay)
-        from fftsm_tools.report.timing import TIMING_FIGURE, plot_timing
-
-        timing = plot_timing({n: r.timing for n, r in by_name.items()}, out / TIMING_FIGURE)
-        if timing is not None:
-            images.append(timing)
-            written.append(timing)
     (out / 'index.html').write_text(index_html(by_name, [p.name for p in images]),
                                     encoding='utf-8')
     written.append(out / 'index.html')
