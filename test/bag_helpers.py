@@ -97,7 +97,7 @@ def check_bag(bag: Path, topics: Sequence[str]) -> dict[str, list[Any]]:
     return by_topic
 
 
-def once_per_stamp(states: Sequence[tuple[int, Any, Any]]
+def once_per_stamp(states: Sequence[tuple[Any, ...]]
                    ) -> tuple[np.ndarray, np.ndarray, int]:
     """``(stamp_ns, position, velocity)`` of joint states in bag order -> the stamps, the
     positions in stamp order with one row a stamp, and how many repeats were dropped.
@@ -118,10 +118,12 @@ def once_per_stamp(states: Sequence[tuple[int, Any, Any]]
     return stamps, positions, len(states) - len(first)
 
 
-def joint_states_of(bag: Path) -> list[tuple[int, Any, Any]]:
-    """``(stamp_ns, position, velocity)`` of a bag's /joint_states, in bag order."""
+def joint_states_of(bag: Path, fields: tuple[str, ...] = ('position', 'velocity')
+                    ) -> list[tuple[Any, ...]]:
+    """``(stamp_ns, *fields)`` of a bag's /joint_states, in bag order (by default
+    ``(stamp_ns, position, velocity)``)."""
     return [(m['header']['stamp']['sec'] * 10**9 + m['header']['stamp']['nanosec'],
-             m['position'], m['velocity'])
+             *(m[f] for f in fields))
             for topic, _, _, m in read_rosbags(bag) if topic == '/joint_states']
 
 

@@ -53,13 +53,11 @@ class Probe:
         self.spinner.close()
 
 
-def _bag_states(bag: Path) -> list[tuple[int, Any, Any, Any]]:
+def _bag_states(bag: Path) -> list[tuple[Any, ...]]:
     """``(stamp_ns, position, velocity, effort)`` of a bag's /joint_states, in bag order."""
-    from bag_helpers import read_rosbags
+    from bag_helpers import joint_states_of
 
-    return [(m['header']['stamp']['sec'] * 10**9 + m['header']['stamp']['nanosec'],
-             m['position'], m['velocity'], m['effort'])
-            for topic, _, _, m in read_rosbags(bag) if topic == contract.JOINT_STATES]
+    return joint_states_of(bag, ('position', 'velocity', 'effort'))
 
 
 def _recorded_lockstep_run(tmp_path: Path, scenario: str, duration: float) -> list[Any]:

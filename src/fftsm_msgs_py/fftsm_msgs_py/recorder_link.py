@@ -150,9 +150,11 @@ def recorders_in_sight(status_publishers: int, subscriber_nodes: Iterable[str]) 
     Discovery matches endpoints one by one: under load a simulator had matched the recorder's
     /joint_states reader but not yet its status writer, started without it, and ran ungated
     until the first status (a slow recorder then lost states, and the lag it had by then was
-    forgiven). The reader's node name comes later still, in a discovery message of its own: a
-    ROS test loop lost the first 11 states of a run that way, the reader matched and not yet
-    named."""
+    forgiven). The reader's node name comes later still, in a discovery message of its own, so
+    a reader matched and not yet named counts too. (A ROS test loop lost the first 11 states
+    of a run with no recorder in sight; that an unnamed reader was the cause is one of two
+    explanations that fit, the other a subscriber left by a killed process, which fftsm run's
+    ``min_recorders`` closes: docs/testing.md.)"""
     readers = sum(1 for name in subscriber_nodes
                   if name.endswith(RECORDER_READER_ENDING) or name == UNKNOWN_NODE_NAME)
     return max(status_publishers, readers)

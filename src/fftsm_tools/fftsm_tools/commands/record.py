@@ -146,6 +146,7 @@ def _run(args: argparse.Namespace) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     start = time.monotonic()
     node: Recorder | None = None
+    executor: Any = None
 
     def finalise() -> None:
         try:
@@ -188,6 +189,8 @@ def _run(args: argparse.Namespace) -> int:
         raise
     finally:
         finalise()
+        if executor is not None:
+            executor.shutdown()  # first: it holds the node's entities (as runtime.run_node)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
