@@ -354,3 +354,64 @@ def test_fftsm_run_deactivates_the_controller_before_it_stops_on_ctrl_c(
     assert 'deactivate: inactive' in log.read_text(errors='replace')
     commands = _read(tmp_path / 'run' / 'bag', contract.COMMANDS)
     assert commands and not np.asarray(commands[-1].data).any()  # the last one is zero
+
+
+#: A reader of the commands in a process of its own: "ready" once it sees the controller's
+#: command publisher, then one line a command.
+_COMMAND_READER = """
+import rclpy
+from std_msgs.msg import Float64MultiArray
+from fftsm_msgs_py import contract, qos
+rclpy.init()
+node = rclpy.create_node('command_reader')
+node.create_subscription(Float64MultiArray, contract.COMMANDS,
+                         lambda m: print(' '.join(map(repr, m.data)), flush=True), qos.STREAM_QOS)
+while node.count_publishers(contract.COMMANDS) == 0:
+    rclpy.spin_once(node, timeout_sec=0.05)
+print('ready', flush=True)
+rclpy.spin(node)
+"""
+
+
+def test_the_deactivation_ends_only_once_its_zero_command_is_acknowledged(bench: Bench) -> None:
+    """fftsm run stops the nodes once the deactivation is answered: a reader that could not
+    take the zero command yet (here a stopped process; in a loop of ROS tests, a starved
+    recorder) still gets it, because the transition waits (at most ZERO_COMMAND_WAIT_S) for
+    every reliable reader to acknowledge it."""
+    import sys
+    import threading
+
+    from fftsm_controller.controller_node import ZERO_COMMAND_WAIT_S
+
+    reader = subprocess.Popen([sys.executable, '-u', '-c', _COMMAND_READER], env=ros_env(),
+                              stdout=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(line.strip() for line in reader.stdout or ()),
+                     daemon=True).start()
+    try:
+        assert bench.change('configure') and bench.change('activate')
+        bench.answered(0.001, np.full(N, 0.3), np.zeros(N))
+        wait_for(lambda: 'ready' in lines, 60.0, 'the reader to see the command publisher')
+        pub = bench.node._command_pub
+        assert pub is not None
+        wait_for(lambda: pub.get_subscription_count() == 2, 60.0, 'the reader to be matched')
+        reader.send_signal(signal.SIGSTOP)  # it can acknowledge nothing now
+        resumed: list[float] = []
+
+        def resume() -> None:
+            resumed.append(time.monotonic())
+            reader.send_signal(signal.SIGCONT)
+
+        timer = threading.Timer(0.5 * ZERO_COMMAND_WAIT_S, resume)
+        timer.start()
+        assert bench.change('deactivate')
+        answered = time.monotonic()
+        timer.join()
+        assert resumed and answered > resumed[0], (
+            'the deactivation was answered while its zero command was unacknowledged')
+        zero = ' '.join(['0.0'] * N)
+        wait_for(lambda: zero in lines, 20.0, 'the stopped reader to get the zero command')
+    finally:
+        reader.send_signal(signal.SIGCONT)
+        reader.terminate()
+        reader.wait(timeout=30)
