@@ -123,3 +123,12 @@ def test_a_run_that_asks_for_its_recorder_waits_until_one_is_in_sight() -> None:
     # Without a window nothing is waited for: min_recorders does not apply.
     gate = StartGate(min_subscribers=2, start_delay=0.0, recorder_window=0, min_recorders=1)
     assert gate.check(1.0, 2, 1, 0, None, _nobody) == StartCheck(True)
+
+
+def test_more_subscribers_than_asked_for_or_a_second_command_publisher_still_start() -> None:
+    """The counts are lower bounds: a second viewer of the states, or a second command
+    publisher (another controller, a `ros2 topic pub`), does not hold the start back."""
+    for subscribers, command_publishers in ((3, 1), (2, 2), (5, 3)):
+        gate = StartGate(min_subscribers=2, start_delay=0.0, recorder_window=0)
+        assert gate.check(1.0, subscribers, command_publishers, 0, None, _nobody) == \
+            StartCheck(True), (subscribers, command_publishers)
