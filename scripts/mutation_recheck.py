@@ -55,6 +55,35 @@ def moved(diff: str, paths: dict[str, str]) -> str:
     return head if hunks is None else f'{head}\n@@{hunks}'
 
 
+def by_content(diff: str) -> tuple[str, str, str] | None:
+    """``(path, old text, new text)`` of a one-hunk diff, for a diff that ``patch`` refuses.
+
+    cosmic-ray makes its diffs from ``source.split('\\n')``, which gives a file that ends with
+    a newline one more, empty, line: a mutant of the last line has that phantom line removed
+    and added again, and ``patch`` finds no such line. Without it the hunk's old and new text
+    are replaced as text (None for a diff of several hunks)."""
+    lines = diff.splitlines()
+    hunks = [i for i, line in enumerate(lines) if line.startswith('@@')]
+    heads = [line[len('+++ b/'):] for line in lines if line.startswith('+++ b/')]
+    if len(hunks) != 1 or len(heads) != 1:
+        return None
+    body = lines[hunks[0] + 1:]
+    old = [line[1:] for line in body if line[:1] in (' ', '-')]
+    new = [line[1:] for line in body if line[:1] in (' ', '+')]
+    if old and new and old[-1] == new[-1] == '':  # the phantom line after the file's end
+        old, new = old[:-1], new[:-1]
+    return heads[0], '\n'.join(old), '\n'.join(new)
+
+
+def replace_once(path: Path, old: str, new: str) -> bool:
+    """Replace ``old`` by ``new`` in ``path`` if it occurs exactly once."""
+    text = path.read_text()
+    if text.count(old) != 1:
+        return False
+    path.write_text(text.replace(old, new))
+    return True
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('survivors', type=Path)
@@ -70,15 +99,22 @@ def main() -> None:
     for where, original in survivors(args.survivors.read_text()):
         diff = moved(original, paths)
         patch = ['patch', '-p1', '-s', '--no-backup-if-mismatch']
+        content = None
         if subprocess.run(patch, input=diff, text=True, capture_output=True).returncode:
-            unapplied.append(where)
-            continue
+            content = by_content(diff)
+            if content is None or not replace_once(Path(content[0]), content[1], content[2]):
+                unapplied.append(where)
+                continue
         try:
             run = subprocess.run(command, capture_output=True, timeout=timeout)
             dead = run.returncode != 0
         except subprocess.TimeoutExpired:
             dead = True
-        subprocess.run([*patch, '-R'], input=diff, text=True, check=True, capture_output=True)
+        if content is None:
+            subprocess.run([*patch, '-R'], input=diff, text=True, check=True,
+                           capture_output=True)
+        elif not replace_once(Path(content[0]), content[2], content[1]):
+            raise SystemExit(f'mutation_recheck: cannot take back {where} from {content[0]}')
         (killed if dead else living).append(where)
         print(f"{'killed' if dead else 'survives'}: {where}", flush=True)
     result = {'commit': args.commit, 'survivors': len(killed) + len(living) + len(unapplied),

@@ -207,3 +207,30 @@ def test_the_renames_are_those_git_finds_between_the_commit_and_head(tmp_path: P
     git('commit', '-qm', 'moved')
     assert mutation_recheck.renames(first, tmp_path) == {'pkg/old.py': 'pkg/room/new.py'}
     assert mutation_recheck.renames(git('rev-parse', 'HEAD').strip(), tmp_path) == {}
+
+
+def test_a_mutant_of_a_files_last_line_is_applied_by_its_text(tmp_path: Path) -> None:
+    """cosmic-ray's diffs split the source on newlines, so a mutant of the last line can also
+    remove and add an empty line past the file's end, which patch cannot find: the recheck
+    replaces the hunk's text instead. The case met: law_rest's module-level assert, the last
+    line of gains.py."""
+    text = (REPORTS / 'law_rest' / 'survivors.txt').read_text()
+    where = ('src/fftsm_controller/fftsm_controller/law/gains.py:305:18 '
+             'core/ReplaceComparisonOperator_Eq_GtE 2')
+    diff = dict(mutation_recheck.survivors(text))[where]
+    assert diff.endswith('\n-\n+assert GAIN_NAMES >= tuple(f.name for f in fields(Gains)), '
+                         "'Gains fields must follow GAIN_SPECS'\n+\n")  # (the phantom line)
+    path, old, new = mutation_recheck.by_content(diff) or ('', '', '')
+    assert path == 'src/fftsm_controller/fftsm_controller/law/gains.py'
+    original = (ROOT / path).read_text()
+    target = tmp_path / 'gains.py'
+    target.write_text(original)
+    assert mutation_recheck.replace_once(target, old, new)
+    assert target.read_text() == original.replace('assert GAIN_NAMES ==', 'assert GAIN_NAMES >=')
+    assert mutation_recheck.replace_once(target, new, old)
+    assert target.read_text() == original
+    # A text that is not there, or there twice, is not replaced; several hunks are not read.
+    assert not mutation_recheck.replace_once(target, 'y = 3', 'y = 4')
+    target.write_text(original + original)
+    assert not mutation_recheck.replace_once(target, old, new)
+    assert mutation_recheck.by_content(diff + '@@ -1 +1 @@\n-x = 1\n+x = 2\n') is None
