@@ -376,8 +376,12 @@ def test_random_parameter_changes_keep_a_valid_gains_set_in_use_and_refusals_cha
                 assert result.reason
     assert _values(node) == expected  # accepted values in place, refused ones unchanged
     gains = make_gains({name: node.get_parameter(name).value for name in GAIN_NAMES})
+    not_ready = node.counters['not_ready']
     parameter_bench.step()
     assert node.active_gains == gains
+    # ... and the node keeps its model: a ROS loop once found it without one after this test
+    # (every later state not_ready), the change that did it unknown
+    assert node.counters['not_ready'] == not_ready, ('the node lost its model', changes)
 
 
 @pytest.mark.ros  # (a node in this process: the ROS loops run it)
