@@ -60,8 +60,9 @@ def by_content(diff: str) -> tuple[str, str, str] | None:
 
     cosmic-ray makes its diffs from ``source.split('\\n')``, which gives a file that ends with
     a newline one more, empty, line: a mutant of the last line has that phantom line removed
-    and added again, and ``patch`` finds no such line. Without it the hunk's old and new text
-    are replaced as text (None for a diff of several hunks)."""
+    and added again, and ``patch`` finds no such line. As text, the phantom line is only the
+    file's last newline, so the hunk's old text is found as it is (None for a diff of several
+    hunks)."""
     lines = diff.splitlines()
     hunks = [i for i, line in enumerate(lines) if line.startswith('@@')]
     heads = [line[len('+++ b/'):] for line in lines if line.startswith('+++ b/')]
@@ -70,8 +71,6 @@ def by_content(diff: str) -> tuple[str, str, str] | None:
     body = lines[hunks[0] + 1:]
     old = [line[1:] for line in body if line[:1] in (' ', '-')]
     new = [line[1:] for line in body if line[:1] in (' ', '+')]
-    if old and new and old[-1] == new[-1] == '':  # the phantom line after the file's end
-        old, new = old[:-1], new[:-1]
     return heads[0], '\n'.join(old), '\n'.join(new)
 
 
