@@ -65,15 +65,20 @@ def test_interpreted_kernels_validate_as_the_compiled_ones_without_numba() -> No
     assert [isinstance(r, str) for r in results] == [False] * 7 + [True] * 4, results
 
 
+def _printed(code: str) -> list[str]:
+    """The words ``code`` prints, run in a fresh process."""
+    return subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          check=True).stdout.split()
+
+
 def test_the_choice_is_made_once_when_the_first_kernel_module_is_imported() -> None:
     code = ('from fftsm_msgs_py import jit, kernel_mode\n'
             'from fftsm_msgs_py.finite import all_finite\n'
             'import numpy as np\n'
             'print(kernel_mode.interpret(), jit.INTERPRETED, type(jit.power).__name__,'
             ' all_finite(np.array([1.0, np.inf])))')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         check=True).stdout.split()
-    assert out == ['False', 'False', 'CPUDispatcher', 'False']  # too late: compiled it stays
+    # too late: compiled it stays
+    assert _printed(code) == ['False', 'False', 'CPUDispatcher', 'False']
     code = ('from fftsm_msgs_py import kernel_mode\n'
             'print(kernel_mode.interpret())\n'
             'from fftsm_msgs_py import jit\n'
@@ -81,6 +86,4 @@ def test_the_choice_is_made_once_when_the_first_kernel_module_is_imported() -> N
             'import numpy as np, sys\n'
             'print(jit.INTERPRETED, type(jit.power).__name__, all_finite(np.ones(3)),'
             ' all_finite(np.array([1.0, np.nan])), "numba" in sys.modules)')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         check=True).stdout.split()
-    assert out == ['True', 'True', 'function', 'True', 'False', 'False']
+    assert _printed(code) == ['True', 'True', 'function', 'True', 'False', 'False']
