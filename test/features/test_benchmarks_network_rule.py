@@ -30,7 +30,7 @@ spec.loader.exec_module(module)
 from fftsm_msgs_py import domain_lease
 print(json.dumps({'domain': os.environ.get('ROS_DOMAIN_ID'),
                   'range': os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE'),
-                  'held': sorted(domain_lease._held)}))
+                  'held': domain_lease.held()}))
 """
 
 

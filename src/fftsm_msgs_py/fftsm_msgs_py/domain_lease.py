@@ -21,7 +21,9 @@ from typing import IO
 #: below Linux's ephemeral range (domain 0, the default, is left to everyone else).
 DOMAINS = range(1, 102)
 
-_held: dict[int, IO[bytes]] = {}
+#: This process's locks, by lock file: a lease is one id in one folder, so an id held in the
+#: user's folder does not hide the same id in another (a test's own folder).
+_held: dict[Path, IO[bytes]] = {}
 
 
 def lease_folder() -> Path:
@@ -41,22 +43,33 @@ def lease_domain_id(folder: Path | None = None, start: int | None = None) -> int
     ids = list(DOMAINS)
     first = (os.getpid() if start is None else start) % len(ids)
     for domain in ids[first:] + ids[:first]:
-        if domain in _held:
+        lock = _lock_file(folder, domain)
+        if lock in _held:
             continue
-        handle = (folder / f'{domain}.lock').open('ab')
+        handle = lock.open('ab')
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             handle.close()
             continue
-        _held[domain] = handle
+        _held[lock] = handle
         return domain
     raise RuntimeError(f'every ROS domain id {DOMAINS.start}-{DOMAINS.stop - 1} is held by '
                        f'another fftsm process (lock files in {folder})')
 
 
-def release(domain: int) -> None:
-    """Give back a domain id this process holds."""
-    handle = _held.pop(domain, None)
+def held(folder: Path | None = None) -> list[int]:
+    """The domain ids this process holds in ``folder`` (default :func:`lease_folder`), sorted."""
+    folder = lease_folder() if folder is None else folder
+    return sorted(domain for domain in DOMAINS if _lock_file(folder, domain) in _held)
+
+
+def release(domain: int, folder: Path | None = None) -> None:
+    """Give back a domain id this process holds in ``folder`` (default :func:`lease_folder`)."""
+    handle = _held.pop(_lock_file(lease_folder() if folder is None else folder, domain), None)
     if handle is not None:
         handle.close()
+
+
+def _lock_file(folder: Path, domain: int) -> Path:
+    return folder.absolute() / f'{domain}.lock'

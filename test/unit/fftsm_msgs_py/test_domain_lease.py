@@ -34,24 +34,38 @@ def test_a_domain_another_process_holds_is_not_given_until_it_is_gone(tmp_path: 
         assert theirs == DOMAINS[4]
         mine = lease_domain_id(tmp_path, start=4)  # the same start: the next id
         assert mine == DOMAINS[5]
-        release(mine)
+        release(mine, tmp_path)
     finally:
         proc.kill()
         proc.wait()
     # Killed, the holder's lock went with it.
     again = lease_domain_id(tmp_path, start=4)
     assert again == theirs
-    release(again)
+    release(again, tmp_path)
 
 
 def test_one_process_never_takes_an_id_twice_and_a_released_one_is_free(tmp_path: Path) -> None:
     first = lease_domain_id(tmp_path, start=0)
     second = lease_domain_id(tmp_path, start=0)
     assert (first, second) == (DOMAINS[0], DOMAINS[1])
-    release(first)
+    release(first, tmp_path)
     assert lease_domain_id(tmp_path, start=0) == first
-    release(first)
-    release(second)
+    release(first, tmp_path)
+    release(second, tmp_path)
+
+
+def test_an_id_held_in_one_folder_does_not_hide_it_in_another(tmp_path: Path) -> None:
+    # The test process holds an id in the user's folder (test/conftest.py) while these tests
+    # lease from their own: that id must still be free there (when it was not, these tests
+    # failed whenever the process's own id was one they expected).
+    mine = lease_domain_id(tmp_path / 'user', start=0)
+    assert lease_domain_id(tmp_path / 'test', start=0) == mine == DOMAINS[0]
+    assert domain_lease.held(tmp_path / 'user') == domain_lease.held(tmp_path / 'test') == [mine]
+    release(mine, tmp_path / 'test')
+    assert domain_lease.held(tmp_path / 'test') == []
+    assert domain_lease.held(tmp_path / 'user') == [mine]
+    release(mine, tmp_path / 'user')
+    assert domain_lease.held(tmp_path / 'user') == []
 
 
 def test_the_search_wraps_around_and_says_when_every_id_is_held(
@@ -65,7 +79,7 @@ def test_the_search_wraps_around_and_says_when_every_id_is_held(
             lease_domain_id(tmp_path, start=2)
     finally:
         for domain in held:
-            release(domain)
+            release(domain, tmp_path)
         proc.kill()
         proc.wait()
     assert theirs == 3
@@ -91,10 +105,10 @@ def test_the_shell_set_up_leases_like_the_python_side(tmp_path: Path) -> None:
         assert shell.stdout is not None
         assert int(shell.stdout.readline()) == free
         for domain in held:
-            release(domain)
+            release(domain, folder)
         mine = lease_domain_id(folder, start=DOMAINS.index(free))  # its turn: taken, skipped
         assert mine != free
-        release(mine)
+        release(mine, folder)
     finally:
         shell.kill()
         shell.wait()
