@@ -405,6 +405,27 @@ def test_a_refused_parameter_change_names_the_value_and_the_rule(
 
 
 @pytest.mark.ros  # (a node in this process: the ROS loops run it)
+def test_a_per_joint_gain_that_does_not_fit_the_arm_is_refused_and_the_node_commands_on(
+        parameter_bench: _ParameterBench) -> None:
+    # A ROS loop found the node unconfigured after the random changes above: a gamma_joint of
+    # 3 entries for the 7 joints passed the review, and the step that applied it raised in
+    # the law and sent the node to error processing (docs/testing.md).
+    from rclpy.parameter import Parameter
+
+    node = parameter_bench.bench.node
+    parameter_bench.paper_gains()
+    before = _values(node)
+    (refused,) = node.set_parameters([Parameter('gamma_joint', value=[0.5, 1.0, 1.5])])
+    assert not refused.successful
+    assert 'gamma_joint=[0.5, 1.0, 1.5]: expected one entry (every joint) or n = 7' in \
+        refused.reason
+    assert _values(node) == before
+    commands = node.counters['commands']
+    parameter_bench.step()
+    assert node.counters['commands'] == commands + 1 and node._step.core is not None
+
+
+@pytest.mark.ros  # (a node in this process: the ROS loops run it)
 @pytest.mark.filterwarnings('ignore::RuntimeWarning')
 def test_gains_that_break_the_law_core_cost_the_commands_not_the_node(
         parameter_bench: _ParameterBench) -> None:

@@ -194,9 +194,10 @@ class ControllerNode(ManagedNode):
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate a proposed change as a whole set; accepted gains apply at the next step."""
         step = self._step
+        n_joints = None if step.core is None or self.joints is None else len(self.joints)
         result = review([(p.name, p.value) for p in params],
-                        None if step.core is None else step.next_gains, self._value,
-                        self._declaring)
+                        None if n_joints is None else step.next_gains, self._value,
+                        self._declaring, n_joints)
         if result.reason and not self._declaring:
             self.counters['rejected_parameter_changes'] += 1
             self.get_logger().warning(f'rejected parameter change: {result.reason}')

@@ -156,14 +156,16 @@ class Review(NamedTuple):
 
 
 def review(params: Sequence[tuple[str, Any]], current: Any, get: Values,
-           declaring: bool = False) -> Review:
+           declaring: bool = False, n_joints: int | None = None) -> Review:
     """The change ``params`` ((name, value) pairs) to the controller's parameters.
 
     Each value is checked on its own first (the first refused one gives the reason; rcl's
     own parameters, ``use_sim_time`` ..., are rclpy's business). While ``declaring``, that is
-    all (the cross-field rules run once every parameter is declared). Then the gains of the
-    change over ``current`` (the set the next step uses) as one whole set, or, with
-    ``current`` None (no law yet), over the declared values ``get`` gives.
+    all (the cross-field rules run once every parameter is declared). Then a per-joint gain
+    has one entry or ``n_joints`` (the joints the law controls, given once there is a law:
+    before, configure checks it). Then the gains of the change over ``current`` (the set the
+    next step uses) as one whole set, or, with ``current`` None (no law yet), over the
+    declared values ``get`` gives.
     """
     changes = {name: value for name, value in params if name in SPECS_BY_NAME}
     settings = {name: value for name, value in params if name in SETTINGS}
@@ -173,6 +175,8 @@ def review(params: Sequence[tuple[str, Any]], current: Any, get: Values,
             return Review(reason, None, changes, settings)
     if declaring:
         return Review('', None, changes, settings)
+    if n_joints is not None and (reason := _per_joint_length(changes, n_joints)):
+        return Review(reason, None, changes, settings)
     if current is not None:
         gains, reason = propose_gains(current, changes)
     elif changes:
@@ -184,3 +188,15 @@ def review(params: Sequence[tuple[str, Any]], current: Any, get: Values,
     else:
         gains, reason = None, ''
     return Review(reason, gains, changes, settings)
+
+
+def _per_joint_length(changes: Mapping[str, Any], n_joints: int) -> str:
+    """Why a per-joint gain of ``changes`` does not fit ``n_joints`` joints ('' when all do):
+    the law's own rule (eq. (7'), ``law.surface.per_joint``), checked before the change is
+    accepted. (Left to the law, the step that applied it failed and the node went to error
+    processing: a ROS test loop found it, docs/testing.md.)"""
+    for name, value in changes.items():
+        if SPECS_BY_NAME[name].per_joint and len(value) not in (1, n_joints):
+            return (f'{name}={list(value)!r}: expected one entry (every joint) or n = '
+                    f'{n_joints} (one per joint)')
+    return ''

@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 
 from fftsm_controller.errors import FftsmControllerError
+from fftsm_controller.law.errors import LawError
 from fftsm_controller.law.gains import Gains, make_gains
 from fftsm_controller.node_params import NodeScenario, review, robot_joints
 from fftsm_controller.params import (
@@ -131,6 +132,26 @@ def test_the_gains_of_a_change_are_one_set_over_those_in_use_or_those_declared()
     assert accepted.changes == {'k_a': 1.5}
     assert accepted.settings == {'publish_introspection': False}
     assert accepted.line() == 'accepted gains k_a=1.5 (from the next control step)'
+
+
+def test_a_per_joint_gain_must_fit_the_joints_the_law_controls() -> None:
+    # Refused here, with the law's own words: left to the law, the step that applied it
+    # raised and sent the node to error processing (a ROS test loop, docs/testing.md).
+    from fftsm_controller.law.surface import per_joint
+
+    three = [0.5, 1.0, 1.5]
+    for name in ('k_joint', 'gamma_joint'):
+        refused = review([('k_a', 1.5), (name, three)], Gains.paper(), {}.__getitem__,
+                         n_joints=7)
+        with pytest.raises(LawError) as law:
+            per_joint(tuple(three), 7, name)
+        assert refused.reason == str(law.value) and refused.gains is None
+        for fits in ([2.0], [0.5] * 7):
+            accepted = review([(name, fits)], Gains.paper(), {}.__getitem__, n_joints=7)
+            assert accepted.reason == '' and getattr(accepted.gains, name) == tuple(fits)
+        assert review([(name, three)], Gains.paper(), {}.__getitem__, n_joints=3).reason == ''
+        # (no law yet: the count is configure's to check)
+        assert review([(name, three)], Gains.paper(), {}.__getitem__).reason == ''
 
 
 def test_a_change_without_gains_or_of_rcl_parameters_changes_no_gains() -> None:
