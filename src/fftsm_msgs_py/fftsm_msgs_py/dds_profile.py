@@ -1,10 +1,18 @@
-"""The default Fast DDS participant profile of every fftsm process (``fastdds_loopback.xml``).
+"""The default Fast DDS profiles of every fftsm process (``fastdds_loopback.xml``).
 
-Fast DDS sometimes misses the first discovery exchange between a participant that is already
-running and a newcomer, which then learns of the other only at its next periodic announcement:
-3 s later by default. The shipped profile announces every 0.2 s (docs/recording.md). It is
-used only where the user has set no profile of their own; call :func:`use_default_profile`
-before rclpy creates its first context.
+Two changes from Fast DDS's defaults, both for what a node waits for:
+
+- Fast DDS sometimes misses the first discovery exchange between a participant that is
+  already running and a newcomer, which then learns of the other only at its next periodic
+  announcement: 3 s later by default. The shipped profile announces every 0.2 s
+  (docs/recording.md).
+- A node that ends waits for its last message to be acknowledged (the simulator's final
+  status, the controller's zero command), and Fast DDS 2.14 asks its readers for that only
+  at the writer's periodic heartbeat, 3 s by default: the shipped profile's writers beat every
+  0.1 s (docs/performance.md).
+
+It is used only where the user has set no profile of their own; call
+:func:`use_default_profile` before rclpy creates its first context.
 """
 
 from __future__ import annotations

@@ -1,9 +1,11 @@
-"""The shipped Fast DDS participant profile: what it changes, and that it never overrides a
-user's own profile."""
+"""The shipped Fast DDS profiles: what they change, that a node's last message is acknowledged
+in time with them, and that they never override a user's own profile."""
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+
+import pytest
 
 from fftsm_msgs_py.dds_profile import PROFILE, PROFILE_VARIABLES, use_default_profile
 from fftsm_tools.launch.procenv import ros_env
@@ -26,6 +28,22 @@ def test_the_profile_is_the_default_participant_profile_announcing_every_0_2_s()
         'nanosec']
 
 
+def test_the_default_writer_profile_sends_its_heartbeat_every_0_1_s_and_nothing_else() -> None:
+    root = ET.parse(PROFILE).getroot()
+    (writer,) = root.findall('d:profiles/d:data_writer', NS)
+    assert writer.get('is_default_profile') == 'true'
+    period = writer.find('d:times/d:heartbeatPeriod', NS)
+    assert period is not None
+    seconds = int(period.findtext('d:sec', '', NS)) + int(period.findtext('d:nanosec', '',
+                                                                            NS)) / 1e9
+    assert seconds == 0.1
+    assert [e.tag.split('}')[1] for e in writer.iter()] == [
+        'data_writer', 'times', 'heartbeatPeriod', 'sec', 'nanosec']
+    profiles = root.find('d:profiles', NS)
+    assert profiles is not None
+    assert [e.tag.split('}')[1] for e in profiles] == ['participant', 'data_writer']
+
+
 def test_a_users_profile_is_kept_and_an_unset_one_is_ours() -> None:
     env: dict[str, str] = {}
     assert use_default_profile(env) and all(env[v] == str(PROFILE) for v in PROFILE_VARIABLES)
@@ -36,3 +54,67 @@ def test_a_users_profile_is_kept_and_an_unset_one_is_ours() -> None:
     assert child['FASTRTPS_DEFAULT_PROFILES_FILE'] == '/etc/my_fastdds.xml'
     assert 'FASTDDS_DEFAULT_PROFILES_FILE' not in child
     assert ros_env(7, {})['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(PROFILE)
+
+
+_ACK_READER = """
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+rclpy.init()
+node = rclpy.create_node('ack_reader')
+node.create_subscription(String, 'ack_probe', lambda m: print(m.data, flush=True),
+                         QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+"""
+
+
+@pytest.mark.ros
+def test_a_reliable_write_is_acknowledged_within_the_waits_of_a_node_that_ends() -> None:
+    # The simulator's last status and the controller's zero command wait for every reliable
+    # reader's acknowledgement before the node goes on (FINAL_STATUS_WAIT_S,
+    # ZERO_COMMAND_WAIT_S). Fast DDS 2.14 asks the readers for it only at the writer's
+    # periodic heartbeat, every 3 s by default: the simulator waited out its 2 s after every
+    # run, and a stop took 2 s longer (docs/performance.md). The profile's writers beat every
+    # 0.1 s.
+    import select
+    import subprocess
+    import sys
+
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from ros_helpers import ros_context, wait_for
+    from std_msgs.msg import String
+
+    from fftsm_controller.controller_node import ZERO_COMMAND_WAIT_S
+    from fftsm_sim.sim_node import FINAL_STATUS_WAIT_S
+
+    reader = subprocess.Popen([sys.executable, '-c', _ACK_READER], stdout=subprocess.PIPE,
+                              text=True)
+    assert reader.stdout is not None
+    try:
+        with ros_context() as context:
+            node = rclpy.create_node('ack_writer', context=context)
+            pub = node.create_publisher(String, 'ack_probe', QoSProfile(
+                depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            wait_for(lambda: pub.get_subscription_count() >= 1, 60.0, 'the reader to match')
+
+            def said(text: str) -> bool:  # (discovery done both ways: it receives)
+                pub.publish(String(data=text))
+                ready, _, _ = select.select([reader.stdout], [], [], 0.2)
+                return bool(ready) and reader.stdout.readline().strip() == text
+
+            wait_for(lambda: said('hello'), 60.0, 'the reader to receive')
+            assert said('last') or reader.stdout.readline().strip() == 'last'
+            # The last message is delivered; its acknowledgement comes within the waits.
+            wait = min(FINAL_STATUS_WAIT_S, ZERO_COMMAND_WAIT_S)
+            assert pub.wait_for_all_acked(Duration(seconds=wait)), wait
+            node.destroy_node()
+    finally:
+        reader.kill()
+        reader.wait()
