@@ -81,9 +81,9 @@ def test_a_reliable_write_is_acknowledged_within_the_waits_of_a_node_that_ends()
     # periodic heartbeat, every 3 s by default: the simulator waited out its 2 s after every
     # run, and a stop took 2 s longer (docs/performance.md). The profile's writers beat every
     # 0.1 s.
-    import select
     import subprocess
     import sys
+    import threading
 
     import rclpy
     from rclpy.duration import Duration
@@ -96,7 +96,15 @@ def test_a_reliable_write_is_acknowledged_within_the_waits_of_a_node_that_ends()
 
     reader = subprocess.Popen([sys.executable, '-c', _ACK_READER], stdout=subprocess.PIPE,
                               text=True)
-    assert reader.stdout is not None
+    out = reader.stdout
+    assert out is not None
+    heard: list[str] = []  # what the reader has received, line by line
+
+    def listen() -> None:
+        for line in out:
+            heard.append(line.strip())
+
+    threading.Thread(target=listen, daemon=True).start()
     try:
         with ros_context() as context:
             node = rclpy.create_node('ack_writer', context=context)
@@ -104,14 +112,14 @@ def test_a_reliable_write_is_acknowledged_within_the_waits_of_a_node_that_ends()
                 depth=10, reliability=ReliabilityPolicy.RELIABLE))
             wait_for(lambda: pub.get_subscription_count() >= 1, 60.0, 'the reader to match')
 
-            def said(text: str) -> bool:  # (discovery done both ways: it receives)
-                pub.publish(String(data=text))
-                ready, _, _ = select.select([reader.stdout], [], [], 0.2)
-                return bool(ready) and reader.stdout.readline().strip() == text
+            def hello() -> bool:  # (discovery done both ways: it receives)
+                pub.publish(String(data='hello'))
+                return 'hello' in heard
 
-            wait_for(lambda: said('hello'), 60.0, 'the reader to receive')
-            assert said('last') or reader.stdout.readline().strip() == 'last'
-            # The last message is delivered; its acknowledgement comes within the waits.
+            wait_for(hello, 60.0, 'the reader to receive')
+            pub.publish(String(data='last'))
+            wait_for(lambda: 'last' in heard, 60.0, 'the last message')
+            # Every message is delivered; the acknowledgement comes within the waits.
             wait = min(FINAL_STATUS_WAIT_S, ZERO_COMMAND_WAIT_S)
             assert pub.wait_for_all_acked(Duration(seconds=wait)), wait
             node.destroy_node()
