@@ -4,6 +4,7 @@ in time with them, and that they never override a user's own profile."""
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 
 import pytest
 
@@ -13,17 +14,27 @@ from fftsm_tools.launch.procenv import ros_env
 NS = {'d': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
 
 
+def _duration_s(element: ET.Element, path: str) -> float:
+    """The Fast DDS duration (``sec``, ``nanosec``) at ``path`` under ``element``, in s."""
+    duration = element.find(path, NS)
+    assert duration is not None, path
+    return int(duration.findtext('d:sec', '', NS)) + int(duration.findtext('d:nanosec', '',
+                                                                              NS)) / 1e9
+
+
+def _tags(elements: Iterable[ET.Element]) -> list[str]:
+    """The tags of ``elements``, without the namespace."""
+    return [e.tag.split('}')[1] for e in elements]
+
+
 def test_the_profile_is_the_default_participant_profile_announcing_every_0_2_s() -> None:
     root = ET.parse(PROFILE).getroot()
     (participant,) = root.findall('d:profiles/d:participant', NS)
     assert participant.get('is_default_profile') == 'true'
-    period = participant.find('d:rtps/d:builtin/d:discovery_config/d:leaseAnnouncement', NS)
-    assert period is not None
-    seconds = int(period.findtext('d:sec', '', NS)) + int(period.findtext('d:nanosec', '',
-                                                                            NS)) / 1e9
-    assert seconds == 0.2
+    assert _duration_s(participant, 'd:rtps/d:builtin/d:discovery_config/d:leaseAnnouncement') \
+        == 0.2
     # Nothing else: no transport, locator or QoS of the user's is touched.
-    assert [e.tag.split('}')[1] for e in participant.iter()] == [
+    assert _tags(participant.iter()) == [
         'participant', 'rtps', 'builtin', 'discovery_config', 'leaseAnnouncement', 'sec',
         'nanosec']
 
@@ -32,16 +43,12 @@ def test_the_default_writer_profile_sends_its_heartbeat_every_0_1_s_and_nothing_
     root = ET.parse(PROFILE).getroot()
     (writer,) = root.findall('d:profiles/d:data_writer', NS)
     assert writer.get('is_default_profile') == 'true'
-    period = writer.find('d:times/d:heartbeatPeriod', NS)
-    assert period is not None
-    seconds = int(period.findtext('d:sec', '', NS)) + int(period.findtext('d:nanosec', '',
-                                                                            NS)) / 1e9
-    assert seconds == 0.1
-    assert [e.tag.split('}')[1] for e in writer.iter()] == [
+    assert _duration_s(writer, 'd:times/d:heartbeatPeriod') == 0.1
+    assert _tags(writer.iter()) == [
         'data_writer', 'times', 'heartbeatPeriod', 'sec', 'nanosec']
     profiles = root.find('d:profiles', NS)
     assert profiles is not None
-    assert [e.tag.split('}')[1] for e in profiles] == ['participant', 'data_writer']
+    assert _tags(profiles) == ['participant', 'data_writer']
 
 
 def test_a_users_profile_is_kept_and_an_unset_one_is_ours() -> None:
